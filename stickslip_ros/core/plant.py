@@ -116,8 +116,7 @@ class Plant:
         if not dt > 0 or not max_substep > 0:
             raise ValueError('dt and max_substep must be positive')
         self.dt = float(dt)
-        self.n_sub = max(1, math.ceil(self.dt / max_substep - 1e-9))
-        self.h = self.dt / self.n_sub
+        self.set_substep(max_substep)
         self.mech = mech.validate()
         self.xp = backend_for(*(v for _, v, _ in iter_specs(mech)))
         self.state = PlantState()
@@ -126,6 +125,11 @@ class Plant:
     @property
     def batch(self) -> bool:
         return self.xp is ARRAY
+
+    def set_substep(self, max_substep: float) -> None:
+        """Cut each sample into equal sub-steps of at most ``max_substep`` s."""
+        self.n_sub = max(1, math.ceil(self.dt / max_substep - 1e-9))
+        self.h = self.dt / self.n_sub
 
     def set_mechanics(self, mech: Mechanics) -> None:
         """Swap in new parameters between samples; the state carries over."""

@@ -1,0 +1,163 @@
+"""The rig as the driver sees it: configuration, the simulated backend, one sample at a time.
+
+:class:`RigConfig` is the whole parameter set of ``rig_node`` (dotted names
+as in DESIGN.md). :class:`SimRig` is the simulated rig: plant, sensors and the
+actuator guard behind one ``read()`` / ``write()`` pair, stepped one sample
+period at a time.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from . import theory
+from .friction import FrictionParams, slope
+from .plant import ACTUATORS, BeltParams, CarriageParams, DriveParams, Mechanics, Plant
+from .params import check, nested, param, with_changes
+from .safety import ActuatorGuard, LimitParams
+from .sensors import SensorParams, Sensors
+
+BACKENDS = ('sim',)
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Settings of the simulated backend."""
+
+    max_substep: float = param(5e-5, 's', 'longest integrator sub-step inside one sample', 1e-7, 1e-2)
+    seed: int = param(0, '', 'seed of the sensor noise', 0, 2**31 - 1)
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """All parameters of the rig driver."""
+
+    backend: str = param('sim', '', 'rig backend', choices=BACKENDS, read_only=True)
+    rate_hz: float = param(1000.0, 'Hz', 'sample rate of the rig', 1.0, 20000.0, read_only=True)
+    lockstep: bool = param(False, '', 'sim only: publish /clock and wait for each command', read_only=True)
+    actuator: str = param('carriage', '', 'where the actuator force acts', choices=ACTUATORS)
+    command_timeout: float = param(0.1, 's', 'zero force when no effort_command came for this long', 1e-3, 60.0)
+    carriage: CarriageParams = nested(CarriageParams)
+    belt: BeltParams = nested(BeltParams)
+    drive: DriveParams = nested(DriveParams)
+    friction: FrictionParams = nested(FrictionParams)
+    sensor: SensorParams = nested(SensorParams)
+    limits: LimitParams = nested(LimitParams)
+    sim: SimParams = nested(SimParams)
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    def mechanics(self) -> Mechanics:
+        return Mechanics(self.carriage, self.belt, self.drive, self.friction, self.actuator)
+
+    def validate(self) -> 'RigConfig':
+        check(self)
+        self.mechanics().validate()
+        self.limits.validate()
+        return self
+
+    def with_changes(self, changes: dict) -> 'RigConfig':
+        """Validated copy with dotted-name changes; ValueError/KeyError with the reason."""
+        return with_changes(self, changes).validate()
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """The paper's quantities for a rig at drive speed v (velocity-source drive)."""
+
+    velocity: float     # drive speed v, m/s
+    delta_f: float      # Fo - F, N (break-away minus kinetic level)
+    c2: float           # minus the local slope of the friction curve at v, N s/m
+    alpha: float        # (c1 - c2) / (2 sqrt(k m))
+    a: float            # A = dF / (v sqrt(k m))
+    critical_velocity: float  # exact v_c, m/s
+    jump: float | None  # exact jump, m (None when sliding is continuous)
+
+
+def operating_point(cfg: RigConfig, velocity: float) -> OperatingPoint:
+    """Map the rig's parameters to eq. (1) at drive speed ``velocity`` (m/s).
+
+    Fo is the static friction Fs, F the kinetic level Fc at the nominal
+    load; c2 is minus the local slope of the friction-velocity curve at v (the
+    viscous term counts as negative c2). Exact for the Coulomb model, the
+    linearisation of the paper's theory for Stribeck and LuGre.
+    """
+    f, k, m = cfg.friction, cfg.belt.stiffness, cfg.carriage.mass
+    s = f.normal_force / f.normal_force_nominal
+    delta_f = s * (f.static - f.coulomb)
+    c2 = -float(slope(f, velocity))
+    al = theory.alpha(cfg.belt.damping, c2, k, m)
+    a = theory.a_number(delta_f, velocity, k, m)
+    vc = theory.critical_velocity(delta_f, al, k, m, exact=True)
+    jump = theory.jump(delta_f, k, m, al, velocity) if velocity < vc else None
+    return OperatingPoint(velocity, delta_f, c2, al, a, vc, jump)
+
+
+@dataclass
+class Sample:
+    """One rig sample: what the sensors read, the forces applied, and the simulated truth."""
+
+    t: float                     # s
+    position: float              # measured carriage position, m
+    velocity: float              # estimated carriage speed, m/s
+    acceleration: float          # accelerometer, m/s^2
+    drive_position: float        # measured drive position, m
+    drive_velocity: float        # estimated drive speed, m/s
+    carriage_effort: float       # actuator force at the carriage, N
+    drive_effort: float          # force at the drive, N
+    true_position: float = math.nan
+    true_velocity: float = math.nan
+    friction: float = math.nan   # true friction force, N (sim only)
+
+
+class SimRig:
+    """The simulated rig: ``write()`` a command, ``advance()`` one period, ``read()`` the sample."""
+
+    def __init__(self, cfg: RigConfig):
+        self.cfg = cfg.validate()
+        self.plant = Plant(cfg.mechanics(), cfg.dt, cfg.sim.max_substep)
+        self.sensors = Sensors(cfg.sensor, cfg.dt, cfg.sim.seed)
+        self.guard = ActuatorGuard(cfg.limits, cfg.command_timeout)
+        self.applied = 0.0
+        self.drive_speed = 0.0
+
+    def configure(self, cfg: RigConfig) -> None:
+        """Apply a new validated parameter set between samples (rate and backend stay)."""
+        self.cfg = cfg
+        self.plant.set_mechanics(cfg.mechanics())
+        self.plant.set_substep(cfg.sim.max_substep)
+        self.sensors.set_params(cfg.sensor)
+        self.guard.configure(cfg.limits, cfg.command_timeout)
+
+    def reset(self) -> None:
+        self.plant.reset()
+        self.sensors.reset()
+        self.guard.reset()
+        self.applied = 0.0
+        self.drive_speed = 0.0
+
+    def advance(self) -> None:
+        """Integrate one sample period with the force and drive speed decided for it."""
+        self.plant.step(self.applied, self.drive_speed)
+
+    def decide(self, drive_velocity: float, now: float) -> float:
+        """Run the guard on the latest command; return the force (N) that acts next period."""
+        x = self.plant.state.x
+        self.applied = self.guard.effort(x, now)
+        self.drive_speed = self.guard.drive_velocity(drive_velocity, x)
+        if self.cfg.drive.mode == 'velocity' and self.cfg.actuator == 'drive':
+            self.applied = 0.0   # an ideal speed source takes no force command
+        return self.applied
+
+    def read(self) -> Sample:
+        s = self.plant.state
+        xm, vm, am, xdm, vdm = self.sensors.read(s.x, s.accel, s.xd)
+        on_carriage = self.cfg.actuator == 'carriage'
+        return Sample(t=s.t, position=xm, velocity=vm, acceleration=am, drive_position=xdm,
+                      drive_velocity=vdm if self.cfg.drive.mode == 'force' else s.vd,
+                      carriage_effort=self.applied if on_carriage else 0.0,
+                      drive_effort=s.drive_force, true_position=s.x, true_velocity=s.v,
+                      friction=s.friction)
+
