@@ -28,17 +28,26 @@ class StickSlipStats:
     stick_fraction: float    # share of the time spent sticking
 
 
-def stick_slip_stats(t, x, v, drive_speed: float, stick_ratio: float = 0.1,
+def stick_slip_stats(t, x, v, drive_speed: float, stick_ratio: float = 0.1, slip_ratio: float = 1.0,
                      min_samples: int = 3) -> StickSlipStats:
     """Cycle statistics of a record at drive speed ``drive_speed`` (m/s).
 
-    A stick is a stretch with |v| < stick_ratio * drive_speed; a cycle runs
-    from one break-away (end of a stick) to the next, its jump is the carriage
-    travel over it (which makes the mean immune to transducer quantisation).
+    A stick is a stretch with |v| < stick_ratio * drive_speed (at least
+    min_samples long); a break-away is the first rise above slip_ratio *
+    drive_speed after a stick (the hysteresis keeps speed-estimate noise from
+    counting as cycles). A cycle runs from one break-away to the next; its
+    jump is the carriage travel over it, so the mean is immune to transducer
+    quantisation.
     """
     t, x, v = (np.asarray(a, dtype=float) for a in (t, x, v))
-    phases = stick_phases(v, stick_ratio * abs(drive_speed), min_samples)
-    breaks = np.array([j for _, j in phases if j < len(t)], dtype=int)
+    vd = abs(drive_speed)
+    phases = stick_phases(v, stick_ratio * vd, min_samples)
+    breaks = []
+    for _, end in phases:
+        above = np.flatnonzero(v[end:] > slip_ratio * vd)
+        if above.size and (not breaks or end + above[0] > breaks[-1]):
+            breaks.append(end + int(above[0]))
+    breaks = np.array(breaks, dtype=int)
     stuck = sum(j - i for i, j in phases)
     if breaks.size >= 2:
         periods = np.diff(t[breaks])
@@ -46,5 +55,5 @@ def stick_slip_stats(t, x, v, drive_speed: float, stick_ratio: float = 0.1,
         period, jump, jstd = float(periods.mean()), float(jumps.mean()), float(jumps.std())
     else:
         period = jump = jstd = float('nan')
-    return StickSlipStats(max(0, breaks.size - 1), period, jump, jstd, float(np.max(np.abs(v))) if v.size else 0.0,
-                          len(phases), stuck / max(1, len(t)))
+    return StickSlipStats(max(0, breaks.size - 1), period, jump, jstd,
+                          float(np.max(np.abs(v))) if v.size else 0.0, len(phases), stuck / max(1, len(t)))

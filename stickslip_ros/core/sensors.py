@@ -18,8 +18,8 @@ class SensorParams:
     """Sensor chain; the names are the ROS parameters under ``sensor.``."""
 
     position_resolution: float = param(5e-6, 'm', 'linear transducer resolution (one count)', 0.0, 1e-2)
-    position_noise: float = param(0.0, 'm', 'position noise std before quantisation', 0.0, 1e-2)
-    acceleration_noise: float = param(0.0, 'm/s^2', 'accelerometer noise std', 0.0, 100.0)
+    position_noise: float = param(1e-6, 'm', 'position noise std before quantisation', 0.0, 1e-2)
+    acceleration_noise: float = param(0.01, 'm/s^2', 'accelerometer noise std', 0.0, 100.0)
     velocity_bandwidth: float = param(
         50.0, 'Hz', 'bandwidth of the speed observer that fuses position and acceleration', 0.1, 1e4)
 

@@ -1,0 +1,52 @@
+# Default simulated rig: a plausible version of the paper's test rig (Dragan & Hagiu,
+# BALKANTRIB'05, Fig. 5): a carriage on a linear bearing pulled by a DC motor through a
+# belt, a 5 um linear transducer and an accelerometer, sampled at about 1 kHz.
+# With these numbers the paper's theory gives alpha = 0.0996, A_c = 1.47 and a critical
+# speed v_c = 4.3 mm/s = 259 mm/min (exact), so the whole range the paper names for
+# stick-slip, 0.18 to 180 mm/min, stick-slips; the jump at low speed is about 0.17 mm
+# (35 counts of the transducer). Doubles are written as floats on purpose.
+rig:
+  ros__parameters:
+    backend: sim            # simulated plant; hardware backends are separate
+    rate_hz: 1000.0         # the paper's NI DAQ loop, about 1 kHz
+    lockstep: false         # true: publish /clock and wait for each command (sim only)
+    actuator: carriage      # auxiliary force actuator on the carriage (active-control case)
+    command_timeout: 0.1    # s; a 100-sample silence is a dead controller
+    carriage:
+      mass: 5.0             # kg; "a carriage of a few kg" on a linear bearing
+      travel_min: -0.25     # m; rigid end stops of a 0.5 m guide
+      travel_max: 0.25
+    belt:
+      stiffness: 20000.0    # N/m; a long toothed belt: omega0 = sqrt(k/m) = 63 rad/s (10 Hz)
+      damping: 60.0         # N s/m; belt damping c1, with friction.viscous gives alpha ~ 0.1
+    drive:
+      mode: velocity        # the paper's eq. (1): the drive is a speed source
+      mass: 1.0             # kg; motor rotor and pulley inertia reflected to the belt
+      damping: 5.0          # N s/m; motor bearings and back-EMF at the amplifier
+    friction:
+      model: lugre
+      coulomb: 8.0          # N; kinetic friction Fc, mu ~ 0.16 under the 50 N normal load
+      static: 10.0          # N; break-away Fs: dF = Fs - Fc = 2 N drives the stick-slip
+      stribeck_velocity: 0.0002   # m/s; 12 mm/min, well below the slip speeds (mm/s)
+      stribeck_exponent: 2.0      # Gaussian Stribeck curve
+      viscous: 3.0          # N s/m; sigma2, small for a dry/mixed contact
+      sigma0: 30000000.0    # N/m; bristle stiffness: 0.3 um pre-sliding at Fs, so LuGre breaks
+                            # away within 1.5% of the paper's stiction model (test_plant)
+      sigma1: 2500.0        # N s/m; bristle damping, 0.1 of critical: 2*0.1*sqrt(sigma0*m)
+      ripple_amplitude: 0.0 # friction variation along the travel (fraction); off by default
+      ripple_period: 0.01   # m
+      normal_force: 50.0    # N; the load the friction levels were measured at
+      normal_force_nominal: 50.0
+    sensor:
+      position_resolution: 0.000005  # m; the paper's 5 um linear displacement transducer
+      position_noise: 0.000001       # m; 1 um electrical noise before quantisation
+      acceleration_noise: 0.01       # m/s^2; piezoelectric accelerometer noise floor
+      velocity_bandwidth: 50.0       # Hz; speed observer fusing transducer and accelerometer
+    limits:
+      max_effort: 50.0      # N; actuator amplifier limit
+      position_min: -0.2    # m; soft travel limits inside the end stops
+      position_max: 0.2
+      max_drive_velocity: 0.2   # m/s
+    sim:
+      max_substep: 0.00005  # s; integrator sub-step (0.1% period error against Radau)
+      seed: 0

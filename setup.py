@@ -1,0 +1,31 @@
+"""ament_python package; also installs with plain pip (see README)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'stickslip_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+    ],
+    python_requires='>=3.10',
+    # ROS itself (rclpy, messages) comes from the ROS install or from requirements.txt.
+    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'PyYAML>=6'],
+    extras_require={'test': ['pytest>=7']},
+    zip_safe=True,
+    maintainer='stickslip_ros developers',
+    maintainer_email='stickslip@example.org',
+    description='Stick-slip autovibrations of a friction drive: simulation, identification, control (ROS 2).',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'rig_node = stickslip_ros.nodes.rig_node:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""rclpy glue: one module per executable; parameters map to the core's dataclasses."""

@@ -1,0 +1,210 @@
+"""rig_node: the rig driver. Backend ``sim`` is the simulated plant of :mod:`stickslip_ros.core`.
+
+Publishes ``joint_states`` (joints ``carriage`` and ``drive``), ``acceleration``,
+``friction_force`` (sim truth) and ``diagnostics``; takes ``effort_command``
+(N) and ``drive_velocity`` (m/s). Real time: a steady wall-clock timer samples
+at ``rate_hz`` and applies the latest command at the next sample. Lockstep:
+the rig publishes ``/clock`` and the sample, waits for the ``effort_command``
+that answers it, then advances one period (free-running while nobody
+publishes commands).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from ..core.rig import RigConfig, Sample, SimRig
+from ..core.safety import OK
+from .parameters import ParameterBinding
+from .runner import run
+
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its command
+DIAGNOSTICS_PERIOD = 0.5   # s between diagnostics
+
+
+def stamp(t: float) -> TimeMsg:
+    sec = int(t // 1)
+    return TimeMsg(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+class RigNode(Node):
+    """The rig driver node ``rig``; ``autostart=False`` lets a harness start lockstep itself."""
+
+    def __init__(self, autostart: bool = True, **kwargs):
+        super().__init__('rig', **kwargs)
+        self.params = ParameterBinding(self, RigConfig(), self._apply)
+        cfg = self.params.config
+        self.rig = SimRig(cfg)
+        self.lockstep = cfg.lockstep
+        if self.lockstep:   # the rig is the clock: its own time is the simulated one
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        self.drive_speed = 0.0
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', RELIABLE)
+        self.accel_pub = self.create_publisher(Float64, 'acceleration', RELIABLE)
+        self.friction_pub = self.create_publisher(Float64, 'friction_force', RELIABLE)
+        self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', RELIABLE)
+        self.clock_pub = self.create_publisher(ClockMsg, '/clock', RELIABLE) if self.lockstep else None
+        self.create_subscription(Float64, 'effort_command', self._on_effort, RELIABLE)
+        self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
+        self.create_service(Trigger, '~/emergency_stop', self._on_estop)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.samples = 0
+        self.next_diag = 0.0
+        self.awaiting = False
+        self.waited_since = 0.0
+        self.free_run = False
+        self.run_until = float('inf')   # lockstep pauses once the rig time reaches this (harness)
+        self.paused = False
+        if self.lockstep:
+            # free-running steps come from a short steady timer (EventsExecutor has no guard conditions)
+            self.kick = self.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
+            self.create_timer(0.1, self._lockstep_watchdog, clock=self.steady)
+            if autostart:   # give discovery a moment before the first sample
+                self.start_timer = self.create_timer(1.0, self._autostart, clock=self.steady)
+        else:
+            self.create_timer(cfg.dt, self._realtime_step, clock=self.steady)
+        self.get_logger().info(f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, '
+                               f'{"lockstep" if self.lockstep else "real time"}, actuator on {cfg.actuator}, '
+                               f'drive {cfg.drive.mode}')
+
+    # --- parameters, commands, services -------------------------------------------------
+    def _apply(self, cfg: RigConfig) -> None:
+        self.rig.configure(cfg)
+
+    def now(self) -> float:
+        """Rig time in s: simulated in lockstep, ROS time otherwise."""
+        if self.lockstep:
+            return self.rig.plant.state.t
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_effort(self, msg: Float64) -> None:
+        if not self.rig.guard.accept(msg.data, self.now()):
+            self.get_logger().error(f'non-finite effort_command {msg.data} refused; holding zero force',
+                                    throttle_duration_sec=1.0)
+        if self.awaiting:
+            self.awaiting = False
+            self._lockstep_step()
+        elif self.free_run:
+            self.free_run = False
+
+    def _on_drive_velocity(self, msg: Float64) -> None:
+        self.drive_speed = msg.data
+
+    def _on_estop(self, request, response):
+        self.rig.guard.emergency_stop()
+        response.success, response.message = True, 'emergency stop latched: zero force, drive stopped'
+        self.get_logger().warn(response.message)
+        self._publish_diagnostics(force=True)
+        return response
+
+    def _on_reset(self, request, response):
+        self.rig.reset()
+        self.drive_speed = 0.0
+        response.success, response.message = True, 'latch cleared, simulated rig reset to rest'
+        self.get_logger().info(response.message)
+        return response
+
+    # --- stepping -----------------------------------------------------------------------
+    def _step(self) -> Sample:
+        """Decide the force for the coming period, advance the rig, read the new sample."""
+        self.rig.decide(self.drive_speed, self.now())
+        self.rig.advance()
+        self.samples += 1
+        return self.rig.read()
+
+    def _realtime_step(self) -> None:
+        sample = self._step()
+        self._publish(sample, self.get_clock().now().to_msg())
+
+    def start(self) -> None:
+        """Begin or resume lockstep stepping (the harness calls this once the graph is connected)."""
+        self.paused = False
+        self.kick.reset()
+
+    def _autostart(self) -> None:
+        self.start_timer.cancel()
+        self.start()
+
+    def _free_step(self) -> None:
+        self.kick.cancel()
+        self._lockstep_step()
+
+    def _lockstep_step(self) -> None:
+        if self.rig.plant.state.t >= self.run_until - 0.5 * self.rig.cfg.dt:
+            self.paused = True
+            return
+        sample = self._step()
+        t = stamp(sample.t)
+        self.clock_pub.publish(ClockMsg(clock=t))
+        self._publish(sample, t)
+        if self.count_publishers('effort_command') > 0 and not self.free_run:
+            self.awaiting = True
+            self.waited_since = time.monotonic()
+        else:
+            self.kick.reset()
+
+    def _lockstep_watchdog(self) -> None:
+        if self.awaiting and time.monotonic() - self.waited_since > LOCKSTEP_WAIT:
+            self.get_logger().warn(f'no effort_command answered sample {self.samples} within '
+                                   f'{LOCKSTEP_WAIT} s: running on without waiting until one arrives')
+            self.awaiting = False
+            self.free_run = True
+            self.kick.reset()
+
+    # --- output -------------------------------------------------------------------------
+    def _publish(self, s: Sample, t: TimeMsg) -> None:
+        js = JointState()
+        js.header.stamp = t
+        js.name = ['carriage', 'drive']
+        js.position = [s.position, s.drive_position]
+        js.velocity = [s.velocity, s.drive_velocity]
+        js.effort = [s.carriage_effort, s.drive_effort]
+        self.joint_pub.publish(js)
+        self.accel_pub.publish(Float64(data=s.acceleration))
+        self.friction_pub.publish(Float64(data=s.friction))
+        if s.t >= self.next_diag or self.rig.guard.conditions:
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self, force: bool = False) -> None:
+        t = self.now()
+        if not force and t < self.next_diag and not self._changed():
+            return
+        self.next_diag = t + DIAGNOSTICS_PERIOD
+        cond = self.rig.guard.conditions
+        level = max((lv for lv, _ in cond.values()), default=OK)
+        msg = '; '.join(m for _, m in cond.values()) or 'ok'
+        st = self.rig.plant.state
+        status = DiagnosticStatus(level=bytes([level]), name='rig: actuator', message=msg,
+                                  hardware_id=self.params.config.backend)
+        status.values = [KeyValue(key='applied_effort_N', value=f'{self.rig.applied:.6g}'),
+                         KeyValue(key='position_m', value=f'{st.x:.9f}'),
+                         KeyValue(key='samples', value=str(self.samples)),
+                         KeyValue(key='rejected_commands', value=str(self.rig.guard.rejected))]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = stamp(t) if self.lockstep else self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
+        self._last_conditions = dict(cond)
+
+    def _changed(self) -> bool:
+        return self.rig.guard.conditions != getattr(self, '_last_conditions', {})
+
+
+def main(args=None) -> int:
+    return run(RigNode, 'rig_node', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,5 @@
+import os
+
+# keep test traffic off other ROS graphs on this machine
+os.environ.setdefault('ROS_DOMAIN_ID', '57')
+os.environ.setdefault('ROS_LOCALHOST_ONLY', '1')

@@ -1,0 +1,98 @@
+"""The fixed-step plant against scipy's Radau and against the exact theory."""
+import dataclasses as dc
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from stickslip_ros.core import metrics
+from stickslip_ros.core.plant import Mechanics, Plant
+from stickslip_ros.core.rig import RigConfig, operating_point
+
+
+def run(mech, v, seconds, max_substep=5e-5, effort=0.0):
+    p = Plant(mech, 1e-3, max_substep)
+    n = int(round(seconds / 1e-3))
+    out = np.empty((n + 1, 2))
+    out[0] = 0.0
+    for i in range(n):
+        p.step(effort, v)
+        out[i + 1] = p.state.x, p.state.v
+    return np.arange(n + 1) * 1e-3, out[:, 0], out[:, 1]
+
+
+def crossings(t, v, level):
+    i = np.flatnonzero((v[:-1] < level) & (v[1:] >= level))
+    return t[i] + (level - v[i]) / (v[i + 1] - v[i]) * (t[i + 1] - t[i])
+
+
+def test_lugre_stick_slip_converges_to_radau():
+    mech = Mechanics()
+    v = 0.5 * operating_point(RigConfig(), 1e-3).critical_velocity
+    t_end = 1.2
+    ref = solve_ivp(Plant(mech).rhs, (0, t_end), [0, 0, 0, 0, 0], method='Radau', rtol=1e-10,
+                    atol=[1e-13, 1e-12, 1e-16, 1e-13, 1e-13], args=(0.0, v), dense_output=True, max_step=2e-4)
+    tt = np.arange(0, t_end, 1e-6)
+    vr = ref.sol(tt)[1]
+    period_ref = np.diff(crossings(tt, vr, 0.5 * v))[1:].mean()
+    peak_ref = vr[tt > 0.3].max()
+    t, _, vs = run(mech, v, t_end)
+    period = np.diff(crossings(t, vs, 0.5 * v))[1:].mean()
+    assert period == pytest.approx(period_ref, rel=0.005)
+    assert vs[t > 0.3].max() == pytest.approx(peak_ref, rel=0.005)
+
+
+def test_coulomb_stiction_plant_reproduces_exact_jump():
+    cfg = RigConfig()
+    mech = dc.replace(cfg.mechanics(), friction=dc.replace(cfg.friction, model='coulomb'))
+    op = operating_point(dc.replace(cfg, friction=mech.friction), 0.002)
+    t, x, v = run(mech, 0.002, 3.0)
+    st = metrics.stick_slip_stats(t, x, v, 0.002)
+    assert st.cycles >= 15
+    assert st.jump == pytest.approx(op.jump, rel=0.005)
+
+
+def test_batch_matches_single_machines():
+    masses = np.array([4.0, 5.0, 6.5])
+    base = Mechanics()
+    batch = dc.replace(base, carriage=dc.replace(base.carriage, mass=masses))
+    t, xb, vb = None, None, None
+    p = Plant(batch)
+    for _ in range(400):
+        p.step(0.0, 0.002)
+    for i, m in enumerate(masses):
+        q = Plant(dc.replace(base, carriage=dc.replace(base.carriage, mass=float(m))))
+        for _ in range(400):
+            q.step(0.0, 0.002)
+        assert p.state.x[i] == pytest.approx(q.state.x, rel=1e-9, abs=1e-15)
+        assert p.state.v[i] == pytest.approx(q.state.v, rel=1e-9, abs=1e-15)
+
+
+def test_two_mass_servo_oscillates_at_its_mode():
+    """Force mode, no friction: a motor force step rings at sqrt(k (1/m + 1/md))."""
+    base = Mechanics()
+    fr0 = dc.replace(base.friction, model='coulomb', coulomb=0.0, static=0.0, viscous=0.0)
+    mech = dc.replace(base, friction=fr0, actuator='drive', drive=dc.replace(base.drive, mode='force', damping=0.0),
+                      belt=dc.replace(base.belt, damping=0.0))
+    p = Plant(mech, 1e-4, 1e-5)
+    stretch = []
+    for _ in range(5000):
+        p.step(1.0)
+        stretch.append(p.state.xd - p.state.x)
+    s = np.array(stretch) - np.mean(stretch)
+    zc = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
+    omega = 2 * np.pi / (np.diff(zc).mean() * 1e-4)
+    k, m, md = base.belt.stiffness, base.carriage.mass, base.drive.mass
+    assert omega == pytest.approx(np.sqrt(k * (1 / m + 1 / md)), rel=0.01)
+    # centre of mass accelerates as a free body under 1 N
+    com = (m * p.state.x + md * p.state.xd) / (m + md)
+    assert com == pytest.approx(0.5 / (m + md) * 0.5 ** 2, rel=0.01)
+
+
+def test_rigid_end_stop_holds_the_carriage():
+    base = Mechanics()
+    mech = dc.replace(base, carriage=dc.replace(base.carriage, travel_max=0.001))
+    p = Plant(mech)
+    for _ in range(2000):
+        p.step(30.0)
+    assert p.state.x == pytest.approx(0.001) and p.state.v == 0.0
