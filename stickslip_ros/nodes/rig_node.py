@@ -35,8 +35,9 @@ DIAGNOSTICS_PERIOD = 0.5   # s between diagnostics
 
 
 def stamp(t: float) -> TimeMsg:
-    sec = int(t // 1)
-    return TimeMsg(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    """ROS time of t seconds, rounded to the nanosecond."""
+    ns = int(round(t * 1e9))
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class RigNode(Node):

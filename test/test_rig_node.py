@@ -1,0 +1,121 @@
+"""rig_node through its topics, parameter services and services, in the launch-free harness."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_srvs.srv import Trigger
+
+from stickslip_ros.core import metrics
+from stickslip_ros.core.rig import RigConfig, operating_point
+from stickslip_ros.harness import Harness
+
+
+def call(h, future):
+    h._settle(future.done)
+    return future.result()
+
+
+def set_params(h, **values):
+    client = AsyncParameterClient(h.probe, 'rig')
+    assert client.wait_for_services(timeout_sec=10)
+    res = call(h, client.set_parameters([Parameter(k, value=v) for k, v in values.items()]))
+    return res.results
+
+
+def test_stick_slip_through_joint_states_matches_exact_jump():
+    op = operating_point(RigConfig(), 0.5 * operating_point(RigConfig(), 1e-3).critical_velocity)
+    with Harness() as h:
+        h.drive_velocity(op.velocity)
+        h.run(3.0)
+        rec = h.record()
+    assert len(rec.t) == 3000 and np.allclose(np.diff(rec.t), 1e-3)
+    late = rec.t > 1.0
+    st = metrics.stick_slip_stats(rec.t[late], rec.position[late], rec.velocity[late], op.velocity)
+    assert st.stick_phases >= 10 and st.stick_fraction > 0.1       # it really sticks
+    assert st.jump == pytest.approx(op.jump, rel=0.05)
+    assert np.all(rec.friction[late] <= 10.0 + 1e-6)               # never above break-away Fs
+
+
+def test_lockstep_is_deterministic():
+    runs = []
+    for _ in range(2):
+        with Harness() as h:
+            h.drive_velocity(0.003)
+            h.run(0.5)
+            runs.append(h.record().position)
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_parameters_valid_change_applies_invalid_refused_unchanged():
+    with Harness() as h:
+        ok = set_params(h, **{'friction.coulomb': 6.0, 'friction.static': 9.0})
+        assert all(r.successful for r in ok)
+        assert h.rig.rig.cfg.friction.coulomb == 6.0 and h.rig.rig.plant.mech.friction.static == 9.0
+        bad = set_params(h, **{'friction.static': 5.0})        # below coulomb
+        assert not bad[0].successful and 'friction.static' in bad[0].reason
+        bad = set_params(h, **{'belt.stiffness': -1.0})       # out of its descriptor range
+        assert not bad[0].successful and bad[0].reason
+        bad = set_params(h, **{'carriage.mass': 3})           # integer for a double
+        assert not bad[0].successful
+        ro = set_params(h, backend='sim')                      # read-only while running
+        assert not ro[0].successful
+        assert h.rig.rig.cfg.friction.static == 9.0 and h.rig.rig.cfg.belt.stiffness == 2.0e4
+        assert h.rig.get_parameter('friction.static').value == 9.0
+
+
+def test_nonfinite_effort_never_reaches_plant_and_reports_error():
+    with Harness() as h:
+        h.effort(float('nan'))
+        h.run(0.05)
+        rec = h.record()
+        assert np.all(rec.effort == 0.0) and np.all(np.isfinite(rec.position))
+        levels = [s.level for d in rec.diagnostics for s in d.status]
+        assert b'\x02' in levels
+        messages = ' '.join(s.message for d in rec.diagnostics for s in d.status)
+        assert 'non-finite' in messages
+
+
+def test_effort_command_is_applied_saturated_and_estop_latches():
+    with Harness(rig={'limits.max_effort': 20.0}) as h:
+        h.effort(30.0)
+        h.run(0.02)
+        assert h.record().effort[-1] == 20.0
+        cli = h.probe.create_client(Trigger, 'rig/emergency_stop')
+        assert cli.wait_for_service(timeout_sec=10)
+        assert call(h, cli.call_async(Trigger.Request())).success
+        h.effort(10.0)
+        h.run(0.02)
+        assert h.record().effort[-1] == 0.0
+        reset = h.probe.create_client(Trigger, 'rig/reset')
+        assert call(h, reset.call_async(Trigger.Request())).success
+        h.effort(10.0)
+        h.run(0.02)
+        assert h.record().effort[-1] == 10.0
+
+
+def test_command_timeout_zeroes_force():
+    with Harness(rig={'command_timeout': 0.01}) as h:
+        h.effort(5.0)
+        h.run(0.005)
+        assert h.record().effort[-1] == 5.0
+        h.rig.run_until = float('inf')
+        h.run(0.05)          # the probe sends nothing more: the rig free-runs after its wait
+        rec = h.record()
+        assert rec.effort[-1] == 0.0
+        assert any('no effort_command' in s.message for d in rec.diagnostics for s in d.status)
+
+
+@pytest.mark.parametrize('args, text', [
+    (['-p', 'backend:=warp_drive'], 'not one of: sim'),
+    (['-p', 'friction.coulomb:=12.0'], 'friction.static'),
+    (['-p', 'rate_hz:=1000'], 'rate_hz'),
+])
+def test_bad_start_configuration_exits_with_reason(args, text):
+    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.nodes.rig_node', '--ros-args', *args],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert text in p.stderr and 'Traceback' not in p.stderr
