@@ -80,7 +80,7 @@ class Harness:
 
     def __init__(self, rig: dict[str, Any] | None = None,
                  nodes: list[Callable[..., Node]] | None = None,
-                 executor: str = 'single', timeout: float = 60.0):
+                 executor: str = 'events', timeout: float = 60.0):
         self.context = Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.timeout = timeout

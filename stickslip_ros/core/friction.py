@@ -102,9 +102,3 @@ def lugre_rate(p: FrictionParams, v, z, x=0.0, xp=ARRAY):
     """LuGre bristle rate dz/dt in m/s: v - sigma0 |v| z / g(v) (deflection z in m)."""
     return v - p.sigma0 * abs(v) * z / level(p, v, x, xp)
 
-
-def slope(p: FrictionParams, v, x=0.0):
-    """Local slope dF/dv of the friction-velocity map at v != 0, in N s/m (central difference)."""
-    v = np.asarray(v, dtype=float)
-    h = np.maximum(np.abs(v) * 1e-6, 1e-12)
-    return (steady_state(p, v + h, x) - steady_state(p, v - h, x)) / (2.0 * h)

@@ -29,22 +29,26 @@ class StickSlipStats:
 
 
 def stick_slip_stats(t, x, v, drive_speed: float, stick_ratio: float = 0.1, slip_ratio: float = 1.0,
-                     min_samples: int = 3) -> StickSlipStats:
+                     min_samples: int = 3, slip_speed: float | None = None,
+                     stick_speed: float | None = None) -> StickSlipStats:
     """Cycle statistics of a record at drive speed ``drive_speed`` (m/s).
 
     A stick is a stretch with |v| < stick_ratio * drive_speed (at least
     min_samples long); a break-away is the first rise above slip_ratio *
     drive_speed after a stick (the hysteresis keeps speed-estimate noise from
-    counting as cycles). A cycle runs from one break-away to the next; its
+    counting as cycles); ``slip_speed`` and ``stick_speed`` (m/s) set the two
+    levels directly, for
+    measured speeds whose noise exceeds a slow drive speed. A cycle runs from one break-away to the next; its
     jump is the carriage travel over it, so the mean is immune to transducer
     quantisation.
     """
     t, x, v = (np.asarray(a, dtype=float) for a in (t, x, v))
     vd = abs(drive_speed)
-    phases = stick_phases(v, stick_ratio * vd, min_samples)
+    phases = stick_phases(v, stick_ratio * vd if stick_speed is None else stick_speed, min_samples)
+    slip = slip_ratio * vd if slip_speed is None else slip_speed
     breaks = []
     for _, end in phases:
-        above = np.flatnonzero(v[end:] > slip_ratio * vd)
+        above = np.flatnonzero(v[end:] > slip)
         if above.size and (not breaks or end + above[0] > breaks[-1]):
             breaks.append(end + int(above[0]))
     breaks = np.array(breaks, dtype=int)

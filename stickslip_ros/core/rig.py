@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from . import theory
-from .friction import FrictionParams, slope
+from .friction import FrictionParams
 from .plant import ACTUATORS, BeltParams, CarriageParams, DriveParams, Mechanics, Plant
 from .params import check, nested, param, with_changes
 from .safety import ActuatorGuard, LimitParams
@@ -69,7 +69,7 @@ class OperatingPoint:
 
     velocity: float     # drive speed v, m/s
     delta_f: float      # Fo - F, N (break-away minus kinetic level)
-    c2: float           # minus the local slope of the friction curve at v, N s/m
+    c2: float           # slope of the falling kinetic friction, N s/m (minus the viscous term)
     alpha: float        # (c1 - c2) / (2 sqrt(k m))
     a: float            # A = dF / (v sqrt(k m))
     critical_velocity: float  # exact v_c, m/s
@@ -79,15 +79,17 @@ class OperatingPoint:
 def operating_point(cfg: RigConfig, velocity: float) -> OperatingPoint:
     """Map the rig's parameters to eq. (1) at drive speed ``velocity`` (m/s).
 
-    Fo is the static friction Fs, F the kinetic level Fc at the nominal
-    load; c2 is minus the local slope of the friction-velocity curve at v (the
-    viscous term counts as negative c2). Exact for the Coulomb model, the
-    linearisation of the paper's theory for Stribeck and LuGre.
+    The paper's stiction model: Fo is the static friction Fs, F the kinetic
+    level Fc (both scaled by the normal load), and the kinetic friction
+    ``F - c2 x'`` has c2 = -sigma2 (viscous friction rises with speed). Exact
+    for the Coulomb model; for Stribeck and LuGre it reads the Stribeck drop
+    as the paper's sudden drop, which holds while vs is well below the slip
+    speeds (about dF / sqrt(k m)).
     """
     f, k, m = cfg.friction, cfg.belt.stiffness, cfg.carriage.mass
     s = f.normal_force / f.normal_force_nominal
     delta_f = s * (f.static - f.coulomb)
-    c2 = -float(slope(f, velocity))
+    c2 = -f.viscous
     al = theory.alpha(cfg.belt.damping, c2, k, m)
     a = theory.a_number(delta_f, velocity, k, m)
     vc = theory.critical_velocity(delta_f, al, k, m, exact=True)

@@ -1,0 +1,26 @@
+# Two commands on a fresh machine; each makes its own virtual environment first.
+#   make demo   the main job on the simulated rig
+#   make test   the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+
+.PHONY: venv demo test clean
+
+$(BIN)/rig_node: requirements.txt setup.py package.xml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -r requirements.txt
+	$(BIN)/pip install --quiet --no-deps -e .
+	touch $@
+
+venv: $(BIN)/rig_node
+
+demo: venv
+	$(BIN)/python -m stickslip_ros.tools.rig_preview
+
+test: venv
+	$(BIN)/python -m pytest -q test
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info
