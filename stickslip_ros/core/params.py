@@ -7,7 +7,6 @@ Nested dataclasses flatten to dotted names (``friction.coulomb``).
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any, Iterator
 
@@ -98,10 +97,3 @@ def with_changes(obj: Any, changes: dict[str, Any]) -> Any:
         direct[head] = with_changes(getattr(obj, head), sub)
     return dataclasses.replace(obj, **direct)
 
-
-def as_float(value: Any) -> float:
-    """A finite float or ValueError (for values that arrive from outside)."""
-    out = float(value)
-    if not math.isfinite(out):
-        raise ValueError(f'{value!r} is not finite')
-    return out
