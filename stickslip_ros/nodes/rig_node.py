@@ -64,6 +64,7 @@ class RigNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.samples = 0
         self.next_diag = 0.0
+        self.last_conditions: dict = {}
         self.awaiting = False
         self.waited_since = 0.0
         self.free_run = False
@@ -176,15 +177,14 @@ class RigNode(Node):
         self.joint_pub.publish(js)
         self.accel_pub.publish(Float64(data=s.acceleration))
         self.friction_pub.publish(Float64(data=s.friction))
-        if s.t >= self.next_diag or self.rig.guard.conditions:
-            self._publish_diagnostics()
+        self._publish_diagnostics()
 
     def _publish_diagnostics(self, force: bool = False) -> None:
         t = self.now()
-        if not force and t < self.next_diag and not self._changed():
+        cond = self.rig.guard.conditions
+        if not force and t < self.next_diag and cond == self.last_conditions:
             return
         self.next_diag = t + DIAGNOSTICS_PERIOD
-        cond = self.rig.guard.conditions
         level = max((lv for lv, _ in cond.values()), default=OK)
         msg = '; '.join(m for _, m in cond.values()) or 'ok'
         st = self.rig.plant.state
@@ -197,10 +197,7 @@ class RigNode(Node):
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = stamp(t) if self.lockstep else self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
-        self._last_conditions = dict(cond)
-
-    def _changed(self) -> bool:
-        return self.rig.guard.conditions != getattr(self, '_last_conditions', {})
+        self.last_conditions = dict(cond)
 
 
 def main(args=None) -> int:
