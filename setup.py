@@ -26,6 +26,7 @@ setup(
     entry_points={
         'console_scripts': [
             'rig_node = stickslip_ros.nodes.rig_node:main',
+            'controller_node = stickslip_ros.nodes.controller_node:main',
         ],
     },
 )

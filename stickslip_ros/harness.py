@@ -5,9 +5,14 @@
         h.run(3.0)                 # 3 s of simulated time, deterministic
         rec = h.record()           # what came through the topics, as numpy arrays
 
+    with Harness(rig={'drive.mode': 'force'}, controller={'mode': 'smc'}) as h:
+        h.reference(0.001)         # a 1 mm step
+        h.run(1.0)
+        h.set_parameters('controller', {'mode': 'pid_ff'})   # as ``ros2 param set`` would
+
 The rig runs with ``lockstep: true`` and publishes ``/clock``; every other
-node gets ``use_sim_time``. A probe node subscribes to the rig's topics and
-publishes the user's inputs. Used by the tests, the demo and the benchmarks.
+node gets ``use_sim_time``. A probe node subscribes to the rig's and the
+controller's topics and publishes the user's inputs. Used by the tests, the demo and the benchmarks.
 """
 from __future__ import annotations
 
@@ -22,10 +27,12 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from .nodes.controller_node import ControllerNode
 from .nodes.rig_node import RigNode
 
 PROBE_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
@@ -49,6 +56,10 @@ class Record:
     acceleration: np.ndarray
     friction: np.ndarray
     diagnostics: list        # DiagnosticArray messages
+    command: np.ndarray      # effort_command, N (one per answered sample)
+    tracking_error: np.ndarray   # m
+    desired: np.ndarray      # reference_state position, m
+    friction_compensation: np.ndarray   # N
 
 
 class Probe(Node):
@@ -61,11 +72,22 @@ class Probe(Node):
         self.accel: list[float] = []
         self.friction: list[float] = []
         self.diagnostics: list[DiagnosticArray] = []
+        self.commands: list[float] = []
+        self.errors: list[float] = []
+        self.desired: list[float] = []
+        self.compensation: list[float] = []
         self.create_subscription(JointState, 'joint_states', self.joints.append, PROBE_QOS)
         self.create_subscription(Float64, 'acceleration', lambda m: self.accel.append(m.data), PROBE_QOS)
         self.create_subscription(Float64, 'friction_force', lambda m: self.friction.append(m.data), PROBE_QOS)
         self.create_subscription(DiagnosticArray, 'diagnostics', self.diagnostics.append, PROBE_QOS)
+        self.create_subscription(Float64, 'effort_command', lambda m: self.commands.append(m.data), PROBE_QOS)
+        self.create_subscription(Float64, 'tracking_error', lambda m: self.errors.append(m.data), PROBE_QOS)
+        self.create_subscription(JointState, 'reference_state', lambda m: self.desired.append(m.position[0]),
+                                 PROBE_QOS)
+        self.create_subscription(Float64, 'friction_compensation', lambda m: self.compensation.append(m.data),
+                                 PROBE_QOS)
         self.drive_pub = self.create_publisher(Float64, 'drive_velocity', PROBE_QOS)
+        self.reference_pub = self.create_publisher(Float64, 'reference', PROBE_QOS)
         self._effort_pub = None
 
     def effort_pub(self):
@@ -80,7 +102,11 @@ class Harness:
 
     def __init__(self, rig: dict[str, Any] | None = None,
                  nodes: list[Callable[..., Node]] | None = None,
-                 executor: str = 'events', timeout: float = 60.0):
+                 executor: str = 'events', timeout: float = 60.0,
+                 controller: dict[str, Any] | None = None):
+        """``rig``: rig_node parameters; ``controller``: start a controller_node with these
+        parameters (``{}`` for its defaults); ``nodes``: further node factories, called with
+        ``context`` and ``parameter_overrides``."""
         self.context = Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.timeout = timeout
@@ -88,6 +114,11 @@ class Harness:
                            parameter_overrides=overrides({**(rig or {}), 'lockstep': True}))
         self.probe = Probe(self.context)
         self.nodes: list[Node] = []
+        self.controller: ControllerNode | None = None
+        if controller is not None:
+            self.controller = ControllerNode(context=self.context, parameter_overrides=overrides(
+                {**controller, 'use_sim_time': True}))
+            self.nodes.append(self.controller)
         for make in nodes or []:
             self.nodes.append(make(context=self.context,
                                    parameter_overrides=[Parameter('use_sim_time', value=True)]))
@@ -105,6 +136,26 @@ class Harness:
     def effort(self, u: float) -> None:
         """Publish one effort_command (N) from the probe."""
         self.probe.effort_pub().publish(Float64(data=float(u)))
+
+    def reference(self, x: float) -> None:
+        """Publish a target position (m) on ``reference``; with a controller, wait until it has it."""
+        self.probe.reference_pub.publish(Float64(data=float(x)))
+        if self.controller is not None:
+            if not self.started:
+                self._wait_for_graph()
+                self.started = True
+            self._settle(lambda: self.controller.reference == float(x) or not np.isfinite(x))
+
+    def set_parameters(self, node: str, values: dict[str, Any]) -> list:
+        """Set parameters of ``node`` through its parameter services, as ``ros2 param set`` does.
+
+        Returns the SetParametersResult of each (``successful``, ``reason``).
+        """
+        client = AsyncParameterClient(self.probe, node)
+        self._settle(lambda: client.services_are_ready())
+        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        self._settle(future.done)
+        return list(future.result().results)
 
     # --- running --------------------------------------------------------------------------
     @property
@@ -125,8 +176,9 @@ class Harness:
             if time.monotonic() > deadline:
                 raise TimeoutError(f'harness: sim time stuck at {self.time:.4f} s')
         n = self.rig.samples
+        answered = self.controller.steps if self.controller is not None else 0
         self._settle(lambda: len(self.probe.joints) >= n and len(self.probe.accel) >= n
-                     and len(self.probe.friction) >= n)
+                     and len(self.probe.friction) >= n and len(self.probe.errors) >= answered)
 
     def _settle(self, done: Callable[[], bool]) -> None:
         deadline = time.monotonic() + self.timeout
@@ -144,6 +196,9 @@ class Harness:
                 topic = sub.topic_name
                 self._settle(lambda t=topic: self.rig.count_publishers(t) + self.probe.count_publishers(t) == 0
                              or n.count_publishers(t) > 0)
+            for pub in n.publishers:   # and the rig's subscriptions matched with the node's commands
+                if self.rig.count_subscribers(pub.topic_name) > 0:
+                    self._settle(lambda p=pub: p.get_subscription_count() > 0)
 
     # --- results --------------------------------------------------------------------------
     def record(self) -> Record:
@@ -157,7 +212,9 @@ class Harness:
             arr[i, 2:4] = m.velocity
             arr[i, 4:6] = m.effort
         return Record(t, arr[:, 0], arr[:, 2], arr[:, 4], arr[:, 1], arr[:, 3], arr[:, 5],
-                      np.array(self.probe.accel), np.array(self.probe.friction), list(self.probe.diagnostics))
+                      np.array(self.probe.accel), np.array(self.probe.friction), list(self.probe.diagnostics),
+                      np.array(self.probe.commands), np.array(self.probe.errors), np.array(self.probe.desired),
+                      np.array(self.probe.compensation))
 
     def close(self) -> None:
         self.executor.shutdown()

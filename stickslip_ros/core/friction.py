@@ -61,6 +61,11 @@ class FrictionParams:
         return dataclasses.replace(self, **changes).validate()
 
 
+def stiction_drop(p: FrictionParams):
+    """The paper's dF = Fo - F in N: static minus kinetic level at the normal load."""
+    return p.normal_force / p.normal_force_nominal * (p.static - p.coulomb)
+
+
 def scale(p: FrictionParams, x=0.0, xp=ARRAY):
     """Dimensionless friction level factor s(x) at carriage position x (m)."""
     ripple = 1.0 + p.ripple_amplitude * xp.sin(2.0 * math.pi * xp.asarray(x) / p.ripple_period)

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from . import theory
-from .friction import FrictionParams
+from .friction import FrictionParams, stiction_drop
 from .plant import ACTUATORS, BeltParams, CarriageParams, DriveParams, Mechanics, Plant
 from .params import check, nested, param, with_changes
 from .safety import ActuatorGuard, LimitParams
@@ -87,8 +87,7 @@ def operating_point(cfg: RigConfig, velocity: float) -> OperatingPoint:
     speeds (about dF / sqrt(k m)).
     """
     f, k, m = cfg.friction, cfg.belt.stiffness, cfg.carriage.mass
-    s = f.normal_force / f.normal_force_nominal
-    delta_f = s * (f.static - f.coulomb)
+    delta_f = stiction_drop(f)
     c2 = -f.viscous
     al = theory.alpha(cfg.belt.damping, c2, k, m)
     a = theory.a_number(delta_f, velocity, k, m)

@@ -168,6 +168,8 @@ class RigNode(Node):
 
     # --- output -------------------------------------------------------------------------
     def _publish(self, s: Sample, t: TimeMsg) -> None:
+        # acceleration first: a controller stepping on joint_states then has this sample's reading
+        self.accel_pub.publish(Float64(data=s.acceleration))
         js = JointState()
         js.header.stamp = t
         js.name = ['carriage', 'drive']
@@ -175,7 +177,6 @@ class RigNode(Node):
         js.velocity = [s.velocity, s.drive_velocity]
         js.effort = [s.carriage_effort, s.drive_effort]
         self.joint_pub.publish(js)
-        self.accel_pub.publish(Float64(data=s.acceleration))
         self.friction_pub.publish(Float64(data=s.friction))
         self._publish_diagnostics()
 

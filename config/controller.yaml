@@ -1,0 +1,64 @@
+# Default controller for the default rig (config/rig.yaml): carriage 5 kg, 5 um transducer,
+# 1 kHz. Every value here is the code's default (test_config checks it); each line's comment
+# gives the unit and meaning, `ros2 param describe /controller <name>` the range.
+# Tuning: the PID family is a 28 Hz, zeta 0.87 loop on the 5 kg carriage (kp = m w^2,
+# kd = 2 zeta m w), integral corner ki/kp = 10 rad/s; smc rejects friction up to 20 N.
+# Doubles are written as floats on purpose.
+controller:
+  ros__parameters:
+    mode: smc    # control law
+    rate_hz: 1000.0    # sample rate the discrete laws are designed for (the rig rate) [Hz]
+    effort_limit: 50.0    # largest force commanded [N]
+    mass: 5.0    # moved mass m of the model (inertia feed-forward, smc, active damping) [kg]
+    measurement_timeout: 0.1    # zero force when no joint_states came for this long [s]
+    belt_compensation: true    # cancel the measured belt pull on the carriage in pid_ff and smc (actuator on the carriage; off when the actuator drives the belt)
+    bumpless_time: 0.05    # time constant that fades out the force step of a mode switch [s]
+    gains:
+      kp: 150000.0    # proportional gain [N/m]
+      ki: 1500000.0    # integral gain [N/(m s)]
+      kd: 1500.0    # derivative gain, on the measured speed [N s/m]
+      derivative_cutoff: 150.0    # cutoff of the first-order filter on the measured speed [Hz]
+      deadband: 5.0e-06    # position errors up to this are not integrated (one transducer count stops integral hunting against stiction); 0 turns it off [m]
+      deadband_release: 0.1    # time constant at which the integral decays inside the deadband (its stored force only makes the carriage creep); 0 keeps it [s]
+    feedforward:
+      smooth_velocity: 5.0e-05    # speed scale of the tanh that replaces sign(v) in the friction feed-forward [m/s]
+      friction_gain: 1.0    # share of the modelled friction fed forward
+      inertia_gain: 1.0    # share of mass times desired acceleration fed forward
+    trajectory:
+      max_velocity: 0.05    # largest desired speed of a move [m/s]
+      max_acceleration: 0.5    # largest desired acceleration of a move [m/s^2]
+    friction:
+      model: lugre    # friction model
+      coulomb: 8.0    # kinetic (Coulomb) friction Fc [N]
+      static: 10.0    # static friction (break-away) Fs [N]
+      stribeck_velocity: 0.0002    # Stribeck velocity vs [m/s]
+      stribeck_exponent: 2.0    # Stribeck exponent delta
+      viscous: 3.0    # viscous friction sigma2 [N s/m]
+      sigma0: 30000000.0    # LuGre bristle stiffness sigma0 [N/m]
+      sigma1: 2500.0    # LuGre bristle damping sigma1 [N s/m]
+      ripple_amplitude: 0.0    # relative friction variation along the travel (0.1 = +-10%)
+      ripple_period: 0.01    # period of the friction ripple along the travel [m]
+      normal_force: 50.0    # normal load on the contact N [N]
+      normal_force_nominal: 50.0    # normal load N0 at which coulomb and static are given [N]
+    belt:
+      stiffness: 20000.0    # belt stiffness k [N/m]
+      damping: 60.0    # belt damping c1 [N s/m]
+    smc:
+      surface_bandwidth: 60.0    # lambda: the sliding surface s = de/dt + lambda e [1/s]
+      reaching_rate: 80.0    # q: linear rate of the discrete reaching law (q T < 1) [1/s]
+      switching_gain: 20.0    # force of the switching term, above the friction it rejects [N]
+      boundary_layer: 0.002    # phi: width of the boundary layer on s [m/s]
+      use_model: true    # add the nominal-model equivalent control m (a_des + lambda de/dt)
+    adaptive:
+      taps: 4    # FIR length per reference channel
+      step_size: 0.02    # NLMS step size mu (0 < mu < 2)
+      leakage: 1.0e-05    # coefficient leakage rho per sample
+      coefficient_limit: 50.0    # bound on each FIR coefficient [N]
+      regularization: 1.0e-14    # delta: keeps the NLMS step finite at rest [m^2/N^2]
+    active_damping:
+      margin: 0.2    # relative margin of A_c(alpha) over the operating A (covers the Stribeck rise near zero speed that the sudden-drop theory leaves out)
+      gain: 0.0    # fixed added damping c_a; 0 selects the optimum from the theory [N s/m]
+      max_gain: 5000.0    # ceiling of the optimum added damping (slow drive speeds) [N s/m]
+      min_velocity: 1.0e-05    # drive speed floor for the optimum gain [m/s]
+      use_accelerometer: true    # fuse the accelerometer into the carriage speed estimate
+      observer_bandwidth: 50.0    # bandwidth of the carriage speed observer [Hz]

@@ -1,0 +1,291 @@
+"""Closed-loop studies of the controllers on the simulated rig; ``main()`` prints the tables.
+
+- point-to-point moves from 10 um to 20 mm in both directions, through the
+  topics in the harness: final error, settling, hunting, per mode;
+- the same settings on a population of machines with +-30 % spread (the
+  batched core simulation, which gives the harness's trajectories exactly);
+- the optimum active damping at half the critical speed against the least
+  gain found by bisection in simulation;
+- slow tracking over the paper's stick-slip range, 0.18 to 180 mm/min.
+
+Errors are measured on the 5 um transducer reading (what a lab sees), in
+counts; targets lie on whole counts. ``python -m stickslip_ros.tools.control_study``.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import metrics, theory
+from ..core.active_damping import optimum_gain
+from ..core.closed_loop import simulate
+from ..core.controller import ControllerConfig
+from ..core.friction import stiction_drop
+from ..core.params import with_changes
+from ..core.rig import RigConfig, operating_point
+
+COUNT = 5e-6          # m, one transducer count of the default rig
+HOLD = 1.5            # s after a move's profile ends, of which the last 1 s is judged
+PID_BASELINE = {'mode': 'pid', 'gains.deadband': 0.0}   # as a ros2_control pid_controller user has it
+
+# The rig configurations of the positioning studies. The drive is a free mass on the belt
+# (force mode) in both, so the carriage can travel 20 mm; the actuator either pushes the
+# carriage directly or drives the belt through the motor (the two-mass servo).
+RIGS = {
+    'carriage': {'drive.mode': 'force', 'actuator': 'carriage'},
+    'belt drive': {'drive.mode': 'force', 'actuator': 'drive'},
+}
+# Controller settings per rig: the same gains for every mode. The free drive mass leaves no
+# steady belt pull to cancel; through the belt the moved mass includes the drive and the loop
+# must stay below the belt resonance (25 Hz).
+SETTINGS = {
+    'carriage': {'belt_compensation': False},
+    'belt drive': {'mass': 6.0, 'belt_compensation': False, 'gains.kp': 1.0e4, 'gains.kd': 340.0, 'gains.ki': 5.0e4,
+                   'smc.surface_bandwidth': 10.0, 'smc.reaching_rate': 10.0, 'smc.boundary_layer': 5e-3},
+}
+MODES = {'pid (baseline)': PID_BASELINE, 'pid + deadband': {'mode': 'pid'}, 'pid_ff': {'mode': 'pid_ff'},
+         'adaptive_ff': {'mode': 'adaptive_ff'}, 'smc': {'mode': 'smc'}}
+
+
+def moves(n: int = 20, smallest: float = 1e-5, largest: float = 2e-2) -> np.ndarray:
+    """Signed move lengths (m), log-spaced, alternating in direction, on whole counts."""
+    size = np.round(np.geomspace(smallest, largest, n) / COUNT) * COUNT
+    return size * np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+
+
+def move_duration(step: float, ctrl: ControllerConfig) -> float:
+    """Length (s) of the profile of a move of ``step`` m, plus the hold."""
+    v, a = ctrl.trajectory.max_velocity, ctrl.trajectory.max_acceleration
+    d = abs(step)
+    t = 2.0 * np.sqrt(d / a) if d < v * v / a else d / v + v / a
+    return float(t) + HOLD
+
+
+@dataclass(frozen=True)
+class MoveResult:
+    """One point-to-point move judged on the transducer reading."""
+
+    step: float          # m
+    final: float         # error at the end, counts
+    settle: float        # s from the move's start until the reading stays within 1 count (inf: never)
+    worst: float         # largest |error| over the last 1 s, counts
+    hunting: float       # peak-to-peak error over the last 1 s, counts
+
+    @property
+    def ok(self) -> bool:
+        return self.worst <= 1.0 + 1e-6
+
+
+def judge(t, position, starts, targets, ends) -> list[MoveResult]:
+    """Results of moves starting at ``starts`` (s) to ``targets`` (m), judged until ``ends`` (s)."""
+    out = []
+    for t0, x, t1 in zip(starts, targets, ends):
+        w = (t > t0) & (t <= t1)
+        e = (x - position[w]) / COUNT
+        tw = t[w]
+        bad = np.flatnonzero(np.abs(e) > 1.0 + 1e-6)
+        settle = 0.0 if not bad.size else (np.inf if bad[-1] == e.size - 1 else tw[bad[-1] + 1] - t0)
+        last = e[tw > t1 - 1.0]
+        out.append(MoveResult(0.0, float(e[-1]), float(settle), float(np.abs(last).max()),
+                              float(last.max() - last.min())))
+    return out
+
+
+def point_to_point(mode: dict, rig: str = 'carriage', steps=None) -> list[MoveResult]:
+    """The moves through the topics: rig_node (lockstep) and controller_node in the harness."""
+    from ..harness import Harness   # ROS only here: the rest of the module is core
+    steps = moves() if steps is None else steps
+    params = {**SETTINGS[rig], **mode}
+    ctrl = ControllerConfig().with_changes(params)
+    starts, targets, ends = [], [], []
+    with Harness(rig=RIGS[rig], controller=params) as h:
+        h.run(0.05)
+        x = 0.0
+        for d in steps:
+            x = round((x + d) / COUNT) * COUNT
+            starts.append(h.time)
+            targets.append(x)
+            h.reference(x)
+            h.run(move_duration(d, ctrl))
+            ends.append(h.time)
+        rec = h.record()
+    res = judge(rec.t, rec.position, starts, targets, ends)
+    return [dataclasses.replace(r, step=float(d)) for r, d in zip(res, steps)]
+
+
+def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | None = None) -> RigConfig:
+    """``n`` machines, each of mass, Fc, Fs, vs, sigma0 and k drawn uniformly within +-spread.
+
+    Fs is kept at or above Fc (a contact never breaks away below its kinetic friction).
+    """
+    base = base or RigConfig()
+    rng = np.random.default_rng(seed)
+
+    def draw(v):
+        return v * rng.uniform(1.0 - spread, 1.0 + spread, n)
+    f = base.friction
+    fc, fs = draw(f.coulomb), draw(f.static)
+    return with_changes(base, {'carriage.mass': draw(base.carriage.mass), 'friction.coulomb': fc,
+                               'friction.static': np.maximum(fs, fc),
+                               'friction.stribeck_velocity': draw(f.stribeck_velocity),
+                               'friction.sigma0': draw(f.sigma0), 'belt.stiffness': draw(base.belt.stiffness)})
+
+
+def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0):
+    """Per machine: (all moves within 1 count?, largest last-second |error| in counts)."""
+    steps = moves(8) if steps is None else steps
+    params = {**SETTINGS[rig], **mode}
+    ctrl = ControllerConfig().with_changes(params)
+    cfg = population(machines, seed=seed, base=RigConfig().with_changes(RIGS[rig]))
+    refs, t, x, ends = [], 0.05, 0.0, []
+    for d in steps:
+        x = round((x + d) / COUNT) * COUNT
+        refs.append((t, x))
+        t += move_duration(d, ctrl)
+        ends.append(t)
+    run = simulate(cfg, ctrl, t + 1e-9, refs)
+    worst = np.zeros(machines)
+    for (t0, xt), t1 in zip(refs, ends):
+        w = (run.t > t1 - 1.0) & (run.t <= t1)
+        worst = np.maximum(worst, np.abs(xt - run.position[w]).max(axis=0) / COUNT)
+    return worst <= 1.0 + 1e-6, worst
+
+
+@dataclass(frozen=True)
+class DampingResult:
+    velocity: float            # drive speed, m/s
+    jump_exact: float          # theory, m
+    jump_uncontrolled: float   # measured without control, m
+    gain_theory: float         # least added damping from the theory (margin 0), N s/m
+    gain_bisection: float      # least gain without sticking found by simulation, N s/m
+    gain_optimum: float        # the controller's gain with its margin, N s/m
+    sticks_after_2s: int       # stick phases after 2 s with the optimum gain
+
+
+def _sticks(cfg: RigConfig, ctrl: ControllerConfig | None, v: float, duration: float) -> tuple[int, object]:
+    """Stick phases of the true carriage speed after 2 s (None: no control), and the run."""
+    run = simulate(cfg, ctrl, duration, drive_velocity=v)
+    late = run.t > 2.0
+    return len(metrics.stick_phases(run.velocity[late], 0.05 * v)), run
+
+
+def active_damping(rig: dict | None = None, fraction: float = 0.5, duration: float = 6.0,
+                   tolerance: float = 0.01) -> DampingResult:
+    """Stick-slip at ``fraction`` of v_c without control, with the optimum gain, and the least gain.
+
+    ``rig``: changes to the default rig (whose drive is a velocity source, actuator on the carriage).
+    """
+    cfg = RigConfig().with_changes(rig or {})
+    op = operating_point(cfg, 1e-3)
+    v = fraction * op.critical_velocity
+    op = operating_point(cfg, v)
+    _, free = _sticks(cfg, None, v, duration)
+    late = free.t > 1.0
+    st = metrics.stick_slip_stats(free.t[late], free.true_position[late], free.velocity[late], v)
+    base = {'mode': 'active_damping', **{k: v for k, v in (rig or {}).items() if k.startswith('friction.')}}
+    ctrl = ControllerConfig().with_changes(base)
+    sticks, _ = _sticks(cfg, ctrl, v, duration)
+    k, m = cfg.belt.stiffness, cfg.carriage.mass
+    g_theory = theory.least_added_damping(stiction_drop(cfg.friction), v, k, m, cfg.belt.damping,
+                                          -cfg.friction.viscous, 0.0, exact=True)
+    lo, hi = 0.0, 2.0 * g_theory
+    while hi - lo > tolerance * g_theory:   # least gain with no stick phase after 2 s
+        mid = 0.5 * (lo + hi)
+        n, _ = _sticks(cfg, ControllerConfig().with_changes({**base, 'active_damping.gain': mid}), v, duration)
+        lo, hi = (mid, hi) if n else (lo, mid)
+    gain = optimum_gain(ctrl.active_damping, ctrl.friction, ctrl.belt, ctrl.mass, v)
+    return DampingResult(v, op.jump, st.jump, g_theory, hi, gain, sticks)
+
+
+def slow_tracking(mode: dict, speed: float, rig: str = 'carriage', duration: float = 3.0):
+    """RMS tracking error (m) and stick phases while following a ramp at ``speed`` (m/s)."""
+    params = {**SETTINGS[rig], **mode, 'trajectory.max_velocity': speed,
+              'trajectory.max_acceleration': max(speed * 20.0, 1e-5)}
+    ctrl = ControllerConfig().with_changes(params)
+    run = simulate(RigConfig().with_changes(RIGS[rig]), ctrl, duration + 0.5, [(0.0, 1.0)])
+    w = run.t > 0.5    # after the start-up transient
+    rms = float(np.sqrt(np.mean((run.desired[w] - run.position[w]) ** 2)))
+    return rms, len(metrics.stick_phases(run.velocity[w], 0.1 * speed, min_samples=5))
+
+
+# --- the tables --------------------------------------------------------------------------
+def _table(title: str, header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    line = lambda cells: '| ' + ' | '.join(c.ljust(w) for c, w in zip(cells, widths)) + ' |'
+    return '\n'.join([f'\n### {title}\n', line(header), '|' + '|'.join('-' * (w + 2) for w in widths) + '|',
+                      *(line(r) for r in rows)])
+
+
+def p2p_table(results: dict) -> str:
+    rows = []
+    for (rig, name), res in results.items():
+        final = np.array([abs(r.final) for r in res])
+        worst = np.array([r.worst for r in res])
+        settle = np.array([r.settle for r in res])
+        hunt = np.array([r.hunting for r in res])
+        ok = sum(r.ok for r in res)
+        rows.append([rig, name, f'{ok}/{len(res)}', f'{final.max():.0f}', f'{worst.max():.0f}',
+                     f'{hunt.max():.0f}', f'{np.median(settle):.3f}' if np.isfinite(np.median(settle)) else 'never'])
+    return _table('Point-to-point moves, 10 um to 20 mm both ways (through the topics)',
+                  ['rig', 'mode', 'within 1 count', 'max final |e| [counts]', 'max |e| last 1 s',
+                   'max hunting p-p [counts]', 'median settle [s]'], rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--machines', type=int, default=100)
+    ap.add_argument('--quick', action='store_true', help='fewer moves and machines (a smoke run)')
+    args = ap.parse_args(argv)
+    steps = moves(6) if args.quick else moves()
+    machines = 10 if args.quick else args.machines
+    t0 = time.monotonic()
+    rig_eq8 = RigConfig()
+    print(f'Default rig: 1 count = {COUNT * 1e6:g} um; eq. (8) worst-case error through the belt '
+          f'2 dF/k = {2 * stiction_drop(rig_eq8.friction) / rig_eq8.belt.stiffness / COUNT:.0f} counts')
+    results = {}
+    for rig in RIGS:
+        for name, mode in MODES.items():
+            results[(rig, name)] = point_to_point(mode, rig, steps)
+            print(f'  p2p {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
+    print(p2p_table(results))
+    rows = []
+    for rig in RIGS:
+        for name, mode in MODES.items():
+            ok, worst = monte_carlo(mode, rig, machines)
+            rows.append([rig, name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
+    print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)',
+                 ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows))
+    rows = []
+    for model in ('lugre', 'coulomb'):
+        d = active_damping({'friction.model': model})
+        rows.append([model, f'{d.velocity * 1e3:.2f}', f'{d.jump_uncontrolled * 1e6:.1f} / {d.jump_exact * 1e6:.1f} '
+                     f'({(d.jump_uncontrolled / d.jump_exact - 1) * 100:+.1f} %)',
+                     f'{d.gain_theory:.1f} ({(d.gain_theory / d.gain_bisection - 1) * 100:+.1f} %)',
+                     f'{d.gain_bisection:.1f}',
+                     f'{d.gain_optimum:.1f} ({(d.gain_optimum / d.gain_bisection - 1) * 100:+.1f} %)',
+                     str(d.sticks_after_2s)])
+    print(_table('Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)',
+                 ['friction', 'v [mm/s]', 'jump without control: measured / exact [um]',
+                  'least gain, theory margin 0 [N s/m]', 'least gain, bisection in sim',
+                  'controller gain, margin 20 %', 'stick phases after 2 s'], rows))
+    speeds_mm_min = [0.18, 1.8, 18.0, 180.0]
+    rows = []
+    for name, mode in MODES.items():
+        cells = [name]
+        for s in speeds_mm_min:
+            rms, sticks = slow_tracking(mode, s / 60e3)
+            cells.append(f'{rms / COUNT:.2f} / {sticks}')
+        rows.append(cells)
+    print(_table('Slow tracking, carriage actuator: RMS error [counts] / stick phases, per speed',
+                 ['mode'] + [f'{s:g} mm/min' for s in speeds_mm_min], rows))
+    print(f'\n({time.monotonic() - t0:.0f} s)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

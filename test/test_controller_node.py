@@ -1,0 +1,132 @@
+"""controller_node through its topics and parameter services, closing the loop with rig_node."""
+import math
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from stickslip_ros.core.closed_loop import simulate
+from stickslip_ros.core.controller import ControllerConfig
+from stickslip_ros.core.rig import RigConfig
+from stickslip_ros.harness import Harness, make_executor
+from stickslip_ros.nodes.controller_node import ControllerNode
+from stickslip_ros.tools import control_study as study
+
+FREE = {'drive.mode': 'force'}
+
+
+@pytest.mark.parametrize('mode', ['smc', 'pid_ff'])
+def test_moves_end_within_one_count_and_stay(mode):
+    res = study.point_to_point({'mode': mode}, 'carriage', study.moves(4))
+    assert all(r.ok for r in res), res                  # |reading - target| <= 1 count over the last 1 s
+    assert all(r.settle < 1.0 for r in res)
+
+
+def test_pid_baseline_hunts_where_the_others_do_not():
+    res = study.point_to_point(study.PID_BASELINE, 'carriage', study.moves(4))
+    assert max(r.worst for r in res) > 1.0              # integral hunting against stiction, measured
+
+
+def test_harness_loop_equals_core_closed_loop():
+    with Harness(rig=FREE, controller={'mode': 'smc'}) as h:
+        h.reference(1e-3)
+        h.run(0.5)
+        rec = h.record()
+    run = simulate(RigConfig().with_changes(FREE), ControllerConfig().with_changes({'mode': 'smc'}), 0.5,
+                   [(0.0, 1e-3)])
+    assert np.array_equal(rec.position, run.position)    # the same trajectory, sample for sample
+    assert np.array_equal(rec.command, run.effort)
+    assert np.allclose(rec.tracking_error, run.desired - run.position)
+
+
+def test_parameter_changes_take_effect_at_once_and_bad_ones_change_nothing():
+    with Harness(rig=FREE, controller={'mode': 'pid_ff'}) as h:
+        h.reference(1e-3)
+        h.run(0.3)
+        c = h.controller.controller
+        assert all(r.successful for r in h.set_parameters('controller', {'gains.kp': 1.0e5, 'gains.kd': 1200.0}))
+        assert c.pid.gains.kp == 1.0e5 and c.pid.gains.kd == 1200.0
+        n = len(h.probe.commands)
+        assert all(r.successful for r in h.set_parameters('controller', {'mode': 'smc'}))
+        h.run(0.01)
+        assert c.mode == 'smc'
+        u = h.probe.commands
+        assert abs(u[n] - u[n - 1]) < 1.0                  # bumpless: no force step at the switch
+        for bad, why in [({'mode': 'bang_bang'}, 'one of'),
+                         ({'smc.reaching_rate': 2000.0}, 'below 1'),       # q T >= 1: unstable reaching law
+                         ({'friction.static': 1.0}, 'friction.static'),      # below coulomb
+                         ({'gains.kp': -1.0}, ''), ({'mass': 5}, ''),        # range; integer for a double
+                         ({'rate_hz': 500.0}, '')]:                         # read-only while running
+            res = h.set_parameters('controller', bad)
+            assert not res[0].successful, bad
+            assert why in res[0].reason
+        cfg = h.controller.params.config
+        assert (cfg.mode, cfg.gains.kp, cfg.friction.static, cfg.mass) == ('smc', 1.0e5, 10.0, 5.0)
+        h.run(0.5)
+        rec = h.record()
+    assert abs(1e-3 - rec.position[-1]) <= 5e-6
+
+
+class Feeder(Node):
+    """Stands in for the rig in real time: publishes joint_states, collects the answers."""
+
+    def __init__(self, context):
+        super().__init__('feeder', context=context)
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub = self.create_publisher(JointState, 'joint_states', qos)
+        self.efforts, self.diags = [], []
+        self.create_subscription(Float64, 'effort_command', lambda m: self.efforts.append(m.data), qos)
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.create_subscription(DiagnosticArray, 'diagnostics', self.diags.append, qos)
+
+    def sample(self, x, v=0.0):
+        js = JointState(name=['carriage', 'drive'], position=[x, 0.0], velocity=[v, 0.0], effort=[0.0, 0.0])
+        js.header.stamp = self.get_clock().now().to_msg()
+        self.pub.publish(js)
+
+
+def test_nonfinite_measurements_and_silence_give_zero_force_and_errors():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        ctrl = ControllerNode(context=ctx)
+        feed = Feeder(ctx)
+        ex = make_executor('events', ctx)
+        ex.add_node(ctrl)
+        ex.add_node(feed)
+
+        def spin_until(cond, limit=5.0):
+            end = time.monotonic() + limit
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert cond()
+        spin_until(lambda: feed.pub.get_subscription_count() > 0 and ctrl.effort_pub.get_subscription_count() > 0)
+        feed.sample(0.0)
+        spin_until(lambda: len(feed.efforts) >= 1)
+        ctrl.controller.set_reference(1e-3)
+        for x, v in [(math.nan, 0.0), (0.0, math.nan), (math.inf, math.nan)]:
+            n = len(feed.efforts)
+            feed.sample(x, v)
+            spin_until(lambda: len(feed.efforts) > n)
+            assert math.isfinite(feed.efforts[-1])
+            if not math.isfinite(x):
+                assert feed.efforts[-1] == 0.0
+        spin_until(lambda: any(s.level == b'\x02' and 'non-finite carriage position' in s.message
+                               for d in feed.diags for s in d.status))
+        n = len(feed.efforts)                                   # now silence: the watchdog
+        spin_until(lambda: ctrl.timed_out, limit=2.0)
+        spin_until(lambda: len(feed.efforts) > n)
+        assert feed.efforts[-1] == 0.0
+        spin_until(lambda: any(s.level == b'\x02' and 'no joint_states' in s.message
+                               for d in feed.diags for s in d.status))
+        ex.shutdown()
+        ctrl.destroy_node()
+        feed.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -1,0 +1,167 @@
+"""The core controllers on plants whose answer is known, without ROS."""
+import math
+
+import numpy as np
+import pytest
+
+from stickslip_ros.core import theory
+from stickslip_ros.core.active_damping import ActiveDampingParams, optimum_gain
+from stickslip_ros.core.closed_loop import simulate
+from stickslip_ros.core.controller import Controller, ControllerConfig
+from stickslip_ros.core.friction import FrictionParams, stiction_drop
+from stickslip_ros.core.measurement import Measurement
+from stickslip_ros.core.metrics import stick_phases
+from stickslip_ros.core.params import with_changes
+from stickslip_ros.core.pid import PID, PIDGains
+from stickslip_ros.core.plant import BeltParams
+from stickslip_ros.core.rig import RigConfig, operating_point
+from stickslip_ros.core.sliding_mode import SlidingMode, SlidingModeParams
+from stickslip_ros.core.trajectory import Desired, TrajectoryLimits, Trapezoid
+
+COUNT = 5e-6
+FREE = {'drive.mode': 'force'}          # the drive a free mass: no anchored belt
+IDEAL = {'sensor.position_noise': 0.0, 'sensor.acceleration_noise': 0.0, 'sensor.position_resolution': 0.0}
+
+
+def test_trapezoid_respects_limits_and_lands_exactly():
+    lim = TrajectoryLimits(max_velocity=0.05, max_acceleration=0.5)
+    tr = Trapezoid(lim, 1e-3)
+    tr.plan(0.02)
+    states = [tr.step() for _ in range(700)]
+    x = np.array([s.position for s in states])
+    v = np.array([s.velocity for s in states])
+    assert x[-1] == 0.02 and v[-1] == 0.0                        # exactly at rest on target
+    assert np.abs(v).max() <= 0.05 + 1e-12 and np.all(np.diff(x) >= 0)
+    assert np.abs(np.diff(v) / 1e-3).max() <= 0.5 + 1e-9
+    assert tr.end == pytest.approx(0.02 / 0.05 + 0.05 / 0.5)      # cruise + one ramp time
+    short = Trapezoid(lim, 1e-3)
+    short.plan(1e-4)                                              # triangular: 2 sqrt(d / a)
+    assert short.end == pytest.approx(2 * math.sqrt(1e-4 / 0.5))
+
+
+def test_trapezoid_replans_continuously_from_the_motion():
+    tr = Trapezoid(TrajectoryLimits(0.05, 0.5), 1e-3)
+    tr.plan(0.02)
+    for _ in range(100):
+        before = tr.step()
+    tr.plan(-0.01)                                                # reverse while moving
+    after = tr.step()
+    assert abs(after.velocity - before.velocity) <= 0.5e-3 + 1e-12
+    assert abs(after.position - before.position - before.velocity * 1e-3) < 1e-6
+    for _ in range(2000):
+        last = tr.step()
+    assert last.position == -0.01 and last.velocity == 0.0
+
+
+def mass_loop(law, mass=5.0, force=0.0, steps=3000, dt=1e-3, target=1e-3):
+    """A frictionless mass under ``law`` plus a constant disturbance ``force`` (N); exact ZOH."""
+    x = v = 0.0
+    des = Desired(target)
+    for _ in range(steps):
+        u = float(law(des, Measurement(x, v)))
+        a = (u + force) / mass
+        x, v = x + v * dt + 0.5 * a * dt * dt, v + a * dt
+    return x, v
+
+
+def test_pid_removes_a_constant_disturbance_and_clamps():
+    pid = PID(PIDGains(deadband=0.0), 1e-3, 50.0)
+    x, v = mass_loop(pid.step, force=-7.0)
+    assert abs(x - 1e-3) < 1e-8 and abs(v) < 1e-6               # integral action: no offset
+    assert pid.integral == pytest.approx(7.0, rel=1e-3)           # it holds exactly the disturbance
+    big = PID(PIDGains(deadband=0.0), 1e-3, 5.0)
+    u = big.step(Desired(1.0), Measurement(0.0, 0.0))
+    assert u == 5.0 and big.integral == 0.0                       # saturated: no windup
+
+
+def test_pid_deadband_freezes_then_releases_the_integral():
+    pid = PID(PIDGains(deadband=COUNT, deadband_release=0.1), 1e-3, 50.0)
+    pid.integral = 3.0
+    for _ in range(100):                                          # 0.1 s inside the band
+        pid.step(Desired(COUNT), Measurement(0.0, 0.0))
+    assert pid.integral == pytest.approx(3.0 * math.exp(-1.0), rel=1e-6)
+
+
+def test_smc_steady_error_matches_its_boundary_layer_law():
+    p = SlidingModeParams(boundary_layer=5e-3)   # velocity gain m (lambda + q) + eta/phi: 2 m / T or less
+    m, d = 5.0, 3.0
+    smc = SlidingMode(p, m, 50.0)
+    x, v = mass_loop(smc.step, mass=m, force=-d)
+    # at rest inside the boundary layer: d = (m q + eta / phi) lambda e
+    e = d / (p.surface_bandwidth * (m * p.reaching_rate + p.switching_gain / p.boundary_layer))
+    assert 1e-3 - x == pytest.approx(e, rel=0.01)
+
+
+def test_friction_feedforward_is_the_model_at_the_desired_motion():
+    cfg = ControllerConfig().with_changes({'mode': 'pid_ff', 'belt_compensation': False})
+    c = Controller(cfg)
+    c.set_reference(0.02)
+    for _ in range(200):                                          # into the cruise at 50 mm/s
+        out = c.step(Measurement(c.trajectory.current.position, c.trajectory.current.velocity))
+    f = cfg.friction
+    expected = f.coulomb + (f.static - f.coulomb) * math.exp(-(0.05 / f.stribeck_velocity) ** 2) + f.viscous * 0.05
+    assert out.friction_compensation == pytest.approx(expected, rel=1e-9)
+
+
+def test_feedforward_cuts_the_tracking_error_on_a_friction_rig():
+    rig = RigConfig().with_changes({**FREE, **IDEAL})
+    errs = {}
+    for mode in ('pid', 'pid_ff'):
+        ctrl = ControllerConfig().with_changes({'mode': mode, 'belt_compensation': False})
+        run = simulate(rig, ctrl, 0.5, [(0.0, 0.02)])
+        moving = run.t < 0.4
+        errs[mode] = np.sqrt(np.mean((run.desired - run.true_position)[moving] ** 2))
+    assert errs['pid_ff'] < 0.6 * errs['pid']
+
+
+def test_adaptive_ff_learns_the_feedforward_of_a_frictionless_mass():
+    rig = RigConfig().with_changes({**FREE, **IDEAL, 'friction.model': 'coulomb', 'friction.coulomb': 0.0,
+                                    'friction.static': 0.0, 'friction.viscous': 0.0})
+    refs = [(0.6 * i, 0.01 * (i % 2 == 0)) for i in range(12)]
+    rms = {}
+    for mode in ('pid', 'adaptive_ff'):
+        run = simulate(rig, ControllerConfig().with_changes({'mode': mode, 'belt_compensation': False}), 7.2, refs)
+        e = run.desired - run.true_position
+        rms[mode] = [np.sqrt(np.mean(e[(run.t > a) & (run.t < a + 1.2)] ** 2)) for a in (0.0, 6.0)]
+    assert rms['adaptive_ff'][1] < 0.5 * rms['adaptive_ff'][0]    # it learns over the repeats
+    assert rms['adaptive_ff'][1] < 0.2 * rms['pid'][1]            # to well below the PID alone
+
+
+def test_active_damping_gain_is_the_theory_least_gain():
+    p, f, b = ActiveDampingParams(margin=0.0), FrictionParams(), BeltParams()
+    v = 2e-3
+    expected = theory.least_added_damping(stiction_drop(f), v, b.stiffness, 5.0, b.damping, -f.viscous, 0.0)
+    assert optimum_gain(p, f, b, 5.0, v) == pytest.approx(expected)
+    assert optimum_gain(p, f, b, 5.0, 1.0) == 0.0                 # above v_c: nothing to add
+
+
+def test_active_damping_ends_stick_slip_on_the_stiction_rig():
+    rig = RigConfig().with_changes({'friction.model': 'coulomb'})
+    v = 0.5 * operating_point(rig, 1e-3).critical_velocity
+    sticks = {}
+    for name, ctrl in (('off', None), ('on', ControllerConfig().with_changes(
+            {'mode': 'active_damping', 'friction.model': 'coulomb'}))):
+        run = simulate(rig, ctrl, 4.0, drive_velocity=v)
+        sticks[name] = len(stick_phases(run.velocity[run.t > 2.0], 0.05 * v))
+    assert sticks['off'] >= 3 and sticks['on'] == 0
+
+
+def test_mode_switch_is_bumpless():
+    c = Controller(ControllerConfig().with_changes({'mode': 'pid_ff'}))
+    meas = Measurement(0.0, 0.0)
+    c.set_reference(1e-3)
+    for _ in range(60):
+        before = float(c.step(meas).effort)
+    c.configure(c.cfg.with_changes({'mode': 'smc'}))
+    after = float(c.step(meas).effort)
+    assert abs(after - before) < 0.05 * abs(before)
+
+
+def test_batch_of_machines_equals_each_machine_alone():
+    masses = np.array([4.0, 6.0])
+    ctrl = ControllerConfig().with_changes({'mode': 'pid_ff', 'belt_compensation': False})
+    rig = RigConfig().with_changes({**FREE, **IDEAL})
+    batch = simulate(with_changes(rig, {'carriage.mass': masses}), ctrl, 0.3, [(0.0, 1e-3)])
+    for i, m in enumerate(masses):
+        alone = simulate(rig.with_changes({'carriage.mass': float(m)}), ctrl, 0.3, [(0.0, 1e-3)])
+        np.testing.assert_allclose(batch.true_position[:, i], alone.true_position, rtol=0, atol=1e-9)
