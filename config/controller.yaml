@@ -1,9 +1,9 @@
 # Default controller for the default rig (config/rig.yaml): carriage 5 kg, 5 um transducer,
-# 1 kHz. Every value here is the code's default (test_config checks it); each line's comment
-# gives the unit and meaning, `ros2 param describe /controller <name>` the range.
+# 1 kHz. Every value here is the code's default (test_config checks it); each comment gives
+# the meaning and unit, `ros2 param describe /controller <name>` the range.
 # Tuning: the PID family is a 28 Hz, zeta 0.87 loop on the 5 kg carriage (kp = m w^2,
-# kd = 2 zeta m w), integral corner ki/kp = 10 rad/s; smc rejects friction up to 20 N.
-# Doubles are written as floats on purpose.
+# kd = 2 zeta m w), integral corner ki/kp = 10 rad/s; smc rejects friction up to 20 N with
+# its speed gain at 0.87 of the discrete limit m/T. Doubles are written as floats on purpose.
 controller:
   ros__parameters:
     mode: smc    # control law
@@ -18,7 +18,8 @@ controller:
       ki: 1500000.0    # integral gain [N/(m s)]
       kd: 1500.0    # derivative gain, on the measured speed [N s/m]
       derivative_cutoff: 150.0    # cutoff of the first-order filter on the measured speed [Hz]
-      deadband: 5.0e-06    # position errors up to this are not integrated (one transducer count stops integral hunting against stiction); 0 turns it off [m]
+      deadband: 2.5e-06    # position errors up to this are not integrated (half a count: only a zero reading of the 5 um transducer is in position); 0 turns it off [m]
+      reset_on_crossing: true    # zero the integral when the error changes sign (Clegg reset): the force stored while stuck does not push the carriage on past the target
       deadband_release: 0.1    # time constant at which the integral decays inside the deadband (its stored force only makes the carriage creep); 0 keeps it [s]
     feedforward:
       smooth_velocity: 5.0e-05    # speed scale of the tanh that replaces sign(v) in the friction feed-forward [m/s]
@@ -44,11 +45,12 @@ controller:
       stiffness: 20000.0    # belt stiffness k [N/m]
       damping: 60.0    # belt damping c1 [N s/m]
     smc:
-      surface_bandwidth: 60.0    # lambda: the sliding surface s = de/dt + lambda e [1/s]
-      reaching_rate: 80.0    # q: linear rate of the discrete reaching law (q T < 1) [1/s]
+      surface_bandwidth: 150.0    # lambda: the sliding surface s = de/dt + lambda e [1/s]
+      reaching_rate: 50.0    # q: linear rate of the discrete reaching law (q T < 1) [1/s]
       switching_gain: 20.0    # force of the switching term, above the friction it rejects [N]
-      boundary_layer: 0.002    # phi: width of the boundary layer on s [m/s]
+      boundary_layer: 0.006    # phi: width of the boundary layer on s [m/s]
       use_model: true    # add the nominal-model equivalent control m (a_des + lambda de/dt)
+      integral_gain: 4000000.0    # integral action on the position error (with the gains.* deadband, release and reset); 0 turns it off [N/(m s)]
     adaptive:
       taps: 4    # FIR length per reference channel
       step_size: 0.02    # NLMS step size mu (0 < mu < 2)

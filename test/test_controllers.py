@@ -68,28 +68,35 @@ def test_pid_removes_a_constant_disturbance_and_clamps():
     pid = PID(PIDGains(deadband=0.0), 1e-3, 50.0)
     x, v = mass_loop(pid.step, force=-7.0)
     assert abs(x - 1e-3) < 1e-8 and abs(v) < 1e-6               # integral action: no offset
-    assert pid.integral == pytest.approx(7.0, rel=1e-3)           # it holds exactly the disturbance
+    assert pid.integral.value == pytest.approx(7.0, rel=1e-3)           # it holds exactly the disturbance
     big = PID(PIDGains(deadband=0.0), 1e-3, 5.0)
     u = big.step(Desired(1.0), Measurement(0.0, 0.0))
-    assert u == 5.0 and big.integral == 0.0                       # saturated: no windup
+    assert u == 5.0 and big.integral.value == 0.0                       # saturated: no windup
 
 
 def test_pid_deadband_freezes_then_releases_the_integral():
     pid = PID(PIDGains(deadband=COUNT, deadband_release=0.1), 1e-3, 50.0)
-    pid.integral = 3.0
+    pid.integral.value = 3.0
     for _ in range(100):                                          # 0.1 s inside the band
         pid.step(Desired(COUNT), Measurement(0.0, 0.0))
-    assert pid.integral == pytest.approx(3.0 * math.exp(-1.0), rel=1e-6)
+    assert pid.integral.value == pytest.approx(3.0 * math.exp(-1.0), rel=1e-6)
 
 
-def test_smc_steady_error_matches_its_boundary_layer_law():
-    p = SlidingModeParams(boundary_layer=5e-3)   # velocity gain m (lambda + q) + eta/phi: 2 m / T or less
+def test_smc_steady_error_matches_its_boundary_layer_law_and_the_integral_removes_it():
+    p = SlidingModeParams(integral_gain=0.0)
     m, d = 5.0, 3.0
-    smc = SlidingMode(p, m, 50.0)
-    x, v = mass_loop(smc.step, mass=m, force=-d)
+    x, v = mass_loop(SlidingMode(p, PIDGains(), m, 1e-3, 50.0).step, mass=m, force=-d)
     # at rest inside the boundary layer: d = (m q + eta / phi) lambda e
     e = d / (p.surface_bandwidth * (m * p.reaching_rate + p.switching_gain / p.boundary_layer))
     assert 1e-3 - x == pytest.approx(e, rel=0.01)
+    smc = SlidingMode(SlidingModeParams(), PIDGains(deadband=0.0), m, 1e-3, 50.0)
+    x, v = mass_loop(smc.step, mass=m, force=-d)
+    assert abs(1e-3 - x) < 1e-8 and smc.integral.value == pytest.approx(d, rel=1e-3)
+
+
+def test_smc_refuses_a_boundary_layer_too_thin_for_discrete_time():
+    with pytest.raises(ValueError, match='boundary_layer'):
+        ControllerConfig().with_changes({'smc.boundary_layer': 1e-3})
 
 
 def test_friction_feedforward_is_the_model_at_the_desired_motion():
@@ -165,3 +172,17 @@ def test_batch_of_machines_equals_each_machine_alone():
     for i, m in enumerate(masses):
         alone = simulate(rig.with_changes({'carriage.mass': float(m)}), ctrl, 0.3, [(0.0, 1e-3)])
         np.testing.assert_allclose(batch.true_position[:, i], alone.true_position, rtol=0, atol=1e-9)
+
+
+def test_pid_integral_resets_when_the_error_changes_sign():
+    pid = PID(PIDGains(deadband=0.0), 1e-3, 50.0)
+    for _ in range(50):
+        pid.step(Desired(2 * COUNT), Measurement(0.0, 0.0))      # stuck short of the target: winds up
+    assert pid.integral.value > 0.1
+    pid.step(Desired(2 * COUNT), Measurement(3 * COUNT, 0.0))    # broke away and passed it
+    assert pid.integral.value == 0.0
+    plain = PID(PIDGains(deadband=0.0, reset_on_crossing=False), 1e-3, 50.0)
+    for _ in range(50):
+        plain.step(Desired(2 * COUNT), Measurement(0.0, 0.0))
+    plain.step(Desired(2 * COUNT), Measurement(3 * COUNT, 0.0))
+    assert plain.integral.value > 0.1

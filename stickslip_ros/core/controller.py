@@ -68,7 +68,7 @@ class ControllerConfig:
     def validate(self) -> 'ControllerConfig':
         check(self)
         self.friction.validate()
-        self.smc.validate(self.dt)
+        self.smc.validate(self.dt, self.mass)
         return self
 
     def with_changes(self, changes: dict) -> 'ControllerConfig':
@@ -94,7 +94,7 @@ class Controller:
         dt, lim = cfg.dt, cfg.effort_limit
         self.trajectory = Trapezoid(cfg.trajectory, dt, position)
         self.pid = PID(cfg.gains, dt, lim)
-        self.smc = SlidingMode(cfg.smc, cfg.mass, lim)
+        self.smc = SlidingMode(cfg.smc, cfg.gains, cfg.mass, dt, lim)
         self.adaptive = AdaptiveFeedforward(cfg.adaptive, cfg.gains, cfg.trajectory,
                                             cfg.feedforward.smooth_velocity, cfg.mass, dt)
         self.damping = ActiveDamping(cfg.active_damping, cfg.friction, cfg.belt, cfg.mass, dt, lim)
@@ -109,7 +109,7 @@ class Controller:
         lim = cfg.effort_limit
         self.trajectory.set_limits(cfg.trajectory)
         self.pid.configure(cfg.gains, lim)
-        self.smc.configure(cfg.smc, cfg.mass, lim)
+        self.smc.configure(cfg.smc, cfg.gains, cfg.mass, lim)
         self.adaptive.configure(cfg.adaptive, cfg.gains, cfg.trajectory, cfg.feedforward.smooth_velocity, cfg.mass)
         self.damping.configure(cfg.active_damping, cfg.friction, cfg.belt, cfg.mass, lim)
         if cfg.mode != self.mode:

@@ -4,9 +4,15 @@ The derivative acts on the measured speed (low-pass filtered), never on a
 differentiated setpoint: the rate error is desired speed of the generated
 trajectory minus filtered measured speed, so a step in ``reference`` gives no
 kick. Anti-windup by conditional integration: the integral stops growing
-while the output is saturated in the direction the error pushes. An optional
-deadband keeps errors within it out of the integral, the usual cure for
-hunting against stiction within one transducer count.
+while the output is saturated in the direction the error pushes.
+
+Against stiction, three habits that stop integral hunting (each can be
+turned off, which gives the plain PID of a ros2_control ``pid_controller``):
+a deadband keeps errors within it out of the integral; inside it the stored
+integral force decays (``deadband_release``), since while the carriage is in
+position that force only makes it creep; and the integral is zeroed when the
+error changes sign (a Clegg reset), so the force wound up while stuck does not
+carry the carriage on past the target after break-away.
 """
 from __future__ import annotations
 
@@ -29,8 +35,10 @@ class PIDGains:
     kd: float = param(1500.0, 'N s/m', 'derivative gain, on the measured speed', 0.0, 1e7)
     derivative_cutoff: float = param(150.0, 'Hz', 'cutoff of the first-order filter on the measured speed',
                                      0.1, 1e5)
-    deadband: float = param(5e-6, 'm', 'position errors up to this are not integrated (one transducer count '
-                            'stops integral hunting against stiction); 0 turns it off', 0.0, 1e-2)
+    deadband: float = param(2.5e-6, 'm', 'position errors up to this are not integrated (half a count: only a '
+                            'zero reading of the 5 um transducer is in position); 0 turns it off', 0.0, 1e-2)
+    reset_on_crossing: bool = param(True, '', 'zero the integral when the error changes sign (Clegg reset): '
+                                    'the force stored while stuck does not push the carriage on past the target')
     deadband_release: float = param(0.1, 's', 'time constant at which the integral decays inside the deadband '
                                      '(its stored force only makes the carriage creep); 0 keeps it', 0.0, 100.0)
 
@@ -49,11 +57,48 @@ def low_pass_coefficient(cutoff_hz: float, dt: float) -> float:
     return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
 
 
+class StictionIntegral:
+    """Integral action (a force, N) with the anti-hunting habits of :class:`PIDGains`.
+
+    ``ki`` in N/(m s); ``update()`` after the output is known, for the
+    conditional anti-windup. Shared by the PID and the sliding-mode law.
+    """
+
+    def __init__(self, gains: PIDGains, ki: float, dt: float):
+        self.dt = dt
+        self.configure(gains, ki)
+        self.reset()
+
+    def configure(self, gains: PIDGains, ki: float) -> None:
+        self.gains, self.ki = gains, ki
+        self.release = math.exp(-self.dt / gains.deadband_release) if gains.deadband_release > 0 else 1.0
+
+    def reset(self) -> None:
+        self.value = 0.0   # N
+        self.side = 0.0    # sign of the last non-zero error
+
+    def update(self, error, raw, output) -> None:
+        """Integrate the position error (m) given the unclamped and clamped force (N)."""
+        g = self.gains
+        e = in_band(error, g.deadband)
+        grow = self.ki * self.dt * e
+        # conditional integration: no growth while saturated in the direction of the error
+        value = self.value + np.where((output == raw) | (grow * raw < 0), grow, 0.0 * grow)
+        if g.deadband_release > 0:   # in position: let go of the stored force, friction holds
+            value = np.where(e == 0.0, value * self.release, value)
+        if g.reset_on_crossing:
+            sign = np.sign(error)
+            value = np.where(sign * self.side < 0, 0.0 * value, value)
+            self.side = np.where(sign != 0, sign, self.side)
+        self.value = value
+
+
 class PID:
     """PID on the carriage position error; ``step()`` returns the force in N."""
 
     def __init__(self, gains: PIDGains, dt: float, effort_limit: float):
         self.dt = dt
+        self.integral = StictionIntegral(gains, gains.ki, dt)
         self.configure(gains, effort_limit)
         self.reset()
 
@@ -61,10 +106,10 @@ class PID:
         """New gains between samples; the integral (a force, N) carries over."""
         self.gains, self.limit = gains, effort_limit
         self.beta = low_pass_coefficient(gains.derivative_cutoff, self.dt)
-        self.release = math.exp(-self.dt / gains.deadband_release) if gains.deadband_release > 0 else 1.0
+        self.integral.configure(gains, gains.ki)
 
     def reset(self) -> None:
-        self.integral = 0.0      # N
+        self.integral.reset()
         self.rate = None         # filtered measured speed, m/s
 
     def step(self, des: Desired, meas: Measurement, feedforward=0.0):
@@ -74,12 +119,7 @@ class PID:
         if self.rate is None:
             self.rate = meas.velocity
         self.rate = self.rate + self.beta * (meas.velocity - self.rate)
-        raw = g.kp * e + self.integral + g.kd * (des.velocity - self.rate) + feedforward
+        raw = g.kp * e + self.integral.value + g.kd * (des.velocity - self.rate) + feedforward
         u = np.clip(raw, -self.limit, self.limit)
-        grow = g.ki * self.dt * in_band(e, g.deadband)
-        # conditional integration: no growth while saturated in the direction of the error
-        integral = self.integral + np.where((u == raw) | (grow * raw < 0), grow, 0.0 * grow)
-        if g.deadband_release > 0:   # in position: let go of the stored force, friction holds
-            integral = np.where(grow == 0.0, integral * self.release, integral)
-        self.integral = integral
+        self.integral.update(e, raw, u)
         return u

@@ -12,7 +12,8 @@ parameters, changeable at runtime.
 Safety: a non-finite position makes the force zero; a non-finite speed or
 acceleration is replaced (position difference, zero) and reported; no
 ``joint_states`` for ``measurement_timeout`` (ROS time) publishes zero force
-and an ERROR, and the controller then holds where the carriage is found.
+and an ERROR; when samples return, a new profile starts from where the
+carriage is found to the last reference.
 """
 from __future__ import annotations
 
@@ -131,7 +132,7 @@ class ControllerNode(Node):
         if self.timed_out:
             self.timed_out = False
             self.conditions.pop('timeout', None)
-            self.get_logger().info('joint_states back: holding the carriage where it is')
+            self.get_logger().info('joint_states back: a new profile from where the carriage is')
         meas = self._measurement(msg)
         if meas is None:
             self._publish_effort(0.0)
@@ -139,10 +140,10 @@ class ControllerNode(Node):
             self.holding = True
             self._publish_diagnostics()
             return
-        if self.holding:
+        if self.holding:   # (re)start: a new profile from where the carriage is to the last target
             self.controller.hold(meas.position)
             self.holding = False
-            if self.steps == 0 and self.reference is not None:   # a target sent before the first sample
+            if self.reference is not None:
                 self.controller.set_reference(self.reference)
         out = self.controller.step(meas)
         effort = float(out.effort)

@@ -31,7 +31,7 @@ from ..core.rig import RigConfig, operating_point
 
 COUNT = 5e-6          # m, one transducer count of the default rig
 HOLD = 1.5            # s after a move's profile ends, of which the last 1 s is judged
-PID_BASELINE = {'mode': 'pid', 'gains.deadband': 0.0}   # as a ros2_control pid_controller user has it
+PID_BASELINE = {'mode': 'pid', 'gains.deadband': 0.0, 'gains.reset_on_crossing': False}   # as a ros2_control pid_controller user has it
 
 # The rig configurations of the positioning studies. The drive is a free mass on the belt
 # (force mode) in both, so the carriage can travel 20 mm; the actuator either pushes the
@@ -48,7 +48,7 @@ SETTINGS = {
     'belt drive': {'mass': 6.0, 'belt_compensation': False, 'gains.kp': 1.0e4, 'gains.kd': 340.0, 'gains.ki': 5.0e4,
                    'smc.surface_bandwidth': 10.0, 'smc.reaching_rate': 10.0, 'smc.boundary_layer': 5e-3},
 }
-MODES = {'pid (baseline)': PID_BASELINE, 'pid + deadband': {'mode': 'pid'}, 'pid_ff': {'mode': 'pid_ff'},
+MODES = {'pid (baseline)': PID_BASELINE, 'pid + deadband, reset': {'mode': 'pid'}, 'pid_ff': {'mode': 'pid_ff'},
          'adaptive_ff': {'mode': 'adaptive_ff'}, 'smc': {'mode': 'smc'}}
 
 

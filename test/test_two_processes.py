@@ -1,0 +1,73 @@
+"""rig_node and controller_node as separate processes with their default config files, real time."""
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from stickslip_ros.harness import make_executor
+
+CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
+COUNT = 5e-6
+
+
+def start(module, config):
+    return subprocess.Popen([sys.executable, '-m', f'stickslip_ros.nodes.{module}', '--ros-args',
+                             '--params-file', str(CONFIG / config)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def test_reference_steps_end_within_one_count_with_smc_and_pid_ff():
+    procs = [start('rig_node', 'rig.yaml'), start('controller_node', 'controller.yaml')]
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        user = Node('user', context=ctx)
+        samples = []
+        user.create_subscription(JointState, 'joint_states',
+                                 lambda m: samples.append((time.monotonic(), m.position[0])), qos_profile_sensor_data)
+        ref = user.create_publisher(Float64, 'reference', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        ex = make_executor('events', ctx)
+        ex.add_node(user)
+
+        def spin(seconds):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+
+        def spin_until(cond, limit=30.0):
+            end = time.monotonic() + limit
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert cond(), [p.poll() for p in procs]
+
+        spin_until(lambda: len(samples) > 100 and ref.get_subscription_count() > 0)
+        client = AsyncParameterClient(user, 'controller')
+        spin_until(client.services_are_ready)
+        for mode, target in (('smc', 5e-4), ('pid_ff', 0.0)):
+            future = client.set_parameters([Parameter('mode', value=mode)])
+            spin_until(future.done)
+            assert future.result().results[0].successful
+            ref.publish(Float64(data=target))
+            t0 = time.monotonic()
+            spin(2.5)
+            last = np.array([x for t, x in samples if t > t0 + 1.5])    # the last second
+            assert last.size > 500                                      # the loop really ran at ~1 kHz
+            assert np.abs(last - target).max() <= COUNT * (1 + 1e-6), (mode, np.unique(np.round((last - target) / COUNT)))
+        ex.shutdown()
+        user.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            assert p.wait(timeout=10) == 0, p.stderr.read()
