@@ -56,7 +56,7 @@ controller:
       step_size: 0.02    # NLMS step size mu (0 < mu < 2)
       leakage: 1.0e-05    # coefficient leakage rho per sample
       coefficient_limit: 50.0    # bound on each FIR coefficient [N]
-      regularization: 1.0e-14    # delta: keeps the NLMS step finite at rest [m^2/N^2]
+      regularization: 1.0e-11    # delta: bounds the NLMS step when the filtered reference fades (slow or steady motion, which the loop integral rejects anyway) [m^2/N^2]
     active_damping:
       margin: 0.2    # relative margin of A_c(alpha) over the operating A (covers the Stribeck rise near zero speed that the sudden-drop theory leaves out)
       gain: 0.0    # fixed added damping c_a; 0 selects the optimum from the theory [N s/m]

@@ -37,7 +37,8 @@ class AdaptiveParams:
     step_size: float = param(0.02, '', 'NLMS step size mu (0 < mu < 2)', 0.0, 2.0)
     leakage: float = param(1e-5, '', 'coefficient leakage rho per sample', 0.0, 0.1)
     coefficient_limit: float = param(50.0, 'N', 'bound on each FIR coefficient', 0.0, 1e5)
-    regularization: float = param(1e-14, 'm^2/N^2', 'delta: keeps the NLMS step finite at rest', 1e-30, 1.0)
+    regularization: float = param(1e-11, 'm^2/N^2', 'delta: bounds the NLMS step when the filtered reference '
+                                  'fades (slow or steady motion, which the loop integral rejects anyway)', 1e-30, 1.0)
 
 
 def secondary_path(gains: PIDGains, mass: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -86,6 +87,8 @@ class AdaptiveFeedforward:
         per_machine = (slice(None), slice(None)) + (None,) * e.ndim
         p = self.p
         norm = p.regularization + float(np.sum(self.filtered ** 2))
+        if self.weights.ndim < 2 + e.ndim:   # first step of a batch: one filter per machine
+            self.weights = self.weights[per_machine] + 0.0 * e
         self.weights = np.clip((1.0 - p.step_size * p.leakage) * self.weights
                                + p.step_size * e * self.filtered[per_machine] / norm,
                                -p.coefficient_limit, p.coefficient_limit)

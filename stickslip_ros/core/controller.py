@@ -27,7 +27,7 @@ from .adaptive_ff import AdaptiveFeedforward, AdaptiveParams
 from .feedforward import FeedforwardParams, belt_compensation, friction_feedforward, inertia_feedforward
 from .friction import FrictionParams
 from .measurement import Measurement
-from .params import check, nested, param, with_changes
+from .params import NodeParameters, check, nested, param
 from .pid import PID, PIDGains
 from .plant import BeltParams
 from .sliding_mode import SlidingMode, SlidingModeParams
@@ -37,7 +37,7 @@ MODES = ('pid', 'pid_ff', 'adaptive_ff', 'smc', 'active_damping')
 
 
 @dataclass(frozen=True)
-class ControllerConfig:
+class ControllerConfig(NodeParameters):
     """All parameters of the controller node."""
 
     mode: str = param('smc', '', 'control law', choices=MODES)
@@ -61,19 +61,11 @@ class ControllerConfig:
     adaptive: AdaptiveParams = nested(AdaptiveParams)
     active_damping: ActiveDampingParams = nested(ActiveDampingParams)
 
-    @property
-    def dt(self) -> float:
-        return 1.0 / self.rate_hz
-
     def validate(self) -> 'ControllerConfig':
         check(self)
         self.friction.validate()
         self.smc.validate(self.dt, self.mass)
         return self
-
-    def with_changes(self, changes: dict) -> 'ControllerConfig':
-        """Validated copy with dotted-name changes; ValueError/KeyError with the reason."""
-        return with_changes(self, changes).validate()
 
 
 @dataclass

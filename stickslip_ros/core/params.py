@@ -97,3 +97,20 @@ def with_changes(obj: Any, changes: dict[str, Any]) -> Any:
         direct[head] = with_changes(getattr(obj, head), sub)
     return dataclasses.replace(obj, **direct)
 
+
+
+class NodeParameters:
+    """Base of a node's whole parameter set: a sample rate ``rate_hz`` and dotted-name updates.
+
+    Subclasses are frozen dataclasses with a ``rate_hz`` field and a
+    ``validate()`` that checks the whole set and returns it.
+    """
+
+    @property
+    def dt(self) -> float:
+        """Sample period in s."""
+        return 1.0 / self.rate_hz
+
+    def with_changes(self, changes: dict[str, Any]):
+        """Validated copy with dotted-name changes; ValueError/KeyError with the reason."""
+        return with_changes(self, changes).validate()

@@ -8,11 +8,12 @@ while the output is saturated in the direction the error pushes.
 
 Against stiction, three habits that stop integral hunting (each can be
 turned off, which gives the plain PID of a ros2_control ``pid_controller``):
-a deadband keeps errors within it out of the integral; inside it the stored
-integral force decays (``deadband_release``), since while the carriage is in
-position that force only makes it creep; and the integral is zeroed when the
-error changes sign (a Clegg reset), so the force wound up while stuck does not
-carry the carriage on past the target after break-away.
+a deadband keeps errors within it out of the integral; once the trajectory
+stands still, the stored integral force decays inside the deadband
+(``deadband_release``), since in position that force only makes the carriage
+creep, and the integral is zeroed when the error changes sign (a Clegg
+reset), so the force wound up while stuck does not carry the carriage on past
+the target after break-away.
 """
 from __future__ import annotations
 
@@ -77,13 +78,20 @@ class StictionIntegral:
         self.value = 0.0   # N
         self.side = 0.0    # sign of the last non-zero error
 
-    def update(self, error, raw, output) -> None:
-        """Integrate the position error (m) given the unclamped and clamped force (N)."""
+    def update(self, error, raw, output, at_rest: bool = True) -> None:
+        """Integrate the position error (m) given the unclamped and clamped force (N).
+
+        Release and reset act only ``at_rest`` (the trajectory standing still):
+        while tracking, the integral carries the friction the move needs.
+        """
         g = self.gains
         e = in_band(error, g.deadband)
         grow = self.ki * self.dt * e
         # conditional integration: no growth while saturated in the direction of the error
         value = self.value + np.where((output == raw) | (grow * raw < 0), grow, 0.0 * grow)
+        if not at_rest:
+            self.value = value
+            return
         if g.deadband_release > 0:   # in position: let go of the stored force, friction holds
             value = np.where(e == 0.0, value * self.release, value)
         if g.reset_on_crossing:
@@ -121,5 +129,5 @@ class PID:
         self.rate = self.rate + self.beta * (meas.velocity - self.rate)
         raw = g.kp * e + self.integral.value + g.kd * (des.velocity - self.rate) + feedforward
         u = np.clip(raw, -self.limit, self.limit)
-        self.integral.update(e, raw, u)
+        self.integral.update(e, raw, u, des.velocity == 0.0)
         return u

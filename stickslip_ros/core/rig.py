@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from . import theory
 from .friction import FrictionParams, stiction_drop
 from .plant import ACTUATORS, BeltParams, CarriageParams, DriveParams, Mechanics, Plant
-from .params import check, nested, param, with_changes
+from .params import NodeParameters, check, nested, param
 from .safety import ActuatorGuard, LimitParams
 from .sensors import SensorParams, Sensors
 
@@ -29,7 +29,7 @@ class SimParams:
 
 
 @dataclass(frozen=True)
-class RigConfig:
+class RigConfig(NodeParameters):
     """All parameters of the rig driver."""
 
     backend: str = param('sim', '', 'rig backend', choices=BACKENDS, read_only=True)
@@ -45,10 +45,6 @@ class RigConfig:
     limits: LimitParams = nested(LimitParams)
     sim: SimParams = nested(SimParams)
 
-    @property
-    def dt(self) -> float:
-        return 1.0 / self.rate_hz
-
     def mechanics(self) -> Mechanics:
         return Mechanics(self.carriage, self.belt, self.drive, self.friction, self.actuator)
 
@@ -57,10 +53,6 @@ class RigConfig:
         self.mechanics().validate()
         self.limits.validate()
         return self
-
-    def with_changes(self, changes: dict) -> 'RigConfig':
-        """Validated copy with dotted-name changes; ValueError/KeyError with the reason."""
-        return with_changes(self, changes).validate()
 
 
 @dataclass(frozen=True)

@@ -88,5 +88,5 @@ class SlidingMode:
             u = u + m * (des.acceleration + p.surface_bandwidth * (des.velocity - meas.velocity)) + known_force
         raw = u + self.integral.value
         out = np.clip(raw, -self.limit, self.limit)
-        self.integral.update(des.position - meas.position, raw, out)
+        self.integral.update(des.position - meas.position, raw, out, des.velocity == 0.0)
         return out

@@ -48,6 +48,7 @@ SETTINGS = {
     'belt drive': {'mass': 6.0, 'belt_compensation': False, 'gains.kp': 1.0e4, 'gains.kd': 340.0, 'gains.ki': 5.0e4,
                    'smc.surface_bandwidth': 10.0, 'smc.reaching_rate': 10.0, 'smc.boundary_layer': 5e-3},
 }
+PARTS = ['p2p', 'machines', 'damping', 'tracking']
 MODES = {'pid (baseline)': PID_BASELINE, 'pid + deadband, reset': {'mode': 'pid'}, 'pid_ff': {'mode': 'pid_ff'},
          'adaptive_ff': {'mode': 'adaptive_ff'}, 'smc': {'mode': 'smc'}}
 
@@ -240,6 +241,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--machines', type=int, default=100)
     ap.add_argument('--quick', action='store_true', help='fewer moves and machines (a smoke run)')
+    ap.add_argument('--only', nargs='+', choices=PARTS, default=PARTS, help='which studies to run')
     args = ap.parse_args(argv)
     steps = moves(6) if args.quick else moves()
     machines = 10 if args.quick else args.machines
@@ -247,19 +249,31 @@ def main(argv=None) -> int:
     rig_eq8 = RigConfig()
     print(f'Default rig: 1 count = {COUNT * 1e6:g} um; eq. (8) worst-case error through the belt '
           f'2 dF/k = {2 * stiction_drop(rig_eq8.friction) / rig_eq8.belt.stiffness / COUNT:.0f} counts')
-    results = {}
-    for rig in RIGS:
-        for name, mode in MODES.items():
-            results[(rig, name)] = point_to_point(mode, rig, steps)
-            print(f'  p2p {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
-    print(p2p_table(results))
-    rows = []
-    for rig in RIGS:
-        for name, mode in MODES.items():
-            ok, worst = monte_carlo(mode, rig, machines)
-            rows.append([rig, name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
-    print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)',
-                 ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows))
+    if 'p2p' in args.only:
+        results = {}
+        for rig in RIGS:
+            for name, mode in MODES.items():
+                results[(rig, name)] = point_to_point(mode, rig, steps)
+                print(f'  p2p {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
+        print(p2p_table(results))
+    if 'machines' in args.only:
+        rows = []
+        for rig in RIGS:
+            for name, mode in MODES.items():
+                ok, worst = monte_carlo(mode, rig, machines)
+                rows.append([rig, name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
+                print(f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
+        print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)',
+                     ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows))
+    if 'damping' in args.only:
+        print(damping_table())
+    if 'tracking' in args.only:
+        print(tracking_table())
+    print(f'\n({time.monotonic() - t0:.0f} s)')
+    return 0
+
+
+def damping_table() -> str:
     rows = []
     for model in ('lugre', 'coulomb'):
         d = active_damping({'friction.model': model})
@@ -269,10 +283,13 @@ def main(argv=None) -> int:
                      f'{d.gain_bisection:.1f}',
                      f'{d.gain_optimum:.1f} ({(d.gain_optimum / d.gain_bisection - 1) * 100:+.1f} %)',
                      str(d.sticks_after_2s)])
-    print(_table('Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)',
-                 ['friction', 'v [mm/s]', 'jump without control: measured / exact [um]',
-                  'least gain, theory margin 0 [N s/m]', 'least gain, bisection in sim',
-                  'controller gain, margin 20 %', 'stick phases after 2 s'], rows))
+    return _table('Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)',
+                  ['friction', 'v [mm/s]', 'jump without control: measured / exact [um]',
+                   'least gain, theory margin 0 [N s/m]', 'least gain, bisection in sim',
+                   'controller gain, margin 20 %', 'stick phases after 2 s'], rows)
+
+
+def tracking_table() -> str:
     speeds_mm_min = [0.18, 1.8, 18.0, 180.0]
     rows = []
     for name, mode in MODES.items():
@@ -281,10 +298,8 @@ def main(argv=None) -> int:
             rms, sticks = slow_tracking(mode, s / 60e3)
             cells.append(f'{rms / COUNT:.2f} / {sticks}')
         rows.append(cells)
-    print(_table('Slow tracking, carriage actuator: RMS error [counts] / stick phases, per speed',
-                 ['mode'] + [f'{s:g} mm/min' for s in speeds_mm_min], rows))
-    print(f'\n({time.monotonic() - t0:.0f} s)')
-    return 0
+    return _table('Slow tracking, carriage actuator: RMS error [counts] / stick phases, per speed',
+                  ['mode'] + [f'{s:g} mm/min' for s in speeds_mm_min], rows)
 
 
 if __name__ == '__main__':
