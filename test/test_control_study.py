@@ -1,0 +1,23 @@
+"""The closed-loop studies on smaller sets: the spec-level outcomes the full study prints."""
+import pytest
+
+from stickslip_ros.tools import control_study as study
+
+
+def test_smc_meets_one_count_on_a_spread_population():
+    ok, worst = study.monte_carlo({'mode': 'smc'}, 'carriage', machines=20, steps=study.moves(3))
+    assert ok.mean() >= 0.95, worst
+
+
+def test_optimum_active_damping_ends_stick_slip_near_the_least_gain():
+    d = study.active_damping(tolerance=0.03)
+    assert d.jump_uncontrolled == pytest.approx(d.jump_exact, rel=0.05)   # stick-slip as the theory says
+    assert d.sticks_after_2s == 0                                         # gone with the optimum gain
+    assert d.gain_bisection <= d.gain_optimum <= 1.1 * d.gain_bisection   # and it is near the least one
+
+
+def test_smc_tracks_slowly_without_the_stick_phases_of_pid():
+    speed = 18.0 / 60e3                                                   # 18 mm/min
+    _, pid_sticks = study.slow_tracking(study.PID_BASELINE, speed)
+    _, smc_sticks = study.slow_tracking({'mode': 'smc'}, speed)
+    assert pid_sticks >= 10 and smc_sticks < pid_sticks / 5
