@@ -46,7 +46,8 @@ RIGS = {
 SETTINGS = {
     'carriage': {'belt_compensation': False},
     'belt drive': {'mass': 6.0, 'belt_compensation': False, 'gains.kp': 1.0e4, 'gains.kd': 340.0, 'gains.ki': 5.0e4,
-                   'smc.surface_bandwidth': 10.0, 'smc.reaching_rate': 10.0, 'smc.boundary_layer': 5e-3},
+                   'smc.surface_bandwidth': 10.0, 'smc.reaching_rate': 10.0, 'smc.boundary_layer': 5e-3,
+                   'smc.integral_gain': 5.0e4},
 }
 PARTS = ['p2p', 'machines', 'damping', 'tracking']
 MODES = {'pid (baseline)': PID_BASELINE, 'pid + deadband, reset': {'mode': 'pid'}, 'pid_ff': {'mode': 'pid_ff'},
