@@ -27,6 +27,7 @@ setup(
         'console_scripts': [
             'rig_node = stickslip_ros.nodes.rig_node:main',
             'controller_node = stickslip_ros.nodes.controller_node:main',
+            'bag_recorder = stickslip_ros.nodes.bag_recorder:main',
         ],
     },
 )

@@ -131,7 +131,7 @@ class Harness:
     def drive_velocity(self, v: float) -> None:
         """Set the drive speed (m/s); takes effect at the rig's next sample."""
         self.probe.drive_pub.publish(Float64(data=float(v)))
-        self._settle(lambda: self.rig.drive_speed == float(v) or np.isnan(v))
+        self.spin_until(lambda: self.rig.drive_speed == float(v) or np.isnan(v))
 
     def effort(self, u: float) -> None:
         """Publish one effort_command (N) from the probe."""
@@ -144,7 +144,7 @@ class Harness:
             if not self.started:
                 self._wait_for_graph()
                 self.started = True
-            self._settle(lambda: self.controller.reference == float(x) or not np.isfinite(x))
+            self.spin_until(lambda: self.controller.reference == float(x) or not np.isfinite(x))
 
     def set_parameters(self, node: str, values: dict[str, Any]) -> list:
         """Set parameters of ``node`` through its parameter services, as ``ros2 param set`` does.
@@ -152,9 +152,9 @@ class Harness:
         Returns the SetParametersResult of each (``successful``, ``reason``).
         """
         client = AsyncParameterClient(self.probe, node)
-        self._settle(lambda: client.services_are_ready())
+        self.spin_until(lambda: client.services_are_ready())
         future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        self._settle(future.done)
+        self.spin_until(future.done)
         return list(future.result().results)
 
     # --- running --------------------------------------------------------------------------
@@ -177,10 +177,11 @@ class Harness:
                 raise TimeoutError(f'harness: sim time stuck at {self.time:.4f} s')
         n = self.rig.samples
         answered = self.controller.steps if self.controller is not None else 0
-        self._settle(lambda: len(self.probe.joints) >= n and len(self.probe.accel) >= n
+        self.spin_until(lambda: len(self.probe.joints) >= n and len(self.probe.accel) >= n
                      and len(self.probe.friction) >= n and len(self.probe.errors) >= answered)
 
-    def _settle(self, done: Callable[[], bool]) -> None:
+    def spin_until(self, done: Callable[[], bool]) -> None:
+        """Spin the executor (no sim time passes) until ``done()``; TimeoutError after ``timeout`` s."""
         deadline = time.monotonic() + self.timeout
         while not done():
             self.executor.spin_once(timeout_sec=0.01)
@@ -189,16 +190,16 @@ class Harness:
 
     def _wait_for_graph(self) -> None:
         pubs = [self.rig.joint_pub]
-        self._settle(lambda: all(p.get_subscription_count() > 0 for p in pubs)
+        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in pubs)
                      and self.probe.drive_pub.get_subscription_count() > 0)
         for n in self.nodes:   # every node's subscriptions matched with the rig's publishers
             for sub in n.subscriptions:
                 topic = sub.topic_name
-                self._settle(lambda t=topic: self.rig.count_publishers(t) + self.probe.count_publishers(t) == 0
+                self.spin_until(lambda t=topic: self.rig.count_publishers(t) + self.probe.count_publishers(t) == 0
                              or n.count_publishers(t) > 0)
             for pub in n.publishers:   # and the rig's subscriptions matched with the node's commands
                 if self.rig.count_subscribers(pub.topic_name) > 0:
-                    self._settle(lambda p=pub: p.get_subscription_count() > 0)
+                    self.spin_until(lambda p=pub: p.get_subscription_count() > 0)
 
     # --- results --------------------------------------------------------------------------
     def record(self) -> Record:

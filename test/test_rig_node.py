@@ -15,7 +15,7 @@ from stickslip_ros.harness import Harness
 
 
 def call(h, future):
-    h._settle(future.done)
+    h.spin_until(future.done)
     return future.result()
 
 

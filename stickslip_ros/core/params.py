@@ -36,8 +36,10 @@ class Spec:
             if value not in self.choices:
                 raise ValueError(f'{name} = {value!r} is not one of: {", ".join(self.choices)}')
             return
+        if isinstance(value, str) or (isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)):
+            return
         arr = np.asarray(value)
-        if arr.dtype == bool or isinstance(value, str):
+        if arr.dtype == bool:
             return
         if not np.all(np.isfinite(arr)):
             raise ValueError(f'{name} = {value} is not a finite number')

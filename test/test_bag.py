@@ -1,0 +1,193 @@
+"""bag_recorder and the bag reader: nothing lost, read back message for message, bad bags reported."""
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from stickslip_ros.bag.reader import read_bag
+from stickslip_ros.bag.writer import BagError
+from stickslip_ros.harness import Harness, make_executor, overrides
+from stickslip_ros.nodes.bag_recorder import BagRecorder
+
+RELIABLE = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def metadata_counts(bag):
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_recorded_loop_reads_back_message_for_message(tmp_path, storage):
+    bag = tmp_path / 'run'
+
+    def recorder(context, parameter_overrides):
+        return BagRecorder(context=context, parameter_overrides=parameter_overrides + overrides(
+            {'output': str(bag), 'storage': storage}))
+    with Harness(rig={'drive.mode': 'force'}, controller={'mode': 'smc'}, nodes=[recorder]) as h:
+        rec_node = h.nodes[-1]
+        h.spin_until(lambda: {'/joint_states', '/effort_command', '/tracking_error'} <= set(rec_node.types))
+        h.reference(1e-3)
+        h.run(0.5)
+        sent = h.record()
+    data = read_bag(bag)
+    carriage = data.joint('carriage')
+    np.testing.assert_array_equal(carriage.position, sent.position)     # every sample, bit for bit
+    np.testing.assert_array_equal(carriage.stamp, sent.t)
+    np.testing.assert_array_equal(data.scalars['/effort_command'].value, sent.command)
+    np.testing.assert_array_equal(data.scalars['/tracking_error'].value, sent.tracking_error)
+    counts = metadata_counts(bag)
+    assert counts['/joint_states'] == len(sent.t) == 500 and counts['/effort_command'] == 500
+
+
+class Publisher(Node):
+    def __init__(self, context):
+        super().__init__('publisher', context=context)
+        self.pub = self.create_publisher(JointState, 'joint_states', RELIABLE)
+
+
+def record_while_publishing(tmp_path, n, stop_signal, **params):
+    """Publish n joint_states at about 1 kHz into a bag_recorder process, then stop it with a signal."""
+    bag = tmp_path / 'bag'
+    args = [sys.executable, '-m', 'stickslip_ros.nodes.bag_recorder', '--ros-args', '-p', f'output:={bag}',
+            '-p', 'topics:=[joint_states]', '-p', 'discovery_period:=0.05']
+    args += [a for k, v in params.items() for a in ('-p', f'{k}:={v}')]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = Publisher(ctx)
+        ex = make_executor('events', ctx)
+        ex.add_node(node)
+        end = time.monotonic() + 30
+        while node.pub.get_subscription_count() == 0 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        assert node.pub.get_subscription_count() == 1
+        time.sleep(0.3)   # the recorder's subscription matched both ways
+        t0 = time.monotonic()
+        for i in range(n):
+            js = JointState(name=['carriage'], position=[i * 1e-6], velocity=[0.0], effort=[0.0])
+            js.header.stamp.sec, js.header.stamp.nanosec = i // 1000, (i % 1000) * 1_000_000
+            node.pub.publish(js)
+            while time.monotonic() < t0 + (i + 1) * 1e-3:
+                pass
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    if stop_signal == signal.SIGKILL:
+        time.sleep(float(params.get('flush_period', 1.0)) + 0.5)
+    proc.send_signal(stop_signal)
+    proc.wait(timeout=30)
+    return bag, proc
+
+
+@pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_keeps_every_message_and_closes_the_bag(tmp_path, stop):
+    n = 3000
+    bag, proc = record_while_publishing(tmp_path, n, stop)
+    assert proc.returncode == 0, proc.stderr.read()
+    assert metadata_counts(bag) == {'/joint_states': n}
+    data = read_bag(bag)
+    assert not data.recovered
+    np.testing.assert_array_equal(data.joint('carriage').position, np.arange(n) * 1e-6)
+
+
+def test_killed_recorder_leaves_a_bag_readable_to_the_last_flush(tmp_path):
+    n = 2000
+    bag, proc = record_while_publishing(tmp_path, n, signal.SIGKILL, flush_period=0.2)
+    assert not (bag / 'metadata.yaml').exists()
+    data = read_bag(bag)
+    assert data.recovered and f'recovered {n} messages' in data.note
+    np.testing.assert_array_equal(data.joint('carriage').position, np.arange(n) * 1e-6)
+
+
+def test_bad_bags_give_clear_errors(tmp_path):
+    with pytest.raises(BagError, match='no such bag'):
+        read_bag(tmp_path / 'missing')
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BagError, match='not a rosbag2 bag'):
+        read_bag(tmp_path / 'empty')
+    bag, _ = record_while_publishing(tmp_path, 500, signal.SIGINT)
+    mcap = next(bag.glob('*.mcap'))
+    whole = mcap.read_bytes()
+    mcap.write_bytes(whole[:len(whole) // 2])                           # truncated
+    with pytest.raises(BagError, match='corrupt or truncated'):
+        read_bag(bag)
+    mcap.write_bytes(whole[:40] + bytes(len(whole) - 40))               # corrupt
+    with pytest.raises(BagError, match='corrupt'):
+        read_bag(bag)
+    (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: [')
+    with pytest.raises(BagError):
+        read_bag(bag)
+
+
+def test_recorder_refuses_to_overwrite(tmp_path):
+    (tmp_path / 'taken').mkdir()
+    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.nodes.bag_recorder', '--ros-args', '-p',
+                        f'output:={tmp_path / "taken"}'], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and 'never overwritten' in p.stderr and 'Traceback' not in p.stderr
+
+
+def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
+    bag = tmp_path / 'rig'
+    rig = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.nodes.rig_node'], stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    recorder = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.nodes.bag_recorder', '--ros-args', '-p',
+                                 f'output:={bag}'], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        user = Node('user', context=ctx)
+        stamps = []
+        user.create_subscription(JointState, 'joint_states',
+                                 lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), RELIABLE)
+        ex = make_executor('events', ctx)
+        ex.add_node(user)
+
+        def spin(seconds, until=lambda: False):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and not until():
+                ex.spin_once(timeout_sec=0.01)
+        spin(30, lambda: user.count_subscribers('/joint_states') >= 2 and len(stamps) > 0)
+        spin(0.5)
+        first = stamps[-1]                      # from here on both record every sample
+        spin(2.0)
+        rig.send_signal(signal.SIGINT)
+        assert rig.wait(timeout=10) == 0
+        spin(0.5)                               # the last samples in flight
+        ex.shutdown()
+        user.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        rig.kill()
+    recorder.send_signal(signal.SIGINT)
+    assert recorder.wait(timeout=30) == 0, recorder.stderr.read()
+    counts = metadata_counts(bag)
+    data = read_bag(bag)
+    recorded = data.joint('carriage').stamp      # s; float64 resolves about 0.2 us at today's epoch
+    assert counts['/joint_states'] == recorded.size
+    published = np.array([s for s in stamps if s >= first]) * 1e-9
+    assert published.size > 1500
+    kept = recorded[recorded >= published[0] - 1e-6]
+    assert kept.size == published.size                                      # none lost, none extra
+    np.testing.assert_allclose(kept, published, rtol=0, atol=1e-6)
+
+
+def test_split_recording_reads_back_whole(tmp_path):
+    n = 1500
+    bag, proc = record_while_publishing(tmp_path, n, signal.SIGINT, split_size=0.03, flush_period=0.1)
+    assert proc.returncode == 0
+    parts = sorted(bag.glob('part_*'))
+    assert len(parts) >= 3 and all((p / 'metadata.yaml').exists() for p in parts)
+    assert sum(metadata_counts(p).get('/joint_states', 0) for p in parts) == n
+    np.testing.assert_array_equal(read_bag(bag).joint('carriage').position, np.arange(n) * 1e-6)
