@@ -18,6 +18,7 @@ from pathlib import Path
 import rclpy
 import yaml
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader
@@ -51,6 +52,7 @@ def record(bag: Path, seconds: float) -> int:
         pub.publish(js)
         while time.monotonic() < t0 + (i + 1) * 1e-3:
             pass
+    pub.wait_for_all_acked(Duration(seconds=10))   # all delivered before the writer goes
     ex.shutdown()
     node.destroy_node()
     rclpy.try_shutdown(context=ctx)

@@ -24,7 +24,6 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -34,6 +33,7 @@ from std_msgs.msg import Float64
 
 from .nodes.controller_node import ControllerNode
 from .nodes.rig_node import RigNode
+from .nodes.runner import make_executor
 
 PROBE_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -229,12 +229,3 @@ class Harness:
     def __exit__(self, *exc) -> None:
         self.close()
 
-
-def make_executor(kind: str, context: Context):
-    """'single' (SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor)."""
-    if kind == 'single':
-        return SingleThreadedExecutor(context=context)
-    if kind == 'events':
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor(context=context)
-    raise ValueError(f"executor must be 'single' or 'events', got {kind!r}")

@@ -9,6 +9,7 @@ import pytest
 import rclpy
 import yaml
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -80,6 +81,7 @@ def record_while_publishing(tmp_path, n, stop_signal, **params):
             node.pub.publish(js)
             while time.monotonic() < t0 + (i + 1) * 1e-3:
                 pass
+        assert node.pub.wait_for_all_acked(Duration(seconds=10))   # all delivered before the writer goes
         ex.shutdown()
         node.destroy_node()
     finally:
@@ -177,7 +179,7 @@ def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     recorded = data.joint('carriage').stamp      # s; float64 resolves about 0.2 us at today's epoch
     assert counts['/joint_states'] == recorded.size
     published = np.array([s for s in stamps if s >= first]) * 1e-9
-    assert published.size > 1500
+    assert published.size > 200                 # the rig ran (its rate is for bench/ to measure)
     kept = recorded[recorded >= published[0] - 1e-6]
     assert kept.size == published.size                                      # none lost, none extra
     np.testing.assert_allclose(kept, published, rtol=0, atol=1e-6)

@@ -198,7 +198,7 @@ class Plant:
                 xd = xd + h * vd
             # rigid end stops: an inelastic impact stops the carriage
             out = (x > hi) | (x < lo) if self.batch else (x > hi or x < lo)
-            if np.any(out):
+            if (out.any() if self.batch else out):
                 x = xp.minimum(xp.maximum(x, lo), hi)
                 v = xp.where(out, 0.0 * v, v)
         s.t += self.dt

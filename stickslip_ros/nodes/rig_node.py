@@ -26,6 +26,7 @@ from std_srvs.srv import Trigger
 
 from ..core.rig import RigConfig, Sample, SimRig
 from ..core.safety import OK
+from .loop_timing import LoopTiming
 from .parameters import ParameterBinding
 from .runner import run
 
@@ -70,6 +71,7 @@ class RigNode(Node):
         self.free_run = False
         self.run_until = float('inf')   # lockstep pauses once the rig time reaches this (harness)
         self.paused = False
+        self.timing: LoopTiming | None = None   # real time only
         if self.lockstep:
             # free-running steps come from a short steady timer (EventsExecutor has no guard conditions)
             self.kick = self.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
@@ -77,6 +79,7 @@ class RigNode(Node):
             if autostart:   # give discovery a moment before the first sample
                 self.start_timer = self.create_timer(1.0, self._autostart, clock=self.steady)
         else:
+            self.timing = LoopTiming(cfg.dt)
             self.create_timer(cfg.dt, self._realtime_step, clock=self.steady)
         self.get_logger().info(f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, '
                                f'{"lockstep" if self.lockstep else "real time"}, actuator on {cfg.actuator}, '
@@ -93,6 +96,8 @@ class RigNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_effort(self, msg: Float64) -> None:
+        if self.timing is not None:
+            self.timing.command()
         if not self.rig.guard.accept(msg.data, self.now()):
             self.get_logger().error(f'non-finite effort_command {msg.data} refused; holding zero force',
                                     throttle_duration_sec=1.0)
@@ -128,8 +133,10 @@ class RigNode(Node):
         return self.rig.read()
 
     def _realtime_step(self) -> None:
+        self.timing.tick()
         sample = self._step()
         self._publish(sample, self.get_clock().now().to_msg())
+        self.timing.published()
 
     def start(self) -> None:
         """Begin or resume lockstep stepping (the harness calls this once the graph is connected)."""
@@ -195,6 +202,8 @@ class RigNode(Node):
                          KeyValue(key='position_m', value=f'{st.x:.9f}'),
                          KeyValue(key='samples', value=str(self.samples)),
                          KeyValue(key='rejected_commands', value=str(self.rig.guard.rejected))]
+        if self.timing is not None:
+            status.values += [KeyValue(key=k, value=v) for k, v in self.timing.summary().items()]
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = stamp(t) if self.lockstep else self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)

@@ -3,15 +3,22 @@
 SIGINT and SIGTERM both end the spin through KeyboardInterrupt in the main
 thread, so nothing is torn down under a running callback and every node's
 ``destroy_node`` (which flushes, e.g. the bag recorder) runs.
+
+The executor is rclpy's EventsExecutor (it sustains the rig's 1 kHz loop
+here where the SingleThreadedExecutor does not; ``bench/`` compares them), or
+the SingleThreadedExecutor with the environment variable
+``STICKSLIP_EXECUTOR=single``.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -27,17 +34,32 @@ def run(make_node: Callable[[], Node], program: str, args=None) -> int:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
-    node = None
+    node = executor = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        executor = make_executor(os.environ.get('STICKSLIP_EXECUTOR', 'events'), node.context)
+        executor.add_node(node)
+        while node.context.ok():   # spin_once: signals are handled between callbacks
+            executor.spin_once(timeout_sec=0.1)
     except ConfigError as e:
         print(f'{program}: {e}', file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.remove_node(node)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def make_executor(kind: str, context: Context):
+    """'single' (SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor)."""
+    if kind == 'single':
+        return SingleThreadedExecutor(context=context)
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    raise ValueError(f"executor must be 'single' or 'events', got {kind!r}")
