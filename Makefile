@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: venv demo test study clean
+.PHONY: venv demo test study bench clean
 
 $(BIN)/rig_node: requirements.txt setup.py package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,9 @@ demo: venv
 
 test: venv
 	$(BIN)/python -m pytest -q test
+
+bench: venv   # ratios against baselines, printed and in bench-results.json (about 3 minutes)
+	$(BIN)/python bench/run.py
 
 study: venv   # the controllers' closed-loop tables (about 8 minutes)
 	$(BIN)/python bench/control_study.py

@@ -18,6 +18,7 @@ reason, never a traceback from inside the storage layer.
 from __future__ import annotations
 
 import sqlite3
+from array import array
 import struct
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -211,8 +212,10 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
     paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
     paths = [q for p in paths for q in _parts(p)]
     wanted = set(topics) if topics is not None else None
-    joints: dict = defaultdict(lambda: defaultdict(lambda: ([], [], [], [], [])))
-    scalars: dict = defaultdict(lambda: ([], []))
+    # compact typed buffers (8 bytes a value), not lists of Python floats
+    joints: dict = defaultdict(lambda: defaultdict(lambda: (array('q'), array('d'), array('d'), array('d'),
+                                                            array('d'))))
+    scalars: dict = defaultdict(lambda: (array('q'), array('d')))
     counts: dict[str, int] = defaultdict(int)
     types: dict[str, str] = {}
     stats = {'recovered': False, 'truncated': False, 'chunks': 0}
@@ -241,10 +244,10 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
             raise BagError(f'{path}: corrupt message data ({type(e).__name__}: {e})') from None
     out = BagData(counts=dict(counts), types=types, recovered=stats['recovered'])
     for topic, (t, v) in scalars.items():
-        out.scalars[topic] = ScalarSeries(np.array(t) * 1e-9, np.array(v))
+        out.scalars[topic] = ScalarSeries(np.frombuffer(t, np.int64) * 1e-9, np.frombuffer(v).copy())
     for topic, per in joints.items():
-        out.joints[topic] = {name: JointSeries(np.array(c[0]) * 1e-9, np.array(c[1]), np.array(c[2]),
-                                               np.array(c[3]), np.array(c[4])) for name, c in per.items()}
+        out.joints[topic] = {name: JointSeries(np.frombuffer(c[0], np.int64) * 1e-9,
+                                               *(np.frombuffer(a).copy() for a in c[1:])) for name, c in per.items()}
     if out.recovered:
         out.note = (f'unfinished bag (no metadata.yaml): recovered {sum(counts.values())} messages from '
                     f'{stats["chunks"]} complete chunks' + ('; the rest of the file was cut off'

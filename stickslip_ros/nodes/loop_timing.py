@@ -19,9 +19,9 @@ import numpy as np
 
 
 class LoopTiming:
-    """Sliding statistics over the last ``window`` samples; times from ``time.perf_counter``."""
+    """Percentiles over the last ``window`` samples, maxima over the run; times from ``time.perf_counter``."""
 
-    def __init__(self, period: float, window: int = 5000):
+    def __init__(self, period: float, window: int = 30_000):
         self.period = period
         self.latency: deque[float] = deque(maxlen=window)    # s
         self.intervals: deque[float] = deque(maxlen=window)  # s between ticks
@@ -29,12 +29,15 @@ class LoopTiming:
         self.sent: float | None = None
         self.late = 0
         self.missed = 0       # ticks that came more than 1.5 periods after the previous one
+        self.worst_latency = 0.0    # s, over the whole run
+        self.worst_interval = 0.0   # s, over the whole run
         self.samples = 0
 
     def tick(self) -> None:
         now = time.perf_counter()
         if self.last_tick is not None:
             self.intervals.append(now - self.last_tick)
+            self.worst_interval = max(self.worst_interval, now - self.last_tick)
             if now - self.last_tick > 1.5 * self.period:
                 self.missed += 1
         self.last_tick = now
@@ -47,7 +50,9 @@ class LoopTiming:
 
     def command(self) -> None:
         if self.sent is not None:
-            self.latency.append(time.perf_counter() - self.sent)
+            lat = time.perf_counter() - self.sent
+            self.latency.append(lat)
+            self.worst_latency = max(self.worst_latency, lat)
             self.sent = None
 
     def summary(self) -> dict[str, str]:
@@ -56,8 +61,9 @@ class LoopTiming:
         if self.latency:
             lat = np.array(self.latency) * 1e6
             out.update(latency_p50_us=f'{np.percentile(lat, 50):.0f}', latency_p99_us=f'{np.percentile(lat, 99):.0f}',
-                       latency_max_us=f'{lat.max():.0f}')
+                       latency_max_us=f'{self.worst_latency * 1e6:.0f}')
         if self.intervals:
             dev = np.abs(np.array(self.intervals) - self.period) * 1e6
-            out.update(period_jitter_p99_us=f'{np.percentile(dev, 99):.0f}', period_jitter_max_us=f'{dev.max():.0f}')
+            out.update(period_jitter_p99_us=f'{np.percentile(dev, 99):.0f}',
+                       period_jitter_max_us=f'{(self.worst_interval - self.period) * 1e6:.0f}')
         return out

@@ -1,0 +1,341 @@
+"""The benchmarks: every speed figure as a ratio against a baseline measured in the same run.
+
+1. lockstep: rig + controller through the topics in one process (harness), steps/s,
+   against a bare rclpy ping-pong of the same message types on the same executor;
+2. realtime: rig_node and controller_node as two processes at 1 kHz: sensor-to-command
+   latency p50/p99/max, period jitter, late and missed cycles (the rig's own diagnostics);
+3. sim core: the fixed-step plant, one machine and batches, against scipy solve_ivp
+   (Radau, LSODA) at matched accuracy on the LuGre stick-slip case;
+4. bag: reading 1 million joint_states with read_bag against a bare rosbags loop, peak memory.
+
+Nothing fails on a threshold. Run: make bench (python bench/run.py [--quick]); the table
+is printed and written as JSON (--json, default bench-results.json).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from scipy.integrate import solve_ivp
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from stickslip_ros.bag.writer import BagWriter
+from stickslip_ros.core.plant import Mechanics, Plant
+from stickslip_ros.core.params import with_changes
+from stickslip_ros.core.rig import RigConfig, operating_point
+from stickslip_ros.harness import Harness, make_executor
+
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+EXECUTORS = ('single', 'events')
+
+
+# --- 1. lockstep closed loop against the transport limit ------------------------------------
+class Ping(Node):
+    """Publishes what the rig publishes per step, the next step when the answer comes."""
+
+    def __init__(self, context, steps):
+        super().__init__('ping', context=context)
+        self.steps, self.done = steps, 0
+        self.clock = self.create_publisher(Clock, '/bench_clock', QOS)
+        self.joints = self.create_publisher(JointState, 'bench_joint_states', QOS)
+        self.accel = self.create_publisher(Float64, 'bench_acceleration', QOS)
+        self.create_subscription(Float64, 'bench_effort', self.answer, QOS)
+
+    def send(self):
+        js = JointState(name=['carriage', 'drive'], position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+        self.clock.publish(Clock())
+        self.accel.publish(Float64(data=0.0))
+        self.joints.publish(js)
+
+    def answer(self, msg):
+        self.done += 1
+        if self.done < self.steps:
+            self.send()
+
+
+class Pong(Node):
+    def __init__(self, context):
+        super().__init__('pong', context=context)
+        self.pub = self.create_publisher(Float64, 'bench_effort', QOS)
+        self.create_subscription(JointState, 'bench_joint_states', lambda m: self.pub.publish(Float64(data=1.0)), QOS)
+        self.create_subscription(Float64, 'bench_acceleration', lambda m: None, QOS)
+
+
+def ping_pong(kind: str, steps: int) -> float:
+    ctx = Context()
+    rclpy.init(context=ctx)
+    ping, pong = Ping(ctx, steps), Pong(ctx)
+    ex = make_executor(kind, ctx)
+    ex.add_node(ping)
+    ex.add_node(pong)
+    while ping.joints.get_subscription_count() == 0 or pong.pub.get_subscription_count() == 0:
+        ex.spin_once(timeout_sec=0.01)
+    t0 = time.perf_counter()
+    ping.send()
+    while ping.done < steps:
+        ex.spin_once(timeout_sec=0.1)
+    rate = steps / (time.perf_counter() - t0)
+    ex.shutdown()
+    ping.destroy_node()
+    pong.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    return rate
+
+
+def lockstep(kind: str, seconds: float) -> float:
+    with Harness(rig={'drive.mode': 'force'}, controller={'mode': 'smc'}, executor=kind) as h:
+        h.reference(1e-3)
+        h.run(0.1)
+        t0 = time.perf_counter()
+        h.run(seconds)
+        return seconds * 1000 / (time.perf_counter() - t0)
+
+
+# --- 2. real time, two processes ------------------------------------------------------------
+def realtime(kind: str, seconds: float) -> dict:
+    env = {**os.environ, 'STICKSLIP_EXECUTOR': kind}
+    procs = [subprocess.Popen([sys.executable, '-m', f'stickslip_ros.nodes.{m}'], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for m in ('rig_node', 'controller_node')]
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node('bench_monitor', context=ctx)
+    diags, commands = [], [0]
+    node.create_subscription(DiagnosticArray, 'diagnostics', diags.append, QOS)
+    node.create_subscription(Float64, 'effort_command', lambda m: commands.__setitem__(0, commands[0] + 1), QOS)
+    ex = make_executor('events', ctx)
+    ex.add_node(node)
+
+    def spin(duration, until=lambda: False):
+        end = time.monotonic() + duration
+        while time.monotonic() < end and not until():
+            ex.spin_once(timeout_sec=0.01)
+    spin(60, lambda: commands[0] > 200)       # the loop is closed
+    first = len(diags)
+    spin(seconds)
+
+    def rig_status():
+        return [(d.header.stamp.sec + d.header.stamp.nanosec * 1e-9, {kv.key: kv.value for kv in s.values})
+                for d in diags[first:] for s in d.status if s.name == 'rig: actuator']
+    spin(5.0, lambda: len(rig_status()) >= 2)
+    rig = rig_status()
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.wait(timeout=20)
+    spin(0.2)
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    (t_a, a), (t_b, values) = rig[0], rig[-1]
+    out = {'rate_hz': (float(values['samples']) - float(a['samples'])) / (t_b - t_a)}   # the rig's own count
+    for key in ('latency_p50_us', 'latency_p99_us', 'latency_max_us', 'period_jitter_p99_us',
+                'period_jitter_max_us', 'late_commands', 'missed_cycles', 'samples'):
+        out[key] = float(values.get(key, 'nan'))
+    return out
+
+
+# --- 3. simulation core against solve_ivp ---------------------------------------------------
+T_SIM = 1.2
+V_DRIVE = 0.5 * operating_point(RigConfig(), 1e-3).critical_velocity
+
+
+def period(t, v):
+    """Mean stick-slip period (s) from upward crossings of half the drive speed."""
+    i = np.flatnonzero((v[:-1] < 0.5 * V_DRIVE) & (v[1:] >= 0.5 * V_DRIVE))
+    tc = t[i] + (0.5 * V_DRIVE - v[i]) / (v[i + 1] - v[i]) * (t[i + 1] - t[i])
+    return np.diff(tc)[1:].mean()
+
+
+def solve(method: str, rtol: float):
+    mech = Mechanics()
+    t0 = time.perf_counter()
+    sol = solve_ivp(Plant(mech).rhs, (0, T_SIM), [0, 0, 0, 0, 0], method=method, rtol=rtol,
+                    atol=[rtol * 1e-3, rtol * 1e-2, rtol * 1e-6, rtol * 1e-3, rtol * 1e-3], args=(0.0, V_DRIVE),
+                    dense_output=True)
+    el = time.perf_counter() - t0
+    tt = np.arange(0, T_SIM, 1e-5)
+    return el, period(tt, sol.sol(tt)[1])
+
+
+def sim_core(batch_sizes=(100, 10000)) -> dict:
+    _, p_ref = solve('Radau', 1e-10)
+    plant = Plant(Mechanics())
+    n = int(T_SIM / plant.dt)
+    vv = np.zeros(n + 1)
+    t0 = time.perf_counter()
+    for i in range(n):
+        plant.step(0.0, V_DRIVE)
+        vv[i + 1] = plant.state.v
+    el = time.perf_counter() - t0
+    ours_err = abs(period(np.arange(n + 1) * plant.dt, vv) / p_ref - 1)
+    out = {'plant_steps_per_s': n / el, 'plant_period_error': ours_err, 'plant_s_per_sim_s': el / T_SIM}
+    for method in ('Radau', 'LSODA'):
+        for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9):   # the loosest that is as accurate as ours
+            el_ivp, p = solve(method, rtol)
+            if abs(p / p_ref - 1) <= ours_err:
+                break
+        out[f'{method}_rtol'] = rtol
+        out[f'{method}_period_error'] = abs(p / p_ref - 1)
+        out[f'{method}_s_per_sim_s'] = el_ivp / T_SIM
+        out[f'speedup_vs_{method}'] = el_ivp / el
+    # a closed loop changes the input every sample: solve_ivp restarted per 1 ms sample
+    mech_rhs, y, t_end = Plant(Mechanics()).rhs, [0.0, 0.0, 0.0, 0.0, 0.0], 0.2
+    t0 = time.perf_counter()
+    for k in range(int(t_end / 1e-3)):
+        sol = solve_ivp(mech_rhs, (k * 1e-3, (k + 1) * 1e-3), y, method='LSODA', rtol=out['LSODA_rtol'],
+                        atol=[out['LSODA_rtol'] * f for f in (1e-3, 1e-2, 1e-6, 1e-3, 1e-3)], args=(0.0, V_DRIVE))
+        y = sol.y[:, -1]
+    out['LSODA_per_sample_s_per_sim_s'] = (time.perf_counter() - t0) / t_end
+    out['speedup_vs_LSODA_per_sample'] = out['LSODA_per_sample_s_per_sim_s'] / out['plant_s_per_sim_s']
+    for m in batch_sizes:
+        mech = with_changes(Mechanics(), {'carriage.mass': np.full(m, 5.0)})
+        bp = Plant(mech)
+        steps = 100 if m <= 1000 else 20
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            bp.step(0.0, V_DRIVE)
+        rate = m * steps / (time.perf_counter() - t0)
+        out[f'batch_{m}_machine_steps_per_s'] = rate
+        out[f'batch_{m}_vs_one_machine'] = rate / out['plant_steps_per_s']
+    return out
+
+
+# --- 4. bag pipeline --------------------------------------------------------------------------
+def make_bag(path: Path, n: int) -> None:
+    js = JointState(name=['carriage', 'drive'], position=[1e-3, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+    data = serialize_message(js)
+    w = BagWriter(path)
+    w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+    for i in range(n):
+        w.write('/joint_states', i * 1_000_000, data)
+    w.close()
+
+
+READERS = {
+    'read_bag': 'from stickslip_ros.bag.reader import read_bag; n = read_bag(P).counts["/joint_states"]',
+    'bare': ('from rosbags.rosbag2 import Reader; from stickslip_ros.bag.writer import TYPESTORE as T\n'
+             'n = 0\nwith Reader(P) as r:\n    for c, t, d in r.messages():\n'
+             '        T.deserialize_cdr(d, c.msgtype); n += 1'),
+}
+
+
+def bag_read(path: Path, reader: str) -> tuple[float, float]:
+    """(messages/s, peak resident memory MB) of one reader in a fresh process."""
+    code = (f'import resource, time\nP = {str(path)!r}\nt0 = time.perf_counter()\n{READERS[reader]}\n'
+            'el = time.perf_counter() - t0\n'
+            'print(n / el, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout.split()
+    return float(out[-2]), float(out[-1])
+
+
+def bag(n: int) -> dict:
+    path = Path(tempfile.mkdtemp()) / 'bench'
+    make_bag(path, n)
+    out = {'messages': n}
+    for reader in READERS:
+        rate, mem = bag_read(path, reader)
+        out[f'{reader}_msg_per_s'], out[f'{reader}_peak_mb'] = rate, mem
+    out['read_bag_vs_bare'] = out['read_bag_msg_per_s'] / out['bare_msg_per_s']
+    return out
+
+
+PARTS = ('lockstep', 'realtime', 'sim_core', 'bag')
+
+
+def run_part(part: str, quick: bool) -> dict:
+    """One benchmark part; each runs in a fresh process so that none slows the next."""
+    if part == 'lockstep':
+        out = {}
+        for kind in EXECUTORS:
+            loop, limit = lockstep(kind, 1.0 if quick else 5.0), ping_pong(kind, 1000 if quick else 5000)
+            out[kind] = {'loop_steps_per_s': loop, 'ping_pong_per_s': limit, 'ratio': loop / limit}
+        return out
+    if part == 'realtime':
+        return {kind: realtime(kind, 3.0 if quick else 30.0) for kind in EXECUTORS}
+    if part == 'sim_core':
+        return sim_core((100,) if quick else (100, 10000))
+    return bag(100_000 if quick else 1_000_000)
+
+
+def table(results: dict) -> list[tuple[str, str, str, str]]:
+    rows = []
+    for kind, r in results['lockstep'].items():
+        rows.append((f'lockstep loop, {kind} executor', f'{r["loop_steps_per_s"]:,.0f} steps/s',
+                     f'ping-pong {r["ping_pong_per_s"]:,.0f}/s', f'{r["ratio"]:.2f}'))
+    for kind, r in results['realtime'].items():
+        rows.append((f'real time 1 kHz, {kind} executor', f'{r["rate_hz"]:.0f} Hz', 'rate 1000 Hz',
+                     f'{r["rate_hz"] / 1000:.3f}'))
+        rows.append(('  latency p50 / p99 / max', f'{r["latency_p50_us"]:.0f} / {r["latency_p99_us"]:.0f} / '
+                     f'{r["latency_max_us"]:.0f} us', 'period 1000 us', f'{r["latency_p99_us"] / 1000:.3f} (p99)'))
+        rows.append(('  jitter p99 / max, late, missed', f'{r["period_jitter_p99_us"]:.0f} / '
+                     f'{r["period_jitter_max_us"]:.0f} us, {r["late_commands"]:.0f}, {r["missed_cycles"]:.0f}',
+                     f'of {r["samples"]:.0f} samples', f'{r["late_commands"] / r["samples"]:.3f} late'))
+    s = results['sim_core']
+    rows.append(('plant, one machine', f'{s["plant_steps_per_s"]:,.0f} steps/s',
+                 f'period error {s["plant_period_error"]:.1e}', ''))
+    for method in ('Radau', 'LSODA'):
+        rows.append((f'  vs solve_ivp {method} (rtol {s[method + "_rtol"]:g})',
+                     f'{s[method + "_s_per_sim_s"] * 1e3:.0f} ms per sim s',
+                     f'error {s[method + "_period_error"]:.1e}', f'{s["speedup_vs_" + method]:.2f} speed ratio'))
+    rows.append(('  vs LSODA restarted every 1 ms sample', f'{s["LSODA_per_sample_s_per_sim_s"] * 1e3:.0f} ms per sim s',
+                 'as a closed loop needs', f'{s["speedup_vs_LSODA_per_sample"]:.2f} speed ratio'))
+    for key in s:
+        if key.startswith('batch_') and key.endswith('_machine_steps_per_s'):
+            m = key.split('_')[1]
+            rows.append((f'plant, batch of {m}', f'{s[key]:,.0f} machine-steps/s', 'vs one machine',
+                         f'{s[f"batch_{m}_vs_one_machine"]:.1f}x'))
+    b = results['bag']
+    rows.append((f'read_bag, {b["messages"]:,} joint_states', f'{b["read_bag_msg_per_s"]:,.0f} msg/s, '
+                 f'{b["read_bag_peak_mb"]:.0f} MB', f'bare rosbags {b["bare_msg_per_s"]:,.0f} msg/s, '
+                 f'{b["bare_peak_mb"]:.0f} MB', f'{b["read_bag_vs_bare"]:.2f}'))
+    return rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--quick', action='store_true', help='short runs (a smoke test of the benchmarks)')
+    ap.add_argument('--json', default='bench-results.json')
+    ap.add_argument('--part', choices=PARTS, help=argparse.SUPPRESS)   # internal: one part, JSON on stdout
+    args = ap.parse_args()
+    if args.part:
+        print(json.dumps(run_part(args.part, args.quick)))
+        return 0
+    results: dict = {'machine': {'python': platform.python_version(), 'cpus': os.cpu_count(),
+                                 'platform': platform.platform()}}
+    for part in PARTS:
+        t0 = time.monotonic()
+        cmd = [sys.executable, __file__, '--part', part] + (['--quick'] if args.quick else [])
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        results[part] = json.loads(out.strip().splitlines()[-1])
+        print(f'  {part}: {time.monotonic() - t0:.0f} s', file=sys.stderr)
+    rows = table(results)
+    head = ('benchmark', 'measured', 'baseline', 'ratio')
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    print('| ' + ' | '.join(h.ljust(w) for h, w in zip(head, widths)) + ' |')
+    print('|' + '|'.join('-' * (w + 2) for w in widths) + '|')
+    for r in rows:
+        print('| ' + ' | '.join(c.ljust(w) for c, w in zip(r, widths)) + ' |')
+    Path(args.json).write_text(json.dumps(results, indent=2))
+    print(f'\n{results["machine"]}; JSON in {args.json}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
