@@ -1,0 +1,57 @@
+"""The identification estimators on data whose answer is known."""
+import numpy as np
+import pytest
+
+from stickslip_ros.core import friction as fr
+from stickslip_ros.core.identification import (breakaway_force, estimate_mass, fit_friction_map,
+                                               steady_segments)
+from stickslip_ros.core.plant import Plant
+from stickslip_ros.core.rig import RigConfig
+from stickslip_ros.core.sensors import Sensors
+
+
+def test_friction_map_recovers_its_parameters_with_honest_errors():
+    truth = fr.FrictionParams(model='stribeck')
+    rng = np.random.default_rng(1)
+    v = np.concatenate([s * np.geomspace(2e-5, 0.05, 25) for s in (1, -1)])
+    f = fr.steady_state(truth, v) + rng.normal(0, 0.05, v.size)
+    fit = fit_friction_map(v, f)
+    for name, true in (('coulomb', 8.0), ('static', 10.0), ('stribeck_velocity', 2e-4), ('viscous', 3.0)):
+        got, err = getattr(fit, name), fit.stderr[name]
+        assert abs(got - true) < 4 * err + 1e-9, (name, got, err)      # within 4 standard errors
+    assert fit.coulomb == pytest.approx(8.0, rel=0.03) and fit.static == pytest.approx(10.0, rel=0.03)
+    assert fit.rms == pytest.approx(0.05, rel=0.3)
+
+
+def test_friction_map_refuses_too_little_excitation():
+    with pytest.raises(ValueError, match='too little excitation'):
+        fit_friction_map([0.01, 0.01, 0.01, 0.01, 0.01], [8.0] * 5)
+
+
+def test_steady_segments_split_a_staircase_of_speeds():
+    t = np.arange(0, 3, 1e-3)
+    v = np.where(t < 1, 0.002, np.where(t < 2, 0.01, 0.03)) + np.random.default_rng(0).normal(0, 5e-5, t.size)
+    segs = steady_segments(t, v, min_duration=0.5)
+    assert len(segs) == 3
+    assert [round(float(np.median(v[i:j])), 3) for i, j in segs] == [0.002, 0.01, 0.03]
+
+
+def test_mass_from_force_and_acceleration():
+    rng = np.random.default_rng(2)
+    a = np.sin(np.linspace(0, 20, 2000)) * 0.5
+    u = 5.0 * a + 8.0 + rng.normal(0, 0.1, a.size)
+    fit = estimate_mass(u, a)
+    assert fit.mass == pytest.approx(5.0, abs=4 * fit.stderr) and fit.offset == pytest.approx(8.0, abs=0.05)
+
+
+def test_breakaway_of_the_simulated_rig_is_its_static_friction():
+    # a carriage on a slack belt, its force ramped at 2 N/s, read through the 5 um transducer
+    rig = RigConfig().with_changes({'drive.mode': 'force', 'belt.stiffness': 1.0, 'belt.damping': 0.0})
+    plant, sensors = Plant(rig.mechanics(), rig.dt), Sensors(rig.sensor, rig.dt, 0)
+    xs, us = [], []
+    for k in range(6000):
+        u = 2.0 * k * rig.dt
+        s = plant.step(u, 0.0)
+        xs.append(sensors.read(s.x, s.accel, s.xd)[0])
+        us.append(u)
+    assert breakaway_force(us, xs) == pytest.approx(10.0, rel=0.03)
