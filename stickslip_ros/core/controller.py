@@ -126,20 +126,24 @@ class Controller:
         self.fresh = True
         self.last_effort = 0.0
 
+    def _belt(self, meas: Measurement):
+        """The belt-pull compensation (N), when it is on."""
+        return belt_compensation(self.cfg.belt, meas) if self.cfg.belt_compensation else 0.0
+
     def _law(self, des: Desired, meas: Measurement, error):
         """Force (N) and its friction feed-forward part (N) of the selected mode."""
         cfg = self.cfg
         if self.mode == 'pid':
             return self.pid.step(des, meas), 0.0
-        belt = belt_compensation(cfg.belt, meas) if cfg.belt_compensation else 0.0
         if self.mode == 'pid_ff':
             f = cfg.feedforward
             comp = f.friction_gain * friction_feedforward(cfg.friction, des, f.smooth_velocity)
-            return self.pid.step(des, meas, comp + f.inertia_gain * inertia_feedforward(cfg.mass, des) + belt), comp
+            ff = comp + f.inertia_gain * inertia_feedforward(cfg.mass, des) + self._belt(meas)
+            return self.pid.step(des, meas, ff), comp
         if self.mode == 'adaptive_ff':
             return self.pid.step(des, meas, self.adaptive.step(des, error)), 0.0
         if self.mode == 'smc':
-            return self.smc.step(des, meas, belt if cfg.smc.use_model else 0.0), 0.0
+            return self.smc.step(des, meas, self._belt(meas) if cfg.smc.use_model else 0.0), 0.0
         return self.damping.step(meas), 0.0
 
     def step(self, meas: Measurement) -> Output:

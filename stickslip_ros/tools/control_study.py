@@ -14,7 +14,6 @@ counts; targets lie on whole counts. ``python -m stickslip_ros.tools.control_stu
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 import time
 from dataclasses import dataclass
@@ -83,17 +82,17 @@ class MoveResult:
         return self.worst <= 1.0 + 1e-6
 
 
-def judge(t, position, starts, targets, ends) -> list[MoveResult]:
-    """Results of moves starting at ``starts`` (s) to ``targets`` (m), judged until ``ends`` (s)."""
+def judge(t, position, steps, starts, targets, ends) -> list[MoveResult]:
+    """Results of moves of ``steps`` (m) starting at ``starts`` (s) to ``targets`` (m), judged until ``ends`` (s)."""
     out = []
-    for t0, x, t1 in zip(starts, targets, ends):
+    for d, t0, x, t1 in zip(steps, starts, targets, ends):
         w = (t > t0) & (t <= t1)
         e = (x - position[w]) / COUNT
         tw = t[w]
         bad = np.flatnonzero(np.abs(e) > 1.0 + 1e-6)
         settle = 0.0 if not bad.size else (np.inf if bad[-1] == e.size - 1 else tw[bad[-1] + 1] - t0)
         last = e[tw > t1 - 1.0]
-        out.append(MoveResult(0.0, float(e[-1]), float(settle), float(np.abs(last).max()),
+        out.append(MoveResult(float(d), float(e[-1]), float(settle), float(np.abs(last).max()),
                               float(last.max() - last.min())))
     return out
 
@@ -116,8 +115,7 @@ def point_to_point(mode: dict, rig: str = 'carriage', steps=None) -> list[MoveRe
             h.run(move_duration(d, ctrl))
             ends.append(h.time)
         rec = h.record()
-    res = judge(rec.t, rec.position, starts, targets, ends)
-    return [dataclasses.replace(r, step=float(d)) for r, d in zip(res, steps)]
+    return judge(rec.t, rec.position, steps, starts, targets, ends)
 
 
 def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | None = None) -> RigConfig:
