@@ -52,7 +52,7 @@ def test_reference_steps_end_within_one_count_with_smc_and_pid_ff():
             assert cond(), [p.poll() for p in procs]
 
         # the loop is closed once the controller answers the rig's samples
-        spin_until(lambda: len(commands) > 100 and ref.get_subscription_count() > 0)
+        spin_until(lambda: len(commands) > 100 and len(samples) > 100 and ref.get_subscription_count() > 0)
         client = AsyncParameterClient(user, 'controller')
         spin_until(client.services_are_ready)
         for mode, target in (('smc', 5e-4), ('pid_ff', 0.0)):

@@ -1,8 +1,10 @@
 """The one ``main()`` every executable shares: init, build the node, spin, shut down in ``finally``.
 
-SIGINT and SIGTERM both end the spin through KeyboardInterrupt in the main
-thread, so nothing is torn down under a running callback and every node's
-``destroy_node`` (which flushes, e.g. the bag recorder) runs.
+SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
+the loop to stop after the callback that runs (nothing is torn down under a
+running callback, no callback is cut off with a traceback); before, it raises
+KeyboardInterrupt. Every node's ``destroy_node`` (which flushes, e.g. the bag
+recorder) runs.
 
 The executor is rclpy's EventsExecutor (it sustains the rig's 1 kHz loop
 here where the SingleThreadedExecutor does not; ``bench/`` compares them), or
@@ -25,8 +27,13 @@ from rclpy.signals import SignalHandlerOptions
 from .parameters import ConfigError
 
 
+_stop = {'spinning': False, 'requested': False}
+
+
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    _stop['requested'] = True
+    if not _stop['spinning']:
+        raise KeyboardInterrupt
 
 
 def run(make_node: Callable[[], Node], program: str, args=None) -> int:
@@ -39,7 +46,8 @@ def run(make_node: Callable[[], Node], program: str, args=None) -> int:
         node = make_node()
         executor = make_executor(os.environ.get('STICKSLIP_EXECUTOR', 'events'), node.context)
         executor.add_node(node)
-        while node.context.ok():   # spin_once: signals are handled between callbacks
+        _stop['spinning'] = True
+        while node.context.ok() and not _stop['requested']:   # a signal lands between callbacks
             executor.spin_once(timeout_sec=0.1)
     except ConfigError as e:
         print(f'{program}: {e}', file=sys.stderr)
