@@ -32,7 +32,6 @@ class BagWriter:
             raise BagError(f'storage {storage!r} is not one of: {", ".join(STORAGES)}')
         if self.path.exists():
             raise BagError(f'{self.path} exists already: a bag is never overwritten')
-        self.storage = storage
         self.writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
         try:
             self.writer.open()

@@ -59,10 +59,6 @@ class Trapezoid:
         if self.t < self.end:
             self.plan(self.target)
 
-    @property
-    def moving(self) -> bool:
-        return self.t < self.end
-
     def plan(self, target: float) -> None:
         """Plan a move from the current desired state to rest at ``target`` (m)."""
         p0, v0 = self.current.position, self.current.velocity

@@ -31,7 +31,6 @@ class LoopTiming:
         self.missed = 0       # ticks that came more than 1.5 periods after the previous one
         self.worst_latency = 0.0    # s, over the whole run
         self.worst_interval = 0.0   # s, over the whole run
-        self.samples = 0
 
     def tick(self) -> None:
         now = time.perf_counter()
@@ -43,7 +42,6 @@ class LoopTiming:
         self.last_tick = now
         if self.sent is not None and self.latency:   # answered before, but not the previous sample
             self.late += 1
-        self.samples += 1
 
     def published(self) -> None:
         self.sent = time.perf_counter()
