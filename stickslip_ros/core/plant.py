@@ -167,7 +167,7 @@ class Plant:
             if lugre:
                 # (z, v) as a linear system with the bristle rate a frozen and the
                 # belt input held over the sub-step, solved exactly (2x2 exponential)
-                pull = k * (xd - (x + 0.5 * h * v)) + c1 * vd   # belt force at mid-step, less its -c1 v part
+                pull = k * (xd - x + 0.5 * h * (vd - v)) + c1 * vd   # belt force at mid-step, less its -c1 v part
                 d = f.sigma1 + f.viscous + c1                     # all damping on the carriage, N s/m
                 vm = v                                            # speed at which a is frozen
                 for _ in range(2):   # predictor, then corrector with a at the mid-step speed

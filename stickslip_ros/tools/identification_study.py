@@ -1,0 +1,97 @@
+"""Accuracy of the identification on the simulated rig: 3 true parameter sets x 10 noise seeds.
+
+Each run is the full experiment suite of :mod:`stickslip_ros.core.experiments`
+on the default rig (1 um position noise, 5 um quantisation, accelerometer
+noise), with the truth changed to the set's values and the sensor seed
+changed per run; the estimates come from :func:`~stickslip_ros.core.identification.identify`
+on the samples alone. ``main()`` prints, per parameter and set, the worst
+relative error over the seeds against the issue's tolerance.
+``python -m stickslip_ros.tools.identification_study [--seeds N]``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from ..core.experiments import simulate_suite
+from ..core.identification import Knowns, identify
+from ..core.rig import RigConfig
+
+# Three machines: the default rig, a heavier carriage with more friction, a light one with less.
+TRUTHS = {
+    'default': {},
+    'heavy': {'carriage.mass': 8.0, 'friction.coulomb': 12.0, 'friction.static': 16.0,
+              'friction.stribeck_velocity': 3e-4, 'friction.viscous': 5.0, 'friction.sigma0': 5e7,
+              'friction.sigma1': 4000.0},
+    'light': {'carriage.mass': 3.0, 'friction.coulomb': 5.0, 'friction.static': 6.0,
+              'friction.stribeck_velocity': 1.5e-4, 'friction.viscous': 1.5, 'friction.sigma0': 1.5e7,
+              'friction.sigma1': 1300.0},
+}
+# name in the result, rig parameter of the truth, tolerance (relative)
+CHECKED = [('mass', 'carriage.mass', 0.03), ('friction.coulomb', 'friction.coulomb', 0.03),
+           ('friction.static', 'friction.static', 0.03), ('friction.viscous', 'friction.viscous', 0.03),
+           ('friction.stribeck_velocity', 'friction.stribeck_velocity', 0.15),
+           ('friction.sigma0', 'friction.sigma0', 0.25), ('friction.sigma1', 'friction.sigma1', None)]
+
+
+def truth(name: str, seed: int) -> RigConfig:
+    return RigConfig().with_changes({**TRUTHS[name], 'sim.seed': seed})
+
+
+def one_run(args) -> dict:
+    """Relative errors of one (set, seed) run, by parameter name."""
+    name, seed = args
+    rig = truth(name, seed)
+    data, end = simulate_suite(rig)
+    if end != 'done':
+        raise RuntimeError(f'{name} seed {seed}: the suite aborted: {end}')
+    got = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping, rig.sensor.position_resolution)).parameters()
+    flat = dict((k, v) for k, v in _flat(rig))
+    return {key: got[key] / flat[src] - 1.0 for key, src, _ in CHECKED}
+
+
+def _flat(rig: RigConfig):
+    from ..core.params import iter_specs
+    for name, value, _ in iter_specs(rig):
+        yield name, value
+
+
+def table(errors: dict[str, list[dict]]) -> str:
+    head = '| parameter | tolerance | ' + ' | '.join(f'{n}: worst / mean error' for n in errors) + ' | within |'
+    lines = [head, '|' + '---|' * (3 + len(errors))]
+    for key, _, tol in CHECKED:
+        cells, ok = [], True
+        for runs in errors.values():
+            e = np.array([r[key] for r in runs])
+            worst = e[np.argmax(np.abs(e))]
+            cells.append(f'{100 * worst:+.1f} % / {100 * e.mean():+.1f} %')
+            ok &= tol is None or bool(np.all(np.abs(e) <= tol))
+        verdict = '-' if tol is None else ('yes' if ok else 'NO')
+        lines.append(f'| {key} | {"-" if tol is None else f"{100 * tol:.0f} %"} | ' + ' | '.join(cells)
+                     + f' | {verdict} |')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--seeds', type=int, default=10, help='noise seeds per parameter set (default 10)')
+    ap.add_argument('--jobs', type=int, default=2, help='worker processes (default 2)')
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    jobs = [(name, seed) for name in TRUTHS for seed in range(args.seeds)]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        results = list(pool.map(one_run, jobs))
+    errors = {name: [r for (n, _), r in zip(jobs, results) if n == name] for name in TRUTHS}
+    print(f'Identification accuracy: {len(TRUTHS)} true sets x {args.seeds} seeds, '
+          f'relative error of the estimate (worst over the seeds, and the mean)\n')
+    print(table(errors))
+    print(f'\n({time.perf_counter() - t0:.0f} s)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
