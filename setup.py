@@ -27,7 +27,9 @@ setup(
         'console_scripts': [
             'rig_node = stickslip_ros.nodes.rig_node:main',
             'controller_node = stickslip_ros.nodes.controller_node:main',
+            'identification_node = stickslip_ros.nodes.identification_node:main',
             'bag_recorder = stickslip_ros.nodes.bag_recorder:main',
+            'stickslip-identify = stickslip_ros.tools.identify:main',
         ],
     },
 )

@@ -7,6 +7,7 @@
 controller:
   ros__parameters:
     mode: smc    # control law
+    enabled: true    # false: publish no effort_command and hold (another node, e.g. identification, owns the actuator)
     rate_hz: 1000.0    # sample rate the discrete laws are designed for (the rig rate) [Hz]
     effort_limit: 50.0    # largest force commanded [N]
     mass: 5.0    # moved mass m of the model (inertia feed-forward, smc, active damping) [kg]

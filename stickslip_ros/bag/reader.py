@@ -23,9 +23,10 @@ import struct
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
+import yaml
 from rosbags.rosbag2 import Reader, ReaderError
 
 from .writer import BagError
@@ -207,10 +208,29 @@ def _sources(path: Path, stats: dict) -> Iterable[tuple[str, str, int, bytes]]:
     return (m for f in mcaps for m in _recovered(f, stats))
 
 
-def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | None = None) -> BagData:
-    """Read the JointState and Float64 topics of one or more bags into numpy series."""
+def message_total(paths: Iterable[Path]) -> int | None:
+    """Messages in the bags by their metadata.yaml (None when a bag has none: unfinished)."""
+    total = 0
+    for path in paths:
+        try:
+            info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+            total += int(info['message_count'])
+        except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+            return None
+    return total
+
+
+def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | None = None,
+             progress: Callable[[int, int | None], None] | None = None) -> BagData:
+    """Read the JointState and Float64 topics of one or more bags into numpy series.
+
+    ``progress(done, total)`` is called every 50000 messages and at the end
+    (total None for an unfinished bag).
+    """
     paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
     paths = [q for p in paths for q in _parts(p)]
+    total = message_total(paths) if progress is not None else None
+    seen = 0
     wanted = set(topics) if topics is not None else None
     # compact typed buffers (8 bytes a value), not lists of Python floats
     joints: dict = defaultdict(lambda: defaultdict(lambda: (array('q'), array('d'), array('d'), array('d'),
@@ -222,6 +242,9 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
     for path in paths:
         try:
             for topic, msgtype, t, data in _sources(path, stats):
+                seen += 1
+                if progress is not None and seen % 50000 == 0:
+                    progress(seen, total)
                 if wanted is not None and topic not in wanted:
                     continue
                 counts[topic] += 1
@@ -242,6 +265,8 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
                         col[4].append(eff[i] if i < len(eff) else np.nan)
         except (struct.error, IndexError, UnicodeDecodeError, ValueError, KeyError) as e:
             raise BagError(f'{path}: corrupt message data ({type(e).__name__}: {e})') from None
+    if progress is not None:
+        progress(seen, total)
     out = BagData(counts=dict(counts), types=types, recovered=stats['recovered'])
     for topic, (t, v) in scalars.items():
         out.scalars[topic] = ScalarSeries(np.frombuffer(t, np.int64) * 1e-9, np.frombuffer(v).copy())

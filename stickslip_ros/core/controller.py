@@ -41,6 +41,8 @@ class ControllerConfig(NodeParameters):
     """All parameters of the controller node."""
 
     mode: str = param('smc', '', 'control law', choices=MODES)
+    enabled: bool = param(True, '', 'false: publish no effort_command and hold (another node, e.g. '
+                          'identification, owns the actuator)')
     rate_hz: float = param(1000.0, 'Hz', 'sample rate the discrete laws are designed for (the rig rate)',
                            1.0, 20000.0, read_only=True)
     effort_limit: float = param(50.0, 'N', 'largest force commanded', 0.0, 1e5)

@@ -171,10 +171,10 @@ class ExperimentSuite:
             yield Command(phase='rest')
 
     def _breakaway(self, sign: float):
-        """Ramp the force until the carriage has moved two counts (10 um) from where it rested."""
+        """Ramp the force until the carriage has moved two counts (10 um) its way from where it rested."""
         x0 = self._meas.position
         u = 0.0
-        while abs(self._meas.position - x0) < 9.99e-6:
+        while sign * (self._meas.position - x0) < 9.99e-6:
             u += sign * self.params.ramp_rate * self.dt
             if abs(u) > self.params.max_effort:
                 raise ExperimentAborted(f'no break-away below experiment.max_effort = '
@@ -246,6 +246,6 @@ def simulate_suite(rig: 'RigConfig', params: ExperimentParams = ExperimentParams
         s = sim.read()
         cmd = suite.step(Measurement(s.position, s.velocity, s.acceleration, s.drive_velocity, s.drive_position))
         rows.append((s.t, s.position, s.velocity, s.drive_position, s.drive_velocity, s.carriage_effort,
-                     s.acceleration, cmd.desired.acceleration if cmd.phase in ('staircase', 'mass') else math.nan))
+                     s.acceleration, cmd.desired.acceleration))
         k += 1
     return ExperimentData(*np.array(rows).T), suite.aborted or 'done'

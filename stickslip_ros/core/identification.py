@@ -23,6 +23,8 @@ from scipy.linalg import expm
 from scipy.optimize import least_squares
 from scipy.signal import lfilter, lombscargle, ss2tf
 
+from .param_file import to_yaml
+
 
 def steady_segments(t, v, min_duration: float = 0.2, tolerance: float = 0.05, floor: float = 1e-4,
                     persist: int = 20) -> list[tuple[int, int]]:
@@ -214,7 +216,8 @@ def fit_presliding(force, acceleration, mass: float, dt: float, belt_stiffness: 
     belt in parallel: the sampled response from the force steps (N) to the
     accelerometer (m/s^2) is fitted for the total stiffness K and damping c by
     scipy least squares, started from the best of a grid (at 1 kHz the ring of
-    a few hundred Hz is only a few samples a cycle). sigma0 = K - k,
+    a few hundred Hz is only a few samples a cycle; the ring is taken to lie
+    below the Nyquist frequency, as its aliases fit about as well). sigma0 = K - k,
     sigma1 = c - c1 - sigma2. Offsets in force and acceleration drop out.
     """
     u = np.asarray(force, float) - force[0]
@@ -227,7 +230,7 @@ def fit_presliding(force, acceleration, mass: float, dt: float, belt_stiffness: 
     def residual(p):
         return predict(p) - acc
     nyquist_k = mass * (np.pi / dt) ** 2
-    grid = [(np.log(k), np.log(2 * z * np.sqrt(k * mass))) for k in np.geomspace(nyquist_k / 1e3, nyquist_k * 4, 40)
+    grid = [(np.log(k), np.log(2 * z * np.sqrt(k * mass))) for k in np.geomspace(nyquist_k / 1e3, nyquist_k, 40)
             for z in (0.02, 0.05, 0.1, 0.2, 0.4)]
     start = min(grid, key=lambda p: float(np.sum(residual(p) ** 2)))
     sol = least_squares(residual, start, x_scale=1.0)
@@ -309,7 +312,10 @@ class TooLittleExcitation(ValueError):
 
     def __init__(self, experiment: str, detail: str):
         super().__init__(f'too little excitation for {experiment}: {detail}')
-        self.experiment = experiment
+        self.experiment, self.detail = experiment, detail
+
+    def __reduce__(self):
+        return type(self), (self.experiment, self.detail)
 
 
 RIPPLE_FLOOR = 0.01   # relative friction ripple below this is not reported (map misfit reaches it)
@@ -412,10 +418,11 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     for i, j in _runs(ramping):
         if j - i < 50:
             continue
-        moved = np.flatnonzero(np.abs(d.position[i:min(len(d), j + 5)] - d.position[i]) >= 2 * count * (1 - 1e-6))
+        sign = float(np.sign(d.effort[i]))
+        start = np.median(d.position[i:i + 50])   # where it rests (a reading may flicker by a count)
+        moved = np.flatnonzero(sign * (d.position[i:min(len(d), j + 5)] - start) >= 2 * count * (1 - 1e-6))
         if moved.size:
             k = i + moved[0]
-            sign = float(np.sign(d.effort[k - 1]))
             breakaway[sign].append(float(np.max(sign * pull[i:k + 1])))
     if not breakaway[1.0] or not breakaway[-1.0]:
         missing = ' and '.join(n for s, n in ((1.0, '+'), (-1.0, '-')) if not breakaway[s])
@@ -448,13 +455,15 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     except ValueError as e:
         raise TooLittleExcitation('the friction-velocity map', f'{e} with steady sliding (experiment '
                                   f'"staircase"; no steady sliding at {len(rejected)} speeds)') from None
-    bounded = not (fit.stderr['stribeck_velocity'] < 0.5 * fit.stribeck_velocity)
+    slowest = float(np.min(np.abs(speeds)))
+    rise = (static - fit.coulomb) * math.exp(-(slowest / fit.stribeck_velocity) ** fit.stribeck_exponent)
+    bounded = not (rise > 3.0 * fit.rms and fit.stderr['stribeck_velocity'] < 0.5 * fit.stribeck_velocity)
     if bounded:
-        # no Stribeck rise in the data: Fc and sigma2 from the straight line, and the largest vs the
-        # slowest steady speed allows (its rise under 3 residual RMS)
+        # the fitted Stribeck rise is under the noise at every measured speed: no vs in the data.
+        # Fc and sigma2 from the straight line, and the largest vs the slowest steady speed allows
         line = fit_friction_map(speeds, forces, delta, static=static, offset=both, stribeck_velocity=1e-9)
         excess = 3.0 * max(line.rms, 1e-6)
-        vs = float(np.min(np.abs(speeds))) / math.sqrt(math.log(max(static - line.coulomb, 2 * excess) / excess))
+        vs = slowest / (math.log(max(static - line.coulomb, 2 * excess) / excess)) ** (1.0 / line.stribeck_exponent)
         fit = dataclasses.replace(line, stribeck_velocity=vs, stderr={**line.stderr, 'stribeck_velocity': math.nan})
     sides = []
     for sign in (1.0, -1.0):
@@ -471,7 +480,7 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     for g in groups:
         if g.size >= 6:
             i, j = max(0, g[0] - 1), min(len(d), g[-1] + int(np.median(np.diff(g))))
-            if np.ptp(d.position[i:j]) <= count * (1 + 1e-6) and (wave is None or j - i > wave[1] - wave[0]):
+            if np.ptp(d.position[i:j]) <= 2 * count * (1 + 1e-6) and (wave is None or j - i > wave[1] - wave[0]):
                 wave = (i, j)
     if wave is None:
         raise TooLittleExcitation('pre-sliding', 'no force square wave below break-away with the drive at rest '
@@ -492,3 +501,27 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     return Identification(fits['measured'], fits.get('desired'), fit, sides[0], sides[1],
                           (float(fs_plus), float(fs_minus)), float(static_stderr), pre, ripple, speeds, forces,
                           rejected, bounded)
+
+
+def parameter_file(result: Identification, node: str = 'controller', source: str = '') -> str:
+    """The controller's parameter file (``--params-file``) with the identified ``mass`` and ``friction.*``.
+
+    Each line's comment gives the standard error, or says the value was
+    taken as known or is a bound.
+    """
+    values, errors = result.parameters(), result.uncertainties()
+    comments = {}
+    for name, value in values.items():
+        if name == 'friction.stribeck_velocity' and result.stribeck_bound:
+            comments[name] = 'm/s; upper bound: no steady sliding where the Stribeck curve falls'
+        elif name in errors and math.isfinite(errors[name]):
+            comments[name] = f'+- {errors[name]:.2g} (1 standard error)'
+        elif name == 'friction.stribeck_exponent':
+            comments[name] = 'taken as known'
+    m = result.mass_desired
+    header = (f'Identified by {source or "stickslip_ros"}: load with --params-file.\n'
+              f'mass from the accelerometer; from the desired acceleration: '
+              + (f'{m.mass:.4g} +- {m.stderr:.2g} kg' if m else 'no trajectory in the data') + '\n'
+              f'break-away force + / -: {result.breakaway[0]:.4g} / {result.breakaway[1]:.4g} N; '
+              f'map from {len(result.speeds)} steady speeds, residual {result.friction.rms:.2g} N')
+    return to_yaml(node, values, comments, header)

@@ -9,6 +9,10 @@ in the effort field, as JointState has no acceleration), ``tracking_error``
 :class:`stickslip_ros.core.controller.Controller`; every gain and the mode are
 parameters, changeable at runtime.
 
+With ``enabled`` false it publishes no force at all (the identification
+node owns the actuator then) and starts a new profile from where the
+carriage is when enabled again.
+
 Safety: a non-finite position makes the force zero; a non-finite speed or
 acceleration is replaced (position difference, zero) and reported; no
 ``joint_states`` for ``measurement_timeout`` (ROS time) publishes zero force
@@ -129,6 +133,12 @@ class ControllerNode(Node):
 
     def _on_joint_states(self, msg: JointState) -> None:
         self.last_seen = self._now()
+        if not self.params.config.enabled:   # another node owns the actuator: silent, ready to restart
+            self.holding = True
+            self._flag('disabled', OK, 'disabled: publishing no effort_command')
+            self._publish_diagnostics()
+            return
+        self.conditions.pop('disabled', None)
         if self.timed_out:
             self.timed_out = False
             self.conditions.pop('timeout', None)
@@ -170,14 +180,15 @@ class ControllerNode(Node):
 
     def _publish_effort(self, effort: float) -> None:
         self.effort = effort
-        self.effort_pub.publish(Float64(data=effort))
+        if self.params.config.enabled:
+            self.effort_pub.publish(Float64(data=effort))
 
     def _watchdog(self) -> None:
         now = self._now()
         timeout = self.params.config.measurement_timeout
         if self.last_seen is None:
             self.last_seen = now
-        if not self.timed_out and now - self.last_seen > timeout:
+        if not self.timed_out and now - self.last_seen > timeout and self.params.config.enabled:
             self.timed_out = True
             self.holding = True
             self.controller.suspend()

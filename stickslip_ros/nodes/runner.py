@@ -37,7 +37,7 @@ def _interrupt(signum, frame):
 
 
 def run(make_node: Callable[[], Node], program: str, args=None) -> int:
-    """Run one node until Ctrl-C or SIGTERM; a bad configuration exits 2 with the reason."""
+    """Run one node until Ctrl-C or SIGTERM, or until it sets ``exit_code``; a bad configuration exits 2."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -49,6 +49,8 @@ def run(make_node: Callable[[], Node], program: str, args=None) -> int:
         _stop['spinning'] = True
         while node.context.ok() and not _stop['requested']:   # a signal lands between callbacks
             executor.spin_once(timeout_sec=0.1)
+            if getattr(node, 'exit_code', None) is not None:   # a node that has finished its job
+                return node.exit_code
     except ConfigError as e:
         print(f'{program}: {e}', file=sys.stderr)
         return 2

@@ -1,0 +1,181 @@
+"""stickslip-identify: the identification estimators on one or more bags, out to a parameter file and a plot.
+
+The bags (mcap or sqlite3, from ``bag_recorder`` or ``ros2 bag record``, a
+split recording's folder for its parts) must hold ``joint_states`` (joints
+``carriage`` and ``drive``) and ``acceleration`` of an experiment run such
+as ``identification_node``'s; ``reference_state`` adds the mass from the
+desired acceleration. Exit codes: 0 done, 2 bad arguments, 3 a topic or joint
+is missing, 4 too little excitation (the message names the experiment),
+5 a corrupt or unreadable bag.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..bag.reader import BagData, read_bag
+from ..bag.writer import BagError
+from ..core.identification import ExperimentData, Identification, Knowns, TooLittleExcitation, identify, \
+    parameter_file
+
+EXIT_MISSING_TOPIC, EXIT_EXCITATION, EXIT_CORRUPT = 3, 4, 5
+
+
+class MissingTopic(LookupError):
+    """A topic or joint the estimators need is not in the bag."""
+
+
+def experiment_data(bag: BagData, joint_states: str = '/joint_states', acceleration: str = '/acceleration',
+                    reference_state: str = '/reference_state') -> ExperimentData:
+    """The samples the estimators take, from a bag: one row per ``joint_states`` message.
+
+    The accelerometer value is the one received last before each sample (the
+    rig publishes it first); the desired acceleration is the ``reference_state``
+    that answered the sample (same header stamp), NaN where none did.
+    """
+    topics = ', '.join(f'{t} ({n})' for t, n in sorted(bag.counts.items())) or 'none'
+    if joint_states not in bag.joints:
+        raise MissingTopic(f'no JointState topic {joint_states} in the bag (topics: {topics}); '
+                           f'name it with --joint-states')
+    for joint in ('carriage', 'drive'):
+        if joint not in bag.joints[joint_states]:
+            raise MissingTopic(f'{joint_states} has no joint {joint!r} (joints: '
+                               f'{", ".join(bag.joints[joint_states])})')
+    if acceleration not in bag.scalars:
+        raise MissingTopic(f'no Float64 topic {acceleration} in the bag (topics: {topics}); '
+                           f'name it with --acceleration')
+    c, d = bag.joints[joint_states]['carriage'], bag.joints[joint_states]['drive']
+    n = min(c.t.size, d.t.size)
+    desired = np.full(n, np.nan)
+    ref = bag.joints.get(reference_state, {}).get('carriage')
+    if ref is not None and ref.stamp.size:
+        order = np.argsort(ref.stamp, kind='stable')
+        stamps, acc = ref.stamp[order], ref.effort[order]
+        k = np.clip(np.searchsorted(stamps, c.stamp[:n]), 0, stamps.size - 1)
+        hit = np.abs(stamps[k] - c.stamp[:n]) < 1e-7
+        desired[hit] = acc[k[hit]]
+    return ExperimentData(c.stamp[:n], c.position[:n], c.velocity[:n], d.position[:n], d.velocity[:n],
+                          c.effort[:n], bag.scalars[acceleration].at(c.t[:n]), desired)
+
+
+def plot(result: Identification, path: str | Path, truth=None) -> None:
+    """PNG of the friction-velocity points, the fitted map and, given ``truth`` (FrictionParams), the truth."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from ..core.friction import steady_state
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    v = np.abs(result.speeds)
+    ax.semilogx(v[result.speeds > 0], result.forces[result.speeds > 0], 'o', label='measured, + direction')
+    ax.semilogx(v[result.speeds < 0], -result.forces[result.speeds < 0], 's', mfc='none',
+                label='measured, - direction')
+    grid = np.geomspace(min(v.min(), result.friction.stribeck_velocity) / 10, v.max() * 1.5, 300)
+    f = result.friction
+    fitted = f.force(grid) - f.offset
+    ax.semilogx(grid, fitted, '-', label=f'fit: Fc {f.coulomb:.3g} N, Fs {f.static:.3g} N, '
+                                         f'vs {f.stribeck_velocity * 1e3:.2g} mm/s'
+                                         + (' (bound)' if result.stribeck_bound else '')
+                                         + f', sigma2 {f.viscous:.3g} N s/m')
+    if truth is not None:
+        ax.semilogx(grid, steady_state(truth, grid), 'k--', lw=1, label='truth (simulated rig)')
+    ax.axhline(result.breakaway[0], color='gray', lw=0.8, ls=':', label='break-away, + and -')
+    ax.axhline(result.breakaway[1], color='gray', lw=0.8, ls=':')
+    ax.set_xlabel('sliding speed |v| [m/s]')
+    ax.set_ylabel('friction force |F| [N]')
+    ax.set_title('Friction-velocity map')
+    ax.legend(fontsize=8)
+    ax.grid(True, which='both', alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _bar(done: int, total: int | None) -> None:
+    if total:
+        k = int(30 * done / total)
+        sys.stderr.write(f'\rreading {done}/{total} messages [{"#" * k}{"." * (30 - k)}] {done / total:4.0%}')
+    else:
+        sys.stderr.write(f'\rreading {done} messages')
+    sys.stderr.flush()
+
+
+def summary(result: Identification) -> str:
+    values, errors = result.parameters(), result.uncertainties()
+    lines = []
+    for name, value in values.items():
+        err = errors.get(name)
+        text = f'{value:.6g}' if isinstance(value, float) else str(value)
+        if err is not None and np.isfinite(err):
+            text += f' +- {err:.2g}'
+        elif name == 'friction.stribeck_velocity' and result.stribeck_bound:
+            text += ' (upper bound)'
+        lines.append(f'  {name:28s} {text}')
+    if result.mass_desired is not None:
+        lines.append(f'  {"mass (desired acceleration)":28s} {result.mass_desired.mass:.6g} +- '
+                     f'{result.mass_desired.stderr:.2g}')
+    if result.rejected:
+        lines.append(f'  no steady sliding at {", ".join(f"{v * 1e3:+.3g}" for v in result.rejected)} mm/s '
+                     f'(left out of the map)')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='stickslip-identify', description=__doc__.splitlines()[0],
+                                 epilog='Exit codes: 3 missing topic, 4 too little excitation, 5 corrupt bag.')
+    ap.add_argument('bags', nargs='+', help='rosbag2 folders (or split-recording folders)')
+    ap.add_argument('--joint-states', default='/joint_states', help='JointState topic (default /joint_states)')
+    ap.add_argument('--acceleration', default='/acceleration', help='Float64 accelerometer topic')
+    ap.add_argument('--reference-state', default='/reference_state', help='desired motion (optional)')
+    ap.add_argument('-o', '--output', default='identified.yaml', help='parameter file to write')
+    ap.add_argument('--node', default='controller', help='node name in the parameter file')
+    ap.add_argument('--plot', default='identified.png', help="PNG of the fit ('' for none)")
+    ap.add_argument('--truth', help='rig parameter file (rig: ros__parameters) whose friction is drawn as truth')
+    ap.add_argument('--belt-stiffness', type=float, default=Knowns.belt_stiffness, help='belt k, N/m')
+    ap.add_argument('--belt-damping', type=float, default=Knowns.belt_damping, help='belt c1, N s/m')
+    ap.add_argument('--resolution', type=float, default=Knowns.resolution, help='transducer count, m')
+    ap.add_argument('--stribeck-exponent', type=float, default=Knowns.stribeck_exponent,
+                    help='delta taken as known; 0 fits it')
+    ap.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
+    args = ap.parse_args(argv)
+    truth = None
+    if args.truth:
+        from ..core import param_file
+        from ..core.rig import RigConfig
+        try:
+            truth = RigConfig().with_changes(param_file.read(args.truth, 'rig')).friction
+        except (OSError, KeyError, ValueError) as e:
+            ap.error(f'--truth {args.truth}: {e}')
+    try:
+        bag = read_bag(args.bags, progress=None if args.quiet else _bar)
+    except BagError as e:
+        if not args.quiet:
+            sys.stderr.write('\n')
+        print(f'stickslip-identify: {e}', file=sys.stderr)
+        return EXIT_CORRUPT
+    if not args.quiet:
+        sys.stderr.write('\n')
+    if bag.note:
+        print(f'stickslip-identify: note: {bag.note}', file=sys.stderr)
+    try:
+        data = experiment_data(bag, args.joint_states, args.acceleration, args.reference_state)
+        result = identify(data, Knowns(args.belt_stiffness, args.belt_damping, args.resolution,
+                                       args.stribeck_exponent))
+    except MissingTopic as e:
+        print(f'stickslip-identify: {e}', file=sys.stderr)
+        return EXIT_MISSING_TOPIC
+    except TooLittleExcitation as e:
+        print(f'stickslip-identify: {e}', file=sys.stderr)
+        return EXIT_EXCITATION
+    Path(args.output).write_text(parameter_file(result, args.node, 'stickslip-identify ' + ' '.join(args.bags)))
+    if args.plot:
+        plot(result, args.plot, truth)
+    print(f'identified from {len(data)} samples:\n{summary(result)}\nwrote {args.output}'
+          + (f' and {args.plot}' if args.plot else ''))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
