@@ -1,5 +1,5 @@
 # Two commands on a fresh machine; each makes its own virtual environment first.
-#   make demo   the main job on the simulated rig
+#   make demo   the main job on the simulated rig: stickslip-demo, report in ./report
 #   make test   the test suite
 PYTHON ?= python3
 VENV   ?= .venv
@@ -17,7 +17,7 @@ $(BIN)/rig_node: requirements.txt setup.py package.xml
 venv: $(BIN)/rig_node
 
 demo: venv
-	$(BIN)/python -m stickslip_ros.tools.rig_preview
+	$(BIN)/stickslip-demo
 
 test: venv
 	$(BIN)/python -m pytest -q test

@@ -30,6 +30,7 @@ setup(
             'identification_node = stickslip_ros.nodes.identification_node:main',
             'bag_recorder = stickslip_ros.nodes.bag_recorder:main',
             'stickslip-identify = stickslip_ros.tools.identify:main',
+            'stickslip-demo = stickslip_ros.tools.demo:main',
         ],
     },
 )

@@ -6,7 +6,8 @@
    latency p50/p99/max, period jitter, late and missed cycles (the rig's own diagnostics);
 3. sim core: the fixed-step plant, one machine and batches, against scipy solve_ivp
    (Radau, LSODA) at matched accuracy on the LuGre stick-slip case;
-4. bag: reading 1 million joint_states with read_bag against a bare rosbags loop, peak memory.
+4. bag: a bag of 1 million joint_states (and 1 million accelerometer readings) of identification
+   runs: read_bag and the whole stickslip-identify against a bare rosbags loop, peak memory.
 
 Nothing fails on a threshold. Run: make bench (python bench/run.py [--quick]); the table
 is printed and written as JSON (--json, default bench-results.json).
@@ -17,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import struct
 import subprocess
 import sys
 import tempfile
@@ -36,6 +38,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from stickslip_ros.bag.writer import BagWriter
+from stickslip_ros.core.experiments import simulate_suite
 from stickslip_ros.core.plant import Mechanics, Plant
 from stickslip_ros.core.params import with_changes
 from stickslip_ros.core.rig import RigConfig, operating_point
@@ -219,26 +222,43 @@ def sim_core(batch_sizes=(100, 10000)) -> dict:
 
 # --- 4. bag pipeline --------------------------------------------------------------------------
 def make_bag(path: Path, n: int) -> None:
-    js = JointState(name=['carriage', 'drive'], position=[1e-3, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
-    data = serialize_message(js)
+    """A bag of ``n`` joint_states (and as many acceleration readings): the identification run of the
+    default rig, repeated end to end with advancing stamps, as a long recording of experiments is."""
+    data, _ = simulate_suite(RigConfig())
+    rows = len(data)
+    frames = []
+    for k in range(rows):   # serialise each sample once; the stamp bytes are patched per repetition
+        js = JointState(name=['carriage', 'drive'], position=[data.position[k], data.drive_position[k]],
+                        velocity=[data.velocity[k], data.drive_velocity[k]], effort=[data.effort[k], 0.0])
+        frames.append((serialize_message(js), serialize_message(Float64(data=float(data.acceleration[k])))))
     w = BagWriter(path)
     w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+    w.add_topic('/acceleration', 'std_msgs/msg/Float64')
+    span = rows + 1000   # samples per repetition, with a second of rest between runs
     for i in range(n):
-        w.write('/joint_states', i * 1_000_000, data)
+        rep, k = divmod(i, rows)
+        t_ns = (rep * span + k + 1) * 1_000_000
+        js = bytearray(frames[k][0])
+        js[4:12] = struct.pack('<iI', *divmod(t_ns, 1_000_000_000))
+        w.write('/acceleration', t_ns - 1000, frames[k][1])
+        w.write('/joint_states', t_ns, bytes(js))
     w.close()
 
 
 READERS = {
-    'read_bag': 'from stickslip_ros.bag.reader import read_bag; n = read_bag(P).counts["/joint_states"]',
+    'read_bag': 'from stickslip_ros.bag.reader import read_bag; n = sum(read_bag(P).counts.values())',
+    'stickslip_identify': ('from stickslip_ros.tools.identify import main; import tempfile, os\n'
+                           'd = tempfile.mkdtemp(); assert main([P, "-q", "-o", os.path.join(d, "x.yaml"), '
+                           '"--plot", ""]) == 0\nn = N'),
     'bare': ('from rosbags.rosbag2 import Reader; from stickslip_ros.bag.writer import TYPESTORE as T\n'
              'n = 0\nwith Reader(P) as r:\n    for c, t, d in r.messages():\n'
              '        T.deserialize_cdr(d, c.msgtype); n += 1'),
 }
 
 
-def bag_read(path: Path, reader: str) -> tuple[float, float]:
+def bag_read(path: Path, reader: str, messages: int) -> tuple[float, float]:
     """(messages/s, peak resident memory MB) of one reader in a fresh process."""
-    code = (f'import resource, time\nP = {str(path)!r}\nt0 = time.perf_counter()\n{READERS[reader]}\n'
+    code = (f'import resource, time\nP = {str(path)!r}\nN = {messages}\nt0 = time.perf_counter()\n{READERS[reader]}\n'
             'el = time.perf_counter() - t0\n'
             'print(n / el, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout.split()
@@ -248,11 +268,12 @@ def bag_read(path: Path, reader: str) -> tuple[float, float]:
 def bag(n: int) -> dict:
     path = Path(tempfile.mkdtemp()) / 'bench'
     make_bag(path, n)
-    out = {'messages': n}
+    out = {'joint_states': n, 'messages': 2 * n}
     for reader in READERS:
-        rate, mem = bag_read(path, reader)
+        rate, mem = bag_read(path, reader, 2 * n)
         out[f'{reader}_msg_per_s'], out[f'{reader}_peak_mb'] = rate, mem
     out['read_bag_vs_bare'] = out['read_bag_msg_per_s'] / out['bare_msg_per_s']
+    out['stickslip_identify_vs_bare'] = out['stickslip_identify_msg_per_s'] / out['bare_msg_per_s']
     return out
 
 
@@ -302,9 +323,12 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
             rows.append((f'plant, batch of {m}', f'{s[key]:,.0f} machine-steps/s', 'vs one machine',
                          f'{s[f"batch_{m}_vs_one_machine"]:.1f}x'))
     b = results['bag']
-    rows.append((f'read_bag, {b["messages"]:,} joint_states', f'{b["read_bag_msg_per_s"]:,.0f} msg/s, '
-                 f'{b["read_bag_peak_mb"]:.0f} MB', f'bare rosbags {b["bare_msg_per_s"]:,.0f} msg/s, '
-                 f'{b["bare_peak_mb"]:.0f} MB', f'{b["read_bag_vs_bare"]:.2f}'))
+    bare = f'bare rosbags {b["bare_msg_per_s"]:,.0f} msg/s, {b["bare_peak_mb"]:.0f} MB'
+    rows.append((f'read_bag, {b["joint_states"]:,} joint_states + acceleration',
+                 f'{b["read_bag_msg_per_s"]:,.0f} msg/s, {b["read_bag_peak_mb"]:.0f} MB', bare,
+                 f'{b["read_bag_vs_bare"]:.2f}'))
+    rows.append(('stickslip-identify, same bag (read + fit)', f'{b["stickslip_identify_msg_per_s"]:,.0f} msg/s, '
+                 f'{b["stickslip_identify_peak_mb"]:.0f} MB', bare, f'{b["stickslip_identify_vs_bare"]:.2f}'))
     return rows
 
 

@@ -16,6 +16,7 @@ from stickslip_ros.core.rig import RigConfig
 from stickslip_ros.harness import Harness, overrides
 from stickslip_ros.nodes.bag_recorder import BagRecorder
 from stickslip_ros.nodes.identification_node import IdentificationNode
+from stickslip_ros.tools import control_study as study
 from stickslip_ros.tools import identify as cli
 
 TRUTH = RigConfig()
@@ -46,7 +47,11 @@ def identified(tmp_path_factory):
         h.spin_until(lambda: {'/joint_states', '/acceleration'} <= set(rec_node.types))
         run_until_finished(h, node)
         assert node.state == 'done', node.message
-        diag = [s for a in h.record().diagnostics for s in a.status if s.name == 'identification']
+
+        def reports():
+            return [s for a in h.probe.diagnostics for s in a.status if s.name == 'identification']
+        h.spin_until(lambda: reports() and reports()[-1].message.startswith('identified'))   # the outcome
+        diag = reports()
     return node.result, out, bag, tmp, diag
 
 
@@ -113,3 +118,13 @@ def test_stickslip_identify_exit_codes(identified, tmp_path, capsys):
     corrupt.mkdir()
     (corrupt / 'metadata.yaml').write_text('rosbag2_bagfile_information: [not, a, bag')
     assert cli.main([str(corrupt), '-q', '-o', str(tmp_path / 'z.yaml'), '--plot', '']) == cli.EXIT_CORRUPT
+
+
+def test_pid_ff_with_the_identified_parameters_meets_the_spec_the_true_ones_meet(identified):
+    result, _, _, _, _ = identified
+    moves = study.moves(10)
+    ok_true, worst_true = study.monte_carlo({'mode': 'pid_ff'}, machines=1, spread=0.0, steps=moves)
+    ok_id, worst_id = study.monte_carlo({'mode': 'pid_ff', **result.parameters()}, machines=1, spread=0.0,
+                                        steps=moves)
+    assert ok_true.all(), worst_true          # every move ends and stays within 1 count
+    assert ok_id.all(), worst_id

@@ -6,7 +6,7 @@ rig whose drive is a velocity source and whose actuator acts on the carriage
 (the default rig):
 
 1. ``breakaway``: drive at rest, the carriage force ramped slowly in each
-   direction until the carriage moves two counts (static friction Fs);
+   direction until the carriage slips (static friction Fs);
 2. ``presliding``: drive at rest, a small force square wave that never breaks
    the contact; the accelerometer rings at the bristle frequency sqrt(sigma0/m);
 3. ``staircase``: drive and carriage together at a staircase of constant
@@ -43,12 +43,18 @@ class ExperimentParams:
                           1e-4, 10.0)
     settle: float = param(0.3, 's', 'rest between experiments', 0.0, 10.0)
     ramp_rate: float = param(4.0, 'N/s', 'rise of the break-away force ramp', 1e-3, 1e3)
+    breakaway_distance: float = param(1.5e-5, 'm', 'a move this far (3 counts) within breakaway_window '
+                                      'is break-away', 1e-9, 1e-2)
+    breakaway_window: float = param(0.02, 's', 'time in which the break-away move must happen', 1e-3, 1.0)
     presliding_amplitude: float = param(1.0, 'N', 'half the peak-to-peak of the pre-sliding square wave '
                                         '(keep it well below the break-away force)', 1e-3, 1e3)
     presliding_period: float = param(0.05, 's', 'period of the pre-sliding square wave', 1e-3, 10.0)
     presliding_duration: float = param(1.0, 's', 'length of the pre-sliding experiment', 0.0, 60.0)
     speed_min: float = param(7e-4, 'm/s', 'slowest speed of the staircase', 1e-7, 10.0)
-    speed_max: float = param(0.08, 'm/s', 'fastest speed of the staircase', 1e-6, 10.0)
+    # not 0.08: at 1 kHz that is 16 whole counts of 5 um a sample, the quantisation error of
+    # every sample alike, and a 1.4 um bias in the belt stretch that no averaging removes
+    speed_max: float = param(0.0777, 'm/s', 'fastest speed of the staircase (keep it off whole counts per '
+                             'sample)', 1e-6, 10.0)
     speed_steps: int = param(10, '', 'speeds of the staircase per direction (log-spaced)', 0, 100)
     step_distance: float = param(0.01, 'm', 'travel per staircase step, within step_min_time..step_max_time',
                                  1e-5, 1.0)
@@ -86,7 +92,7 @@ class ExperimentParams:
         """An upper bound of the suite's length in s (the break-away ramps end when the carriage moves)."""
         ramps = 2 * (self.max_effort / self.ramp_rate + self.settle)
         stairs = 2 * sum(self.step_time(v) + 0.1 for v in self.speeds())
-        return 4 * self.settle + ramps + self.presliding_duration + self.mass_duration + 0.4 + stairs + 10 * dt
+        return 5 * self.settle + ramps + self.presliding_duration + self.mass_duration + 0.4 + stairs + 10 * dt
 
 
 @dataclass
@@ -160,6 +166,7 @@ class ExperimentSuite:
         yield from self._rest(p.settle)
         yield from self._staircase(1.0)
         yield from self._mass(-1.0)
+        yield from self._rest(p.settle)
         yield from self._staircase(-1.0)
         yield from self._rest(p.settle)
 
@@ -171,15 +178,22 @@ class ExperimentSuite:
             yield Command(phase='rest')
 
     def _breakaway(self, sign: float):
-        """Ramp the force until the carriage has moved two counts (10 um) its way from where it rested."""
-        x0 = self._meas.position
+        """Ramp the force until the carriage slips: ``breakaway_distance`` its way within ``breakaway_window``.
+
+        A fast move, not a distance from the start: under a force below
+        break-away a LuGre contact creeps, and a reading on a count boundary
+        flickers by a count.
+        """
+        p = self.params
+        window = max(1, int(round(p.breakaway_window / self.dt)))
+        recent = [self._meas.position]
         u = 0.0
-        while sign * (self._meas.position - x0) < 9.99e-6:
-            u += sign * self.params.ramp_rate * self.dt
-            if abs(u) > self.params.max_effort:
-                raise ExperimentAborted(f'no break-away below experiment.max_effort = '
-                                        f'{self.params.max_effort:g} N')
+        while sign * (self._meas.position - recent[0]) < p.breakaway_distance * (1 - 1e-6):
+            u += sign * p.ramp_rate * self.dt
+            if abs(u) > p.max_effort:
+                raise ExperimentAborted(f'no break-away below experiment.max_effort = {p.max_effort:g} N')
             yield Command(effort=u, phase='breakaway')
+            recent = (recent + [self._meas.position])[-window:]
 
     def _presliding(self):
         p = self.params

@@ -318,6 +318,8 @@ class TooLittleExcitation(ValueError):
         return type(self), (self.experiment, self.detail)
 
 
+BREAKAWAY_COUNTS = 3       # a slip of this many counts ...
+BREAKAWAY_WINDOW = 0.02    # ... within this time (s) ends a break-away ramp
 RIPPLE_FLOOR = 0.01   # relative friction ripple below this is not reported (map misfit reaches it)
 
 
@@ -393,13 +395,13 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
         if abs(np.median(d.drive_velocity[i:j])) > 1e-9 and j - i > 20:
             steady.append((i, j))
 
-    # inertia: a stretch of one-way sliding with a varying speed and no steady speed in it
+    # inertia: the longest stretch of one-way sliding with a varying speed outside the steady speeds
     in_steady = np.zeros(len(d), bool)
     for i, j in steady:
         in_steady[i:j] = True
-    runs = [(i, j) for i, j in _runs(moving) if j - i >= 100 and not in_steady[i:j].any()
+    runs = [(i, j) for i, j in _runs(moving & ~in_steady) if j - i >= 100
             and np.all(np.sign(d.drive_velocity[i:j]) == np.sign(d.drive_velocity[i]))
-            and np.std(d.acceleration[i:j]) >= 0.02]
+            and np.std(d.acceleration[i:j]) >= 0.02]   # the longest is the inertia run, not a ramp
     fits = {}
     if runs:
         i, j = max(runs, key=lambda r: r[1] - r[0])
@@ -411,18 +413,23 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
                                   'and the accelerometer (experiment "mass")')
     mass = fits['measured'].mass
 
-    # break-away: a slow force ramp with the drive at rest until the carriage moves two counts
+    # break-away: a slow force ramp with the drive at rest, ended by a slip of the carriage
+    # (BREAKAWAY_COUNTS its way within BREAKAWAY_WINDOW: creep and a flickering count are no slip)
     breakaway = {1.0: [], -1.0: []}
     du = np.diff(d.effort, prepend=d.effort[0])
-    ramping = rest & (d.effort != 0) & (np.sign(du) == np.sign(d.effort)) & (np.abs(du) < 0.02)
+    # a held sample (a late command in real time) does not end a ramp
+    ramping = rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0)) & (np.abs(du) < 0.02)
+    lag = max(1, int(round(BREAKAWAY_WINDOW / dt)))
     for i, j in _runs(ramping):
-        if j - i < 50:
-            continue
         sign = float(np.sign(d.effort[i]))
-        start = np.median(d.position[i:i + 50])   # where it rests (a reading may flicker by a count)
-        moved = np.flatnonzero(sign * (d.position[i:min(len(d), j + 5)] - start) >= 2 * count * (1 - 1e-6))
-        if moved.size:
-            k = i + moved[0]
+        rise = sign * du[i + 1:j]
+        if j - i < 50 or np.mean(rise > 0) < 0.5 or np.sum(rise) < 0.5:   # not a rising ramp
+            continue
+        end = min(len(d), j + 5)
+        x = d.position[i:end]
+        moved = sign * (x[lag:] - x[:-lag]) >= BREAKAWAY_COUNTS * count * (1 - 1e-6)
+        if moved.any():
+            k = i + lag + int(np.argmax(moved))
             breakaway[sign].append(float(np.max(sign * pull[i:k + 1])))
     if not breakaway[1.0] or not breakaway[-1.0]:
         missing = ' and '.join(n for s, n in ((1.0, '+'), (-1.0, '-')) if not breakaway[s])
@@ -478,8 +485,11 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     groups = np.split(jumps, np.flatnonzero(np.diff(jumps) > int(round(0.1 / dt))) + 1) if jumps.size else []
     wave = None
     for g in groups:
-        if g.size >= 6:
-            i, j = max(0, g[0] - 1), min(len(d), g[-1] + int(np.median(np.diff(g))))
+        steps, gaps = du[g], np.diff(g)
+        square = (g.size >= 6 and np.mean(np.sign(steps[1:]) != np.sign(steps[:-1])) > 0.8
+                  and np.std(np.abs(steps)) < 0.2 * np.mean(np.abs(steps)) and np.std(gaps) < 0.2 * np.mean(gaps))
+        if square:   # alternating steps of one size at a steady rate, not a controller's force
+            i, j = max(0, g[0] - 1), min(len(d), g[-1] + int(np.median(gaps)))
             if np.ptp(d.position[i:j]) <= 2 * count * (1 + 1e-6) and (wave is None or j - i > wave[1] - wave[0]):
                 wave = (i, j)
     if wave is None:

@@ -139,8 +139,13 @@ class IdentificationNode(Node):
 
     def _set(self, state: str, level: int, message: str) -> None:
         self.state, self.level, self.message = state, level, message
-        log = self.get_logger()
-        (log.error if level == ERROR else log.warning if level == WARN else log.info)(message)
+        log = self.get_logger()   # one call site per severity: rclpy insists
+        if level == ERROR:
+            log.error(message)
+        elif level == WARN:
+            log.warning(message)
+        else:
+            log.info(message)
         self._publish_diagnostics(force=True)
 
     # --- the experiments ----------------------------------------------------------------

@@ -136,12 +136,15 @@ def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | Non
                                'friction.sigma0': draw(f.sigma0), 'belt.stiffness': draw(base.belt.stiffness)})
 
 
-def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0):
-    """Per machine: (all moves within 1 count?, largest last-second |error| in counts)."""
+def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0,
+                spread: float = 0.3):
+    """Per machine: (all moves within 1 count?, largest last-second |error| in counts).
+
+    ``spread`` 0 with one machine is the nominal rig alone."""
     steps = moves(8) if steps is None else steps
     params = {**SETTINGS[rig], **mode}
     ctrl = ControllerConfig().with_changes(params)
-    cfg = population(machines, seed=seed, base=RigConfig().with_changes(RIGS[rig]))
+    cfg = population(machines, spread, seed, RigConfig().with_changes(RIGS[rig]))
     refs, t, x, ends = [], 0.05, 0.0, []
     for d in steps:
         x = round((x + d) / COUNT) * COUNT

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..core.experiments import simulate_suite
 from ..core.identification import Knowns, identify
+from ..core.params import iter_specs
 from ..core.rig import RigConfig
 
 # Three machines: the default rig, a heavier carriage with more friction, a light one with less.
@@ -42,22 +43,20 @@ def truth(name: str, seed: int) -> RigConfig:
     return RigConfig().with_changes({**TRUTHS[name], 'sim.seed': seed})
 
 
-def one_run(args) -> dict:
-    """Relative errors of one (set, seed) run, by parameter name."""
+def one_run(args) -> dict | str:
+    """Relative errors of one (set, seed) run by parameter name, or why it failed."""
     name, seed = args
     rig = truth(name, seed)
     data, end = simulate_suite(rig)
     if end != 'done':
-        raise RuntimeError(f'{name} seed {seed}: the suite aborted: {end}')
-    got = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping, rig.sensor.position_resolution)).parameters()
-    flat = dict((k, v) for k, v in _flat(rig))
+        return f'{name} seed {seed}: the suite aborted: {end}'
+    try:
+        got = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping,
+                                    rig.sensor.position_resolution)).parameters()
+    except ValueError as e:
+        return f'{name} seed {seed}: {e}'
+    flat = {k: v for k, v, _ in iter_specs(rig)}
     return {key: got[key] / flat[src] - 1.0 for key, src, _ in CHECKED}
-
-
-def _flat(rig: RigConfig):
-    from ..core.params import iter_specs
-    for name, value, _ in iter_specs(rig):
-        yield name, value
 
 
 def table(errors: dict[str, list[dict]]) -> str:
@@ -85,10 +84,14 @@ def main(argv=None) -> int:
     jobs = [(name, seed) for name in TRUTHS for seed in range(args.seeds)]
     with ProcessPoolExecutor(args.jobs) as pool:
         results = list(pool.map(one_run, jobs))
-    errors = {name: [r for (n, _), r in zip(jobs, results) if n == name] for name in TRUTHS}
+    errors = {name: [r for (n, _), r in zip(jobs, results) if n == name and isinstance(r, dict)]
+              for name in TRUTHS}
+    failed = [r for r in results if isinstance(r, str)]
     print(f'Identification accuracy: {len(TRUTHS)} true sets x {args.seeds} seeds, '
           f'relative error of the estimate (worst over the seeds, and the mean)\n')
     print(table(errors))
+    print(f'\n{len(results) - len(failed)} of {len(results)} runs identified' + ''.join(f'\n  failed: {f}'
+                                                                                       for f in failed))
     print(f'\n({time.perf_counter() - t0:.0f} s)')
     return 0
 

@@ -32,8 +32,13 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
                     reference_state: str = '/reference_state') -> ExperimentData:
     """The samples the estimators take, from a bag: one row per ``joint_states`` message.
 
-    The accelerometer value is the one received last before each sample (the
-    rig publishes it first); the desired acceleration is the ``reference_state``
+    The accelerometer reading of each sample is found by order: the rig
+    publishes one reading and one sample per period on reliable topics, so
+    after the shift that lines up their receive times (a recorder may have
+    subscribed to one topic a few messages before the other) the k-th of each
+    belong together; receive times alone are not enough, as a busy recorder
+    takes messages in bursts. Without such a shift the nearest in time is
+    taken. The desired acceleration is the ``reference_state``
     that answered the sample (same header stamp), NaN where none did.
     """
     topics = ', '.join(f'{t} ({n})' for t, n in sorted(bag.counts.items())) or 'none'
@@ -57,8 +62,33 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
         k = np.clip(np.searchsorted(stamps, c.stamp[:n]), 0, stamps.size - 1)
         hit = np.abs(stamps[k] - c.stamp[:n]) < 1e-7
         desired[hit] = acc[k[hit]]
-    return ExperimentData(c.stamp[:n], c.position[:n], c.velocity[:n], d.position[:n], d.velocity[:n],
-                          c.effort[:n], bag.scalars[acceleration].at(c.t[:n]), desired)
+    acc = paired(bag.scalars[acceleration], c.t[:n])
+    keep = np.isfinite(acc)   # samples recorded before or after the accelerometer topic are left out
+    return ExperimentData(c.stamp[:n][keep], c.position[:n][keep], c.velocity[:n][keep], d.position[:n][keep],
+                          d.velocity[:n][keep], c.effort[:n][keep], acc[keep], desired[keep])
+
+
+def paired(series, times, max_shift: int = 50) -> np.ndarray:
+    """Values of a once-per-sample topic matched to samples received at ``times`` (s), by order.
+
+    The shift s (series index = sample index - s) is the one whose receive-time
+    differences have the smallest median; NaN where no reading pairs.
+    """
+    n, m = len(times), series.t.size
+    if not m:
+        return np.full(n, np.nan)
+    period = float(np.median(np.diff(times))) if n > 1 else 1.0
+
+    def spread(shift):
+        i = np.arange(max(0, shift), min(n, m + shift))
+        return np.median(np.abs(times[i] - series.t[i - shift])) if i.size else np.inf
+    shift = min(range(-max_shift, max_shift + 1), key=spread)
+    if spread(shift) > 0.5 * period:
+        return series.nearest(times)
+    out = np.full(n, np.nan)
+    i = np.arange(max(0, shift), min(n, m + shift))
+    out[i] = series.value[i - shift]
+    return out
 
 
 def plot(result: Identification, path: str | Path, truth=None) -> None:

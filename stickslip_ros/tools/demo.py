@@ -1,0 +1,232 @@
+"""stickslip-demo: the paper's story on the simulated rig, through the real nodes, with a report.
+
+1. stick-slip below v_c without control: the measured jump and period against
+   eq. (4)/(7) as published and the exact theory;
+2. the identification experiments (``identification_node`` against
+   ``rig_node``, recorded by ``bag_recorder``): identified against true;
+3. the controllers on point-to-point moves and slow tracking (``pid``,
+   ``pid_ff`` with the identified parameters, ``adaptive_ff``, ``smc``), and
+   a Monte-Carlo population of machines;
+4. the optimum active damping below v_c: stick-slip gone, its gain against
+   the least gain;
+5. ``stickslip-identify``'s estimators on the bag of part 2 against the
+   online result;
+6. a report folder: ``report.md`` with the tables and the PNG plots.
+
+Every number in the report is measured in the run. The nodes run in the
+launch-free harness (lockstep sim time), so the result is the same on any
+machine; about 3 minutes on 2 cores.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core import metrics, theory
+from ..core.params import iter_specs
+from ..core.rig import RigConfig, operating_point
+
+PARTS = ('stickslip', 'identification', 'controllers', 'damping', 'bag')
+COUNT = 5e-6
+
+
+class Progress:
+    """One line per step on stderr, with the elapsed time."""
+
+    def __init__(self):
+        self.t0 = time.perf_counter()
+
+    def __call__(self, text: str) -> None:
+        print(f'[{time.perf_counter() - self.t0:6.1f} s] {text}', file=sys.stderr, flush=True)
+
+
+@dataclass
+class Results:
+    """What the parts measured, for the report."""
+
+    rig: RigConfig
+    seed: int
+    stickslip: list = field(default_factory=list)       # rows per drive speed
+    traces: dict = field(default_factory=dict)          # name -> (t, carriage speed, drive speed)
+    chart_points: list = field(default_factory=list)    # (alpha, A, stick-slip seen?, label)
+    identification: object = None                       # Identification
+    ident_seconds: float = math.nan
+    controllers: dict = field(default_factory=dict)     # mode -> dict of figures
+    monte_carlo: dict = field(default_factory=dict)     # mode -> worst errors per machine, counts
+    damping: object = None                              # DampingResult
+    damping_sticks: tuple = ()                          # (without, with) stick phases through the topics
+    damping_gain: float = math.nan                      # the controller's added damping, N s/m
+    offline: object = None                              # Identification from the bag
+    bag: Path | None = None
+    timings: dict = field(default_factory=dict)
+
+
+def _harness(**kw):
+    from ..harness import Harness   # rclpy only when a part runs
+    return Harness(**kw)
+
+
+def stick_slip(res: Results, say: Progress, fractions=(0.25, 0.5, 0.8, 1.3), seconds: float = 3.0) -> None:
+    """Part 1: the drive at fractions of v_c, no control, through the topics."""
+    cfg = res.rig
+    vc = operating_point(cfg, 1e-3).critical_velocity
+    for frac in fractions:
+        v = frac * vc
+        op = operating_point(cfg, v)
+        say(f'stick-slip: drive at {frac:g} v_c = {v * 6e4:.0f} mm/min, no control')
+        with _harness(rig={'sim.seed': res.seed}) as h:
+            h.drive_velocity(v)
+            h.run(seconds)
+            rec = h.record()
+        late = rec.t > 1.0
+        slip = max(v, 0.3 * op.delta_f / math.sqrt(cfg.belt.stiffness * cfg.carriage.mass))
+        st = metrics.stick_slip_stats(rec.t[late], rec.position[late], rec.velocity[late], v, slip_speed=slip,
+                                      stick_speed=0.1 * slip if op.jump else min(0.1 * slip, 0.5 * v))
+        res.stickslip.append({'fraction': frac, 'v': v, 'op': op, 'stats': st,
+                              'published': theory.jump_published(op.delta_f, cfg.belt.stiffness, op.alpha)})
+        res.chart_points.append((op.alpha, op.a, st.cycles > 0, f'{frac:g} v_c, no control'))
+        if frac == 0.5:
+            res.traces['no control'] = (rec.t, rec.velocity, v)
+
+
+def identification(res: Results, say: Progress, folder: Path) -> None:
+    """Part 2: identification_node against rig_node, recorded by bag_recorder."""
+    from ..harness import overrides
+    from ..nodes.bag_recorder import BagRecorder
+    from ..nodes.identification_node import IdentificationNode
+    res.bag = folder / 'identification_bag'
+    if res.bag.exists():
+        shutil.rmtree(res.bag)
+
+    def ident(context, parameter_overrides):
+        return IdentificationNode(context=context, parameter_overrides=parameter_overrides + overrides(
+            {'autostart': True, 'output': str(folder / 'identified.yaml')}))
+
+    def recorder(context, parameter_overrides):
+        return BagRecorder(context=context, parameter_overrides=parameter_overrides + overrides(
+            {'output': str(res.bag), 'topics': ['/joint_states', '/acceleration', '/reference_state',
+                                                '/effort_command', '/drive_velocity']}))
+    t0 = time.perf_counter()
+    with _harness(rig={'sim.seed': res.seed}, nodes=[recorder, ident]) as h:
+        rec_node, node = h.nodes
+        h.spin_until(lambda: {'/joint_states', '/acceleration'} <= set(rec_node.types))
+        last = ''
+        while node.state not in ('done', 'failed'):
+            h.run(1.0)
+            phase = node.suite.phase if node.suite is not None else node.state
+            if phase != last:
+                say(f'identification: {phase} (sim time {h.time:.0f} s)')
+                last = phase
+        if node.state != 'done':
+            raise RuntimeError(f'identification failed: {node.message}')
+        res.identification = node.result
+    res.ident_seconds = time.perf_counter() - t0
+
+
+def controllers(res: Results, say: Progress, moves: int = 6, machines: int = 40) -> None:
+    """Part 3: the four position controllers through the topics, slow tracking, Monte Carlo."""
+    from . import control_study as study
+    identified = res.identification.parameters() if res.identification is not None else {}
+    modes = {'pid': study.PID_BASELINE, 'pid_ff (identified)': {'mode': 'pid_ff', **identified},
+             'adaptive_ff': {'mode': 'adaptive_ff'}, 'smc': {'mode': 'smc'}}
+    steps = study.moves(moves)
+    for name, mode in modes.items():
+        say(f'controllers: {name}, {moves} point-to-point moves through the topics')
+        results = study.point_to_point(mode, 'carriage', steps)
+        rms, sticks = study.slow_tracking(mode, 18.0 / 60e3)
+        settle = [r.settle for r in results]
+        res.controllers[name] = {'ok': sum(r.ok for r in results), 'moves': len(results),
+                                 'final': max(abs(r.final) for r in results),
+                                 'settle': float(np.median(settle)),
+                                 'hunting': max(r.hunting for r in results), 'rms': rms / COUNT, 'sticks': sticks}
+    for name in ('pid_ff (identified)', 'smc'):
+        say(f'controllers: {name} on {machines} machines with +-30 % spread (batched core simulation)')
+        _, worst = study.monte_carlo(modes[name], 'carriage', machines=machines, steps=study.moves(4),
+                                     seed=res.seed)
+        res.monte_carlo[name] = worst
+
+
+def damping(res: Results, say: Progress, seconds: float = 3.0) -> None:
+    """Part 4: the optimum active damping at 0.5 v_c, through the topics, and its least gain."""
+    from . import control_study as study
+    cfg = res.rig
+    v = 0.5 * operating_point(cfg, 1e-3).critical_velocity
+    say('active damping: controller_node in active_damping mode at 0.5 v_c')
+    with _harness(rig={'sim.seed': res.seed}, controller={'mode': 'active_damping'}) as h:
+        h.drive_velocity(v)
+        h.run(seconds)
+        rec = h.record()
+        gain = float(h.controller.controller.damping.gain)
+    res.traces['active damping'] = (rec.t, rec.velocity, v)
+    without = _sticks(*res.traces['no control']) if 'no control' in res.traces else None
+    res.damping_sticks = (without, _sticks(rec.t, rec.velocity, v))
+    say('active damping: least gain by bisection in simulation')
+    res.damping = study.active_damping(tolerance=0.03)
+    op = operating_point(cfg, v)
+    k, m = cfg.belt.stiffness, cfg.carriage.mass
+    alpha_with = theory.alpha(cfg.belt.damping + gain, op.c2, k, m)
+    res.chart_points.append((alpha_with, op.a, res.damping_sticks[1] > 0, '0.5 v_c, active damping'))
+    res.damping_gain = gain
+
+
+def _sticks(t, speed, v) -> int:
+    """Stick phases after the first second: speed under 5 % of the drive speed v."""
+    return len(metrics.stick_phases(speed[t > 1.0], 0.05 * v))
+
+
+def bag(res: Results, say: Progress) -> None:
+    """Part 5: the offline estimators on the bag of part 2."""
+    from ..bag.reader import read_bag
+    from ..core.identification import identify
+    from .identify import experiment_data
+    say(f'bag: stickslip-identify on {res.bag}')
+    res.offline = identify(experiment_data(read_bag(res.bag)))
+
+
+def true_values(cfg: RigConfig) -> dict:
+    flat = {name: value for name, value, _ in iter_specs(cfg)}
+    out = {'mass': cfg.carriage.mass}
+    out.update({k: v for k, v in flat.items() if k.startswith('friction.')})
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='stickslip-demo', description=__doc__.splitlines()[0])
+    ap.add_argument('--parts', nargs='+', choices=PARTS, default=list(PARTS),
+                    help='parts to run (default: all); bag needs identification')
+    ap.add_argument('-o', '--output', default='report', help='report folder (default ./report)')
+    ap.add_argument('--seed', type=int, default=0, help='sensor-noise seed of the simulated rig')
+    ap.add_argument('--machines', type=int, default=40, help='machines in the Monte-Carlo population')
+    args = ap.parse_args(argv)
+    if 'bag' in args.parts and 'identification' not in args.parts:
+        ap.error('the bag part identifies the bag of the identification part: add identification')
+    folder = Path(args.output)
+    folder.mkdir(parents=True, exist_ok=True)
+    say = Progress()
+    res = Results(RigConfig().with_changes({'sim.seed': args.seed}), args.seed)
+    steps = {'stickslip': lambda: stick_slip(res, say),
+             'identification': lambda: identification(res, say, folder),
+             'controllers': lambda: controllers(res, say, machines=args.machines),
+             'damping': lambda: damping(res, say),
+             'bag': lambda: bag(res, say)}
+    for part in PARTS:
+        if part in args.parts:
+            t0 = time.perf_counter()
+            steps[part]()
+            res.timings[part] = time.perf_counter() - t0
+    from .report import write_report
+    path = write_report(res, folder, true_values(res.rig))
+    say(f'report written: {path}')
+    print(path.read_text())
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

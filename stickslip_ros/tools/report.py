@@ -1,0 +1,215 @@
+"""The demo's report: ``report.md`` with the measured tables and the PNG plots beside it.
+
+Matplotlib on the non-interactive Agg backend; no display needed.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..core import theory
+
+PARAMS = ['mass', 'friction.coulomb', 'friction.static', 'friction.stribeck_velocity', 'friction.viscous',
+          'friction.sigma0', 'friction.sigma1']
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    lines += ['| ' + ' | '.join(r) + ' |' for r in rows]
+    return '\n'.join(lines)
+
+
+def _um(x) -> str:
+    return '-' if x is None or not np.isfinite(x) else f'{x * 1e6:.1f}'
+
+
+def stickslip_section(res) -> str:
+    rows = []
+    for r in res.stickslip:
+        op, st = r['op'], r['stats']
+        vc_pub = theory.critical_velocity(op.delta_f, op.alpha, res.rig.belt.stiffness, res.rig.carriage.mass)
+        rows.append([f'{r["fraction"]:g}', f'{r["v"] * 6e4:.0f}', 'stick-slip' if op.jump else 'sliding',
+                     str(st.cycles), _um(st.jump), _um(op.jump), _um(r['published']) if op.jump else '-',
+                     '-' if not np.isfinite(st.period) else f'{st.period * 1e3:.0f}',
+                     '-' if not op.jump else f'{op.jump / r["v"] * 1e3:.0f}', f'{vc_pub * 6e4:.0f}'])
+    vc = res.stickslip[0]['op'].critical_velocity if res.stickslip else math.nan
+    return (f'## 1. Stick-slip without control\n\nDrive as a velocity source (eq. 1), no control. Exact '
+            f'critical speed v_c = {vc * 6e4:.0f} mm/min; A_c from eq. (4) as published gives the last column.\n\n'
+            + _table(['v / v_c', 'v [mm/min]', 'theory (exact)', 'cycles seen', 'jump [um]', 'exact [um]',
+                      'eq. (7) [um]', 'period [ms]', 'exact [ms]', 'v_c eq. (4)-(5) [mm/min]'], rows)
+            + '\n\n![stick-slip](stickslip.png)\n')
+
+
+def identification_section(res, truth: dict) -> str:
+    r = res.identification
+    got, err = r.parameters(), r.uncertainties()
+    rows = []
+    for name in PARAMS:
+        e = err.get(name, math.nan)
+        note = ' (upper bound)' if name == 'friction.stribeck_velocity' and r.stribeck_bound else ''
+        rows.append([name, f'{truth[name]:.5g}', f'{got[name]:.5g}{note}',
+                     f'{e:.2g}' if np.isfinite(e) else '-', f'{100 * (got[name] / truth[name] - 1):+.1f} %'])
+    md = r.mass_desired
+    return ('## 2. Identification (identification_node against rig_node)\n\n'
+            f'{len(r.speeds)} steady speeds in the map, break-away {r.breakaway[0]:.4g} / {r.breakaway[1]:.4g} N '
+            f'(+/-); mass from the desired acceleration '
+            + (f'{md.mass:.4g} +- {md.stderr:.2g} kg' if md else '-')
+            + f'. The run took {res.ident_seconds:.0f} s of wall time.\n\n'
+            + _table(['parameter', 'true', 'identified', 'std. error', 'error'], rows)
+            + '\n\n![friction map](friction_map.png)\n')
+
+
+def controllers_section(res) -> str:
+    rows = [[name, f'{c["ok"]}/{c["moves"]}', f'{c["final"]:.0f}', f'{c["settle"]:.3f}' if np.isfinite(c['settle'])
+             else 'never', f'{c["hunting"]:.0f}', f'{c["rms"]:.2f}', str(c['sticks'])]
+            for name, c in res.controllers.items()]
+    mc = [[name, f'{100 * np.mean(w <= 1 + 1e-6):.0f} %', f'{np.median(w):.1f}', f'{w.max():.0f}']
+          for name, w in res.monte_carlo.items()]
+    return ('## 3. Controllers\n\nCarriage actuator, drive as a free mass on the belt. Point-to-point moves '
+            'from 10 um to 20 mm both ways through the topics; errors are transducer readings minus target, '
+            'in counts (5 um); "within 1 count" is every reading of the last second of a 1.5 s hold. '
+            'Slow tracking at 18 mm/min.\n\n'
+            + _table(['mode', 'within 1 count', 'max final |e|', 'median settle [s]', 'max hunting p-p',
+                      'RMS tracking [counts]', 'stick phases'], rows)
+            + '\n\nMachines with +-30 % spread in m, Fc, Fs, vs, sigma0, k (batched core simulation, 4 moves '
+              'each):\n\n'
+            + _table(['mode', 'machines within 1 count', 'median worst |e| [counts]', 'max'], mc)
+            + '\n\n![controllers](controllers.png)\n\n![Monte Carlo](monte_carlo.png)\n')
+
+
+def damping_section(res) -> str:
+    d = res.damping
+    without, with_ = res.damping_sticks
+    return ('## 4. Optimum active damping at 0.5 v_c\n\n'
+            + _table(['quantity', 'value'], [
+                ['drive speed', f'{d.velocity * 6e4:.0f} mm/min'],
+                ['jump without control: measured / exact', f'{_um(d.jump_uncontrolled)} / {_um(d.jump_exact)} um'],
+                ['least gain, exact theory (margin 0)', f'{d.gain_theory:.1f} N s/m'],
+                ['least gain, bisection in simulation', f'{d.gain_bisection:.1f} N s/m'],
+                ['controller gain (margin 20 %)', f'{res.damping_gain:.1f} N s/m '
+                 f'({100 * (res.damping_gain / d.gain_bisection - 1):+.1f} % over the least)'],
+                ['stick phases after 1 s through the topics: without / with',
+                 f'{"-" if without is None else without} / {with_}']])
+            + '\n\n![A_c chart](stability_chart.png)\n')
+
+
+def bag_section(res) -> str:
+    on, off = res.identification, res.offline
+    err = on.uncertainties()
+    rows = []
+    for name in PARAMS:
+        a, b = on.parameters()[name], off.parameters()[name]
+        e = err.get(name, math.nan)
+        rows.append([name, f'{a:.6g}', f'{b:.6g}', f'{abs(b - a):.2g}', f'{e:.2g}' if np.isfinite(e) else '-'])
+    return ('## 5. The bag of the identification, offline\n\n'
+            f'`stickslip-identify {res.bag}` uses the same estimators on the recorded topics.\n\n'
+            + _table(['parameter', 'online', 'from the bag', '|difference|', 'std. error'], rows) + '\n')
+
+
+def plot_stickslip(res, path: Path) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for ax, name in zip(axes, ('no control', 'active damping')):
+        if name not in res.traces:
+            ax.set_visible(False)
+            continue
+        t, v, vd = res.traces[name]
+        w = (t > 1.0) & (t < 2.5)
+        ax.plot(t[w], v[w] * 1e3, lw=0.8, label='carriage speed (joint_states)')
+        ax.axhline(vd * 1e3, color='k', ls='--', lw=0.8, label='drive speed')
+        ax.set_ylabel('speed [mm/s]')
+        ax.set_title(f'0.5 v_c, {name}', fontsize=10)
+        ax.legend(fontsize=8, loc='upper right')
+    axes[-1].set_xlabel('time [s]')
+    fig.suptitle('Stick-slip (cf. the paper\'s Fig. 4) without and with optimum active damping', fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_chart(res, path: Path) -> None:
+    plt = _plt()
+    al = np.linspace(0.005, 0.9, 200)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.semilogy(al, [theory.critical_a(a, exact=True) for a in al], 'k-', label='A_c(alpha), exact')
+    ax.semilogy(al, [theory.critical_a_published(a) for a in al], 'k:', label='A_c(alpha), eq. (4) as published')
+    for a, A, stick, label in res.chart_points:
+        ax.semilogy([a], [A], 'rx' if stick else 'go', ms=8, label=f'{label}: ' + ('stick-slip' if stick else
+                                                                                  'sliding'))
+    ax.set_xlabel('alpha = (c1 - c2) / (2 sqrt(k m))')
+    ax.set_ylabel('A = dF / (v sqrt(k m))')
+    ax.set_title('Stability chart: stick-slip above the curve')
+    ax.legend(fontsize=7)
+    ax.grid(True, which='both', alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_controllers(res, path: Path) -> None:
+    plt = _plt()
+    names = list(res.controllers)
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.5))
+    for ax, key, label in zip(axes, ('ok', 'hunting', 'rms'), ('moves within 1 count', 'max hunting [counts]',
+                                                              'RMS tracking at 18 mm/min [counts]')):
+        ax.bar(range(len(names)), [res.controllers[n][key] for n in names])
+        ax.set_xticks(range(len(names)), [n.replace(' (identified)', '\n(identified)') for n in names],
+                      fontsize=7)
+        ax.set_title(label, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_monte_carlo(res, path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    top = max(int(np.ceil(max(w.max() for w in res.monte_carlo.values()))), 1)
+    bins = np.arange(-0.5, top + 1.5)
+    for name, w in res.monte_carlo.items():
+        ax.hist(np.round(w), bins=bins, alpha=0.6, label=name)
+    ax.set_xlabel('worst |error| in the last second of a move [counts]')
+    ax.set_ylabel('machines')
+    ax.set_title('Final errors across machines (+-30 % spread)')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(res, folder: Path, truth: dict) -> Path:
+    """Write the plots and ``report.md`` for the parts that ran; return the Markdown's path."""
+    from .identify import plot as plot_fit
+    parts = ['# stickslip_ros demo report\n',
+             f'Default simulated rig (`config/rig.yaml`), sensor seed {res.seed}; every number below was measured '
+             f'in this run. Wall time per part: '
+             + ', '.join(f'{k} {v:.0f} s' for k, v in res.timings.items()) + '.\n']
+    if res.stickslip:
+        plot_stickslip(res, folder / 'stickslip.png')
+        parts.append(stickslip_section(res))
+    if res.identification is not None:
+        plot_fit(res.identification, folder / 'friction_map.png', res.rig.friction)
+        parts.append(identification_section(res, truth))
+    if res.controllers:
+        plot_controllers(res, folder / 'controllers.png')
+        plot_monte_carlo(res, folder / 'monte_carlo.png')
+        parts.append(controllers_section(res))
+    if res.damping is not None:
+        if 'no control' in res.traces or 'active damping' in res.traces:
+            plot_stickslip(res, folder / 'stickslip.png')
+        plot_chart(res, folder / 'stability_chart.png')
+        parts.append(damping_section(res))
+    if res.offline is not None:
+        parts.append(bag_section(res))
+    path = folder / 'report.md'
+    path.write_text('\n'.join(parts))
+    return path
