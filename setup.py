@@ -16,8 +16,9 @@ setup(
     ],
     python_requires='>=3.10',
     # ROS itself (rclpy, messages) comes from the ROS install or from requirements.txt.
-    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'PyYAML>=6'],
-    extras_require={'test': ['pytest>=7']},
+    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'PyYAML>=6', 'pyserial>=3.4'],
+    # the nidaqmx backend: pip install nidaqmx (and NI's NI-DAQmx driver)
+    extras_require={'test': ['pytest>=7'], 'nidaqmx': ['nidaqmx>=0.9']},
     zip_safe=True,
     maintainer='stickslip_ros developers',
     maintainer_email='stickslip@example.org',
@@ -31,6 +32,7 @@ setup(
             'bag_recorder = stickslip_ros.nodes.bag_recorder:main',
             'stickslip-identify = stickslip_ros.tools.identify:main',
             'stickslip-demo = stickslip_ros.tools.demo:main',
+            'stickslip-board-emulator = stickslip_ros.backends.emulator:main',
         ],
     },
 )

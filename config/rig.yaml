@@ -7,7 +7,7 @@
 # (35 counts of the transducer). Doubles are written as floats on purpose.
 rig:
   ros__parameters:
-    backend: sim            # simulated plant; hardware backends are separate
+    backend: sim            # sim (simulated plant), serial (I/O board), nidaqmx (NI DAQ): README, Hardware
     rate_hz: 1000.0         # the paper's NI DAQ loop, about 1 kHz
     lockstep: false         # true: publish /clock and wait for each command (sim only)
     actuator: carriage      # auxiliary force actuator on the carriage (active-control case)
@@ -50,3 +50,24 @@ rig:
     sim:
       max_substep: 0.00005  # s; integrator sub-step (0.1% period error against Radau)
       seed: 0
+    serial:
+      port: /dev/ttyACM0    # serial device of the board
+      baud: 921600    # baud rate (ignored by USB CDC boards) [bit/s]
+      timeout: 0.05    # no valid sample for this long is a stalled link: zero force, ERROR [s]
+      reconnect_period: 0.5    # how often a lost port is reopened [s]
+      max_bad_frames: 10    # corrupt frames per second above which the link is faulty: zero force, ERROR
+    daq:
+      device: Dev1    # NI-DAQmx device name
+      effort_channel: ao0    # analog output to the actuator amplifier
+      volts_per_newton: 0.2    # amplifier input per newton of actuator force [V/N]
+      max_volts: 10.0    # limit of the actuator analog output [V]
+      drive_channel: ''    # analog output to the drive speed controller; empty: none
+      volts_per_mps: 50.0    # drive speed controller input per m/s [V/(m/s)]
+      position_channel: ai0    # analog input of the linear position transducer
+      meters_per_volt: 0.01    # transducer scale [m/V]
+      drive_position_channel: ''    # analog input of the drive position; empty: integrate the commanded drive speed
+      accel_channel: ai1    # IEPE analog input of the accelerometer
+      accel_sensitivity: 0.0102    # accelerometer sensitivity (100 mV/g) [V/(m/s^2)]
+      iepe_current: 0.004    # IEPE excitation current [A]
+      encoder_counter: ''    # counter input of an optional linear encoder (replaces the transducer); empty: none
+      encoder_meters_per_count: 5.0e-06    # encoder count size [m]

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from stickslip_ros.core import friction as fr
-from stickslip_ros.core.identification import (breakaway_force, estimate_mass, fit_friction_map,
+from stickslip_ros.core.experiments import simulate_suite
+from stickslip_ros.core.identification import (breakaway_force, estimate_mass, fit_friction_map, identify,
                                                steady_segments)
 from stickslip_ros.core.plant import Plant
 from stickslip_ros.core.rig import RigConfig
@@ -55,3 +56,14 @@ def test_breakaway_of_the_simulated_rig_is_its_static_friction():
         xs.append(sensors.read(s.x, s.accel, s.xd)[0])
         us.append(u)
     assert breakaway_force(us, xs) == pytest.approx(10.0, rel=0.03)
+
+
+def test_the_suite_on_a_rig_with_friction_ripple_finds_its_amplitude_and_period():
+    # 5 % ripple with a 4 mm period along the guide: found in what the speed staircase leaves over
+    rig = RigConfig().with_changes({'friction.ripple_amplitude': 0.05, 'friction.ripple_period': 0.004})
+    data, end = simulate_suite(rig)
+    assert end == 'done'
+    got = identify(data).parameters()
+    assert got['friction.ripple_amplitude'] == pytest.approx(0.05, rel=0.15)
+    assert got['friction.ripple_period'] == pytest.approx(0.004, rel=0.03)
+    assert got['friction.coulomb'] == pytest.approx(8.0, rel=0.03)

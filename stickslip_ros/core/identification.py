@@ -251,15 +251,24 @@ def position_dependence(x, relative, min_period: float = 5e-4, max_period: float
 
     ``relative`` is the measured friction over the fitted map, less one, at
     carriage positions ``x`` (m), from steady sliding. A Lomb-Scargle
-    periodogram finds the period; a linear fit of sine and cosine at that
-    period gives the amplitude and its standard error.
+    periodogram of the residual averaged over short position bins finds the
+    period; a linear fit of sine and cosine at that period gives the
+    amplitude and its standard error.
     """
     x, r = np.asarray(x, float), np.asarray(relative, float) - np.mean(relative)
-    span = np.ptp(x)
+    span = np.ptp(x) if x.size else 0.0
     if x.size < 20 or span < 2 * min_period:
         return 0.0, math.nan, math.inf
+    # mean over position bins a tenth of the shortest period wide: the periodogram costs bins x
+    # periods, not samples x periods, and neighbouring samples' correlated noise is averaged first
+    width = min_period / 10.0
+    index = np.floor((x - x.min()) / width).astype(np.int64)
+    counts = np.bincount(index)
+    full = counts > 0
+    x = (np.flatnonzero(full) + 0.5) * width + x.min()
+    r = np.bincount(index, r)[full] / counts[full]
     periods = np.geomspace(min_period, min(max_period, span / 2), 400)
-    power = lombscargle(x, r, 2 * np.pi / periods)
+    power = lombscargle(x, r - r.mean(), 2 * np.pi / periods)
     period = float(periods[np.argmax(power)])
     w = 2 * np.pi / period
     A = np.column_stack([np.sin(w * x), np.cos(w * x), np.ones_like(x)])

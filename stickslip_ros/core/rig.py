@@ -17,7 +17,18 @@ from .params import NodeParameters, check, nested, param
 from .safety import ActuatorGuard, LimitParams
 from .sensors import SensorParams, Sensors
 
-BACKENDS = ('sim',)
+BUILTIN_BACKENDS = ('sim', 'serial', 'nidaqmx')
+ENTRY_POINTS = 'stickslip_ros.backends'   # group where third-party backends register a class
+
+
+def backend_names() -> tuple[str, ...]:
+    """The built-in backends and those installed under the entry-point group."""
+    from importlib.metadata import entry_points
+    return BUILTIN_BACKENDS + tuple(sorted(ep.name for ep in entry_points(group=ENTRY_POINTS)
+                                           if ep.name not in BUILTIN_BACKENDS))
+
+
+BACKENDS = backend_names()
 
 
 @dataclass(frozen=True)
@@ -26,6 +37,41 @@ class SimParams:
 
     max_substep: float = param(5e-5, 's', 'longest integrator sub-step inside one sample', 1e-7, 1e-2)
     seed: int = param(0, '', 'seed of the sensor noise', 0, 2**31 - 1)
+
+
+@dataclass(frozen=True)
+class SerialParams:
+    """The ``serial`` backend: an I/O board on a serial port (protocol in :mod:`stickslip_ros.backends.protocol`)."""
+
+    port: str = param('/dev/ttyACM0', '', 'serial device of the board', read_only=True)
+    baud: int = param(921600, 'bit/s', 'baud rate (ignored by USB CDC boards)', 1200, 12000000, read_only=True)
+    timeout: float = param(0.05, 's', 'no valid sample for this long is a stalled link: zero force, ERROR',
+                           1e-3, 10.0)
+    reconnect_period: float = param(0.5, 's', 'how often a lost port is reopened', 0.01, 60.0)
+    max_bad_frames: int = param(10, '', 'corrupt frames per second above which the link is faulty: zero force, '
+                                'ERROR', 0, 100000)
+
+
+@dataclass(frozen=True)
+class DaqParams:
+    """The ``nidaqmx`` backend: channels and scaling of an NI DAQ device, as on the paper's rig."""
+
+    device: str = param('Dev1', '', 'NI-DAQmx device name', read_only=True)
+    effort_channel: str = param('ao0', '', 'analog output to the actuator amplifier', read_only=True)
+    volts_per_newton: float = param(0.2, 'V/N', 'amplifier input per newton of actuator force', 1e-6, 1e3)
+    max_volts: float = param(10.0, 'V', 'limit of the actuator analog output', 0.01, 10.0)
+    drive_channel: str = param('', '', 'analog output to the drive speed controller; empty: none', read_only=True)
+    volts_per_mps: float = param(50.0, 'V/(m/s)', 'drive speed controller input per m/s', 1e-6, 1e6)
+    position_channel: str = param('ai0', '', 'analog input of the linear position transducer', read_only=True)
+    meters_per_volt: float = param(0.01, 'm/V', 'transducer scale', 1e-9, 1e3)
+    drive_position_channel: str = param('', '', 'analog input of the drive position; empty: integrate the '
+                                        'commanded drive speed', read_only=True)
+    accel_channel: str = param('ai1', '', 'IEPE analog input of the accelerometer', read_only=True)
+    accel_sensitivity: float = param(0.0102, 'V/(m/s^2)', 'accelerometer sensitivity (100 mV/g)', 1e-9, 1e3)
+    iepe_current: float = param(0.004, 'A', 'IEPE excitation current', 0.0, 0.02, read_only=True)
+    encoder_counter: str = param('', '', 'counter input of an optional linear encoder (replaces the '
+                                 'transducer); empty: none', read_only=True)
+    encoder_meters_per_count: float = param(5e-6, 'm', 'encoder count size', 1e-12, 1.0)
 
 
 @dataclass(frozen=True)
@@ -44,6 +90,8 @@ class RigConfig(NodeParameters):
     sensor: SensorParams = nested(SensorParams)
     limits: LimitParams = nested(LimitParams)
     sim: SimParams = nested(SimParams)
+    serial: SerialParams = nested(SerialParams)
+    daq: DaqParams = nested(DaqParams)
 
     def mechanics(self) -> Mechanics:
         return Mechanics(self.carriage, self.belt, self.drive, self.friction, self.actuator)
@@ -52,6 +100,8 @@ class RigConfig(NodeParameters):
         check(self)
         self.mechanics().validate()
         self.limits.validate()
+        if self.lockstep and self.backend != 'sim':
+            raise ValueError(f'lockstep needs the sim backend, not {self.backend!r}: hardware keeps its own time')
         return self
 
 
@@ -106,7 +156,13 @@ class Sample:
 
 
 class SimRig:
-    """The simulated rig: ``write()`` a command, ``advance()`` one period, ``read()`` the sample."""
+    """The simulated rig: ``decide()`` the force, ``advance()`` one period, ``read()`` the sample.
+
+    The ``sim`` backend of ``rig_node``: stepped by the node (its timer, or
+    lockstep), where a hardware backend samples on its own clock.
+    """
+
+    simulated = True
 
     def __init__(self, cfg: RigConfig):
         self.cfg = cfg.validate()
@@ -123,6 +179,23 @@ class SimRig:
         self.plant.set_substep(cfg.sim.max_substep)
         self.sensors.set_params(cfg.sensor)
         self.guard.configure(cfg.limits, cfg.command_timeout)
+
+    @property
+    def time(self) -> float:
+        """Simulated time of the last sample, s."""
+        return self.plant.state.t
+
+    @property
+    def position(self) -> float:
+        """Carriage position, m (the simulated truth)."""
+        return self.plant.state.x
+
+    def faults(self) -> dict:
+        """Backend conditions beyond the guard's: none for the simulation."""
+        return {}
+
+    def close(self) -> None:
+        """Nothing to release."""
 
     def reset(self) -> None:
         self.plant.reset()

@@ -1,12 +1,21 @@
-"""rig_node: the rig driver. Backend ``sim`` is the simulated plant of :mod:`stickslip_ros.core`.
+"""rig_node: the rig driver, on the backend ``backend`` names (:mod:`stickslip_ros.backends`).
 
 Publishes ``joint_states`` (joints ``carriage`` and ``drive``), ``acceleration``,
-``friction_force`` (sim truth) and ``diagnostics``; takes ``effort_command``
-(N) and ``drive_velocity`` (m/s). Real time: a steady wall-clock timer samples
-at ``rate_hz`` and applies the latest command at the next sample. Lockstep:
-the rig publishes ``/clock`` and the sample, waits for the ``effort_command``
-that answers it, then advances one period (free-running while nobody
-publishes commands).
+``friction_force`` (sim truth, ``sim`` only) and ``diagnostics``; takes
+``effort_command`` (N) and ``drive_velocity`` (m/s), limited by the actuator
+guard (saturation, travel limits, command timeout, emergency stop) before they
+reach the actuator.
+
+``sim``, real time: a steady wall-clock timer samples at ``rate_hz`` and
+applies the latest command at the next sample. ``sim``, lockstep: the rig
+publishes ``/clock`` and the sample, waits for the ``effort_command`` that
+answers it, then advances one period (free-running while nobody publishes
+commands). Hardware (``serial``, ``nidaqmx``, third-party): the device samples
+on its own clock and the backend's thread hands each sample over; every sample
+and every command is answered with the guarded force, and zero force while the
+backend reports an ERROR (link lost, stalled, corrupt frames, device error).
+A backend that cannot start (library, device or port missing) ends the node
+with exit code 2 and the reason.
 """
 from __future__ import annotations
 
@@ -24,15 +33,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from ..core.rig import RigConfig, Sample, SimRig
-from ..core.safety import OK
+from ..backends import BackendError, open_backend
+from ..core.rig import RigConfig, Sample
+from ..core.safety import ERROR, OK, ActuatorGuard
 from .loop_timing import LoopTiming
-from .parameters import ParameterBinding
+from .parameters import ConfigError, ParameterBinding
 from .runner import run
 
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its command
 DIAGNOSTICS_PERIOD = 0.5   # s between diagnostics
+HEALTH_PERIOD = 0.01       # s between checks of a hardware backend's faults
 
 
 def stamp(t: float) -> TimeMsg:
@@ -48,7 +59,14 @@ class RigNode(Node):
         super().__init__('rig', **kwargs)
         self.params = ParameterBinding(self, RigConfig(), self._apply)
         cfg = self.params.config
-        self.rig = SimRig(cfg)
+        try:
+            self.rig = open_backend(cfg)
+        except BackendError as e:
+            raise ConfigError(str(e)) from None
+        self.hardware = not self.rig.simulated
+        self.guard = ActuatorGuard(cfg.limits, cfg.command_timeout) if self.hardware else self.rig.guard
+        self.applied = 0.0
+        self.last: Sample | None = None   # the newest hardware sample
         self.lockstep = cfg.lockstep
         if self.lockstep:   # the rig is the clock: its own time is the simulated one
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
@@ -72,12 +90,17 @@ class RigNode(Node):
         self.run_until = float('inf')   # lockstep pauses once the rig time reaches this (harness)
         self.paused = False
         self.timing: LoopTiming | None = None   # real time only
+        self.last_faults: dict = {}
         if self.lockstep:
             # free-running steps come from a short steady timer (EventsExecutor has no guard conditions)
             self.kick = self.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
             self.create_timer(0.1, self._lockstep_watchdog, clock=self.steady)
             if autostart:   # give discovery a moment before the first sample
                 self.start_timer = self.create_timer(1.0, self._autostart, clock=self.steady)
+        elif self.hardware:
+            self.timing = LoopTiming(cfg.dt)
+            self.create_timer(HEALTH_PERIOD, self._health, clock=self.steady)
+            self.rig.start(self._on_hardware_sample)
         else:
             self.timing = LoopTiming(cfg.dt)
             self.create_timer(cfg.dt, self._realtime_step, clock=self.steady)
@@ -88,20 +111,24 @@ class RigNode(Node):
     # --- parameters, commands, services -------------------------------------------------
     def _apply(self, cfg: RigConfig) -> None:
         self.rig.configure(cfg)
+        if self.hardware:
+            self.guard.configure(cfg.limits, cfg.command_timeout)
 
     def now(self) -> float:
         """Rig time in s: simulated in lockstep, ROS time otherwise."""
         if self.lockstep:
-            return self.rig.plant.state.t
+            return self.rig.time
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_effort(self, msg: Float64) -> None:
         if self.timing is not None:
             self.timing.command()
-        if not self.rig.guard.accept(msg.data, self.now()):
+        if not self.guard.accept(msg.data, self.now()):
             self.get_logger().error(f'non-finite effort_command {msg.data} refused; holding zero force',
                                     throttle_duration_sec=1.0)
-        if self.awaiting:
+        if self.hardware:
+            self._command_hardware()
+        elif self.awaiting:
             self.awaiting = False
             self._lockstep_step()
         elif self.free_run:
@@ -109,18 +136,26 @@ class RigNode(Node):
 
     def _on_drive_velocity(self, msg: Float64) -> None:
         self.drive_speed = msg.data
+        if self.hardware:
+            self._command_hardware()
 
     def _on_estop(self, request, response):
-        self.rig.guard.emergency_stop()
+        self.guard.emergency_stop()
+        if self.hardware:
+            self._command_hardware()
         response.success, response.message = True, 'emergency stop latched: zero force, drive stopped'
         self.get_logger().warn(response.message)
         self._publish_diagnostics(force=True)
         return response
 
     def _on_reset(self, request, response):
-        self.rig.reset()
         self.drive_speed = 0.0
-        response.success, response.message = True, 'latch cleared, simulated rig reset to rest'
+        if self.hardware:
+            self.guard.reset()
+            response.success, response.message = True, 'latch cleared'
+        else:
+            self.rig.reset()
+            response.success, response.message = True, 'latch cleared, simulated rig reset to rest'
         self.get_logger().info(response.message)
         return response
 
@@ -151,8 +186,46 @@ class RigNode(Node):
         self.kick.cancel()
         self._lockstep_step()
 
+    # --- hardware backends --------------------------------------------------------------
+    def _on_hardware_sample(self, s: Sample) -> None:
+        """A new sample from the device (the backend's thread): publish it, answer it."""
+        self.timing.tick()
+        self.last = s
+        self.samples += 1
+        self._command_hardware()
+        self._publish(s, self.get_clock().now().to_msg())
+        self.timing.published()
+
+    def _command_hardware(self) -> None:
+        """Write the guarded force and drive speed; zero while the backend reports an ERROR."""
+        x = self.last.position if self.last is not None else 0.0
+        now = self.now()
+        u, vd = self.guard.effort(x, now), self.guard.drive_velocity(self.drive_speed, x)
+        if any(level >= ERROR for level, _ in self.rig.faults().values()):
+            u = vd = 0.0
+        self.applied = u
+        self.rig.write(u, vd, enable=not self.guard.estop)
+
+    def _health(self) -> None:
+        """Zero force and a prompt ERROR when the link fails between samples."""
+        faults = self.rig.faults()
+        if any(level >= ERROR for level, _ in faults.values()):
+            self._command_hardware()
+        if faults != self.last_faults:
+            self.last_faults = faults
+            for level, message in faults.values():
+                if level >= ERROR:
+                    self.get_logger().error(message, throttle_duration_sec=1.0)
+            self._publish_diagnostics(force=True)
+        else:
+            self._publish_diagnostics()
+
+    def destroy_node(self):
+        self.rig.close()
+        return super().destroy_node()
+
     def _lockstep_step(self) -> None:
-        if self.rig.plant.state.t >= self.run_until - 0.5 * self.rig.cfg.dt:
+        if self.rig.time >= self.run_until - 0.5 * self.rig.cfg.dt:
             self.paused = True
             return
         sample = self._step()
@@ -184,24 +257,26 @@ class RigNode(Node):
         js.velocity = [s.velocity, s.drive_velocity]
         js.effort = [s.carriage_effort, s.drive_effort]
         self.joint_pub.publish(js)
-        self.friction_pub.publish(Float64(data=s.friction))
+        if not self.hardware:
+            self.friction_pub.publish(Float64(data=s.friction))
         self._publish_diagnostics()
 
     def _publish_diagnostics(self, force: bool = False) -> None:
         t = self.now()
-        cond = self.rig.guard.conditions
+        cond = {**self.guard.conditions, **self.rig.faults()}
         if not force and t < self.next_diag and cond == self.last_conditions:
             return
         self.next_diag = t + DIAGNOSTICS_PERIOD
         level = max((lv for lv, _ in cond.values()), default=OK)
         msg = '; '.join(m for _, m in cond.values()) or 'ok'
-        st = self.rig.plant.state
+        position = self.rig.position if not self.hardware else (self.last.position if self.last else float('nan'))
         status = DiagnosticStatus(level=bytes([level]), name='rig: actuator', message=msg,
                                   hardware_id=self.params.config.backend)
-        status.values = [KeyValue(key='applied_effort_N', value=f'{self.rig.applied:.6g}'),
-                         KeyValue(key='position_m', value=f'{st.x:.9f}'),
+        status.values = [KeyValue(key='applied_effort_N',
+                                  value=f'{self.applied if self.hardware else self.rig.applied:.6g}'),
+                         KeyValue(key='position_m', value=f'{position:.9f}'),
                          KeyValue(key='samples', value=str(self.samples)),
-                         KeyValue(key='rejected_commands', value=str(self.rig.guard.rejected))]
+                         KeyValue(key='rejected_commands', value=str(self.guard.rejected))]
         if self.timing is not None:
             status.values += [KeyValue(key=k, value=v) for k, v in self.timing.summary().items()]
         arr = DiagnosticArray(status=[status])

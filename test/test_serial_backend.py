@@ -1,0 +1,188 @@
+"""The serial backend: the protocol alone, then rig_node against the board emulator over a pty, real time.
+
+End to end: the loop closed with controller_node gives the sim backend's result within sensor noise.
+Faults (corrupt frames, a stalled board, the port vanishing): ERROR on diagnostics and zero force while
+they last, and the link recovers when the board is back.
+"""
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from stickslip_ros.backends import protocol as proto
+from stickslip_ros.harness import make_executor
+
+CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
+COUNT = 5e-6
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+# --- the protocol ---------------------------------------------------------------------------
+def test_crc_is_ccitt_false():
+    assert proto.crc16(b'123456789') == 0x29B1
+
+
+def test_frames_round_trip_through_garbage_and_count_what_was_lost():
+    p = proto.Parser()
+    frames = [proto.Frame(proto.SAMPLE, seq, (1000 * seq, seq, -seq, 0.5, 2.0, 0.01, proto.ENABLED))
+              for seq in (1, 2, 5)]
+    spoiled = bytearray(frames[1].encode())
+    spoiled[10] ^= 0x40
+    stream = b'\x00\xa5junk' + frames[0].encode() + bytes(spoiled) + frames[2].encode()
+    got = p.feed(stream[:7]) + p.feed(stream[7:])           # split anywhere: the parser buffers
+    assert [m.carriage_counts for m in got] == [1, 5]
+    assert p.bad == 1 and p.lost == 3                        # the spoiled frame, and seq 2..4 missing
+    cmd = proto.Parser().feed(proto.Frame(proto.COMMAND, 9, (1.5, -0.002, 1)).encode())[0]
+    assert cmd == proto.Command(1.5, pytest.approx(-0.002), True)
+
+
+# --- processes --------------------------------------------------------------------------------
+def emulator(link, *args):
+    return subprocess.Popen([sys.executable, '-m', 'stickslip_ros.backends.emulator', '--link', str(link),
+                             '--params-file', str(CONFIG / 'rig.yaml'), *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def node(module, *params):
+    args = [sys.executable, '-m', f'stickslip_ros.nodes.{module}', '--ros-args']
+    for p in params:
+        args += ['--params-file', str(p)] if isinstance(p, pathlib.Path) else ['-p', p]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for(path, limit=10.0):
+    end = time.monotonic() + limit
+    while not path.exists() and time.monotonic() < end:
+        time.sleep(0.02)
+    assert path.exists()
+
+
+class User:
+    """Listens to joint_states and the rig's diagnostics; publishes reference or effort_command."""
+
+    def __init__(self):
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = Node('user', context=self.ctx)
+        self.samples, self.diag = [], []
+        self.node.create_subscription(JointState, 'joint_states', lambda m: self.samples.append(
+            (time.monotonic(), m.position[0], m.effort[0])), qos_profile_sensor_data)
+        self.node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: self.diag.extend(
+            (time.monotonic(), s) for s in m.status if s.name == 'rig: actuator'), RELIABLE)
+        self.ref = self.node.create_publisher(Float64, 'reference', RELIABLE)
+        self.effort = None
+        self.ex = make_executor('events', self.ctx)
+        self.ex.add_node(self.node)
+
+    def spin(self, seconds, every=None):
+        end = time.monotonic() + seconds
+        next_pub = 0.0
+        while time.monotonic() < end:
+            if every is not None and time.monotonic() >= next_pub:
+                every()
+                next_pub = time.monotonic() + 0.01
+            self.ex.spin_once(timeout_sec=0.002)
+
+    def spin_until(self, cond, limit=20.0, every=None):
+        end = time.monotonic() + limit
+        while not cond() and time.monotonic() < end:
+            self.spin(0.05, every)
+        assert cond()
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+def stop(procs):
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    return [p.wait(timeout=10) for p in procs]
+
+
+def hold_half_a_millimetre(rig_params) -> np.ndarray:
+    """Carriage readings of the last second of an smc move to 0.5 mm, rig_node with these parameters."""
+    procs = [node('rig_node', CONFIG / 'rig.yaml', *rig_params),
+             node('controller_node', CONFIG / 'controller.yaml', 'mode:=smc')]
+    user = User()
+    try:
+        user.spin_until(lambda: len(user.samples) > 200 and user.ref.get_subscription_count() > 0)
+        user.ref.publish(Float64(data=5e-4))
+        t0 = time.monotonic()
+        user.spin(2.5)
+        return np.array([x for t, x, _ in user.samples if t > t0 + 1.5])
+    finally:
+        user.close()
+        codes = stop(procs)
+        assert codes == [0, 0], [p.stderr.read() for p in procs]
+
+
+def test_serial_backend_closes_the_loop_as_the_sim_backend_does(tmp_path):
+    link = tmp_path / 'board'
+    board = emulator(link)
+    try:
+        wait_for(link)
+        serial = hold_half_a_millimetre(['backend:=serial', f'serial.port:={link}'])
+    finally:
+        stop([board])
+    sim = hold_half_a_millimetre([])
+    for last in (serial, sim):
+        assert last.size > 500                                          # the loop ran at about 1 kHz
+        assert np.abs(last - 5e-4).max() <= COUNT * (1 + 1e-6)          # within 1 count, as the spec asks
+    assert abs(serial.mean() - sim.mean()) <= COUNT                     # same result within sensor noise
+
+
+# the faults start 6 s into the board's run: rig_node is up and commanding by then
+@pytest.mark.parametrize('fault, args', [
+    ('corrupt', ['--corrupt', '0.05', '--corrupt-from', '6', '--corrupt-until', '7.5']),
+    ('stalled', ['--stall-at', '6', '--stall-for', '1.5']),
+    ('link', ['--vanish-at', '6']),
+])
+def test_link_faults_zero_the_force_raise_error_and_recover(tmp_path, fault, args):
+    link = tmp_path / 'board'
+    procs = [emulator(link, *args)]
+    wait_for(link)
+    procs.append(node('rig_node', CONFIG / 'rig.yaml', 'backend:=serial', f'serial.port:={link}',
+                      'serial.reconnect_period:=0.1'))
+    user = User()
+    push = user.node.create_publisher(Float64, 'effort_command', RELIABLE)
+
+    def command():   # 3 N on the carriage, below break-away: it stays where it is
+        push.publish(Float64(data=3.0))
+
+    def applied():
+        return [float(dict((kv.key, kv.value) for kv in s.values)['applied_effort_N']) for _, s in user.diag[-3:]]
+    try:
+        user.spin_until(lambda: any(abs(e - 3.0) < 1e-9 for _, _, e in user.samples[-5:]), every=command)
+        user.spin_until(lambda: any(s.level == b'\x02' and fault in s.message for _, s in user.diag[-3:]),
+                        limit=10.0, every=command)
+        error = [s for _, s in user.diag if s.level == b'\x02' and fault in s.message][-1]
+        assert 'zero force' in error.message
+        assert applied()[-1] == 0.0                                    # nothing reaches the actuator
+        if fault == 'link':                                            # the board comes back on its port
+            procs.append(emulator(link))
+        user.spin_until(lambda: user.diag and user.diag[-1][1].level == b'\x00', limit=15.0, every=command)
+        user.spin_until(lambda: any(abs(e - 3.0) < 1e-9 for _, _, e in user.samples[-5:]), every=command)
+    finally:
+        user.close()
+        stop(procs)
+
+
+def test_nidaqmx_backend_without_the_library_or_device_says_so_and_exits_non_zero():
+    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.nodes.rig_node', '--ros-args', '-p', 'backend:=nidaqmx'],
+                       capture_output=True, text=True, timeout=30)
+    assert p.returncode != 0
+    assert 'nidaqmx' in p.stderr and ('pip install nidaqmx' in p.stderr or 'no NI-DAQmx device' in p.stderr)
+    assert 'Traceback' not in p.stderr
