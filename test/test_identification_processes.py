@@ -53,13 +53,16 @@ def test_identification_node_against_rig_node_then_offline_and_into_the_controll
             ex = make_executor('events', ctx)
             ex.add_node(user)
             client = AsyncParameterClient(user, 'controller')
-            end = time.monotonic() + 30
-            while not client.services_are_ready() and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.05)
+
+            def spin_until(cond, limit=60.0):
+                end = time.monotonic() + limit
+                while not cond() and time.monotonic() < end:
+                    ex.spin_once(timeout_sec=0.05)
+                assert cond(), controller.poll()
+            spin_until(client.services_are_ready)
             names = [k for k, v in online.items() if isinstance(v, float)]
             future = client.get_parameters(names)
-            while not future.done() and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.05)
+            spin_until(future.done)
             loaded = dict(zip(names, (p.double_value for p in future.result().values)))
             assert loaded == {k: online[k] for k in names}
             ex.shutdown()

@@ -73,6 +73,33 @@ class ScalarSeries:
         before = np.abs(times - self.t[j - 1]) <= np.abs(self.t[np.minimum(j, self.t.size - 1)] - times)
         return self.value[np.where(before, j - 1, np.minimum(j, self.t.size - 1))]
 
+    def paired(self, times, window: int = 101) -> np.ndarray:
+        """Values of a once-per-sample topic matched to the samples received at ``times`` (s), by order.
+
+        A publisher that sends one of these with each sample makes the k-th of
+        each belong together, up to a shift: a subscriber may have joined one
+        topic a few messages before the other, or lost one. The shift is the
+        running median (over ``window`` samples) of index minus the index of
+        the value received nearest in time, so a busy subscriber that takes
+        messages in bursts (receive times out of step by a sample or two) does
+        not pair them wrongly, and a lost message moves the shift within half a
+        window. NaN where no value pairs.
+        """
+        from scipy.ndimage import median_filter
+        times = np.asarray(times, float)
+        n, m = times.size, self.t.size
+        if not m or not n:
+            return np.full(n, np.nan)
+        j = np.clip(np.searchsorted(self.t, times), 1, max(1, m - 1))
+        near = np.where(np.abs(times - self.t[j - 1]) <= np.abs(self.t[np.minimum(j, m - 1)] - times),
+                        j - 1, np.minimum(j, m - 1))
+        k = np.arange(n)
+        shift = median_filter(k - near, size=min(window, n), mode='nearest')
+        pair = k - shift
+        out = np.full(n, np.nan)
+        ok = (pair >= 0) & (pair < m)
+        out[ok] = self.value[pair[ok]]
+        return out
 
 @dataclass
 class BagData:

@@ -22,18 +22,21 @@ from __future__ import annotations
 import math
 import sys
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from ..bag.reader import ScalarSeries
 from ..core.experiments import Command, ExperimentParams, ExperimentSuite
 from ..core.identification import ExperimentData, Identification, Knowns, identify, parameter_file
 from ..core.measurement import Measurement
@@ -44,6 +47,7 @@ from .parameters import ParameterBinding
 from .runner import run
 
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+SAMPLES = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 WATCHDOG_PERIOD = 0.05    # s (ROS time) between checks for missing samples
 SAMPLE_TIMEOUT = 0.1      # s without joint_states that aborts a running experiment
 DIAGNOSTICS_PERIOD = 0.5  # s
@@ -86,13 +90,16 @@ class IdentificationNode(Node):
         self.drive_pub = self.create_publisher(Float64, 'drive_velocity', RELIABLE)
         self.state_pub = self.create_publisher(JointState, 'reference_state', RELIABLE)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', RELIABLE)
-        self.create_subscription(Float64, 'acceleration', self._on_acceleration, qos_profile_sensor_data)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data)
+        # reliable and deep: every sample and reading is data (the rig publishes both reliably)
+        self.create_subscription(Float64, 'acceleration', self._on_acceleration, SAMPLES)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, SAMPLES)
         self.create_service(Trigger, 'identification/run', self._on_run)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.acceleration = 0.0
         self.suite: ExperimentSuite | None = None
         self.rows: list[tuple] = []
+        self.received: list[float] = []               # receive time of each sample, s (monotonic)
+        self.accel_log: list[tuple[float, float]] = []  # (receive time s, acceleration m/s^2)
         self.state = 'idle'          # idle, waiting (for the controller to yield), running, fitting, done, failed
         self.message = 'idle: call identification/run'
         self.level = OK
@@ -133,7 +140,7 @@ class IdentificationNode(Node):
 
     def _begin(self) -> None:
         self.suite = ExperimentSuite(self.params.config.experiment, self.params.config.dt)
-        self.rows = []
+        self.rows, self.received, self.accel_log = [], [], []
         self.result = None
         self._set('running', OK, 'experiments running')
 
@@ -151,6 +158,8 @@ class IdentificationNode(Node):
     # --- the experiments ----------------------------------------------------------------
     def _on_acceleration(self, msg: Float64) -> None:
         self.acceleration = msg.data
+        if self.state == 'running':
+            self.accel_log.append((time.monotonic(), msg.data))
 
     def _on_joint_states(self, msg: JointState) -> None:
         self.last_seen = self._now()
@@ -174,6 +183,7 @@ class IdentificationNode(Node):
         cmd = self.suite.step(Measurement(x, v, a, vd, xd))
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self.rows.append((t, x, v, xd, vd, u, a, cmd.desired.acceleration))
+        self.received.append(time.monotonic())
         self._command(cmd, msg.header.stamp)
         if self.suite.done:
             if self.suite.aborted:
@@ -200,7 +210,14 @@ class IdentificationNode(Node):
     def _fit(self) -> None:
         self._command(Command(), self.get_clock().now().to_msg())
         self._set('fitting', OK, f'experiments done ({len(self.rows)} samples): fitting')
-        data = ExperimentData(*zip(*self.rows))
+        # each sample's accelerometer reading paired by order, as stickslip-identify pairs a bag's: the
+        # latest reading at a joint_states callback is now and then the one before
+        cols = [np.array(c) for c in zip(*self.rows)]
+        if self.accel_log:
+            t_acc, values = (np.array(c) for c in zip(*self.accel_log))
+            paired = ScalarSeries(t_acc, values).paired(np.array(self.received))
+            cols[6] = np.where(np.isfinite(paired), paired, cols[6])
+        data = ExperimentData(*cols)
 
         def work():
             try:

@@ -62,33 +62,10 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
         k = np.clip(np.searchsorted(stamps, c.stamp[:n]), 0, stamps.size - 1)
         hit = np.abs(stamps[k] - c.stamp[:n]) < 1e-7
         desired[hit] = acc[k[hit]]
-    acc = paired(bag.scalars[acceleration], c.t[:n])
+    acc = bag.scalars[acceleration].paired(c.t[:n])
     keep = np.isfinite(acc)   # samples recorded before or after the accelerometer topic are left out
     return ExperimentData(c.stamp[:n][keep], c.position[:n][keep], c.velocity[:n][keep], d.position[:n][keep],
                           d.velocity[:n][keep], c.effort[:n][keep], acc[keep], desired[keep])
-
-
-def paired(series, times, max_shift: int = 50) -> np.ndarray:
-    """Values of a once-per-sample topic matched to samples received at ``times`` (s), by order.
-
-    The shift s (series index = sample index - s) is the one whose receive-time
-    differences have the smallest median; NaN where no reading pairs.
-    """
-    n, m = len(times), series.t.size
-    if not m:
-        return np.full(n, np.nan)
-    period = float(np.median(np.diff(times))) if n > 1 else 1.0
-
-    def spread(shift):
-        i = np.arange(max(0, shift), min(n, m + shift))
-        return np.median(np.abs(times[i] - series.t[i - shift])) if i.size else np.inf
-    shift = min(range(-max_shift, max_shift + 1), key=spread)
-    if spread(shift) > 0.5 * period:
-        return series.nearest(times)
-    out = np.full(n, np.nan)
-    i = np.arange(max(0, shift), min(n, m + shift))
-    out[i] = series.value[i - shift]
-    return out
 
 
 def plot(result: Identification, path: str | Path, truth=None) -> None:
