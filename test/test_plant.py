@@ -56,7 +56,6 @@ def test_batch_matches_single_machines():
     masses = np.array([4.0, 5.0, 6.5])
     base = Mechanics()
     batch = dc.replace(base, carriage=dc.replace(base.carriage, mass=masses))
-    t, xb, vb = None, None, None
     p = Plant(batch)
     for _ in range(400):
         p.step(0.0, 0.002)

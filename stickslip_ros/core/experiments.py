@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,10 @@ from .measurement import Measurement
 from .params import check, param
 from .pid import PID, PIDGains
 from .trajectory import Desired
+
+if TYPE_CHECKING:
+    from .identification import ExperimentData
+    from .rig import RigConfig
 
 
 @dataclass(frozen=True)

@@ -70,11 +70,9 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
 
 def plot(result: Identification, path: str | Path, truth=None) -> None:
     """PNG of the friction-velocity points, the fitted map and, given ``truth`` (FrictionParams), the truth."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     from ..core.friction import steady_state
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    from .report import label, pyplot, save
+    fig, ax = pyplot().subplots(figsize=(7, 4.5))
     v = np.abs(result.speeds)
     ax.semilogx(v[result.speeds > 0], result.forces[result.speeds > 0], 'o', label='measured, + direction')
     ax.semilogx(v[result.speeds < 0], -result.forces[result.speeds < 0], 's', mfc='none',
@@ -90,14 +88,8 @@ def plot(result: Identification, path: str | Path, truth=None) -> None:
         ax.semilogx(grid, steady_state(truth, grid), 'k--', lw=1, label='truth (simulated rig)')
     ax.axhline(result.breakaway[0], color='gray', lw=0.8, ls=':', label='break-away, + and -')
     ax.axhline(result.breakaway[1], color='gray', lw=0.8, ls=':')
-    ax.set_xlabel('sliding speed |v| [m/s]')
-    ax.set_ylabel('friction force |F| [N]')
-    ax.set_title('Friction-velocity map')
-    ax.legend(fontsize=8)
-    ax.grid(True, which='both', alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    label(ax, 'sliding speed |v| [m/s]', 'friction force |F| [N]', 'Friction-velocity map')
+    save(fig, path, dpi=120)
 
 
 def _bar(done: int, total: int | None) -> None:

@@ -15,11 +15,27 @@ PARAMS = ['mass', 'friction.coulomb', 'friction.static', 'friction.stribeck_velo
           'friction.sigma0', 'friction.sigma1']
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     return plt
+
+
+def label(ax, xlabel: str, ylabel: str, title: str, legend: int = 8) -> None:
+    """Axis labels, title, legend and a light grid."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=legend)
+    ax.grid(True, which='both', alpha=0.3)
+
+
+def save(fig, path, dpi: int = 110) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
@@ -116,7 +132,7 @@ def bag_section(res) -> str:
 
 
 def plot_stickslip(res, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     for ax, name in zip(axes, ('no control', 'active damping')):
         if name not in res.traces:
@@ -131,59 +147,46 @@ def plot_stickslip(res, path: Path) -> None:
         ax.legend(fontsize=8, loc='upper right')
     axes[-1].set_xlabel('time [s]')
     fig.suptitle('Stick-slip (cf. the paper\'s Fig. 4) without and with optimum active damping', fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_chart(res, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     al = np.linspace(0.005, 0.9, 200)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     ax.semilogy(al, [theory.critical_a(a, exact=True) for a in al], 'k-', label='A_c(alpha), exact')
     ax.semilogy(al, [theory.critical_a_published(a) for a in al], 'k:', label='A_c(alpha), eq. (4) as published')
-    for a, A, stick, label in res.chart_points:
-        ax.semilogy([a], [A], 'rx' if stick else 'go', ms=8, label=f'{label}: ' + ('stick-slip' if stick else
-                                                                                  'sliding'))
-    ax.set_xlabel('alpha = (c1 - c2) / (2 sqrt(k m))')
-    ax.set_ylabel('A = dF / (v sqrt(k m))')
-    ax.set_title('Stability chart: stick-slip above the curve')
-    ax.legend(fontsize=7)
-    ax.grid(True, which='both', alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    for a, A, stick, name in res.chart_points:
+        ax.semilogy([a], [A], 'rx' if stick else 'go', ms=8, label=f'{name}: ' + ('stick-slip' if stick else
+                                                                                 'sliding'))
+    label(ax, 'alpha = (c1 - c2) / (2 sqrt(k m))', 'A = dF / (v sqrt(k m))',
+          'Stability chart: stick-slip above the curve', legend=7)
+    save(fig, path)
 
 
 def plot_controllers(res, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     names = list(res.controllers)
     fig, axes = plt.subplots(1, 3, figsize=(10, 3.5))
-    for ax, key, label in zip(axes, ('ok', 'hunting', 'rms'), ('moves within 1 count', 'max hunting [counts]',
+    for ax, key, title in zip(axes, ('ok', 'hunting', 'rms'), ('moves within 1 count', 'max hunting [counts]',
                                                               'RMS tracking at 18 mm/min [counts]')):
         ax.bar(range(len(names)), [res.controllers[n][key] for n in names])
         ax.set_xticks(range(len(names)), [n.replace(' (identified)', '\n(identified)') for n in names],
                       fontsize=7)
-        ax.set_title(label, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        ax.set_title(title, fontsize=9)
+    save(fig, path)
 
 
 def plot_monte_carlo(res, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     top = max(int(np.ceil(max(w.max() for w in res.monte_carlo.values()))), 1)
     bins = np.arange(-0.5, top + 1.5)
     for name, w in res.monte_carlo.items():
         ax.hist(np.round(w), bins=bins, alpha=0.6, label=name)
-    ax.set_xlabel('worst |error| in the last second of a move [counts]')
-    ax.set_ylabel('machines')
-    ax.set_title('Final errors across machines (+-30 % spread)')
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    label(ax, 'worst |error| in the last second of a move [counts]', 'machines',
+          'Final errors across machines (+-30 % spread)')
+    save(fig, path)
 
 
 def write_report(res, folder: Path, truth: dict) -> Path:
