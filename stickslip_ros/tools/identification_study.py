@@ -60,16 +60,18 @@ def one_run(args) -> dict | str:
 
 
 def table(errors: dict[str, list[dict]]) -> str:
-    head = '| parameter | tolerance | ' + ' | '.join(f'{n}: worst / mean error' for n in errors) + ' | within |'
+    head = ('| parameter | tolerance | ' + ' | '.join(f'{n}: worst / mean error' for n in errors)
+            + ' | runs within tolerance |')
     lines = [head, '|' + '---|' * (3 + len(errors))]
     for key, _, tol in CHECKED:
-        cells, ok = [], True
+        cells, within, total = [], 0, 0
         for runs in errors.values():
             e = np.array([r[key] for r in runs])
             worst = e[np.argmax(np.abs(e))]
             cells.append(f'{100 * worst:+.1f} % / {100 * e.mean():+.1f} %')
-            ok &= tol is None or bool(np.all(np.abs(e) <= tol))
-        verdict = '-' if tol is None else ('yes' if ok else 'NO')
+            within += int(np.sum(np.abs(e) <= tol)) if tol is not None else 0
+            total += e.size
+        verdict = '-' if tol is None else f'{within}/{total}'
         lines.append(f'| {key} | {"-" if tol is None else f"{100 * tol:.0f} %"} | ' + ' | '.join(cells)
                      + f' | {verdict} |')
     return '\n'.join(lines)
