@@ -170,7 +170,10 @@ def test_link_faults_zero_the_force_raise_error_and_recover(tmp_path, fault, arg
                         limit=10.0, every=command)
         error = [s for _, s in user.diag if s.level == b'\x02' and fault in s.message][-1]
         assert 'zero force' in error.message
-        assert applied()[-1] == 0.0                                    # nothing reaches the actuator
+        # nothing reaches the actuator: the next check of the link (10 ms) writes zero (a sample taken just
+        # before the fault may still report the force written at it)
+        user.spin_until(lambda: user.diag[-1][1].level == b'\x02' and applied()[-1] == 0.0, limit=2.0,
+                        every=command)
         if fault == 'link':                                            # the board comes back on its port
             procs.append(emulator(link))
         user.spin_until(lambda: user.diag and user.diag[-1][1].level == b'\x00', limit=15.0, every=command)
