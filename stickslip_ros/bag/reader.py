@@ -60,19 +60,6 @@ class ScalarSeries:
         out = np.where(i >= 0, self.value[np.maximum(i, 0)], np.nan)
         return out
 
-    def nearest(self, times) -> np.ndarray:
-        """The value received closest in time to each of ``times`` (s), before or after.
-
-        For a reading published with a sample but on its own topic: a recorder
-        may take in the two in either order.
-        """
-        times = np.asarray(times, float)
-        if not self.t.size:
-            return np.full(times.shape, np.nan)
-        j = np.clip(np.searchsorted(self.t, times), 1, max(1, self.t.size - 1))
-        before = np.abs(times - self.t[j - 1]) <= np.abs(self.t[np.minimum(j, self.t.size - 1)] - times)
-        return self.value[np.where(before, j - 1, np.minimum(j, self.t.size - 1))]
-
     def paired(self, times, window: int = 101) -> np.ndarray:
         """Values of a once-per-sample topic matched to the samples received at ``times`` (s), by order.
 

@@ -32,13 +32,11 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
                     reference_state: str = '/reference_state') -> ExperimentData:
     """The samples the estimators take, from a bag: one row per ``joint_states`` message.
 
-    The accelerometer reading of each sample is found by order: the rig
-    publishes one reading and one sample per period on reliable topics, so
-    after the shift that lines up their receive times (a recorder may have
-    subscribed to one topic a few messages before the other) the k-th of each
-    belong together; receive times alone are not enough, as a busy recorder
-    takes messages in bursts. Without such a shift the nearest in time is
-    taken. The desired acceleration is the ``reference_state``
+    The accelerometer reading of each sample is found by order
+    (:meth:`~stickslip_ros.bag.reader.ScalarSeries.paired`): the rig publishes
+    one reading with each sample, and receive times alone would pair them
+    wrongly when a busy recorder takes messages in bursts; samples without a
+    reading are left out. The desired acceleration is the ``reference_state``
     that answered the sample (same header stamp), NaN where none did.
     """
     topics = ', '.join(f'{t} ({n})' for t, n in sorted(bag.counts.items())) or 'none'
