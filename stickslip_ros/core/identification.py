@@ -508,14 +508,9 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     pre = fit_presliding(d.effort[i:j], d.acceleration[i:j], mass, dt, kn.belt_stiffness, kn.belt_damping,
                          fit.viscous)
 
-    # position dependence: what the map leaves over, along the travel
-    if xs:
-        x_all = np.concatenate(xs)
-        rel = [f_ / fit.force(v) - 1.0 for f_, v in zip(fs, speeds)]
-        rel = np.concatenate([r - np.mean(r) for r in rel])   # speed misfit is not position dependence
-        ripple = position_dependence(x_all, rel)
-    else:
-        ripple = (0.0, math.nan, math.inf)
+    # position dependence: what the map leaves over, along the travel (a speed misfit is not)
+    rel = [f_ / fit.force(v) - 1.0 for f_, v in zip(fs, speeds)]
+    ripple = position_dependence(np.concatenate(xs), np.concatenate([r - np.mean(r) for r in rel]))
     static_stderr = max(abs(fs_plus - fs_minus) / 2.0, kn.belt_stiffness * count / np.sqrt(12.0))
     return Identification(fits['measured'], fits.get('desired'), fit, sides[0], sides[1],
                           (float(fs_plus), float(fs_minus)), float(static_stderr), pre, ripple, speeds, forces,
