@@ -190,10 +190,6 @@ class SimRig:
         """Carriage position, m (the simulated truth)."""
         return self.plant.state.x
 
-    def faults(self) -> dict:
-        """Backend conditions beyond the guard's: none for the simulation."""
-        return {}
-
     def close(self) -> None:
         """Nothing to release."""
 

@@ -91,6 +91,7 @@ class RigNode(Node):
         self.paused = False
         self.timing: LoopTiming | None = None   # real time only
         self.last_faults: dict = {}
+        self.faults: dict = {}   # the hardware backend's conditions at its last check (sim: none)
         if self.lockstep:
             # free-running steps come from a short steady timer (EventsExecutor has no guard conditions)
             self.kick = self.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
@@ -196,21 +197,22 @@ class RigNode(Node):
         self._publish(s, self.get_clock().now().to_msg())
         self.timing.published()
 
-    def _command_hardware(self) -> None:
+    def _command_hardware(self, faults: dict | None = None) -> None:
         """Write the guarded force and drive speed; zero while the backend reports an ERROR."""
+        self.faults = self.rig.faults() if faults is None else faults   # diagnostics report these
         x = self.last.position if self.last is not None else 0.0
         now = self.now()
         u, vd = self.guard.effort(x, now), self.guard.drive_velocity(self.drive_speed, x)
-        if any(level >= ERROR for level, _ in self.rig.faults().values()):
+        if any(level >= ERROR for level, _ in self.faults.values()):
             u = vd = 0.0
         self.applied = u
         self.rig.write(u, vd, enable=not self.guard.estop)
 
     def _health(self) -> None:
         """Zero force and a prompt ERROR when the link fails between samples."""
-        faults = self.rig.faults()
+        faults = self.faults = self.rig.faults()
         if any(level >= ERROR for level, _ in faults.values()):
-            self._command_hardware()
+            self._command_hardware(faults)
         if faults != self.last_faults:
             self.last_faults = faults
             for level, message in faults.values():
@@ -263,7 +265,7 @@ class RigNode(Node):
 
     def _publish_diagnostics(self, force: bool = False) -> None:
         t = self.now()
-        cond = {**self.guard.conditions, **self.rig.faults()}
+        cond = {**self.guard.conditions, **self.faults}
         if not force and t < self.next_diag and cond == self.last_conditions:
             return
         self.next_diag = t + DIAGNOSTICS_PERIOD
