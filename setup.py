@@ -27,13 +27,13 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'rig_node = stickslip_ros.nodes.rig_node:main',
-            'controller_node = stickslip_ros.nodes.controller_node:main',
-            'identification_node = stickslip_ros.nodes.identification_node:main',
-            'bag_recorder = stickslip_ros.nodes.bag_recorder:main',
+            'rig_node = stickslip_ros.ros.rig_node:main',
+            'controller_node = stickslip_ros.ros.controller_node:main',
+            'identification_node = stickslip_ros.ros.identification_node:main',
+            'bag_recorder = stickslip_ros.ros.bag_recorder:main',
             'stickslip-identify = stickslip_ros.tools.identify:main',
             'stickslip-demo = stickslip_ros.tools.demo:main',
-            'stickslip-board-emulator = stickslip_ros.backends.emulator:main',
+            'stickslip-board-emulator = stickslip_ros.backends.serial.emulator:main',
         ],
     },
 )

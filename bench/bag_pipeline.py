@@ -26,11 +26,11 @@ from sensor_msgs.msg import JointState
 
 from stickslip_ros.bag.reader import read_bag
 from stickslip_ros.bag.writer import TYPESTORE
-from stickslip_ros.harness import make_executor
+from stickslip_ros.testing.harness import make_executor
 
 
 def record(bag: Path, seconds: float) -> int:
-    proc = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.nodes.bag_recorder', '--ros-args', '-p',
+    proc = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
                              f'output:={bag}', '-p', 'topics:=[joint_states]', '-p', 'discovery_period:=0.05'],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ctx = Context()

@@ -1,4 +1,4 @@
-"""The closed-loop studies of the controllers (issue 3's tables); see stickslip_ros.tools.control_study.
+"""The closed-loop studies of the controllers (the README's closed-loop tables); see stickslip_ros.tools.control_study.
 
 Run: python bench/control_study.py [--quick] [--only p2p machines damping tracking]
 About 8 minutes on 2 cores (the parts run one after the other here).

@@ -8,8 +8,9 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from stickslip_ros.core.plant import Mechanics, Plant
-from stickslip_ros.core.rig import RigConfig, operating_point
+from stickslip_ros.model.plant import Mechanics, Plant
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.rig.operating_point import operating_point
 
 T = 1.2
 mech = Mechanics()

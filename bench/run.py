@@ -38,11 +38,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from stickslip_ros.bag.writer import BagWriter
-from stickslip_ros.core.experiments import simulate_suite
-from stickslip_ros.core.plant import Mechanics, Plant
-from stickslip_ros.core.params import with_changes
-from stickslip_ros.core.rig import RigConfig, operating_point
-from stickslip_ros.harness import Harness, make_executor
+from stickslip_ros.identification.experiments import simulate_suite
+from stickslip_ros.model.plant import Mechanics, Plant
+from stickslip_ros.params import with_changes
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.rig.operating_point import operating_point
+from stickslip_ros.testing.harness import Harness, make_executor
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 EXECUTORS = ('single', 'events')
@@ -113,7 +114,7 @@ def lockstep(kind: str, seconds: float) -> float:
 # --- 2. real time, two processes ------------------------------------------------------------
 def realtime(kind: str, seconds: float) -> dict:
     env = {**os.environ, 'STICKSLIP_EXECUTOR': kind}
-    procs = [subprocess.Popen([sys.executable, '-m', f'stickslip_ros.nodes.{m}'], env=env,
+    procs = [subprocess.Popen([sys.executable, '-m', f'stickslip_ros.ros.{m}'], env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
              for m in ('rig_node', 'controller_node')]
     ctx = Context()

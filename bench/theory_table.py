@@ -7,8 +7,9 @@ the exact jump at 0.5 v_c and at 0.01 v_c. Run: python bench/theory_table.py
 """
 import math
 
-from stickslip_ros.core import reference, theory
-from stickslip_ros.core.rig import RigConfig
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.theory import equations as theory
+from stickslip_ros.theory import reference
 
 cfg = RigConfig()
 m, k = cfg.carriage.mass, cfg.belt.stiffness

@@ -5,3 +5,24 @@ import sys
 os.environ.setdefault('ROS_DOMAIN_ID', '57')
 os.environ.setdefault('ROS_LOCALHOST_ONLY', '1')
 sys.path.insert(0, os.path.dirname(__file__))   # test helpers (pins) import as modules
+
+import pathlib  # noqa: E402
+import subprocess  # noqa: E402
+
+CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
+
+
+def node_process(module: str, *params) -> subprocess.Popen:
+    """A node of ``stickslip_ros.ros`` as a process; a Path is a parameter file, a string one ``-p name:=value``."""
+    args = [sys.executable, '-m', f'stickslip_ros.ros.{module}', '--ros-args']
+    for p in params:
+        args += ['--params-file', str(p)] if isinstance(p, pathlib.Path) else ['-p', p]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def stop(procs) -> list[int]:
+    """SIGTERM each process still running; their exit codes."""
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    return [p.wait(timeout=10) for p in procs]

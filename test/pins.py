@@ -17,9 +17,9 @@ PINS = Path(__file__).with_name('data') / 'pins.npz'
 
 def lockstep_stick_slip() -> dict:
     """1.5 s through the topics at half the critical speed: stick-slip on the default rig."""
-    from stickslip_ros.harness import Harness
-    from stickslip_ros.core.rig import operating_point
-    from stickslip_ros.core.rig import RigConfig
+    from stickslip_ros.rig.config import RigConfig
+    from stickslip_ros.rig.operating_point import operating_point
+    from stickslip_ros.testing.harness import Harness
     op = operating_point(RigConfig(), 0.5 * operating_point(RigConfig(), 1e-3).critical_velocity)
     with Harness() as h:
         h.drive_velocity(op.velocity)
@@ -31,7 +31,7 @@ def lockstep_stick_slip() -> dict:
 
 def lockstep_move(rig: dict, controller: dict) -> dict:
     """A 0.5 mm move through the topics, 0.6 s, controller as given."""
-    from stickslip_ros.harness import Harness
+    from stickslip_ros.testing.harness import Harness
     with Harness(rig=rig, controller=controller) as h:
         h.reference(5e-4)
         h.run(0.6)
@@ -42,9 +42,9 @@ def lockstep_move(rig: dict, controller: dict) -> dict:
 
 def core_moves() -> dict:
     """closed_loop.simulate: one machine (smc) and a batch of 4 machines (pid_ff), 0.4 s each."""
-    from stickslip_ros.core.closed_loop import simulate
-    from stickslip_ros.core.controller import ControllerConfig
-    from stickslip_ros.core.rig import RigConfig
+    from stickslip_ros.control.closed_loop import simulate
+    from stickslip_ros.control.controller import ControllerConfig
+    from stickslip_ros.rig.config import RigConfig
     one = simulate(RigConfig(), ControllerConfig(), 0.4, [(0.0, 3e-4)])
     rig = RigConfig().with_changes({'carriage.mass': np.array([4.0, 5.0, 6.0, 5.5]),
                                     'friction.coulomb': np.array([7.0, 8.0, 8.5, 9.0])})
@@ -55,8 +55,8 @@ def core_moves() -> dict:
 
 def suite_digest() -> dict:
     """The identification suite on the simulated rig: a SHA-256 of every sample it records."""
-    from stickslip_ros.core.experiments import simulate_suite
-    from stickslip_ros.core.rig import RigConfig
+    from stickslip_ros.identification.experiments import simulate_suite
+    from stickslip_ros.rig.config import RigConfig
     data, end = simulate_suite(RigConfig())
     h = hashlib.sha256()
     for name in ('t', 'position', 'velocity', 'drive_position', 'drive_velocity', 'effort', 'acceleration',

@@ -16,8 +16,8 @@ from sensor_msgs.msg import JointState
 
 from stickslip_ros.bag.reader import read_bag
 from stickslip_ros.bag.writer import BagError
-from stickslip_ros.harness import Harness, make_executor, overrides
-from stickslip_ros.nodes.bag_recorder import BagRecorder
+from stickslip_ros.ros.bag_recorder import BagRecorder
+from stickslip_ros.testing.harness import Harness, make_executor, overrides
 
 RELIABLE = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -59,7 +59,7 @@ class Publisher(Node):
 def record_while_publishing(tmp_path, n, stop_signal, **params):
     """Publish n joint_states at about 1 kHz into a bag_recorder process, then stop it with a signal."""
     bag = tmp_path / 'bag'
-    args = [sys.executable, '-m', 'stickslip_ros.nodes.bag_recorder', '--ros-args', '-p', f'output:={bag}',
+    args = [sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p', f'output:={bag}',
             '-p', 'topics:=[joint_states]', '-p', 'discovery_period:=0.05']
     args += [a for k, v in params.items() for a in ('-p', f'{k}:={v}')]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -135,16 +135,16 @@ def test_bad_bags_give_clear_errors(tmp_path):
 
 def test_recorder_refuses_to_overwrite(tmp_path):
     (tmp_path / 'taken').mkdir()
-    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.nodes.bag_recorder', '--ros-args', '-p',
+    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
                         f'output:={tmp_path / "taken"}'], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and 'never overwritten' in p.stderr and 'Traceback' not in p.stderr
 
 
 def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     bag = tmp_path / 'rig'
-    rig = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.nodes.rig_node'], stdout=subprocess.DEVNULL,
+    rig = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.rig_node'], stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True)
-    recorder = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.nodes.bag_recorder', '--ros-args', '-p',
+    recorder = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
                                  f'output:={bag}'], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     ctx = Context()
     rclpy.init(context=ctx)

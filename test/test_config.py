@@ -4,9 +4,10 @@ import pathlib
 import pytest
 import yaml
 
-from stickslip_ros.core.controller import ControllerConfig
-from stickslip_ros.core.params import iter_specs
-from stickslip_ros.core.rig import RigConfig
+from stickslip_ros.backends import backend_class
+from stickslip_ros.control.controller import ControllerConfig
+from stickslip_ros.params import iter_specs
+from stickslip_ros.rig.config import RigConfig
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -19,12 +20,22 @@ def flatten(d, prefix=''):
             yield prefix + k, v
 
 
-@pytest.mark.parametrize('file, node, config', [('rig.yaml', 'rig', RigConfig),
-                                                 ('controller.yaml', 'controller', ControllerConfig)])
-def test_yaml_matches_defaults_and_validates(file, node, config):
+def backend_groups():
+    """The built-in hardware backends' own parameter groups (``serial.*``, ``daq.*``) and their defaults."""
+    out = {}
+    for name in ('serial', 'nidaqmx'):
+        cls = backend_class(name)
+        out.update({n: v for n, v, _ in iter_specs(cls.PARAMS(), cls.PREFIX + '.')})
+    return out
+
+
+@pytest.mark.parametrize('file, node, config, extra', [('rig.yaml', 'rig', RigConfig, backend_groups),
+                                                        ('controller.yaml', 'controller', ControllerConfig, dict)])
+def test_yaml_matches_defaults_and_validates(file, node, config, extra):
     given = dict(flatten(yaml.safe_load((ROOT / 'config' / file).read_text())[node]['ros__parameters']))
     defaults = {name: value for name, value, _ in iter_specs(config())}
+    defaults.update(extra())
     assert given == defaults
     for name, value in given.items():   # ROS typing: a double is written as a float
         assert type(value) is type(defaults[name]), name
-    config().with_changes(given)
+    config().with_changes({k: v for k, v in given.items() if k in {n for n, _, _ in iter_specs(config())}})

@@ -11,11 +11,11 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from stickslip_ros.core.closed_loop import simulate
-from stickslip_ros.core.controller import ControllerConfig
-from stickslip_ros.core.rig import RigConfig
-from stickslip_ros.harness import Harness, make_executor
-from stickslip_ros.nodes.controller_node import ControllerNode
+from stickslip_ros.control.closed_loop import simulate
+from stickslip_ros.control.controller import ControllerConfig
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.ros.controller_node import ControllerNode
+from stickslip_ros.testing.harness import Harness, make_executor
 from stickslip_ros.tools import control_study as study
 
 FREE = {'drive.mode': 'force'}

@@ -4,19 +4,20 @@ import math
 import numpy as np
 import pytest
 
-from stickslip_ros.core import theory
-from stickslip_ros.core.active_damping import ActiveDampingParams, optimum_gain
-from stickslip_ros.core.closed_loop import simulate
-from stickslip_ros.core.controller import Controller, ControllerConfig
-from stickslip_ros.core.friction import FrictionParams, stiction_drop
-from stickslip_ros.core.measurement import Measurement
-from stickslip_ros.core.metrics import stick_phases
-from stickslip_ros.core.params import with_changes
-from stickslip_ros.core.pid import PID, PIDGains
-from stickslip_ros.core.plant import BeltParams
-from stickslip_ros.core.rig import RigConfig, operating_point
-from stickslip_ros.core.sliding_mode import SlidingMode, SlidingModeParams
-from stickslip_ros.core.trajectory import Desired, TrajectoryLimits, Trapezoid
+from stickslip_ros.control.active_damping import ActiveDampingParams, optimum_gain
+from stickslip_ros.control.closed_loop import simulate
+from stickslip_ros.control.controller import Controller, ControllerConfig
+from stickslip_ros.control.pid import PID, PIDGains
+from stickslip_ros.control.sliding_mode import SlidingMode, SlidingModeParams
+from stickslip_ros.control.trajectory import Desired, TrajectoryLimits, Trapezoid
+from stickslip_ros.model.friction import FrictionParams, stiction_drop
+from stickslip_ros.model.measurement import Measurement
+from stickslip_ros.model.plant import BeltParams
+from stickslip_ros.params import with_changes
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.rig.operating_point import operating_point
+from stickslip_ros.theory import equations as theory
+from stickslip_ros.theory.metrics import stick_phases
 
 COUNT = 5e-6
 FREE = {'drive.mode': 'force'}          # the drive a free mass: no anchored belt

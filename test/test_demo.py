@@ -3,7 +3,8 @@ import re
 
 import pytest
 
-from stickslip_ros.core.rig import RigConfig, operating_point
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.rig.operating_point import operating_point
 from stickslip_ros.tools import demo
 
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from stickslip_ros.core import friction as fr
-from stickslip_ros.core.friction import FrictionParams
+from stickslip_ros.model import friction as fr
+from stickslip_ros.model.friction import FrictionParams
 
 
 def test_stribeck_curve_limits_and_vectorised():

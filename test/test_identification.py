@@ -2,13 +2,13 @@
 import numpy as np
 import pytest
 
-from stickslip_ros.core import friction as fr
-from stickslip_ros.core.experiments import simulate_suite
-from stickslip_ros.core.identification import (breakaway_force, estimate_mass, fit_friction_map, identify,
-                                               steady_segments)
-from stickslip_ros.core.plant import Plant
-from stickslip_ros.core.rig import RigConfig
-from stickslip_ros.core.sensors import Sensors
+from stickslip_ros.identification.detection import identify
+from stickslip_ros.identification.estimators import breakaway_force, estimate_mass, fit_friction_map, steady_segments
+from stickslip_ros.identification.experiments import simulate_suite
+from stickslip_ros.model import friction as fr
+from stickslip_ros.model.plant import Plant
+from stickslip_ros.model.sensors import Sensors
+from stickslip_ros.rig.config import RigConfig
 
 
 def test_friction_map_recovers_its_parameters_with_honest_errors():

@@ -8,14 +8,14 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from stickslip_ros import param_file
 from stickslip_ros.bag.reader import read_bag
 from stickslip_ros.bag.writer import BagWriter
-from stickslip_ros.core import param_file
-from stickslip_ros.core.controller import ControllerConfig
-from stickslip_ros.core.rig import RigConfig
-from stickslip_ros.harness import Harness, overrides
-from stickslip_ros.nodes.bag_recorder import BagRecorder
-from stickslip_ros.nodes.identification_node import IdentificationNode
+from stickslip_ros.control.controller import ControllerConfig
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.ros.bag_recorder import BagRecorder
+from stickslip_ros.ros.identification_node import IdentificationNode
+from stickslip_ros.testing.harness import Harness, overrides
 from stickslip_ros.tools import control_study as study
 from stickslip_ros.tools import identify as cli
 
@@ -60,7 +60,7 @@ def test_identified_parameters_are_the_rigs_within_tolerance(identified):
     got = param_file.read(out, 'controller')
     truth = {'mass': TRUTH.carriage.mass, 'friction.coulomb': TRUTH.friction.coulomb,
              'friction.static': TRUTH.friction.static, 'friction.viscous': TRUTH.friction.viscous}
-    for name, true in truth.items():   # the 3 %, with the noise and 5 um quantisation on
+    for name, true in truth.items():   # 3 %, with the noise and 5 um quantisation on
         assert got[name] == pytest.approx(true, rel=0.03), name
     assert got['friction.sigma0'] == pytest.approx(TRUTH.friction.sigma0, rel=0.25)
     # vs: the data hold no steady sliding where the curve falls, so only a bound, and it is one

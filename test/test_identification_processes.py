@@ -2,7 +2,6 @@
 processes in real time with the default config; the parameter file loads into controller_node, and
 stickslip-identify on the bag of the run gives the same parameters within their uncertainties."""
 import math
-import pathlib
 import signal
 import subprocess
 import sys
@@ -15,36 +14,27 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
 
-from stickslip_ros.core import param_file
-from stickslip_ros.harness import make_executor
+from stickslip_ros import param_file
+from stickslip_ros.testing.harness import make_executor
 
-CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
-
-
-def start(module, *params):
-    """A node process; a Path is a parameter file, a string one ``-p name:=value``."""
-    args = [sys.executable, '-m', f'stickslip_ros.{module}', '--ros-args']
-    for p in params:
-        args += ['--params-file', str(p)] if isinstance(p, pathlib.Path) else ['-p', p]
-    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-
+from conftest import CONFIG, node_process
 
 def test_identification_node_against_rig_node_then_offline_and_into_the_controller(tmp_path):
     out, bag = tmp_path / 'identified.yaml', tmp_path / 'run'
-    rig = start('nodes.rig_node', CONFIG / 'rig.yaml')
-    recorder = start('nodes.bag_recorder', f'output:={bag}',
+    rig = node_process('rig_node', CONFIG / 'rig.yaml')
+    recorder = node_process('bag_recorder', f'output:={bag}',
                      'topics:=[/joint_states,/acceleration,/reference_state]')
     procs = [rig, recorder]
     try:
         time.sleep(3.0)   # the recorder has found the rig's topics before the experiments start
-        ident = start('nodes.identification_node', 'autostart:=true', 'exit_when_done:=true', f'output:={out}')
+        ident = node_process('identification_node', 'autostart:=true', 'exit_when_done:=true', f'output:={out}')
         procs.append(ident)
         assert ident.wait(timeout=150) == 0, ident.stderr.read()
         online = param_file.read(out, 'controller')
         assert online['friction.coulomb'] == pytest.approx(8.0, rel=0.03)
 
         # the controller loads the file on top of its defaults
-        controller = start('nodes.controller_node', CONFIG / 'controller.yaml', out)
+        controller = node_process('controller_node', CONFIG / 'controller.yaml', out)
         procs.append(controller)
         ctx = Context()
         rclpy.init(context=ctx)

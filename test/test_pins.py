@@ -1,8 +1,7 @@
 """The pinned trajectories (``pins.py``) come out bit for bit as recorded."""
 import numpy as np
-import pytest
-
 import pins
+import pytest
 
 PINNED = np.load(pins.PINS)
 

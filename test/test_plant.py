@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from stickslip_ros.core import metrics
-from stickslip_ros.core.plant import Mechanics, Plant
-from stickslip_ros.core.rig import RigConfig, operating_point
+from stickslip_ros.model.plant import Mechanics, Plant
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.rig.operating_point import operating_point
+from stickslip_ros.theory import metrics
 
 
 def run(mech, v, seconds, max_substep=5e-5, effort=0.0):

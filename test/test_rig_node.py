@@ -8,9 +8,10 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
-from stickslip_ros.core import metrics
-from stickslip_ros.core.rig import RigConfig, operating_point
-from stickslip_ros.harness import Harness
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.rig.operating_point import operating_point
+from stickslip_ros.testing.harness import Harness
+from stickslip_ros.theory import metrics
 
 
 def call(h, future):
@@ -53,7 +54,7 @@ def test_parameters_valid_change_applies_invalid_refused_unchanged():
     with Harness() as h:
         ok = set_params(h, **{'friction.coulomb': 6.0, 'friction.static': 9.0})
         assert all(r.successful for r in ok)
-        assert h.rig.rig.cfg.friction.coulomb == 6.0 and h.rig.rig.plant.mech.friction.static == 9.0
+        assert h.lockstep.sim.cfg.friction.coulomb == 6.0 and h.lockstep.sim.plant.mech.friction.static == 9.0
         bad = set_params(h, **{'friction.static': 5.0})        # below coulomb
         assert not bad[0].successful and 'friction.static' in bad[0].reason
         bad = set_params(h, **{'belt.stiffness': -1.0})       # out of its descriptor range
@@ -62,7 +63,7 @@ def test_parameters_valid_change_applies_invalid_refused_unchanged():
         assert not bad[0].successful
         ro = set_params(h, backend='sim')                      # read-only while running
         assert not ro[0].successful
-        assert h.rig.rig.cfg.friction.static == 9.0 and h.rig.rig.cfg.belt.stiffness == 2.0e4
+        assert h.lockstep.sim.cfg.friction.static == 9.0 and h.lockstep.sim.cfg.belt.stiffness == 2.0e4
         assert h.rig.get_parameter('friction.static').value == 9.0
 
 
@@ -101,7 +102,7 @@ def test_command_timeout_zeroes_force():
         h.effort(5.0)
         h.run(0.005)
         assert h.record().effort[-1] == 5.0
-        h.rig.run_until = float('inf')
+        h.lockstep.run_until = float('inf')
         h.run(0.05)          # the probe sends nothing more: the rig free-runs after its wait
         rec = h.record()
         assert rec.effort[-1] == 0.0
@@ -109,12 +110,12 @@ def test_command_timeout_zeroes_force():
 
 
 @pytest.mark.parametrize('args, text', [
-    (['-p', 'backend:=warp_drive'], 'not one of: sim'),
+    (['-p', 'backend:=warp_drive'], "no backend 'warp_drive' (built in: sim"),
     (['-p', 'friction.coulomb:=12.0'], 'friction.static'),
     (['-p', 'rate_hz:=1000'], 'rate_hz'),
 ])
 def test_bad_start_configuration_exits_with_reason(args, text):
-    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.nodes.rig_node', '--ros-args', *args],
+    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args', *args],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert text in p.stderr and 'Traceback' not in p.stderr

@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from stickslip_ros.core.safety import ERROR, WARN, ActuatorGuard, LimitParams
-from stickslip_ros.core.sensors import SensorParams, Sensors, quantise
+from stickslip_ros.model.safety import ERROR, WARN, ActuatorGuard, LimitParams
+from stickslip_ros.model.sensors import SensorParams, Sensors, quantise
 
 
 def test_quantise_to_counts():

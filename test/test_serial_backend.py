@@ -4,7 +4,6 @@ End to end: the loop closed with controller_node gives the sim backend's result 
 Faults (corrupt frames, a stalled board, the port vanishing): ERROR on diagnostics and zero force while
 they last, and the link recovers when the board is back.
 """
-import pathlib
 import subprocess
 import sys
 import time
@@ -19,11 +18,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from stickslip_ros.backends import protocol as proto
-from stickslip_ros.harness import make_executor
+from stickslip_ros.backends.serial import protocol as proto
+from stickslip_ros.model.sensors import COUNT
+from stickslip_ros.testing.harness import make_executor
 
-CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
-COUNT = 5e-6
+from conftest import CONFIG, node_process, stop
+
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -48,16 +48,9 @@ def test_frames_round_trip_through_garbage_and_count_what_was_lost():
 
 # --- processes --------------------------------------------------------------------------------
 def emulator(link, *args):
-    return subprocess.Popen([sys.executable, '-m', 'stickslip_ros.backends.emulator', '--link', str(link),
+    return subprocess.Popen([sys.executable, '-m', 'stickslip_ros.backends.serial.emulator', '--link', str(link),
                              '--params-file', str(CONFIG / 'rig.yaml'), *args],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-
-
-def node(module, *params):
-    args = [sys.executable, '-m', f'stickslip_ros.nodes.{module}', '--ros-args']
-    for p in params:
-        args += ['--params-file', str(p)] if isinstance(p, pathlib.Path) else ['-p', p]
-    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 def wait_for(path, limit=10.0):
@@ -105,17 +98,10 @@ class User:
         rclpy.try_shutdown(context=self.ctx)
 
 
-def stop(procs):
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    return [p.wait(timeout=10) for p in procs]
-
-
 def hold_half_a_millimetre(rig_params) -> np.ndarray:
     """Carriage readings of the last second of an smc move to 0.5 mm, rig_node with these parameters."""
-    procs = [node('rig_node', CONFIG / 'rig.yaml', *rig_params),
-             node('controller_node', CONFIG / 'controller.yaml', 'mode:=smc')]
+    procs = [node_process('rig_node', CONFIG / 'rig.yaml', *rig_params),
+             node_process('controller_node', CONFIG / 'controller.yaml', 'mode:=smc')]
     user = User()
     try:
         user.spin_until(lambda: len(user.samples) > 200 and user.ref.get_subscription_count() > 0)
@@ -154,7 +140,7 @@ def test_link_faults_zero_the_force_raise_error_and_recover(tmp_path, fault, arg
     link = tmp_path / 'board'
     procs = [emulator(link, *args)]
     wait_for(link)
-    procs.append(node('rig_node', CONFIG / 'rig.yaml', 'backend:=serial', f'serial.port:={link}',
+    procs.append(node_process('rig_node', CONFIG / 'rig.yaml', 'backend:=serial', f'serial.port:={link}',
                       'serial.reconnect_period:=0.1'))
     user = User()
     push = user.node.create_publisher(Float64, 'effort_command', RELIABLE)
@@ -184,7 +170,7 @@ def test_link_faults_zero_the_force_raise_error_and_recover(tmp_path, fault, arg
 
 
 def test_nidaqmx_backend_without_the_library_or_device_says_so_and_exits_non_zero():
-    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.nodes.rig_node', '--ros-args', '-p', 'backend:=nidaqmx'],
+    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args', '-p', 'backend:=nidaqmx'],
                        capture_output=True, text=True, timeout=30)
     assert p.returncode != 0
     assert 'nidaqmx' in p.stderr and ('pip install nidaqmx' in p.stderr or 'no NI-DAQmx device' in p.stderr)

@@ -3,7 +3,8 @@ import math
 
 import pytest
 
-from stickslip_ros.core import reference, theory
+from stickslip_ros.theory import equations as theory
+from stickslip_ros.theory import reference
 
 M, K, DF = 5.0, 2.0e4, 2.0
 
@@ -33,7 +34,7 @@ def test_published_eq4_approaches_exact_at_small_damping_and_departs_above():
 
 
 def test_exact_jump_and_period_match_simulation():
-    from stickslip_ros.core import metrics
+    from stickslip_ros.theory import metrics
     al, v = 0.1, 0.002
     p = eq1(al)
     tr = reference.simulate(p, v, 2.0)

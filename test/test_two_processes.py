@@ -1,7 +1,4 @@
 """rig_node and controller_node as separate processes with their default config files, real time."""
-import pathlib
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -14,20 +11,15 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from stickslip_ros.harness import make_executor
+from stickslip_ros.model.sensors import COUNT
+from stickslip_ros.testing.harness import make_executor
 
-CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
-COUNT = 5e-6
+from conftest import CONFIG, node_process
 
-
-def start(module, config):
-    return subprocess.Popen([sys.executable, '-m', f'stickslip_ros.nodes.{module}', '--ros-args',
-                             '--params-file', str(CONFIG / config)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 def test_reference_steps_end_within_one_count_with_smc_and_pid_ff():
-    procs = [start('rig_node', 'rig.yaml'), start('controller_node', 'controller.yaml')]
+    procs = [node_process('rig_node', CONFIG / 'rig.yaml'), node_process('controller_node', CONFIG / 'controller.yaml')]
     ctx = Context()
     rclpy.init(context=ctx)
     try:

@@ -5,7 +5,7 @@ the backend calls it from its own thread with each new
 :class:`~stickslip_ros.core.rig.Sample` (SI units, speeds estimated from the
 transducer and the accelerometer), and the node answers with :meth:`write`
 (force N, drive speed m/s), which the device applies at its next sample. The
-node's :class:`~stickslip_ros.core.safety.ActuatorGuard` limits every command
+node's :class:`~stickslip_ros.model.safety.ActuatorGuard` limits every command
 before it is written; :meth:`faults` reports the link's own conditions.
 """
 from __future__ import annotations
@@ -13,7 +13,8 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from typing import Callable
 
-from ..core.rig import RigConfig, Sample
+from ..rig.config import RigConfig
+from ..rig.sample import Sample
 
 
 class BackendError(RuntimeError):
@@ -21,12 +22,20 @@ class BackendError(RuntimeError):
 
 
 class HardwareBackend(ABC):
-    """A real rig: opened once, started with a sample callback, written to, closed."""
+    """A real rig: opened once, started with a sample callback, written to, closed.
+
+    ``PREFIX`` and ``PARAMS`` name the backend's own parameter group (a
+    dataclass of :func:`~stickslip_ros.params.param` fields), declared by
+    ``rig_node`` under ``PREFIX.``; its values arrive as ``params``.
+    """
 
     simulated = False
+    PREFIX: str | None = None
+    PARAMS: type | None = None
 
-    def __init__(self, cfg: RigConfig):
+    def __init__(self, cfg: RigConfig, params=None):
         self.cfg = cfg
+        self.params = params
 
     @abstractmethod
     def open(self) -> None:
@@ -48,6 +57,8 @@ class HardwareBackend(ABC):
     def close(self) -> None:
         """Zero force, stop sampling, release the device."""
 
-    def configure(self, cfg: RigConfig) -> None:
+    def configure(self, cfg: RigConfig, params=None) -> None:
         """New runtime parameters (the read-only ones stay)."""
         self.cfg = cfg
+        if params is not None:
+            self.params = params

@@ -18,8 +18,8 @@ reason, never a traceback from inside the storage layer.
 from __future__ import annotations
 
 import sqlite3
-from array import array
 import struct
+from array import array
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path

@@ -20,15 +20,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import metrics, theory
-from ..core.active_damping import optimum_gain
-from ..core.closed_loop import simulate
-from ..core.controller import ControllerConfig
-from ..core.friction import stiction_drop
-from ..core.params import with_changes
-from ..core.rig import RigConfig, operating_point
+from ..control.active_damping import optimum_gain
+from ..control.closed_loop import simulate
+from ..control.controller import ControllerConfig
+from ..model.friction import stiction_drop
+from ..model.sensors import COUNT
+from ..params import with_changes
+from ..rig.config import RigConfig
+from ..rig.operating_point import operating_point
+from ..theory import equations as theory
+from ..theory import metrics
+from .tables import markdown_table
 
-COUNT = 5e-6          # m, one transducer count of the default rig
 HOLD = 1.5            # s after a move's profile ends, of which the last 1 s is judged
 PID_BASELINE = {'mode': 'pid', 'gains.deadband': 0.0, 'gains.reset_on_crossing': False}   # as a ros2_control pid_controller user has it
 
@@ -99,7 +102,7 @@ def judge(t, position, steps, starts, targets, ends) -> list[MoveResult]:
 
 def point_to_point(mode: dict, rig: str = 'carriage', steps=None) -> list[MoveResult]:
     """The moves through the topics: rig_node (lockstep) and controller_node in the harness."""
-    from ..harness import Harness   # ROS only here: the rest of the module is core
+    from ..testing.harness import Harness  # ROS only here: the rest of the module is core
     steps = moves() if steps is None else steps
     params = {**SETTINGS[rig], **mode}
     ctrl = ControllerConfig().with_changes(params)
@@ -217,14 +220,8 @@ def slow_tracking(mode: dict, speed: float, rig: str = 'carriage', duration: flo
 
 
 # --- the tables --------------------------------------------------------------------------
-def _table(title: str, header: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
-    line = lambda cells: '| ' + ' | '.join(c.ljust(w) for c, w in zip(cells, widths)) + ' |'
-    return '\n'.join([f'\n### {title}\n', line(header), '|' + '|'.join('-' * (w + 2) for w in widths) + '|',
-                      *(line(r) for r in rows)])
-
-
-def p2p_table(results: dict) -> str:
+def p2pmarkdown_table(['rig', 'mode', 'within 1 count', 'max final |e| [counts]', 'max |e| last 1 s',
+                   'max hunting p-p [counts]', 'median settle [s]'], rows, results: dict) -> str:
     rows = []
     for (rig, name), res in results.items():
         final = np.array([abs(r.final) for r in res])
@@ -234,9 +231,7 @@ def p2p_table(results: dict) -> str:
         ok = sum(r.ok for r in res)
         rows.append([rig, name, f'{ok}/{len(res)}', f'{final.max():.0f}', f'{worst.max():.0f}',
                      f'{hunt.max():.0f}', f'{np.median(settle):.3f}' if np.isfinite(np.median(settle)) else 'never'])
-    return _table('Point-to-point moves, 10 um to 20 mm both ways (through the topics)',
-                  ['rig', 'mode', 'within 1 count', 'max final |e| [counts]', 'max |e| last 1 s',
-                   'max hunting p-p [counts]', 'median settle [s]'], rows)
+    return _table('Point-to-point moves, 10 um to 20 mm both ways (through the topics)')
 
 
 def main(argv=None) -> int:
@@ -257,7 +252,7 @@ def main(argv=None) -> int:
             for name, mode in MODES.items():
                 results[(rig, name)] = point_to_point(mode, rig, steps)
                 print(f'  p2p {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
-        print(p2p_table(results))
+        print(p2pmarkdown_table(['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows, results))
     if 'machines' in args.only:
         rows = []
         for rig in RIGS:
@@ -265,10 +260,11 @@ def main(argv=None) -> int:
                 ok, worst = monte_carlo(mode, rig, machines)
                 rows.append([rig, name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
                 print(f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
-        print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)',
-                     ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows))
+        print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)'))
     if 'damping' in args.only:
-        print(damping_table())
+        print(dampingmarkdown_table(['friction', 'v [mm/s]', 'jump without control: measured / exact [um]',
+                   'least gain, theory margin 0 [N s/m]', 'least gain, bisection in sim',
+                   'controller gain, margin 20 %', 'stick phases after 2 s'], rows, ))
     if 'tracking' in args.only:
         print(tracking_table())
     print(f'\n({time.monotonic() - t0:.0f} s)')
@@ -285,13 +281,10 @@ def damping_table() -> str:
                      f'{d.gain_bisection:.1f}',
                      f'{d.gain_optimum:.1f} ({(d.gain_optimum / d.gain_bisection - 1) * 100:+.1f} %)',
                      str(d.sticks_after_2s)])
-    return _table('Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)',
-                  ['friction', 'v [mm/s]', 'jump without control: measured / exact [um]',
-                   'least gain, theory margin 0 [N s/m]', 'least gain, bisection in sim',
-                   'controller gain, margin 20 %', 'stick phases after 2 s'], rows)
+    return _table('Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)')
 
 
-def tracking_table() -> str:
+def trackingmarkdown_table(['mode'] + [f'{s:g} mm/min' for s in speeds_mm_min], rows, ) -> str:
     speeds_mm_min = [0.18, 1.8, 18.0, 180.0]
     rows = []
     for name, mode in MODES.items():
@@ -300,8 +293,7 @@ def tracking_table() -> str:
             rms, sticks = slow_tracking(mode, s / 60e3)
             cells.append(f'{rms / COUNT:.2f} / {sticks}')
         rows.append(cells)
-    return _table('Slow tracking, carriage actuator: RMS error [counts] / stick phases, per speed',
-                  ['mode'] + [f'{s:g} mm/min' for s in speeds_mm_min], rows)
+    return _table('Slow tracking, carriage actuator: RMS error [counts] / stick phases, per speed')
 
 
 if __name__ == '__main__':

@@ -29,12 +29,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import metrics, theory
-from ..core.params import iter_specs
-from ..core.rig import RigConfig, operating_point
+from ..model.sensors import COUNT
+from ..params import iter_specs
+from ..rig.config import RigConfig
+from ..rig.operating_point import operating_point
+from ..theory import equations as theory
+from ..theory import metrics
 
 PARTS = ('stickslip', 'identification', 'controllers', 'damping', 'bag')
-COUNT = 5e-6
 
 
 class Progress:
@@ -69,7 +71,7 @@ class Results:
 
 
 def _harness(**kw):
-    from ..harness import Harness   # rclpy only when a part runs
+    from ..testing.harness import Harness  # rclpy only when a part runs
     return Harness(**kw)
 
 
@@ -98,9 +100,9 @@ def stick_slip(res: Results, say: Progress, fractions=(0.25, 0.5, 0.8, 1.3), sec
 
 def identification(res: Results, say: Progress, folder: Path) -> None:
     """Part 2: identification_node against rig_node, recorded by bag_recorder."""
-    from ..harness import overrides
-    from ..nodes.bag_recorder import BagRecorder
-    from ..nodes.identification_node import IdentificationNode
+    from ..ros.bag_recorder import BagRecorder
+    from ..ros.identification_node import IdentificationNode
+    from ..testing.harness import overrides
     res.bag = folder / 'identification_bag'
     if res.bag.exists():
         shutil.rmtree(res.bag)
@@ -184,7 +186,7 @@ def _sticks(t, speed, v) -> int:
 def bag(res: Results, say: Progress) -> None:
     """Part 5: the offline estimators on the bag of part 2."""
     from ..bag.reader import read_bag
-    from ..core.identification import identify
+    from ..identification.detection import identify
     from .identify import experiment_data
     say(f'bag: stickslip-identify on {res.bag}')
     res.offline = identify(experiment_data(read_bag(res.bag)))

@@ -1,11 +1,11 @@
 """Accuracy of the identification on the simulated rig: 3 true parameter sets x 10 noise seeds.
 
-Each run is the full experiment suite of :mod:`stickslip_ros.core.experiments`
+Each run is the full experiment suite of :mod:`stickslip_ros.identification.experiments`
 on the default rig (1 um position noise, 5 um quantisation, accelerometer
 noise), with the truth changed to the set's values and the sensor seed
 changed per run; the estimates come from :func:`~stickslip_ros.core.identification.identify`
 on the samples alone. ``main()`` prints, per parameter and set, the worst
-relative error over the seeds against the issue's tolerance.
+relative error over the seeds against the tolerance of each parameter (TOLERANCE).
 ``python -m stickslip_ros.tools.identification_study [--seeds N]``.
 """
 from __future__ import annotations
@@ -17,10 +17,12 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from ..core.experiments import simulate_suite
-from ..core.identification import Knowns, identify
-from ..core.params import iter_specs
-from ..core.rig import RigConfig
+from ..identification.data import Knowns
+from ..identification.detection import identify
+from ..identification.experiments import simulate_suite
+from ..params import iter_specs
+from ..rig.config import RigConfig
+from .tables import markdown_table
 
 # Three machines: the default rig, a heavier carriage with more friction, a light one with less.
 TRUTHS = {
@@ -60,9 +62,8 @@ def one_run(args) -> dict | str:
 
 
 def table(errors: dict[str, list[dict]]) -> str:
-    head = ('| parameter | tolerance | ' + ' | '.join(f'{n}: worst / mean error' for n in errors)
-            + ' | runs within tolerance |')
-    lines = [head, '|' + '---|' * (3 + len(errors))]
+    """Worst and mean relative error per parameter and rig, and the runs within tolerance."""
+    rows = []
     for key, _, tol in CHECKED:
         cells, within, total = [], 0, 0
         for runs in errors.values():
@@ -71,10 +72,10 @@ def table(errors: dict[str, list[dict]]) -> str:
             cells.append(f'{100 * worst:+.1f} % / {100 * e.mean():+.1f} %')
             within += int(np.sum(np.abs(e) <= tol)) if tol is not None else 0
             total += e.size
-        verdict = '-' if tol is None else f'{within}/{total}'
-        lines.append(f'| {key} | {"-" if tol is None else f"{100 * tol:.0f} %"} | ' + ' | '.join(cells)
-                     + f' | {verdict} |')
-    return '\n'.join(lines)
+        rows.append([key, '-' if tol is None else f'{100 * tol:.0f} %', *cells,
+                     '-' if tol is None else f'{within}/{total}'])
+    return markdown_table(['parameter', 'tolerance', *(f'{n}: worst / mean error' for n in errors),
+                           'runs within tolerance'], rows)
 
 
 def main(argv=None) -> int:

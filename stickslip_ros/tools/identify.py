@@ -18,8 +18,10 @@ import numpy as np
 
 from ..bag.reader import BagData, read_bag
 from ..bag.writer import BagError
-from ..core.identification import ExperimentData, Identification, Knowns, TooLittleExcitation, identify, \
-    parameter_file
+from ..identification.data import ExperimentData, Knowns, TooLittleExcitation
+from ..identification.detection import identify
+from ..identification.result import Identification, parameter_file
+from . import plots
 
 EXIT_MISSING_TOPIC, EXIT_EXCITATION, EXIT_CORRUPT = 3, 4, 5
 
@@ -64,30 +66,6 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
     keep = np.isfinite(acc)   # samples recorded before or after the accelerometer topic are left out
     return ExperimentData(c.stamp[:n][keep], c.position[:n][keep], c.velocity[:n][keep], d.position[:n][keep],
                           d.velocity[:n][keep], c.effort[:n][keep], acc[keep], desired[keep])
-
-
-def plot(result: Identification, path: str | Path, truth=None) -> None:
-    """PNG of the friction-velocity points, the fitted map and, given ``truth`` (FrictionParams), the truth."""
-    from ..core.friction import steady_state
-    from .report import label, pyplot, save
-    fig, ax = pyplot().subplots(figsize=(7, 4.5))
-    v = np.abs(result.speeds)
-    ax.semilogx(v[result.speeds > 0], result.forces[result.speeds > 0], 'o', label='measured, + direction')
-    ax.semilogx(v[result.speeds < 0], -result.forces[result.speeds < 0], 's', mfc='none',
-                label='measured, - direction')
-    grid = np.geomspace(min(v.min(), result.friction.stribeck_velocity) / 10, v.max() * 1.5, 300)
-    f = result.friction
-    fitted = f.force(grid) - f.offset
-    ax.semilogx(grid, fitted, '-', label=f'fit: Fc {f.coulomb:.3g} N, Fs {f.static:.3g} N, '
-                                         f'vs {f.stribeck_velocity * 1e3:.2g} mm/s'
-                                         + (' (bound)' if result.stribeck_bound else '')
-                                         + f', sigma2 {f.viscous:.3g} N s/m')
-    if truth is not None:
-        ax.semilogx(grid, steady_state(truth, grid), 'k--', lw=1, label='truth (simulated rig)')
-    ax.axhline(result.breakaway[0], color='gray', lw=0.8, ls=':', label='break-away, + and -')
-    ax.axhline(result.breakaway[1], color='gray', lw=0.8, ls=':')
-    label(ax, 'sliding speed |v| [m/s]', 'friction force |F| [N]', 'Friction-velocity map')
-    save(fig, path, dpi=120)
 
 
 def _bar(done: int, total: int | None) -> None:
@@ -139,8 +117,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     truth = None
     if args.truth:
-        from ..core import param_file
-        from ..core.rig import RigConfig
+        from .. import param_file
+        from ..rig.config import RigConfig
         try:
             truth = RigConfig().with_changes(param_file.read(args.truth, 'rig')).friction
         except (OSError, KeyError, ValueError) as e:
@@ -168,7 +146,7 @@ def main(argv=None) -> int:
         return EXIT_EXCITATION
     Path(args.output).write_text(parameter_file(result, args.node, 'stickslip-identify ' + ' '.join(args.bags)))
     if args.plot:
-        plot(result, args.plot, truth)
+        plots.friction_map(result, args.plot, truth)
     print(f'identified from {len(data)} samples:\n{summary(result)}\nwrote {args.output}'
           + (f' and {args.plot}' if args.plot else ''))
     return 0

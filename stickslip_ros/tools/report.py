@@ -9,39 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import theory
+from ..theory import equations as theory
+from . import plots
+from .plots import label, pyplot, save
+from .tables import markdown_table
 
 PARAMS = ['mass', 'friction.coulomb', 'friction.static', 'friction.stribeck_velocity', 'friction.viscous',
           'friction.sigma0', 'friction.sigma1']
-
-
-def pyplot():
-    """matplotlib.pyplot on the non-interactive Agg backend."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def label(ax, xlabel: str, ylabel: str, title: str, legend: int = 8) -> None:
-    """Axis labels, title, legend and a light grid."""
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend(fontsize=legend)
-    ax.grid(True, which='both', alpha=0.3)
-
-
-def save(fig, path, dpi: int = 110) -> None:
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    pyplot().close(fig)
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
-    lines += ['| ' + ' | '.join(r) + ' |' for r in rows]
-    return '\n'.join(lines)
 
 
 def _um(x) -> str:
@@ -60,7 +34,7 @@ def stickslip_section(res) -> str:
     vc = res.stickslip[0]['op'].critical_velocity if res.stickslip else math.nan
     return (f'## 1. Stick-slip without control\n\nDrive as a velocity source (eq. 1), no control. Exact '
             f'critical speed v_c = {vc * 6e4:.0f} mm/min; A_c from eq. (4) as published gives the last column.\n\n'
-            + _table(['v / v_c', 'v [mm/min]', 'theory (exact)', 'cycles seen', 'jump [um]', 'exact [um]',
+            + markdown_table(['v / v_c', 'v [mm/min]', 'theory (exact)', 'cycles seen', 'jump [um]', 'exact [um]',
                       'eq. (7) [um]', 'period [ms]', 'exact [ms]', 'v_c eq. (4)-(5) [mm/min]'], rows)
             + '\n\n![stick-slip](stickslip.png)\n')
 
@@ -80,7 +54,7 @@ def identification_section(res, truth: dict) -> str:
             f'(+/-); mass from the desired acceleration '
             + (f'{md.mass:.4g} +- {md.stderr:.2g} kg' if md else '-')
             + f'. The run took {res.ident_seconds:.0f} s of wall time.\n\n'
-            + _table(['parameter', 'true', 'identified', 'std. error', 'error'], rows)
+            + markdown_table(['parameter', 'true', 'identified', 'std. error', 'error'], rows)
             + '\n\n![friction map](friction_map.png)\n')
 
 
@@ -94,11 +68,11 @@ def controllers_section(res) -> str:
             'from 10 um to 20 mm both ways through the topics; errors are transducer readings minus target, '
             'in counts (5 um); "within 1 count" is every reading of the last second of a 1.5 s hold. '
             'Slow tracking at 18 mm/min.\n\n'
-            + _table(['mode', 'within 1 count', 'max final |e|', 'median settle [s]', 'max hunting p-p',
+            + markdown_table(['mode', 'within 1 count', 'max final |e|', 'median settle [s]', 'max hunting p-p',
                       'RMS tracking [counts]', 'stick phases'], rows)
             + '\n\nMachines with +-30 % spread in m, Fc, Fs, vs, sigma0, k (batched core simulation, 4 moves '
               'each):\n\n'
-            + _table(['mode', 'machines within 1 count', 'median worst |e| [counts]', 'max'], mc)
+            + markdown_table(['mode', 'machines within 1 count', 'median worst |e| [counts]', 'max'], mc)
             + '\n\n![controllers](controllers.png)\n\n![Monte Carlo](monte_carlo.png)\n')
 
 
@@ -106,7 +80,7 @@ def damping_section(res) -> str:
     d = res.damping
     without, with_ = res.damping_sticks
     return ('## 4. Optimum active damping at 0.5 v_c\n\n'
-            + _table(['quantity', 'value'], [
+            + markdown_table(['quantity', 'value'], [
                 ['drive speed', f'{d.velocity * 6e4:.0f} mm/min'],
                 ['jump without control: measured / exact', f'{_um(d.jump_uncontrolled)} / {_um(d.jump_exact)} um'],
                 ['least gain, exact theory (margin 0)', f'{d.gain_theory:.1f} N s/m'],
@@ -128,7 +102,7 @@ def bag_section(res) -> str:
         rows.append([name, f'{a:.6g}', f'{b:.6g}', f'{abs(b - a):.2g}', f'{e:.2g}' if np.isfinite(e) else '-'])
     return ('## 5. The bag of the identification, offline\n\n'
             f'`stickslip-identify {res.bag}` uses the same estimators on the recorded topics.\n\n'
-            + _table(['parameter', 'online', 'from the bag', '|difference|', 'std. error'], rows) + '\n')
+            + markdown_table(['parameter', 'online', 'from the bag', '|difference|', 'std. error'], rows) + '\n')
 
 
 def plot_stickslip(res, path: Path) -> None:
@@ -191,7 +165,6 @@ def plot_monte_carlo(res, path: Path) -> None:
 
 def write_report(res, folder: Path, truth: dict) -> Path:
     """Write the plots and ``report.md`` for the parts that ran; return the Markdown's path."""
-    from .identify import plot as plot_fit
     parts = ['# stickslip_ros demo report\n',
              f'Default simulated rig (`config/rig.yaml`), sensor seed {res.seed}; every number below was measured '
              f'in this run. Wall time per part: '
@@ -200,7 +173,7 @@ def write_report(res, folder: Path, truth: dict) -> Path:
         plot_stickslip(res, folder / 'stickslip.png')
         parts.append(stickslip_section(res))
     if res.identification is not None:
-        plot_fit(res.identification, folder / 'friction_map.png', res.rig.friction)
+        plots.friction_map(res.identification, folder / 'friction_map.png', res.rig.friction)
         parts.append(identification_section(res, truth))
     if res.controllers:
         plot_controllers(res, folder / 'controllers.png')

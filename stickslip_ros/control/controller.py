@@ -1,0 +1,166 @@
+"""The controller as ``controller_node`` runs it: parameter set, trajectory, the mode in use.
+
+:class:`ControllerConfig` is the whole parameter set (dotted names, as the
+ROS parameters). :class:`Controller` turns one measurement into one force per
+sample in the selected ``mode``:
+
+- ``pid``: :class:`~.pid.PID` alone;
+- ``pid_ff``: PID plus friction and inertia feed-forward (:mod:`.feedforward`);
+- ``adaptive_ff``: PID plus the adaptive FIR feed-forward (:mod:`.adaptive_ff`);
+- ``smc``: discrete-time sliding mode (:mod:`.sliding_mode`);
+- ``active_damping``: the optimum added damping below v_c (:mod:`.active_damping`);
+  the reference is not followed in this mode.
+
+A mode switch is bumpless: the force difference between the old and the new
+law at the switch is faded out over ``bumpless_time``. Measurements may be
+arrays (a batch of machines): every law is elementwise.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.friction import FrictionParams
+from ..model.measurement import Measurement
+from ..model.plant import BeltParams
+from ..params import NodeParameters, check, nested, param
+from .active_damping import ActiveDamping, ActiveDampingParams
+from .adaptive_ff import AdaptiveFeedforward, AdaptiveParams
+from .feedforward import FeedforwardParams, belt_compensation, friction_feedforward, inertia_feedforward
+from .pid import PID, PIDGains
+from .sliding_mode import SlidingMode, SlidingModeParams
+from .trajectory import Desired, TrajectoryLimits, Trapezoid
+
+MODES = ('pid', 'pid_ff', 'adaptive_ff', 'smc', 'active_damping')
+
+
+@dataclass(frozen=True)
+class ControllerConfig(NodeParameters):
+    """All parameters of the controller node."""
+
+    mode: str = param('smc', '', 'control law', choices=MODES)
+    enabled: bool = param(True, '', 'false: publish no effort_command and hold (another node, e.g. '
+                          'identification, owns the actuator)')
+    rate_hz: float = param(1000.0, 'Hz', 'sample rate the discrete laws are designed for (the rig rate)',
+                           1.0, 20000.0, read_only=True)
+    effort_limit: float = param(50.0, 'N', 'largest force commanded', 0.0, 1e5)
+    mass: float = param(5.0, 'kg', 'moved mass m of the model (inertia feed-forward, smc, active damping)',
+                        1e-3, 1e4)
+    measurement_timeout: float = param(0.1, 's', 'zero force when no joint_states came for this long',
+                                       1e-3, 60.0)
+    belt_compensation: bool = param(True, '', 'cancel the measured belt pull on the carriage in pid_ff and smc '
+                                    '(actuator on the carriage; off when the actuator drives the belt)')
+    bumpless_time: float = param(0.05, 's', 'time constant that fades out the force step of a mode switch',
+                                 1e-4, 10.0)
+    gains: PIDGains = nested(PIDGains)
+    feedforward: FeedforwardParams = nested(FeedforwardParams)
+    trajectory: TrajectoryLimits = nested(TrajectoryLimits)
+    friction: FrictionParams = nested(FrictionParams)
+    belt: BeltParams = nested(BeltParams)
+    smc: SlidingModeParams = nested(SlidingModeParams)
+    adaptive: AdaptiveParams = nested(AdaptiveParams)
+    active_damping: ActiveDampingParams = nested(ActiveDampingParams)
+
+    def validate(self) -> 'ControllerConfig':
+        check(self)
+        self.friction.validate()
+        self.smc.validate(self.dt, self.mass)
+        return self
+
+
+@dataclass
+class Output:
+    """What one control step produced."""
+
+    effort: object                 # force command, N
+    desired: Desired               # the trajectory at this sample
+    error: object                  # desired minus measured position, m
+    friction_compensation: object  # friction feed-forward in the force, N (0 outside pid_ff)
+
+
+class Controller:
+    """One ``step()`` per measurement; ``set_reference()`` starts a move."""
+
+    def __init__(self, cfg: ControllerConfig, position: float = 0.0):
+        self.cfg = cfg.validate()
+        dt, lim = cfg.dt, cfg.effort_limit
+        self.trajectory = Trapezoid(cfg.trajectory, dt, position)
+        self.pid = PID(cfg.gains, dt, lim)
+        self.smc = SlidingMode(cfg.smc, cfg.gains, cfg.mass, dt, lim)
+        self.adaptive = AdaptiveFeedforward(cfg.adaptive, cfg.gains, cfg.trajectory,
+                                            cfg.feedforward.smooth_velocity, cfg.mass, dt)
+        self.damping = ActiveDamping(cfg.active_damping, cfg.friction, cfg.belt, cfg.mass, dt, lim)
+        self.mode = cfg.mode
+        self.last_effort = 0.0
+        self.offset = 0.0
+        self.last_position = None
+        self.fresh = True    # the next step starts a law: take over bumplessly
+
+    def configure(self, cfg: ControllerConfig) -> None:
+        """Apply a validated parameter set between samples; a changed mode switches bumplessly."""
+        lim = cfg.effort_limit
+        self.trajectory.set_limits(cfg.trajectory)
+        self.pid.configure(cfg.gains, lim)
+        self.smc.configure(cfg.smc, cfg.gains, cfg.mass, lim)
+        self.adaptive.configure(cfg.adaptive, cfg.gains, cfg.trajectory, cfg.feedforward.smooth_velocity, cfg.mass)
+        self.damping.configure(cfg.active_damping, cfg.friction, cfg.belt, cfg.mass, lim)
+        if cfg.mode != self.mode:
+            if self.mode == 'active_damping':   # the old target is stale: position control starts in place
+                self.trajectory.reset(self.trajectory.current.position if self.last_position is None
+                                      else float(np.mean(self.last_position)))
+            self.mode = cfg.mode
+            self.fresh = True
+        self.cfg = cfg
+
+    def set_reference(self, target: float) -> None:
+        """Move to ``target`` (m) along the trapezoidal profile."""
+        self.trajectory.plan(target)
+
+    def hold(self, position) -> None:
+        """Stand still at ``position`` (m): the trajectory restarts there, laws start afresh."""
+        self.trajectory.reset(float(np.mean(position)))
+        self.suspend()
+
+    def suspend(self) -> None:
+        """The force was held at zero outside the law: the next step takes over from zero."""
+        self.fresh = True
+        self.last_effort = 0.0
+
+    def _belt(self, meas: Measurement):
+        """The belt-pull compensation (N), when it is on."""
+        return belt_compensation(self.cfg.belt, meas) if self.cfg.belt_compensation else 0.0
+
+    def _law(self, des: Desired, meas: Measurement, error):
+        """Force (N) and its friction feed-forward part (N) of the selected mode."""
+        cfg = self.cfg
+        if self.mode == 'pid':
+            return self.pid.step(des, meas), 0.0
+        if self.mode == 'pid_ff':
+            f = cfg.feedforward
+            comp = f.friction_gain * friction_feedforward(cfg.friction, des, f.smooth_velocity)
+            ff = comp + f.inertia_gain * inertia_feedforward(cfg.mass, des) + self._belt(meas)
+            return self.pid.step(des, meas, ff), comp
+        if self.mode == 'adaptive_ff':
+            return self.pid.step(des, meas, self.adaptive.step(des, error)), 0.0
+        if self.mode == 'smc':
+            return self.smc.step(des, meas, self._belt(meas) if cfg.smc.use_model else 0.0), 0.0
+        return self.damping.step(meas), 0.0
+
+    def step(self, meas: Measurement) -> Output:
+        self.last_position = meas.position
+        des = self.trajectory.step()
+        error = des.position - meas.position
+        if self.fresh:
+            for law in (self.pid, self.smc, self.adaptive, self.damping):
+                law.reset()
+        u, comp = self._law(des, meas, error)
+        if self.fresh:   # the new law takes over where the force was
+            self.offset = self.last_effort - u
+            self.fresh = False
+        else:
+            self.offset = self.offset * math.exp(-self.cfg.dt / self.cfg.bumpless_time)
+        u = np.clip(u + self.offset, -self.cfg.effort_limit, self.cfg.effort_limit)
+        self.last_effort = u
+        return Output(u, des, error, comp)

@@ -1,0 +1,8 @@
+"""Friction and inertia identification: the experiment suite, the estimators, finding experiments in data.
+
+- :mod:`.experiments`: the suite as a per-sample schedule, and its simulation;
+- :mod:`.data`: the sampled run and what is taken as known;
+- :mod:`.estimators`: the fits (friction map, mass, break-away, pre-sliding, ripple);
+- :mod:`.detection`: :func:`identify`, the experiments found in the samples and fitted;
+- :mod:`.result`: the identified parameters, their standard errors, the YAML.
+"""

@@ -1,0 +1,81 @@
+"""What identification takes in: the sampled run, the knowns, and the error for missing experiments."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.sensors import COUNT
+from ..rig.sample import Sample
+
+COLUMNS = ('t', 'position', 'velocity', 'drive_position', 'drive_velocity', 'effort', 'acceleration',
+           'desired_acceleration')
+
+
+@dataclass
+class ExperimentData:
+    """Samples of an experiment run as the topics carry them (SI), one row per ``joint_states``.
+
+    ``desired_acceleration`` is NaN where no trajectory was published.
+    """
+
+    t: np.ndarray                  # s
+    position: np.ndarray           # carriage, m
+    velocity: np.ndarray           # carriage, m/s
+    drive_position: np.ndarray     # m
+    drive_velocity: np.ndarray     # m/s
+    effort: np.ndarray             # actuator force at the carriage, N
+    acceleration: np.ndarray       # accelerometer, m/s^2
+    desired_acceleration: np.ndarray
+
+    def __post_init__(self):
+        for name in COLUMNS:
+            setattr(self, name, np.asarray(getattr(self, name), float))
+
+    def __len__(self) -> int:
+        return self.t.size
+
+
+@dataclass(frozen=True)
+class Knowns:
+    """What identification takes as given: the belt (from its data sheet) and the transducer."""
+
+    belt_stiffness: float = 2.0e4          # k, N/m
+    belt_damping: float = 60.0             # c1, N s/m
+    resolution: float = COUNT              # transducer count, m
+    breakaway_distance: float = 1.5e-5     # a slip this far (m) ...
+    breakaway_window: float = 0.02         # ... within this time (s) ends a break-away ramp (as the suite's)
+    stribeck_exponent: float = 2.0         # delta, fixed; 0 fits it
+    settle: float = 0.25                   # s dropped at the start of each steady speed
+    max_jitter: float = 0.25               # speed std over mean above which a speed step is not steady sliding
+
+
+class TooLittleExcitation(ValueError):
+    """The data lack an experiment; ``experiment`` names it."""
+
+    def __init__(self, experiment: str, detail: str):
+        super().__init__(f'too little excitation for {experiment}: {detail}')
+        self.experiment, self.detail = experiment, detail
+
+    def __reduce__(self):
+        return type(self), (self.experiment, self.detail)
+
+
+class ExperimentRecorder:
+    """Collects :class:`ExperimentData` one rig sample at a time."""
+
+    def __init__(self):
+        self.rows: list[tuple] = []
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def add(self, s: Sample, desired_acceleration: float) -> None:
+        """One sample as ``joint_states`` and ``acceleration`` carry it, and the desired acceleration m/s^2."""
+        self.rows.append((s.t, s.position, s.velocity, s.drive_position, s.drive_velocity, s.carriage_effort,
+                          s.acceleration, desired_acceleration))
+
+    def data(self) -> ExperimentData:
+        if not self.rows:
+            return ExperimentData(*(np.zeros(0) for _ in COLUMNS))
+        return ExperimentData(*np.array(self.rows).T)

@@ -1,0 +1,263 @@
+"""The identification experiment suite as one discrete-time schedule (no ROS).
+
+:class:`ExperimentSuite` decides, one sample at a time, the carriage actuator
+force and the drive speed of the paper's "sets of simple experiments", on a
+rig whose drive is a velocity source and whose actuator acts on the carriage
+(the default rig):
+
+1. ``breakaway``: drive at rest, the carriage force ramped slowly in each
+   direction until the carriage slips (static friction Fs);
+2. ``presliding``: drive at rest, a small force square wave that never breaks
+   the contact; the accelerometer rings at the bristle frequency sqrt(sigma0/m);
+3. ``staircase``: drive and carriage together at a staircase of constant
+   speeds in both directions, the carriage held on the profile by a PID
+   (the friction-velocity map and, from the traverse, its position dependence);
+4. ``mass``: a sinusoidal speed about a sliding mean (inertia from force against
+   acceleration, desired and measured).
+
+The drive follows the desired carriage speed, so the belt keeps its stretch
+and its pull ``k (xd - x) + c1 (vd - v)`` stays small and known. The
+estimators in :mod:`.detection` need none of these labels: they find the
+experiments in the data, so a bag of this run gives the same result.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control.pid import PID, PIDGains
+from ..control.trajectory import Desired
+from ..model.measurement import Measurement
+from ..params import check, param
+from ..rig.config import RigConfig
+from ..rig.sim import SimRig
+from .data import ExperimentData, ExperimentRecorder
+
+
+@dataclass(frozen=True)
+class ExperimentParams:
+    """The suite's settings; the names are the ROS parameters under ``experiment.``."""
+
+    max_effort: float = param(30.0, 'N', 'largest actuator force an experiment may command', 0.1, 1e4)
+    max_speed: float = param(0.1, 'm/s', 'abort when the carriage moves faster than this', 1e-5, 10.0)
+    travel: float = param(0.15, 'm', 'abort when the carriage leaves its start position by more than this',
+                          1e-4, 10.0)
+    settle: float = param(0.3, 's', 'rest between experiments', 0.0, 10.0)
+    ramp_rate: float = param(4.0, 'N/s', 'rise of the break-away force ramp', 1e-3, 1e3)
+    breakaway_distance: float = param(1.5e-5, 'm', 'a move this far (3 counts) within breakaway_window '
+                                      'is break-away', 1e-9, 1e-2)
+    breakaway_window: float = param(0.02, 's', 'time in which the break-away move must happen', 1e-3, 1.0)
+    presliding_amplitude: float = param(1.0, 'N', 'half the peak-to-peak of the pre-sliding square wave '
+                                        '(keep it well below the break-away force)', 1e-3, 1e3)
+    presliding_period: float = param(0.05, 's', 'period of the pre-sliding square wave', 1e-3, 10.0)
+    presliding_duration: float = param(1.0, 's', 'length of the pre-sliding experiment', 0.0, 60.0)
+    speed_min: float = param(7e-4, 'm/s', 'slowest speed of the staircase', 1e-7, 10.0)
+    # not 0.08: at 1 kHz that is 16 whole counts of 5 um a sample, the quantisation error of
+    # every sample alike, and a 1.4 um bias in the belt stretch that no averaging removes
+    speed_max: float = param(0.0777, 'm/s', 'fastest speed of the staircase (keep it off whole counts per '
+                             'sample)', 1e-6, 10.0)
+    speed_steps: int = param(10, '', 'speeds of the staircase per direction (log-spaced)', 0, 100)
+    step_distance: float = param(0.01, 'm', 'travel per staircase step, within step_min_time..step_max_time',
+                                 1e-5, 1.0)
+    step_min_time: float = param(0.45, 's', 'shortest staircase step', 0.05, 60.0)
+    step_max_time: float = param(2.0, 's', 'longest staircase step', 0.05, 600.0)
+    mass_speed: float = param(0.025, 'm/s', 'mean speed of the inertia experiment', 0.0, 10.0)
+    mass_amplitude: float = param(0.015, 'm/s', 'speed amplitude of the inertia experiment (below mass_speed)',
+                                  0.0, 10.0)
+    mass_frequency: float = param(3.0, 'Hz', 'frequency of the inertia experiment', 0.01, 100.0)
+    mass_duration: float = param(2.0, 's', 'length of the inertia experiment', 0.0, 60.0)
+
+    def validate(self) -> 'ExperimentParams':
+        check(self, 'experiment.')
+        if self.speed_min > self.speed_max:
+            raise ValueError(f'experiment.speed_min ({self.speed_min}) must not exceed experiment.speed_max '
+                             f'({self.speed_max})')
+        if self.mass_amplitude >= self.mass_speed > 0:
+            raise ValueError('experiment.mass_amplitude must stay below experiment.mass_speed, so the carriage '
+                             'slides one way throughout the inertia experiment')
+        if max(self.speed_max, self.mass_speed + self.mass_amplitude) > self.max_speed:
+            raise ValueError('the staircase or the inertia experiment exceeds experiment.max_speed')
+        if self.step_min_time > self.step_max_time:
+            raise ValueError('experiment.step_min_time must not exceed experiment.step_max_time')
+        return self
+
+    def speeds(self) -> np.ndarray:
+        """The staircase speeds of one direction, m/s (log-spaced, slowest first)."""
+        return np.geomspace(self.speed_min, self.speed_max, self.speed_steps) if self.speed_steps else np.zeros(0)
+
+    def step_time(self, speed: float) -> float:
+        """Length of the staircase step at ``speed`` (m/s), s."""
+        return float(np.clip(self.step_distance / speed, self.step_min_time, self.step_max_time))
+
+    def duration(self, dt: float) -> float:
+        """An upper bound of the suite's length in s (the break-away ramps end when the carriage moves)."""
+        ramps = 2 * (self.max_effort / self.ramp_rate + self.settle)
+        stairs = 2 * sum(self.step_time(v) + 0.1 for v in self.speeds())
+        return 5 * self.settle + ramps + self.presliding_duration + self.mass_duration + 0.4 + stairs + 10 * dt
+
+
+@dataclass
+class Command:
+    """What the suite asks of the rig for the next period."""
+
+    effort: float = 0.0           # carriage actuator force, N
+    drive_velocity: float = 0.0   # drive speed, m/s
+    desired: Desired = field(default_factory=Desired)
+    phase: str = 'idle'
+
+
+class ExperimentAborted(RuntimeError):
+    """An experiment cannot go on; the suite commands zero force from then on."""
+
+
+class ExperimentSuite:
+    """The experiments, stepped once per sample: ``step(measurement)`` returns the :class:`Command`.
+
+    ``done`` turns True at the end; ``aborted`` holds the reason when a safety
+    limit stopped it (force and drive speed zero from then on).
+    """
+
+    def __init__(self, params: ExperimentParams, dt: float, gains: PIDGains = PIDGains(deadband=0.0,
+                                                                                       reset_on_crossing=False,
+                                                                                       deadband_release=0.0)):
+        self.params = params.validate()
+        self.dt = dt
+        self.pid = PID(gains, dt, params.max_effort)
+        self.done = False
+        self.aborted: str | None = None
+        self.phase = 'idle'
+        self.start: float | None = None
+        self._plan = self._suite()
+        self._meas = Measurement()
+
+    def step(self, meas: Measurement) -> Command:
+        if self.start is None:
+            self.start = meas.position
+        self._meas = meas
+        if self.done:
+            return Command(phase=self.phase)
+        p = self.params
+        if abs(meas.position - self.start) > p.travel:
+            return self._abort(f'the carriage left its start by more than experiment.travel = {p.travel:g} m')
+        if abs(meas.velocity) > p.max_speed:
+            return self._abort(f'the carriage ran faster than experiment.max_speed = {p.max_speed:g} m/s')
+        try:
+            cmd = next(self._plan)
+        except StopIteration:
+            self.done, self.phase = True, 'done'
+            return Command(phase='done')
+        except ExperimentAborted as e:
+            return self._abort(str(e))
+        cmd.effort = float(np.clip(cmd.effort, -p.max_effort, p.max_effort))
+        self.phase = cmd.phase
+        return cmd
+
+    def _abort(self, reason: str) -> Command:
+        self.done, self.aborted, self.phase = True, reason, 'aborted'
+        return Command(phase='aborted')
+
+    # --- the experiments, as generators yielding one Command per sample ------------------
+    def _suite(self):
+        p = self.params
+        yield from self._rest(p.settle)
+        for sign in (1.0, -1.0):
+            yield from self._breakaway(sign)
+            yield from self._rest(p.settle)
+        yield from self._presliding()
+        yield from self._rest(p.settle)
+        yield from self._staircase(1.0)
+        yield from self._mass(-1.0)
+        yield from self._rest(p.settle)
+        yield from self._staircase(-1.0)
+        yield from self._rest(p.settle)
+
+    def _samples(self, duration: float) -> range:
+        return range(int(round(duration / self.dt)))
+
+    def _rest(self, duration: float):
+        for _ in self._samples(duration):
+            yield Command(phase='rest')
+
+    def _breakaway(self, sign: float):
+        """Ramp the force until the carriage slips: ``breakaway_distance`` its way within ``breakaway_window``.
+
+        A fast move, not a distance from the start: under a force below
+        break-away a LuGre contact creeps, and a reading on a count boundary
+        flickers by a count.
+        """
+        p = self.params
+        window = max(1, int(round(p.breakaway_window / self.dt)))
+        recent = [self._meas.position]
+        u = 0.0
+        while sign * (self._meas.position - recent[0]) < p.breakaway_distance * (1 - 1e-6):
+            u += sign * p.ramp_rate * self.dt
+            if abs(u) > p.max_effort:
+                raise ExperimentAborted(f'no break-away below experiment.max_effort = {p.max_effort:g} N')
+            yield Command(effort=u, phase='breakaway')
+            recent = (recent + [self._meas.position])[-window:]
+
+    def _presliding(self):
+        p = self.params
+        half = max(1, int(round(p.presliding_period / (2 * self.dt))))
+        for k in self._samples(p.presliding_duration):
+            yield Command(effort=p.presliding_amplitude * (1.0 if (k // half) % 2 == 0 else -1.0),
+                          phase='presliding')
+
+    def _track(self, speeds, phase: str):
+        """Carriage on the integrated speed profile ``speeds`` (m/s per sample), the drive along with it."""
+        self.pid.reset()
+        x = self._meas.position
+        previous = 0.0
+        for v in speeds:
+            x += v * self.dt
+            des = Desired(x, v, (v - previous) / self.dt)
+            previous = v
+            yield Command(effort=float(self.pid.step(des, self._meas)), drive_velocity=v, desired=des,
+                          phase=phase)
+
+    def _ramp(self, v0: float, v1: float, duration: float) -> np.ndarray:
+        """Speeds from v0 to v1 (m/s) along a half cosine: no step in the desired acceleration."""
+        n = max(1, int(round(duration / self.dt)))
+        s = np.arange(1, n + 1) / n
+        return v0 + (v1 - v0) * 0.5 * (1.0 - np.cos(math.pi * s))
+
+    def _staircase(self, sign: float):
+        pieces, v = [], 0.0
+        for speed in self.params.speeds():
+            pieces += [self._ramp(v, sign * speed, 0.1),
+                       np.full(int(round(self.params.step_time(speed) / self.dt)), sign * speed)]
+            v = sign * speed
+        pieces.append(self._ramp(v, 0.0, 0.1))
+        yield from self._track(np.concatenate(pieces), 'staircase')
+
+    def _mass(self, sign: float):
+        p = self.params
+        if p.mass_duration <= 0:
+            return
+        t = np.arange(1, int(round(p.mass_duration / self.dt)) + 1) * self.dt
+        wave = sign * (p.mass_speed + p.mass_amplitude * np.sin(2 * math.pi * p.mass_frequency * t))
+        speeds = np.concatenate([self._ramp(0.0, wave[0], 0.2), wave, self._ramp(wave[-1], 0.0, 0.2)])
+        yield from self._track(speeds, 'mass')
+
+
+def simulate_suite(rig: RigConfig, params: ExperimentParams = ExperimentParams()) -> tuple[ExperimentData, str]:
+    """Run the suite on the simulated rig without ROS, timed as ``rig_node`` in lockstep.
+
+    Returns the samples as the topics would carry them and the suite's end
+    (``'done'`` or the reason it aborted).
+    """
+    sim = SimRig(rig)
+    suite = ExperimentSuite(params, rig.dt)
+    rows = ExperimentRecorder()
+    cmd = Command()
+    k = 0
+    while not suite.done:
+        now = k * rig.dt
+        sim.command(cmd.effort, now)
+        s = sim.step(cmd.drive_velocity, now)
+        cmd = suite.step(s.measurement())
+        rows.add(s, cmd.desired.acceleration)
+        k += 1
+    return rows.data(), suite.aborted or 'done'

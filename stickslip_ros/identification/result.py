@@ -1,0 +1,75 @@
+"""What identification gives: the identified parameters with their standard errors, and the YAML for them."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..param_file import to_yaml
+from .estimators import FrictionFit, MassFit, PreslidingFit
+
+RIPPLE_FLOOR = 0.01   # relative friction ripple below this is not reported (map misfit reaches it)
+
+
+@dataclass
+class Identification:
+    """Everything identified from one experiment run, with standard errors."""
+
+    mass: MassFit                          # from the accelerometer
+    mass_desired: MassFit | None           # from the desired acceleration (None without a trajectory)
+    friction: FrictionFit                  # symmetric map, Fs from break-away
+    plus: FrictionFit | None               # the map of each direction on its own (None: too few speeds)
+    minus: FrictionFit | None
+    breakaway: tuple[float, float]         # Fs measured in + and - direction, N (magnitudes)
+    static_stderr: float                   # half their spread, at least the belt force of a count, N
+    presliding: PreslidingFit
+    ripple: tuple[float, float, float]     # amplitude, period m, amplitude stderr
+    speeds: np.ndarray                     # steady speeds of the map points, m/s
+    forces: np.ndarray                     # their mean friction, N
+    rejected: list[float]                  # speed steps left out (no steady sliding there), m/s
+    stribeck_bound: bool = False           # vs is only an upper bound: no steady sliding where the curve falls
+
+    def parameters(self) -> dict:
+        """The controller's parameters (ROS names): ``mass`` and ``friction.*``."""
+        amp, period, err = self.ripple
+        significant = amp > max(4 * err, RIPPLE_FLOOR)
+        return {'mass': self.mass.mass, 'friction.model': 'lugre', **self.friction.as_params(),
+                'friction.sigma0': self.presliding.sigma0, 'friction.sigma1': max(0.0, self.presliding.sigma1),
+                'friction.ripple_amplitude': amp if significant else 0.0,
+                'friction.ripple_period': period if significant else 0.01}
+
+    def uncertainties(self) -> dict:
+        """Standard errors of :meth:`parameters`, same names (a fixed or given value has none)."""
+        f = self.friction.stderr
+        out = {'mass': self.mass.stderr, 'friction.sigma0': self.presliding.stderr['sigma0'],
+               'friction.sigma1': self.presliding.stderr['sigma1'],
+               'friction.static': self.static_stderr}
+        out.update({'friction.' + k: v for k, v in f.items() if k != 'offset'})
+        if self.parameters()['friction.ripple_amplitude']:
+            out['friction.ripple_amplitude'] = self.ripple[2]
+        return out
+
+
+def parameter_file(result: Identification, node: str = 'controller', source: str = '') -> str:
+    """The controller's parameter file (``--params-file``) with the identified ``mass`` and ``friction.*``.
+
+    Each line's comment gives the standard error, or says the value was
+    taken as known or is a bound.
+    """
+    values, errors = result.parameters(), result.uncertainties()
+    comments = {}
+    for name, value in values.items():
+        if name == 'friction.stribeck_velocity' and result.stribeck_bound:
+            comments[name] = 'm/s; upper bound: no steady sliding where the Stribeck curve falls'
+        elif name in errors and math.isfinite(errors[name]):
+            comments[name] = f'+- {errors[name]:.2g} (1 standard error)'
+        elif name == 'friction.stribeck_exponent':
+            comments[name] = 'taken as known'
+    m = result.mass_desired
+    header = (f'Identified by {source or "stickslip_ros"}: load with --params-file.\n'
+              f'mass from the accelerometer; from the desired acceleration: '
+              + (f'{m.mass:.4g} +- {m.stderr:.2g} kg' if m else 'no trajectory in the data') + '\n'
+              f'break-away force + / -: {result.breakaway[0]:.4g} / {result.breakaway[1]:.4g} N; '
+              f'map from {len(result.speeds)} steady speeds, residual {result.friction.rms:.2g} N')
+    return to_yaml(node, values, comments, header)

@@ -1,0 +1,109 @@
+"""Friction models: Coulomb + viscous + stiction, Stribeck, LuGre; position and load dependence.
+
+One parameter set, :class:`FrictionParams`, and plain functions on it serve the
+plant (the simulated truth), the controller's feed-forward and the
+identification. Every function accepts scalars or numpy arrays for velocity
+and position (vectorised over samples), and parameter fields may themselves be
+arrays (one value per simulated machine).
+
+Friction force convention: the force the contact exerts *against* the motion,
+so a carriage sliding at v > 0 feels ``-F`` with ``F = steady_state(p, v) > 0``.
+
+The friction level scales with a position- and load-dependent factor::
+
+    s(x) = (N / N0) (1 + r sin(2 pi x / lambda))
+
+(``normal_force`` N over ``normal_force_nominal`` N0, ripple amplitude r along
+the travel with period lambda), the model of a preload that varies along the
+guide.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import check, param
+from .ops import ARRAY
+
+MODELS = ('coulomb', 'stribeck', 'lugre')
+
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Friction parameters; the names are the ROS parameters under ``friction.``."""
+
+    model: str = param('lugre', '', 'friction model', choices=MODELS)
+    coulomb: float = param(8.0, 'N', 'kinetic (Coulomb) friction Fc', 0.0, 1e4)
+    static: float = param(10.0, 'N', 'static friction (break-away) Fs', 0.0, 1e4)
+    stribeck_velocity: float = param(2e-4, 'm/s', 'Stribeck velocity vs', 1e-7, 10.0)
+    stribeck_exponent: float = param(2.0, '', 'Stribeck exponent delta', 0.1, 10.0)
+    viscous: float = param(3.0, 'N s/m', 'viscous friction sigma2', 0.0, 1e5)
+    sigma0: float = param(3e7, 'N/m', 'LuGre bristle stiffness sigma0', 1.0, 1e10)
+    sigma1: float = param(2.5e3, 'N s/m', 'LuGre bristle damping sigma1', 0.0, 1e7)
+    ripple_amplitude: float = param(
+        0.0, '', 'relative friction variation along the travel (0.1 = +-10%)', 0.0, 0.9)
+    ripple_period: float = param(0.01, 'm', 'period of the friction ripple along the travel', 1e-6, 10.0)
+    normal_force: float = param(50.0, 'N', 'normal load on the contact N', 0.0, 1e6)
+    normal_force_nominal: float = param(
+        50.0, 'N', 'normal load N0 at which coulomb and static are given', 1e-6, 1e6)
+
+    def validate(self) -> 'FrictionParams':
+        """Raise ValueError with a reason if the set is not physical; return self."""
+        check(self, 'friction.')
+        if np.any(np.asarray(self.static) < np.asarray(self.coulomb)):
+            raise ValueError(f'friction.static ({self.static}) must be >= friction.coulomb ({self.coulomb})')
+        return self
+
+    def replace(self, **changes) -> 'FrictionParams':
+        return dataclasses.replace(self, **changes).validate()
+
+
+def stiction_drop(p: FrictionParams):
+    """The paper's dF = Fo - F in N: static minus kinetic level at the normal load."""
+    return p.normal_force / p.normal_force_nominal * (p.static - p.coulomb)
+
+
+def scale(p: FrictionParams, x=0.0, xp=ARRAY):
+    """Dimensionless friction level factor s(x) at carriage position x (m)."""
+    ripple = 1.0 + p.ripple_amplitude * xp.sin(2.0 * math.pi * xp.asarray(x) / p.ripple_period)
+    return p.normal_force / p.normal_force_nominal * ripple
+
+
+def level(p: FrictionParams, v, x=0.0, xp=ARRAY):
+    """Kinetic friction level g(v) > 0 in N at speed v (m/s): the Stribeck curve.
+
+    Coulomb model: s Fc. Stribeck and LuGre: s (Fc + (Fs - Fc) exp(-|v/vs|^delta)).
+    """
+    v = xp.asarray(v)
+    s = scale(p, x, xp)
+    if p.model == 'coulomb':
+        return s * p.coulomb + 0.0 * v
+    return s * (p.coulomb + (p.static - p.coulomb)
+                * xp.exp(-abs(v / p.stribeck_velocity) ** p.stribeck_exponent))
+
+
+def breakaway(p: FrictionParams, x=0.0, xp=ARRAY):
+    """Largest static friction force in N at position x: s(x) Fs."""
+    return scale(p, x, xp) * p.static
+
+
+def steady_state(p: FrictionParams, v, x=0.0, smooth_velocity: float = 0.0, xp=ARRAY):
+    """Friction-velocity map: steady sliding friction in N at speed v (m/s), position x (m).
+
+    ``g(v) sign(v) + sigma2 v``; with ``smooth_velocity`` > 0 the sign is
+    replaced by tanh(v / smooth_velocity), the form a feed-forward uses to
+    pass through zero without a jump. At v = 0 the value is 0: standing
+    still, friction takes any value in [-Fs, Fs].
+    """
+    v = xp.asarray(v)
+    sgn = xp.tanh(v / smooth_velocity) if smooth_velocity > 0 else xp.sign(v)
+    return sgn * level(p, v, x, xp) + p.viscous * v
+
+
+def lugre_rate(p: FrictionParams, v, z, x=0.0, xp=ARRAY):
+    """LuGre bristle rate dz/dt in m/s: v - sigma0 |v| z / g(v) (deflection z in m)."""
+    return v - p.sigma0 * abs(v) * z / level(p, v, x, xp)
+

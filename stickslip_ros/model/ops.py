@@ -1,0 +1,34 @@
+"""Two array backends with one vocabulary: numpy for batches, ``math`` for one machine.
+
+The plant integrator runs tens of thousands of tiny updates per simulated
+second. For a single machine numpy's per-call overhead (about 1 us) would
+dominate, so the same kernel code runs on plain floats through :data:`SCALAR`,
+and on arrays (one element per machine) through :data:`ARRAY`.
+"""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+
+def _sign(v: float) -> float:
+    return float((v > 0) - (v < 0))
+
+
+def _where(cond, a, b):
+    return a if cond else b
+
+
+SCALAR = SimpleNamespace(exp=math.exp, sin=math.sin, cos=math.cos, sqrt=math.sqrt, tanh=math.tanh, sign=_sign,
+                         where=_where, minimum=min, maximum=max, asarray=float, isfinite=math.isfinite,
+                         any=bool, all=bool)
+ARRAY = SimpleNamespace(exp=np.exp, sin=np.sin, cos=np.cos, sqrt=np.sqrt, tanh=np.tanh, sign=np.sign,
+                        where=np.where, minimum=np.minimum, maximum=np.maximum,
+                        asarray=lambda v: np.asarray(v, dtype=float), isfinite=np.isfinite, any=np.any, all=np.all)
+
+
+def backend_for(*values) -> SimpleNamespace:
+    """ARRAY if any value is a numpy array (a batch of machines or samples), else SCALAR."""
+    return ARRAY if any(isinstance(v, np.ndarray) or isinstance(v, (list, tuple)) for v in values) else SCALAR

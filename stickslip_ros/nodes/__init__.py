@@ -1,1 +1,0 @@
-"""rclpy glue: one module per executable; parameters map to the core's dataclasses."""

@@ -1,0 +1,96 @@
+"""The simulated rig: plant, sensors and the actuator guard behind one sample step.
+
+Every simulated path runs through :meth:`SimRig.step`: ``rig_node``'s sim
+backend, the closed loop without ROS (:mod:`stickslip_ros.control.closed_loop`),
+the identification suite's simulation and the serial board emulator.
+"""
+from __future__ import annotations
+
+from ..model.plant import Plant
+from ..model.safety import ActuatorGuard
+from ..model.sensors import Sensors
+from .config import RigConfig
+from .sample import Sample
+
+
+class SimRig:
+    """The simulated rig, one sample period per :meth:`step`; one rig or a batch of machines.
+
+    ``command()`` hands the guard a new effort command whenever it arrives;
+    ``step()`` lets the guard decide the force from the latest one, advances
+    the plant one period with it held (zero-order hold) and reads the sensors.
+    The ``sim`` backend of ``rig_node`` is stepped by the node (its timer, or
+    lockstep), where a hardware backend samples on its own clock.
+    """
+
+    simulated = True
+
+    def __init__(self, cfg: RigConfig):
+        self.cfg = cfg.validate()
+        self.plant = Plant(cfg.mechanics(), cfg.dt, cfg.sim.max_substep)
+        self.sensors = Sensors(cfg.sensor, cfg.dt, cfg.sim.seed)
+        self.guard = ActuatorGuard(cfg.limits, cfg.command_timeout)
+        self.applied = 0.0
+        self.drive_speed = 0.0
+
+    def configure(self, cfg: RigConfig) -> None:
+        """Apply a new validated parameter set between samples (rate and backend stay)."""
+        self.cfg = cfg
+        self.plant.set_mechanics(cfg.mechanics())
+        self.plant.set_substep(cfg.sim.max_substep)
+        self.sensors.set_params(cfg.sensor)
+        self.guard.configure(cfg.limits, cfg.command_timeout)
+
+    @property
+    def time(self) -> float:
+        """Simulated time of the last sample, s."""
+        return self.plant.state.t
+
+    @property
+    def position(self) -> float:
+        """Carriage position, m (the simulated truth)."""
+        return self.plant.state.x
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def reset(self) -> None:
+        self.plant.reset()
+        self.sensors.reset()
+        self.guard.reset()
+        self.applied = 0.0
+        self.drive_speed = 0.0
+
+    def command(self, effort, now: float) -> bool:
+        """A new effort command (N) at rig time ``now`` (s); False if the guard refused it as non-finite."""
+        return self.guard.accept(effort, now)
+
+    def step(self, drive_velocity: float, now: float) -> Sample:
+        """The one sample step: decide the force at ``now`` (s), integrate one period, read the sensors."""
+        self.decide(drive_velocity, now)
+        return self.advance()
+
+    def advance(self) -> Sample:
+        """Integrate one sample period with the force and drive speed decided for it; the new sample."""
+        self.plant.step(self.applied, self.drive_speed)
+        return self.read()
+
+    def decide(self, drive_velocity: float, now: float):
+        """Run the guard on the latest command; return the force (N) that acts next period."""
+        x = self.plant.state.x
+        self.applied = self.guard.effort(x, now)
+        self.drive_speed = self.guard.drive_velocity(drive_velocity, x)
+        if self.cfg.drive.mode == 'velocity' and self.cfg.actuator == 'drive':
+            self.applied = 0.0   # an ideal speed source takes no force command
+        return self.applied
+
+    def read(self) -> Sample:
+        """The sensors' reading of the plant's state now."""
+        s = self.plant.state
+        xm, vm, am, xdm, vdm = self.sensors.read(s.x, s.accel, s.xd)
+        on_carriage = self.cfg.actuator == 'carriage'
+        return Sample(t=s.t, position=xm, velocity=vm, acceleration=am, drive_position=xdm,
+                      drive_velocity=vdm if self.cfg.drive.mode == 'force' else s.vd,
+                      carriage_effort=self.applied if on_carriage else 0.0,
+                      drive_effort=s.drive_force, true_position=s.x, true_velocity=s.v,
+                      friction=s.friction)

@@ -1,0 +1,99 @@
+"""What the nodes share: QoS profiles, time and stamps, diagnostics, and the messages of a sample.
+
+Publishers of sensor data are reliable (:data:`RELIABLE`); consumers that only
+need the newest sample subscribe with sensor-data QoS, those that record every
+sample with :data:`SAMPLES`.
+"""
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from ..model.safety import OK
+from ..rig.sample import Sample
+
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+SAMPLES = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)   # every sample is data
+DIAGNOSTICS_PERIOD = 0.5   # s between diagnostics while nothing changes
+
+
+def stamp(t: float) -> TimeMsg:
+    """ROS time of t seconds, rounded to the nanosecond."""
+    ns = int(round(t * 1e9))
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def seconds(t: TimeMsg) -> float:
+    """A ROS time in s."""
+    return t.sec + t.nanosec * 1e-9
+
+
+def ros_time(node: Node) -> float:
+    """The node's ROS time in s (sim time under ``use_sim_time``)."""
+    return node.get_clock().now().nanoseconds * 1e-9
+
+
+def joint_states(s: Sample, t: TimeMsg) -> JointState:
+    """The ``joint_states`` message of a rig sample: joints ``carriage`` and ``drive``."""
+    js = JointState(name=['carriage', 'drive'], position=[s.position, s.drive_position],
+                    velocity=[s.velocity, s.drive_velocity], effort=[s.carriage_effort, s.drive_effort])
+    js.header.stamp = t
+    return js
+
+
+def sample_of(msg: JointState, acceleration: float) -> Sample:
+    """The rig sample a ``joint_states`` message carries (and the accelerometer reading that came with it).
+
+    ValueError or IndexError when the carriage or drive joint is not complete.
+    """
+    i, j = msg.name.index('carriage'), msg.name.index('drive')
+    return Sample(t=seconds(msg.header.stamp), position=msg.position[i], velocity=msg.velocity[i],
+                  acceleration=acceleration, drive_position=msg.position[j], drive_velocity=msg.velocity[j],
+                  carriage_effort=msg.effort[i], drive_effort=msg.effort[j])
+
+
+def desired_state(desired, t: TimeMsg) -> JointState:
+    """``reference_state``: desired position m, velocity m/s, and acceleration m/s^2 in the effort field."""
+    js = JointState(name=['carriage'], position=[float(desired.position)], velocity=[float(desired.velocity)],
+                    effort=[float(desired.acceleration)])
+    js.header.stamp = t
+    return js
+
+
+class Diagnostics:
+    """One node's ``diagnostics`` status: published when its conditions change and every period otherwise.
+
+    ``conditions`` maps a key to (level, message); the status's level is the
+    worst of them and its message joins theirs.
+    """
+
+    def __init__(self, node: Node, name: str, period: float = DIAGNOSTICS_PERIOD, hardware_id: str = ''):
+        self.pub = node.create_publisher(DiagnosticArray, 'diagnostics', RELIABLE)
+        self.name, self.period, self.hardware_id = name, period, hardware_id
+        self.next = -math.inf
+        self.published: dict | None = None
+
+    def due(self, t: float, conditions: dict) -> bool:
+        """Whether a status is due at time ``t`` (s) with these conditions."""
+        return t >= self.next or conditions != self.published
+
+    def publish(self, t: float, header: TimeMsg, conditions: dict, values: dict[str, str],
+                message: str | None = None, level: int | None = None) -> None:
+        """Publish the status now; ``message`` and ``level`` override the ones the conditions give."""
+        self.next = t + self.period
+        self.published = dict(conditions)
+        if level is None:
+            level = max((lv for lv, _ in conditions.values()), default=OK)
+        if message is None:
+            message = '; '.join(m for _, m in conditions.values()) or 'ok'
+        status = DiagnosticStatus(level=bytes([level]), name=self.name, message=message,
+                                  hardware_id=self.hardware_id)
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = header
+        self.pub.publish(arr)

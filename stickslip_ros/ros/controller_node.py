@@ -1,0 +1,209 @@
+"""controller_node: position and autovibration control of the rig, one step per ``joint_states``.
+
+Subscribes ``joint_states`` (joint ``carriage``; ``drive`` for its speed) and
+``acceleration`` with sensor-data QoS, and ``reference`` (target carriage
+position, m). Publishes ``effort_command`` (N), ``reference_state`` (joint
+``carriage``: desired position m, velocity m/s, and desired acceleration m/s^2
+in the effort field, as JointState has no acceleration), ``tracking_error``
+(m), ``friction_compensation`` (N) and ``diagnostics``. The law is
+:class:`stickslip_ros.control.controller.Controller`; every gain and the mode are
+parameters, changeable at runtime.
+
+With ``enabled`` false it publishes no force at all (the identification
+node owns the actuator then) and starts a new profile from where the
+carriage is when enabled again.
+
+Safety: a non-finite position makes the force zero; a non-finite speed or
+acceleration is replaced (position difference, zero) and reported; no
+``joint_states`` for ``measurement_timeout`` (ROS time) publishes zero force
+and an ERROR; when samples return, a new profile starts from where the
+carriage is found to the last reference.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ..control.controller import Controller, ControllerConfig
+from ..model.measurement import Measurement
+from ..model.safety import ERROR, OK, WARN
+from .common import RELIABLE, Diagnostics, desired_state, ros_time, seconds
+from .parameters import ParameterBinding
+from .runner import run
+
+WATCHDOG_PERIOD = 0.02     # s (ROS time) between measurement-timeout checks
+
+
+class ControllerNode(Node):
+    """The controller node ``controller``."""
+
+    def __init__(self, **kwargs):
+        super().__init__('controller', **kwargs)
+        self.params = ParameterBinding(self, ControllerConfig(), self._apply)
+        cfg = self.params.config
+        self.controller = Controller(cfg)
+        self.effort_pub = self.create_publisher(Float64, 'effort_command', RELIABLE)
+        self.state_pub = self.create_publisher(JointState, 'reference_state', RELIABLE)
+        self.error_pub = self.create_publisher(Float64, 'tracking_error', RELIABLE)
+        self.comp_pub = self.create_publisher(Float64, 'friction_compensation', RELIABLE)
+        self.diagnostics = Diagnostics(self, 'controller')
+        self.create_subscription(Float64, 'acceleration', self._on_acceleration, qos_profile_sensor_data)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data)
+        self.create_subscription(Float64, 'reference', self._on_reference, RELIABLE)
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog)
+        self.acceleration = 0.0
+        self.last_position: float | None = None
+        self.last_stamp: float | None = None
+        self.last_seen: float | None = None   # ROS time of the last joint_states, s
+        self.holding = True                  # the next valid sample starts the trajectory where it is
+        self.timed_out = False
+        self.reference: float | None = None
+        self.steps = 0
+        self.effort = 0.0
+        self.error = 0.0
+        self.conditions: dict[str, tuple[int, str]] = {}
+        self.get_logger().info(f'controller ready: mode {cfg.mode}, {cfg.rate_hz:g} Hz, '
+                               f'effort limit {cfg.effort_limit:g} N')
+
+    # --- parameters and inputs ----------------------------------------------------------
+    def _apply(self, cfg: ControllerConfig) -> None:
+        self.controller.configure(cfg)
+
+    def _on_acceleration(self, msg: Float64) -> None:
+        self.acceleration = msg.data
+
+    def _on_reference(self, msg: Float64) -> None:
+        if not math.isfinite(msg.data):
+            self._flag('reference', WARN, f'non-finite reference {msg.data} ignored')
+            self.get_logger().error(f'non-finite reference {msg.data} ignored', throttle_duration_sec=1.0)
+            return
+        self.conditions.pop('reference', None)
+        self.reference = msg.data
+        self.controller.set_reference(msg.data)
+
+    def _flag(self, key: str, level: int, message: str) -> None:
+        self.conditions[key] = (level, message)
+
+    # --- the control step ---------------------------------------------------------------
+    def _measurement(self, msg: JointState) -> Measurement | None:
+        """The carriage sample, with non-finite parts replaced or None when the position is unusable."""
+        try:
+            i = msg.name.index('carriage')
+            x = msg.position[i]
+        except (ValueError, IndexError):
+            self._flag('measurement', ERROR, 'joint_states has no carriage position')
+            return None
+        if not math.isfinite(x):
+            self._flag('measurement', ERROR, f'non-finite carriage position {x}: zero force')
+            return None
+        t = seconds(msg.header.stamp)
+        v = msg.velocity[i] if i < len(msg.velocity) else math.nan
+        problems = []
+        if not math.isfinite(v):
+            dt = t - self.last_stamp if self.last_stamp is not None else 0.0
+            v = (x - self.last_position) / dt if dt > 0 else 0.0
+            problems.append('carriage speed from position differences')
+        a = self.acceleration
+        if not math.isfinite(a):
+            a = 0.0
+            problems.append('acceleration taken as zero')
+        vd, xd = 0.0, x   # without a drive joint: no belt pull
+        if 'drive' in msg.name:
+            j = msg.name.index('drive')
+            vd = msg.velocity[j] if j < len(msg.velocity) and math.isfinite(msg.velocity[j]) else 0.0
+            xd = msg.position[j] if j < len(msg.position) and math.isfinite(msg.position[j]) else x
+        if problems:
+            self._flag('measurement', WARN, 'non-finite input: ' + ', '.join(problems))
+        else:
+            self.conditions.pop('measurement', None)
+        self.last_position, self.last_stamp = x, t
+        return Measurement(x, v, a, vd, xd)
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        self.last_seen = ros_time(self)
+        if not self.params.config.enabled:   # another node owns the actuator: silent, ready to restart
+            self.holding = True
+            self._flag('disabled', OK, 'disabled: publishing no effort_command')
+            self._publish_diagnostics()
+            return
+        self.conditions.pop('disabled', None)
+        if self.timed_out:
+            self.timed_out = False
+            self.conditions.pop('timeout', None)
+            self.get_logger().info('joint_states back: a new profile from where the carriage is')
+        meas = self._measurement(msg)
+        if meas is None:
+            self._publish_effort(0.0)
+            self.controller.suspend()
+            self.holding = True
+            self._publish_diagnostics()
+            return
+        if self.holding:   # (re)start: a new profile from where the carriage is to the last target
+            self.controller.hold(meas.position)
+            self.holding = False
+            if self.reference is not None:
+                self.controller.set_reference(self.reference)
+        out = self.controller.step(meas)
+        effort = float(out.effort)
+        if not math.isfinite(effort):   # cannot happen with validated gains; never let it through
+            self._flag('output', ERROR, 'non-finite force computed: zero force')
+            effort = 0.0
+            self.controller.suspend()
+        self._publish_effort(effort)
+        self.steps += 1
+        self.error = float(out.error)
+        self.state_pub.publish(desired_state(out.desired, msg.header.stamp))
+        self.error_pub.publish(Float64(data=self.error))
+        self.comp_pub.publish(Float64(data=float(out.friction_compensation)))
+        limit = self.params.config.effort_limit
+        if abs(effort) >= limit:
+            self._flag('saturation', WARN, f'force at its limit {limit:g} N')
+        else:
+            self.conditions.pop('saturation', None)
+        self._publish_diagnostics()
+
+    def _publish_effort(self, effort: float) -> None:
+        self.effort = effort
+        if self.params.config.enabled:
+            self.effort_pub.publish(Float64(data=effort))
+
+    def _watchdog(self) -> None:
+        now = ros_time(self)
+        timeout = self.params.config.measurement_timeout
+        if self.last_seen is None:
+            self.last_seen = now
+        if not self.timed_out and now - self.last_seen > timeout and self.params.config.enabled:
+            self.timed_out = True
+            self.holding = True
+            self.controller.suspend()
+            self._publish_effort(0.0)
+            self._flag('timeout', ERROR, f'no joint_states for {timeout:g} s: zero force')
+            self.get_logger().error(f'no joint_states for {timeout:g} s: zero force')
+            self._publish_diagnostics(force=True)
+        elif self.timed_out:
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self, force: bool = False) -> None:
+        t = ros_time(self)
+        if not force and not self.diagnostics.due(t, self.conditions):
+            return
+        cfg = self.params.config
+        values = {'mode': cfg.mode, 'effort_N': f'{self.effort:.6g}', 'tracking_error_m': f'{self.error:.3e}',
+                  'reference_m': 'none' if self.reference is None else f'{self.reference:.9g}',
+                  'steps': str(self.steps)}
+        if cfg.mode == 'active_damping':
+            values['added_damping_Ns_per_m'] = f'{float(self.controller.damping.gain):.6g}'
+        self.diagnostics.publish(t, self.get_clock().now().to_msg(), self.conditions, values)
+
+
+def main(args=None) -> int:
+    return run(ControllerNode, 'controller_node', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

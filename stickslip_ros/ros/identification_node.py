@@ -1,0 +1,302 @@
+"""identification_node: runs the identification experiments on the rig and hands the result on.
+
+On ``identification/run`` (std_srvs/Trigger), or at start with ``autostart``,
+it drives the rig through its topics (``effort_command`` N on the carriage,
+``drive_velocity`` m/s, and the desired motion on ``reference_state``) with
+:class:`~stickslip_ros.identification.experiments.ExperimentSuite`, one command per
+``joint_states`` sample, inside the ``experiment.*`` limits. Then
+:func:`~stickslip_ros.core.identification.identify` fits the samples, the
+result goes to ``output`` as a parameter file for the controller
+(``controller_name``, loadable with ``--params-file``), and with
+``target_node`` set into that running node through its parameter services.
+
+It owns the actuator only while the experiments run: with ``target_node`` it
+first sets that controller's ``enabled`` to false (and back to true at the
+end); without it, it refuses to start while another node publishes
+``effort_command``. Progress, outcome and the identified values are on
+``diagnostics``. A non-finite or missing sample aborts the experiments with
+zero force.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from ..bag.reader import ScalarSeries
+from ..identification.data import ExperimentRecorder, Knowns
+from ..identification.detection import identify
+from ..identification.experiments import Command, ExperimentParams, ExperimentSuite
+from ..identification.result import Identification, parameter_file
+from ..model.plant import BeltParams
+from ..model.safety import ERROR, OK, WARN
+from ..model.sensors import COUNT
+from ..params import NodeParameters, check, nested, param
+from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, ros_time, sample_of
+from .parameters import ParameterBinding
+from .runner import run
+
+WATCHDOG_PERIOD = 0.05    # s (ROS time) between checks for missing samples
+SAMPLE_TIMEOUT = 0.1      # s without joint_states that aborts a running experiment
+
+
+@dataclass(frozen=True)
+class IdentificationConfig(NodeParameters):
+    """All parameters of the identification node."""
+
+    rate_hz: float = param(1000.0, 'Hz', 'sample rate of the rig the experiments are timed for', 1.0, 20000.0,
+                           read_only=True)
+    autostart: bool = param(False, '', 'start the experiments as soon as joint_states arrive', read_only=True)
+    exit_when_done: bool = param(False, '', 'end the node after one run (exit code 0 on success, 1 on failure)',
+                                 read_only=True)
+    output: str = param('identified.yaml', '', 'parameter file written with the result; empty: none')
+    controller_name: str = param('controller', '', 'node name the parameter file is written for')
+    target_node: str = param('', '', 'running controller to disable during the run and push the result into; '
+                             'empty: none')
+    stribeck_exponent: float = param(2.0, '', 'Stribeck exponent delta taken as known; 0 fits it', 0.0, 10.0)
+    position_resolution: float = param(COUNT, 'm', 'transducer count (break-away detection)', 1e-9, 1e-2)
+    belt: BeltParams = nested(BeltParams)
+    experiment: ExperimentParams = nested(ExperimentParams)
+
+    def validate(self) -> 'IdentificationConfig':
+        check(self)
+        self.experiment.validate()
+        return self
+
+    def knowns(self) -> Knowns:
+        return Knowns(self.belt.stiffness, self.belt.damping, self.position_resolution, self.stribeck_exponent,
+                      breakaway_distance=self.experiment.breakaway_distance,
+                      breakaway_window=self.experiment.breakaway_window)
+
+
+class IdentificationNode(Node):
+    """The identification node ``identification``."""
+
+    def __init__(self, **kwargs):
+        super().__init__('identification', **kwargs)
+        self.params = ParameterBinding(self, IdentificationConfig(), lambda cfg: None)
+        self.effort_pub = self.create_publisher(Float64, 'effort_command', RELIABLE)
+        self.drive_pub = self.create_publisher(Float64, 'drive_velocity', RELIABLE)
+        self.state_pub = self.create_publisher(JointState, 'reference_state', RELIABLE)
+        self.diagnostics = Diagnostics(self, 'identification')
+        # reliable and deep: every sample and reading is data (the rig publishes both reliably)
+        self.create_subscription(Float64, 'acceleration', self._on_acceleration, SAMPLES)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, SAMPLES)
+        self.create_service(Trigger, 'identification/run', self._on_run)
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog)
+        self.acceleration = 0.0
+        self.suite: ExperimentSuite | None = None
+        self.recorder = ExperimentRecorder()
+        self.received: list[float] = []               # receive time of each sample, s (monotonic)
+        self.accel_log: list[tuple[float, float]] = []  # (receive time s, acceleration m/s^2)
+        self.state = 'idle'          # idle, waiting (for the controller to yield), running, fitting, done, failed
+        self.message = 'idle: call identification/run'
+        self.level = OK
+        self.result: Identification | None = None
+        self.exit_code: int | None = None
+        self.last_seen: float | None = None
+        self.fit_thread: threading.Thread | None = None
+        self.client: AsyncParameterClient | None = None
+        self.pending = None          # parameter-service future in flight
+        self.get_logger().info('identification ready: call identification/run'
+                               + (' (autostart)' if self.params.config.autostart else ''))
+
+    # --- starting -----------------------------------------------------------------------
+    def _on_run(self, request, response):
+        response.success, response.message = self.start()
+        return response
+
+    def start(self) -> tuple[bool, str]:
+        """Begin a run; (False, reason) when one is in progress or the actuator is taken."""
+        if self.state in ('waiting', 'running', 'fitting', 'pushing'):
+            return False, f'a run is in progress ({self.state})'
+        cfg = self.params.config
+        if cfg.target_node:
+            self.client = AsyncParameterClient(self, cfg.target_node)
+            if not self.client.services_are_ready():
+                if not self.client.wait_for_services(timeout_sec=0.0):
+                    return False, f'target_node {cfg.target_node!r} has no parameter services (is it running?)'
+            self.pending = self.client.set_parameters([Parameter('enabled', value=False)])
+            self._set('waiting', OK, f'asking {cfg.target_node} to hand over the actuator')
+        else:
+            others = self.count_publishers('effort_command') - 1
+            if others > 0:
+                return False, (f'{others} other node(s) publish effort_command: stop the controller, or set '
+                               f'target_node so it is disabled during the run')
+            self._begin()
+        return True, 'identification started'
+
+    def _begin(self) -> None:
+        self.suite = ExperimentSuite(self.params.config.experiment, self.params.config.dt)
+        self.recorder, self.received, self.accel_log = ExperimentRecorder(), [], []
+        self.result = None
+        self._set('running', OK, 'experiments running')
+
+    def _set(self, state: str, level: int, message: str) -> None:
+        self.state, self.level, self.message = state, level, message
+        log = self.get_logger()   # one call site per severity: rclpy insists
+        if level == ERROR:
+            log.error(message)
+        elif level == WARN:
+            log.warning(message)
+        else:
+            log.info(message)
+        self._publish_diagnostics(force=True)
+
+    # --- the experiments ----------------------------------------------------------------
+    def _on_acceleration(self, msg: Float64) -> None:
+        self.acceleration = msg.data
+        if self.state == 'running':
+            self.accel_log.append((time.monotonic(), msg.data))
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        self.last_seen = ros_time(self)
+        if self.state == 'idle' and self.params.config.autostart:
+            ok, why = self.start()
+            if not ok:
+                self._finish(False, why)
+        if self.state == 'waiting':
+            self._poll_handover()
+        if self.state != 'running':
+            return
+        try:
+            s = sample_of(msg, self.acceleration)
+        except (ValueError, IndexError):
+            return self._abort('joint_states lacks the carriage or drive position, speed or effort')
+        if not all(math.isfinite(q) for q in (s.position, s.velocity, s.carriage_effort, s.drive_position,
+                                              s.drive_velocity, s.acceleration)):
+            return self._abort('non-finite sample from the rig')
+        cmd = self.suite.step(s.measurement())
+        self.recorder.add(s, cmd.desired.acceleration)
+        self.received.append(time.monotonic())
+        self._command(cmd, msg.header.stamp)
+        if self.suite.done:
+            if self.suite.aborted:
+                self._finish(False, f'experiments aborted: {self.suite.aborted}')
+            else:
+                self._fit()
+        else:
+            self._publish_diagnostics()
+
+    def _command(self, cmd: Command, stamp) -> None:
+        self.effort_pub.publish(Float64(data=cmd.effort))
+        self.drive_pub.publish(Float64(data=cmd.drive_velocity))
+        self.state_pub.publish(desired_state(cmd.desired, stamp))
+
+    def _abort(self, reason: str) -> None:
+        self._command(Command(), self.get_clock().now().to_msg())
+        self._finish(False, f'experiments aborted: {reason}: zero force')
+
+    # --- fitting and handing on ---------------------------------------------------------
+    def _fit(self) -> None:
+        self._command(Command(), self.get_clock().now().to_msg())
+        self._set('fitting', OK, f'experiments done ({len(self.recorder)} samples): fitting')
+        # each sample's accelerometer reading paired by order, as stickslip-identify pairs a bag's: the
+        # latest reading at a joint_states callback is now and then the one before
+        data = self.recorder.data()
+        if self.accel_log:
+            t_acc, values = (np.array(c) for c in zip(*self.accel_log))
+            paired = ScalarSeries(t_acc, values).paired(np.array(self.received))
+            data.acceleration = np.where(np.isfinite(paired), paired, data.acceleration)
+
+        def work():
+            try:
+                self.result = identify(data, self.params.config.knowns())
+            except ValueError as e:
+                self.fit_error = str(e)
+        self.fit_error = None
+        self.fit_thread = threading.Thread(target=work, daemon=True)
+        self.fit_thread.start()
+
+    def _after_fit(self) -> None:
+        self.fit_thread = None
+        if self.result is None:
+            return self._finish(False, f'identification failed: {self.fit_error}')
+        cfg = self.params.config
+        values = self.result.parameters()
+        if cfg.output:
+            try:
+                Path(cfg.output).write_text(parameter_file(self.result, cfg.controller_name, 'identification_node'))
+            except OSError as e:
+                return self._finish(False, f'cannot write {cfg.output}: {e}')
+        if self.client is not None:
+            self.pending = self.client.set_parameters(
+                [Parameter(k, value=v) for k, v in values.items()] + [Parameter('enabled', value=True)])
+            self._set('pushing', OK, f'pushing the result into {cfg.target_node}')
+        else:
+            self._done()
+
+    def _done(self) -> None:
+        p = self.result.parameters()
+        self._finish(True, 'identified: ' + ', '.join(f'{k.removeprefix("friction.")} {v:.4g}' for k, v in p.items()
+                                                        if isinstance(v, float))
+                     + (f'; written to {self.params.config.output}' if self.params.config.output else ''))
+
+    def _finish(self, ok: bool, message: str) -> None:
+        if not ok and self.client is not None and self.state in ('running', 'fitting', 'waiting'):
+            self.client.set_parameters([Parameter('enabled', value=True)])   # give the actuator back
+        self.suite = None
+        self._set('done' if ok else 'failed', OK if ok else ERROR, message)
+        if self.params.config.exit_when_done:
+            self.exit_code = 0 if ok else 1
+
+    def _poll_handover(self) -> None:
+        if self.pending is None or not self.pending.done():
+            return
+        results = self.pending.result().results if self.pending.result() else []
+        self.pending = None
+        refused = [r.reason for r in results if not r.successful]
+        if self.state == 'waiting':
+            if refused or not results:
+                return self._finish(False, f'{self.params.config.target_node} refused to hand over the actuator: '
+                                    f'{"; ".join(refused) or "no answer"}')
+            self._begin()
+        elif self.state == 'pushing':
+            if refused:
+                return self._finish(False, f'{self.params.config.target_node} refused the result: '
+                                    f'{"; ".join(refused)}')
+            self._done()
+
+    def _watchdog(self) -> None:
+        if self.state == 'fitting' and self.fit_thread is not None and not self.fit_thread.is_alive():
+            self._after_fit()
+        if self.state in ('waiting', 'pushing'):
+            self._poll_handover()
+        if self.state == 'running' and self.last_seen is not None and ros_time(self) - self.last_seen > SAMPLE_TIMEOUT:
+            self._abort(f'no joint_states for {SAMPLE_TIMEOUT:g} s')
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self, force: bool = False) -> None:
+        t = ros_time(self)
+        if not force and t < self.diagnostics.next:
+            return
+        values = {'state': self.state}
+        if self.suite is not None:
+            total = self.params.config.experiment.duration(self.params.config.dt)
+            values.update(phase=self.suite.phase, samples=str(len(self.recorder)),
+                          progress=f'{min(1.0, len(self.recorder) * self.params.config.dt / total):.0%}')
+        if self.result is not None:
+            err = self.result.uncertainties()
+            for k, v in self.result.parameters().items():
+                values[k] = f'{v:.6g}' + (f' +- {err[k]:.2g}' if k in err and math.isfinite(err[k]) else '') \
+                    if isinstance(v, float) else str(v)
+        self.diagnostics.publish(t, self.get_clock().now().to_msg(), {}, values, self.message, self.level)
+
+
+def main(args=None) -> int:
+    return run(IdentificationNode, 'identification_node', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

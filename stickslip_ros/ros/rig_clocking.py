@@ -1,0 +1,259 @@
+"""How ``rig_node`` is clocked: lockstep with the simulated rig, real time with it, or by a hardware backend.
+
+Each class owns what its way of sampling needs (timers, the backend, the loop
+timing) and gives the node the same few things: the rig time ``now()``, the
+guard that limits every command, the force applied, and a hook per input.
+
+- :class:`Lockstep` (sim): publishes ``/clock`` and the sample, waits for the
+  ``effort_command`` that answers it, then advances one period; free-running
+  while nobody publishes commands, or after ``LOCKSTEP_WAIT`` without one.
+- :class:`RealTime` (sim): a steady wall-clock timer samples at ``rate_hz``
+  and applies the latest command at the next sample.
+- :class:`Hardware`: the device samples on its own clock and the backend's
+  thread hands each sample over; every sample and every command is answered
+  with the guarded force, and zero force while the backend reports an ERROR.
+"""
+from __future__ import annotations
+
+import time
+
+from rclpy.clock import Clock, ClockType
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from ..model.safety import ERROR, ActuatorGuard
+from ..rig.config import RigConfig
+from ..rig.sample import Sample
+from ..rig.sim import SimRig
+from .common import RELIABLE, ros_time, stamp
+from .loop_timing import LoopTiming
+
+LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its command
+LOCKSTEP_AUTOSTART = 1.0   # s of wall time for discovery before the first lockstep sample
+HEALTH_PERIOD = 0.01       # s between checks of a hardware backend's faults
+
+
+class Simulated:
+    """The common part of the two ways of stepping the simulated rig."""
+
+    timing: LoopTiming | None = None
+
+    def __init__(self, node, cfg: RigConfig):
+        self.node = node
+        self.sim = SimRig(cfg)
+        self.guard = self.sim.guard
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+
+    @property
+    def applied(self) -> float:
+        """The force (N) acting over the current period."""
+        return self.sim.applied
+
+    @property
+    def position(self) -> float:
+        """Carriage position for diagnostics, m (the simulated truth)."""
+        return self.sim.position
+
+    def configure(self, cfg: RigConfig, params=None) -> None:
+        self.sim.configure(cfg)
+
+    def faults(self) -> dict:
+        return {}
+
+    def sample(self) -> Sample:
+        """One sample period of the simulated rig with the latest command and drive speed."""
+        self.node.samples += 1
+        return self.sim.step(self.node.drive_speed, self.now())
+
+    def command(self) -> None:
+        """A new effort_command is in the guard."""
+
+    def drive_changed(self) -> None:
+        """A new drive speed was asked for; the next sample takes it."""
+
+    def estop(self) -> None:
+        """The guard latched: the next sample applies zero force."""
+
+    def reset(self) -> str:
+        self.sim.reset()
+        return 'latch cleared, simulated rig reset to rest'
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+class RealTime(Simulated):
+    """The simulated rig sampled by a steady wall-clock timer at ``rate_hz``."""
+
+    def __init__(self, node, cfg: RigConfig):
+        super().__init__(node, cfg)
+        self.timing = LoopTiming(cfg.dt)
+        node.create_timer(cfg.dt, self._tick, clock=self.steady)
+
+    def now(self) -> float:
+        return ros_time(self.node)
+
+    def header(self):
+        return self.node.get_clock().now().to_msg()
+
+    def command(self) -> None:
+        self.timing.command()
+
+    def _tick(self) -> None:
+        self.timing.tick()
+        s = self.sample()
+        self.node.publish_sample(s, self.header())
+        self.timing.published()
+
+
+class Lockstep(Simulated):
+    """The simulated rig as the clock: one period per answered sample, ``/clock`` published with each."""
+
+    AUTOSTART: float | None = LOCKSTEP_AUTOSTART   # s before the first sample; None: start() does it
+
+    def __init__(self, node, cfg: RigConfig):
+        super().__init__(node, cfg)
+        self.clock_pub = node.create_publisher(ClockMsg, '/clock', RELIABLE)
+        self.awaiting = False
+        self.waited_since = 0.0
+        self.free_run = False
+        # free-running steps come from a short steady timer (EventsExecutor has no guard conditions)
+        self.kick = node.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
+        node.create_timer(0.1, self._watchdog, clock=self.steady)
+        if self.AUTOSTART is not None:   # give discovery a moment before the first sample
+            self.start_timer = node.create_timer(self.AUTOSTART, self._autostart, clock=self.steady)
+
+    def now(self) -> float:
+        return self.sim.time
+
+    def header(self):
+        return stamp(self.sim.time)
+
+    def start(self) -> None:
+        """Begin or resume stepping."""
+        self.kick.reset()
+
+    def may_step(self) -> bool:
+        """Whether the next period may be simulated (always, here)."""
+        return True
+
+    def command(self) -> None:
+        if self.awaiting:
+            self.awaiting = False
+            self.step()
+        elif self.free_run:
+            self.free_run = False
+
+    def _autostart(self) -> None:
+        self.start_timer.cancel()
+        self.start()
+
+    def _free_step(self) -> None:
+        self.kick.cancel()
+        self.step()
+
+    def step(self) -> None:
+        """Advance one period, publish ``/clock`` and the sample, then wait for the command that answers it."""
+        if not self.may_step():
+            return
+        s = self.sample()
+        t = stamp(s.t)
+        self.clock_pub.publish(ClockMsg(clock=t))
+        self.node.publish_sample(s, t)
+        if self.node.count_publishers('effort_command') > 0 and not self.free_run:
+            self.awaiting = True
+            self.waited_since = time.monotonic()
+        else:
+            self.kick.reset()
+
+    def _watchdog(self) -> None:
+        if self.awaiting and time.monotonic() - self.waited_since > LOCKSTEP_WAIT:
+            self.node.get_logger().warn(f'no effort_command answered sample {self.node.samples} within '
+                                        f'{LOCKSTEP_WAIT} s: running on without waiting until one arrives')
+            self.awaiting = False
+            self.free_run = True
+            self.kick.reset()
+
+
+class Hardware:
+    """A hardware backend that samples on its own clock; the node answers each sample and each command."""
+
+    def __init__(self, node, cfg: RigConfig, backend):
+        self.node = node
+        self.backend = backend
+        self.guard = ActuatorGuard(cfg.limits, cfg.command_timeout)
+        self.timing = LoopTiming(cfg.dt)
+        self.applied = 0.0
+        self.last: Sample | None = None   # the newest sample
+        self.last_faults: dict = {}
+        self.current: dict = {}            # the backend's conditions at its last check
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        node.create_timer(HEALTH_PERIOD, self._health, clock=steady)
+        backend.start(self._on_sample)
+
+    @property
+    def position(self) -> float:
+        return self.last.position if self.last is not None else float('nan')
+
+    def now(self) -> float:
+        return ros_time(self.node)
+
+    def header(self):
+        return self.node.get_clock().now().to_msg()
+
+    def configure(self, cfg: RigConfig, params=None) -> None:
+        self.backend.configure(cfg, params)
+        self.guard.configure(cfg.limits, cfg.command_timeout)
+
+    def faults(self) -> dict:
+        return self.current
+
+    def command(self) -> None:
+        self.timing.command()
+        self._write()
+
+    def drive_changed(self) -> None:
+        self._write()
+
+    def estop(self) -> None:
+        self._write()
+
+    def reset(self) -> str:
+        self.guard.reset()
+        return 'latch cleared'
+
+    def close(self) -> None:
+        self.backend.close()
+
+    def _on_sample(self, s: Sample) -> None:
+        """A new sample from the device (the backend's thread): answer it, publish it."""
+        self.timing.tick()
+        self.last = s
+        self.node.samples += 1
+        self._write()
+        self.node.publish_sample(s, self.header())
+        self.timing.published()
+
+    def _write(self, faults: dict | None = None) -> None:
+        """Write the guarded force and drive speed; zero while the backend reports an ERROR."""
+        self.current = self.backend.faults() if faults is None else faults
+        x = self.last.position if self.last is not None else 0.0
+        now = self.now()
+        u, vd = self.guard.effort(x, now), self.guard.drive_velocity(self.node.drive_speed, x)
+        if any(level >= ERROR for level, _ in self.current.values()):
+            u = vd = 0.0
+        self.applied = u
+        self.backend.write(u, vd, enable=not self.guard.estop)
+
+    def _health(self) -> None:
+        """Zero force and a prompt ERROR when the link fails between samples."""
+        faults = self.current = self.backend.faults()
+        if any(level >= ERROR for level, _ in faults.values()):
+            self._write(faults)
+        if faults != self.last_faults:
+            self.last_faults = faults
+            for level, message in faults.values():
+                if level >= ERROR:
+                    self.node.get_logger().error(message, throttle_duration_sec=1.0)
+            self.node.publish_diagnostics(force=True)
+        else:
+            self.node.publish_diagnostics()

@@ -1,0 +1,133 @@
+"""rig_node: the rig driver, on the backend ``backend`` names (:mod:`stickslip_ros.backends`).
+
+Publishes ``joint_states`` (joints ``carriage`` and ``drive``), ``acceleration``,
+``friction_force`` (sim truth, ``sim`` only) and ``diagnostics``; takes
+``effort_command`` (N) and ``drive_velocity`` (m/s), limited by the actuator
+guard (saturation, travel limits, command timeout, emergency stop) before they
+reach the actuator. How the rig is sampled (lockstep, real time, a hardware
+backend's clock) is :mod:`.rig_clocking`. A backend that cannot start
+(library, device or port missing) ends the node with exit code 2 and the reason.
+"""
+from __future__ import annotations
+
+import sys
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from ..backends import BackendError, backend_class
+from ..rig.config import RigConfig
+from ..rig.sample import Sample
+from .common import RELIABLE, Diagnostics, joint_states
+from .parameters import ConfigError, ParameterBinding
+from .rig_clocking import Hardware, Lockstep, RealTime
+from .runner import run
+
+
+class RigNode(Node):
+    """The rig driver node ``rig``; ``lockstep`` is the class that clocks it when the ``lockstep`` parameter is set."""
+
+    def __init__(self, lockstep: type[Lockstep] = Lockstep, **kwargs):
+        super().__init__('rig', **kwargs)
+        self.params = ParameterBinding(self, RigConfig(), self._apply)
+        cfg = self.params.config
+        self.backend_params = None
+        try:
+            cls = backend_class(cfg.backend)
+            if cls is not None and cls.PARAMS is not None:
+                self.backend_params = ParameterBinding(self, cls.PARAMS(), self._apply_backend, cls.PREFIX)
+            backend = None
+            if cls is not None:
+                backend = cls(cfg, self.backend_params.config) if self.backend_params else cls(cfg)
+                backend.open()
+        except BackendError as e:
+            raise ConfigError(str(e)) from None
+        self.hardware = cls is not None
+        self.drive_speed = 0.0
+        self.samples = 0
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', RELIABLE)
+        self.accel_pub = self.create_publisher(Float64, 'acceleration', RELIABLE)
+        self.friction_pub = self.create_publisher(Float64, 'friction_force', RELIABLE)
+        self.diagnostics = Diagnostics(self, 'rig: actuator', hardware_id=cfg.backend)
+        if cfg.lockstep:   # the rig is the clock: its own time is the simulated one
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+            self.clocking = lockstep(self, cfg)
+        elif self.hardware:
+            self.clocking = Hardware(self, cfg, backend)
+        else:
+            self.clocking = RealTime(self, cfg)
+        self.create_subscription(Float64, 'effort_command', self._on_effort, RELIABLE)
+        self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
+        self.create_service(Trigger, '~/emergency_stop', self._on_estop)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.get_logger().info(f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, '
+                               f'{"lockstep" if cfg.lockstep else "real time"}, actuator on {cfg.actuator}, '
+                               f'drive {cfg.drive.mode}')
+
+    # --- parameters, commands, services -------------------------------------------------
+    def _apply(self, cfg: RigConfig) -> None:
+        self.clocking.configure(cfg)
+
+    def _apply_backend(self, params) -> None:
+        self.clocking.configure(self.params.config, params)
+
+    def _on_effort(self, msg: Float64) -> None:
+        if not self.clocking.guard.accept(msg.data, self.clocking.now()):
+            self.get_logger().error(f'non-finite effort_command {msg.data} refused; holding zero force',
+                                    throttle_duration_sec=1.0)
+        self.clocking.command()
+
+    def _on_drive_velocity(self, msg: Float64) -> None:
+        self.drive_speed = msg.data
+        self.clocking.drive_changed()
+
+    def _on_estop(self, request, response):
+        self.clocking.guard.emergency_stop()
+        self.clocking.estop()
+        response.success, response.message = True, 'emergency stop latched: zero force, drive stopped'
+        self.get_logger().warn(response.message)
+        self.publish_diagnostics(force=True)
+        return response
+
+    def _on_reset(self, request, response):
+        self.drive_speed = 0.0
+        response.success, response.message = True, self.clocking.reset()
+        self.get_logger().info(response.message)
+        return response
+
+    def destroy_node(self):
+        self.clocking.close()
+        return super().destroy_node()
+
+    # --- output -------------------------------------------------------------------------
+    def publish_sample(self, s: Sample, t) -> None:
+        """Publish one sample stamped ``t``; diagnostics when due."""
+        # acceleration first: a controller stepping on joint_states then has this sample's reading
+        self.accel_pub.publish(Float64(data=s.acceleration))
+        self.joint_pub.publish(joint_states(s, t))
+        if not self.hardware:
+            self.friction_pub.publish(Float64(data=s.friction))
+        self.publish_diagnostics()
+
+    def publish_diagnostics(self, force: bool = False) -> None:
+        c = self.clocking
+        t = c.now()
+        cond = {**c.guard.conditions, **c.faults()}
+        if not force and not self.diagnostics.due(t, cond):
+            return
+        values = {'applied_effort_N': f'{c.applied:.6g}', 'position_m': f'{c.position:.9f}',
+                  'samples': str(self.samples), 'rejected_commands': str(c.guard.rejected)}
+        if c.timing is not None:
+            values.update(c.timing.summary())
+        self.diagnostics.publish(t, c.header(), cond, values)
+
+
+def main(args=None) -> int:
+    return run(RigNode, 'rig_node', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""The one ``main()`` every executable shares: init, build the node, spin, shut down in ``finally``.
+
+SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
+the loop to stop after the callback that runs (nothing is torn down under a
+running callback, no callback is cut off with a traceback); before, it raises
+KeyboardInterrupt. Every node's ``destroy_node`` (which flushes, e.g. the bag
+recorder) runs.
+
+The executor is rclpy's EventsExecutor (it sustains the rig's 1 kHz loop
+here where the SingleThreadedExecutor does not; ``bench/`` compares them), or
+the SingleThreadedExecutor with the environment variable
+``STICKSLIP_EXECUTOR=single``.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from .parameters import ConfigError
+
+_stop = {'spinning': False, 'requested': False}
+
+
+def _interrupt(signum, frame):
+    _stop['requested'] = True
+    if not _stop['spinning']:
+        raise KeyboardInterrupt
+
+
+def run(make_node: Callable[[], Node], program: str, args=None) -> int:
+    """Run one node until Ctrl-C or SIGTERM, or until it sets ``exit_code``; a bad configuration exits 2."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+    node = executor = None
+    try:
+        node = make_node()
+        executor = make_executor(os.environ.get('STICKSLIP_EXECUTOR', 'events'), node.context)
+        executor.add_node(node)
+        _stop['spinning'] = True
+        while node.context.ok() and not _stop['requested']:   # a signal lands between callbacks
+            executor.spin_once(timeout_sec=0.1)
+            if getattr(node, 'exit_code', None) is not None:   # a node that has finished its job
+                return node.exit_code
+    except ConfigError as e:
+        print(f'{program}: {e}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if executor is not None:
+            executor.remove_node(node)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def make_executor(kind: str, context: Context):
+    """'single' (SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor)."""
+    if kind == 'single':
+        return SingleThreadedExecutor(context=context)
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    raise ValueError(f"executor must be 'single' or 'events', got {kind!r}")

@@ -1,0 +1,1 @@
+"""Test support for users' tests and ours: the launch-free harness (:mod:`.harness`)."""
