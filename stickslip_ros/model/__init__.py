@@ -1,0 +1,4 @@
+"""The physics of the rig: friction, the plant (carriage, belt, drive), the sensors, the actuator guard.
+
+Scalar for one rig, numpy arrays for a batch of machines; no ROS.
+"""

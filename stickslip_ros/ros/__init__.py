@@ -1,0 +1,2 @@
+"""The rclpy glue: one module per executable, and what the nodes share (QoS, stamps, diagnostics,
+parameters, the one ``main()``)."""
