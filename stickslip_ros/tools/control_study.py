@@ -220,8 +220,11 @@ def slow_tracking(mode: dict, speed: float, rig: str = 'carriage', duration: flo
 
 
 # --- the tables --------------------------------------------------------------------------
-def p2pmarkdown_table(['rig', 'mode', 'within 1 count', 'max final |e| [counts]', 'max |e| last 1 s',
-                   'max hunting p-p [counts]', 'median settle [s]'], rows, results: dict) -> str:
+def _table(title: str, header: list[str], rows: list[list[str]]) -> str:
+    return markdown_table(header, rows, title)
+
+
+def p2p_table(results: dict) -> str:
     rows = []
     for (rig, name), res in results.items():
         final = np.array([abs(r.final) for r in res])
@@ -231,7 +234,9 @@ def p2pmarkdown_table(['rig', 'mode', 'within 1 count', 'max final |e| [counts]'
         ok = sum(r.ok for r in res)
         rows.append([rig, name, f'{ok}/{len(res)}', f'{final.max():.0f}', f'{worst.max():.0f}',
                      f'{hunt.max():.0f}', f'{np.median(settle):.3f}' if np.isfinite(np.median(settle)) else 'never'])
-    return _table('Point-to-point moves, 10 um to 20 mm both ways (through the topics)')
+    return _table('Point-to-point moves, 10 um to 20 mm both ways (through the topics)',
+                  ['rig', 'mode', 'within 1 count', 'max final |e| [counts]', 'max |e| last 1 s',
+                   'max hunting p-p [counts]', 'median settle [s]'], rows)
 
 
 def main(argv=None) -> int:
@@ -252,7 +257,7 @@ def main(argv=None) -> int:
             for name, mode in MODES.items():
                 results[(rig, name)] = point_to_point(mode, rig, steps)
                 print(f'  p2p {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
-        print(p2pmarkdown_table(['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows, results))
+        print(p2p_table(results))
     if 'machines' in args.only:
         rows = []
         for rig in RIGS:
@@ -260,11 +265,10 @@ def main(argv=None) -> int:
                 ok, worst = monte_carlo(mode, rig, machines)
                 rows.append([rig, name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
                 print(f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
-        print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)'))
+        print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)',
+                     ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows))
     if 'damping' in args.only:
-        print(dampingmarkdown_table(['friction', 'v [mm/s]', 'jump without control: measured / exact [um]',
-                   'least gain, theory margin 0 [N s/m]', 'least gain, bisection in sim',
-                   'controller gain, margin 20 %', 'stick phases after 2 s'], rows, ))
+        print(damping_table())
     if 'tracking' in args.only:
         print(tracking_table())
     print(f'\n({time.monotonic() - t0:.0f} s)')
@@ -281,10 +285,13 @@ def damping_table() -> str:
                      f'{d.gain_bisection:.1f}',
                      f'{d.gain_optimum:.1f} ({(d.gain_optimum / d.gain_bisection - 1) * 100:+.1f} %)',
                      str(d.sticks_after_2s)])
-    return _table('Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)')
+    return _table('Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)',
+                  ['friction', 'v [mm/s]', 'jump without control: measured / exact [um]',
+                   'least gain, theory margin 0 [N s/m]', 'least gain, bisection in sim',
+                   'controller gain, margin 20 %', 'stick phases after 2 s'], rows)
 
 
-def trackingmarkdown_table(['mode'] + [f'{s:g} mm/min' for s in speeds_mm_min], rows, ) -> str:
+def tracking_table() -> str:
     speeds_mm_min = [0.18, 1.8, 18.0, 180.0]
     rows = []
     for name, mode in MODES.items():
@@ -293,7 +300,8 @@ def trackingmarkdown_table(['mode'] + [f'{s:g} mm/min' for s in speeds_mm_min], 
             rms, sticks = slow_tracking(mode, s / 60e3)
             cells.append(f'{rms / COUNT:.2f} / {sticks}')
         rows.append(cells)
-    return _table('Slow tracking, carriage actuator: RMS error [counts] / stick phases, per speed')
+    return _table('Slow tracking, carriage actuator: RMS error [counts] / stick phases, per speed',
+                  ['mode'] + [f'{s:g} mm/min' for s in speeds_mm_min], rows)
 
 
 if __name__ == '__main__':
