@@ -43,11 +43,11 @@ class Knowns:
     belt_stiffness: float = 2.0e4          # k, N/m
     belt_damping: float = 60.0             # c1, N s/m
     resolution: float = COUNT              # transducer count, m
-    breakaway_distance: float = 1.5e-5     # a slip this far (m) ...
-    breakaway_window: float = 0.02         # ... within this time (s) ends a break-away ramp (as the suite's)
     stribeck_exponent: float = 2.0         # delta, fixed; 0 fits it
     settle: float = 0.25                   # s dropped at the start of each steady speed
     max_jitter: float = 0.25               # speed std over mean above which a speed step is not steady sliding
+    breakaway_distance: float = 1.5e-5     # a slip this far (m) ...
+    breakaway_window: float = 0.02         # ... within this time (s) ends a break-away ramp (as the suite's)
 
 
 class TooLittleExcitation(ValueError):

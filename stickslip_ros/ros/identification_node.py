@@ -215,6 +215,8 @@ class IdentificationNode(Node):
                 self.result = identify(data, self.params.config.knowns())
             except ValueError as e:
                 self.fit_error = str(e)
+            except Exception as e:   # a defect, not the data: reported, not lost in the thread
+                self.fit_error = f'{type(e).__name__}: {e}'
         self.fit_error = None
         self.fit_thread = threading.Thread(target=work, daemon=True)
         self.fit_thread.start()
