@@ -221,7 +221,7 @@ def slow_tracking(mode: dict, speed: float, rig: str = 'carriage', duration: flo
 
 # --- the tables --------------------------------------------------------------------------
 def _table(title: str, header: list[str], rows: list[list[str]]) -> str:
-    return markdown_table(header, rows, title)
+    return markdown_table(header, rows, title, align=True)
 
 
 def p2p_table(results: dict) -> str:
