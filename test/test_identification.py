@@ -67,3 +67,18 @@ def test_the_suite_on_a_rig_with_friction_ripple_finds_its_amplitude_and_period(
     assert got['friction.ripple_amplitude'] == pytest.approx(0.05, rel=0.15)
     assert got['friction.ripple_period'] == pytest.approx(0.004, rel=0.03)
     assert got['friction.coulomb'] == pytest.approx(8.0, rel=0.03)
+
+
+def test_late_commands_on_a_breakaway_ramp_do_not_hide_the_breakaway():
+    """In real time a late command holds the force for some samples, then it catches up in one step."""
+    data, end = simulate_suite(RigConfig())
+    clean = identify(data)
+    rng = np.random.default_rng(1)
+    ramp = np.flatnonzero((np.abs(data.drive_velocity) == 0) & (np.abs(np.diff(data.effort, prepend=0.0)) > 0)
+                          & (np.abs(data.effort) > 0.5) & (np.abs(data.effort) < 9.5))
+    for i in rng.choice(ramp, 40, replace=False):   # 40 stalls of 8 to 15 samples (catch-up steps to 0.06 N)
+        data.effort[i + 1:i + 1 + rng.integers(8, 16)] = data.effort[i]
+    late = identify(data)
+    assert end == 'done'
+    for got, want in zip(late.breakaway, clean.breakaway):
+        assert got == pytest.approx(want, abs=0.05)                 # the same break-away, within 5 ramp samples

@@ -28,7 +28,7 @@ MAX_SPEED_MISMATCH = 0.05      # relative: carriage mean speed against the drive
 MAX_WOBBLE_COUNTS = 2          # counts: position scatter about the straight line of steady sliding
 MIN_INERTIA_SAMPLES = 100      # samples of one-way sliding in the inertia run
 MIN_INERTIA_ACCEL = 0.02       # m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
-RAMP_MAX_STEP = 0.02           # N per sample: a force that rises faster is no slow ramp
+RAMP_MAX_STEP = 0.02           # N per sample (and per held sample before it): faster is no slow ramp
 MIN_RAMP_SAMPLES = 50          # samples of a break-away ramp
 MIN_RAMP_RISING = 0.5          # share of the ramp's samples that rise
 MIN_RAMP_RISE = 0.5            # N the ramp rises in all
@@ -48,6 +48,13 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """[i, j) index ranges where ``mask`` is True."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
     return list(zip(edges[::2], edges[1::2]))
+
+
+def _held(du: np.ndarray) -> np.ndarray:
+    """For each sample, how many samples in a row just before it kept the force unchanged (du == 0)."""
+    k = np.arange(du.size)
+    last_change = np.maximum.accumulate(np.where(du != 0, k, -1))
+    return k - 1 - np.concatenate([[-1], last_change[:-1]])
 
 
 def steady_steps(d: ExperimentData, kn: Knowns, dt: float) -> list[tuple[int, int]]:
@@ -90,12 +97,14 @@ def breakaway(d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, d
 
     A ramp ends with a slip of ``kn.breakaway_distance`` its way within
     ``kn.breakaway_window``: creep and a flickering count are no slip. A held
-    sample (a late command in real time) does not end a ramp.
+    sample (a late command in real time) does not end a ramp, nor does the
+    catch-up step after it: a step may be ``RAMP_MAX_STEP`` for each sample it
+    follows that held the force.
     """
     found = {1.0: [], -1.0: []}
     rest = np.abs(d.drive_velocity) <= AT_REST
     ramping = (rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0))
-               & (np.abs(du) < RAMP_MAX_STEP))
+               & (np.abs(du) < RAMP_MAX_STEP * (1 + _held(du))))
     lag = max(1, int(round(kn.breakaway_window / dt)))
     for i, j in _runs(ramping):
         sign = float(np.sign(d.effort[i]))
