@@ -59,6 +59,9 @@ class Simulated:
     def faults(self) -> dict:
         return {}
 
+    def begin(self) -> None:
+        """The node is complete: nothing to start, the node's timers step the simulated rig."""
+
     def sample(self) -> Sample:
         """One sample period of the simulated rig with the latest command and drive speed."""
         self.node.samples += 1
@@ -188,7 +191,10 @@ class Hardware:
         self.current: dict = {}            # the backend's conditions at its last check
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(HEALTH_PERIOD, self._health, clock=steady)
-        backend.start(self._on_sample)
+
+    def begin(self) -> None:
+        """The node is complete: the backend's thread may hand over samples from now on."""
+        self.backend.start(self._on_sample)
 
     @property
     def position(self) -> float:

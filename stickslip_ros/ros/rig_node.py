@@ -63,6 +63,7 @@ class RigNode(Node):
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_service(Trigger, '~/emergency_stop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        self.clocking.begin()   # last: a hardware backend's thread calls back into the whole node
         self.get_logger().info(f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, '
                                f'{"lockstep" if cfg.lockstep else "real time"}, actuator on {cfg.actuator}, '
                                f'drive {cfg.drive.mode}')
