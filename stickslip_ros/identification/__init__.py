@@ -6,3 +6,10 @@
 - :mod:`.detection`: :func:`identify`, the experiments found in the samples and fitted;
 - :mod:`.result`: the identified parameters, their standard errors, the YAML.
 """
+from .data import ExperimentData, Knowns, TooLittleExcitation
+from .detection import identify
+from .estimators import breakaway_force, estimate_mass, fit_friction_map, fit_presliding, steady_segments
+from .result import Identification, parameter_file
+
+__all__ = ['ExperimentData', 'Identification', 'Knowns', 'TooLittleExcitation', 'breakaway_force', 'estimate_mass',
+           'fit_friction_map', 'fit_presliding', 'identify', 'parameter_file', 'steady_segments']

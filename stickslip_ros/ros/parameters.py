@@ -54,7 +54,7 @@ class ParameterBinding:
         given = {name: node.get_parameter(name).value for name, _, _ in leaves}
         try:
             self.config = self._changed(defaults, given)
-        except (ValueError, KeyError) as e:
+        except ValueError as e:
             raise ConfigError(str(e)) from None
         node.add_on_set_parameters_callback(self._on_set)
 
@@ -72,8 +72,6 @@ class ParameterBinding:
             return SetParametersResult(successful=True)
         try:
             new = self._changed(self.config, changes)
-        except KeyError as e:
-            return SetParametersResult(successful=False, reason=f'unknown parameter {e}')
         except ValueError as e:
             return SetParametersResult(successful=False, reason=str(e))
         self.config = new
