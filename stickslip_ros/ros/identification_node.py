@@ -281,7 +281,7 @@ class IdentificationNode(Node):
 
     def _publish_diagnostics(self, force: bool = False) -> None:
         t = ros_time(self)
-        if not force and t < self.diagnostics.next:
+        if not force and not self.diagnostics.due(t, {}):
             return
         values = {'state': self.state}
         if self.suite is not None:

@@ -32,6 +32,20 @@ LOCKSTEP_AUTOSTART = 1.0   # s of wall time for discovery before the first locks
 HEALTH_PERIOD = 0.01       # s between checks of a hardware backend's faults
 
 
+class RosTime:
+    """Rig time is the node's ROS time (real time, hardware)."""
+
+    node: object
+
+    def now(self) -> float:
+        """Rig time in s."""
+        return ros_time(self.node)
+
+    def header(self):
+        """The stamp of a sample taken now."""
+        return self.node.get_clock().now().to_msg()
+
+
 class Simulated:
     """The common part of the two ways of stepping the simulated rig."""
 
@@ -84,19 +98,13 @@ class Simulated:
         self.sim.close()
 
 
-class RealTime(Simulated):
+class RealTime(RosTime, Simulated):
     """The simulated rig sampled by a steady wall-clock timer at ``rate_hz``."""
 
     def __init__(self, node, cfg: RigConfig):
         super().__init__(node, cfg)
         self.timing = LoopTiming(cfg.dt)
         node.create_timer(cfg.dt, self._tick, clock=self.steady)
-
-    def now(self) -> float:
-        return ros_time(self.node)
-
-    def header(self):
-        return self.node.get_clock().now().to_msg()
 
     def command(self) -> None:
         self.timing.command()
@@ -177,7 +185,7 @@ class Lockstep(Simulated):
             self.kick.reset()
 
 
-class Hardware:
+class Hardware(RosTime):
     """A hardware backend that samples on its own clock; the node answers each sample and each command."""
 
     def __init__(self, node, cfg: RigConfig, backend):
@@ -199,12 +207,6 @@ class Hardware:
     @property
     def position(self) -> float:
         return self.last.position if self.last is not None else float('nan')
-
-    def now(self) -> float:
-        return ros_time(self.node)
-
-    def header(self):
-        return self.node.get_clock().now().to_msg()
 
     def configure(self, cfg: RigConfig, params=None) -> None:
         self.backend.configure(cfg, params)
