@@ -4,7 +4,7 @@ import pytest
 
 from stickslip_ros.identification.detection import identify
 from stickslip_ros.identification.estimators import breakaway_force, estimate_mass, fit_friction_map, steady_segments
-from stickslip_ros.identification.experiments import simulate_suite
+from stickslip_ros.identification.experiments import ExperimentParams, simulate_suite
 from stickslip_ros.model import friction as fr
 from stickslip_ros.model.plant import Plant
 from stickslip_ros.model.sensors import Sensors
@@ -59,9 +59,10 @@ def test_breakaway_of_the_simulated_rig_is_its_static_friction():
 
 
 def test_the_suite_on_a_rig_with_friction_ripple_finds_its_amplitude_and_period():
-    # 5 % ripple with a 4 mm period along the guide: found in what the speed staircase leaves over
+    # 5 % ripple with a 4 mm period along the guide: found in what the speed staircase leaves over;
+    # the default soft tracking lets the ripple shake the carriage by counts, a stiff one holds it
     rig = RigConfig().with_changes({'friction.ripple_amplitude': 0.05, 'friction.ripple_period': 0.004})
-    data, end = simulate_suite(rig)
+    data, end = simulate_suite(rig, ExperimentParams(tracking_kp=1.5e5, tracking_ki=1.5e6, tracking_kd=1500.0))
     assert end == 'done'
     got = identify(data).parameters()
     assert got['friction.ripple_amplitude'] == pytest.approx(0.05, rel=0.15)
@@ -70,7 +71,8 @@ def test_the_suite_on_a_rig_with_friction_ripple_finds_its_amplitude_and_period(
 
 
 def test_late_commands_on_a_breakaway_ramp_do_not_hide_the_breakaway():
-    """In real time a late command holds the force for some samples, then it catches up in one step."""
+    """In real time a late command holds the force for some samples, then it catches up in one step, or
+    the answers run some samples behind for a while and catch up later."""
     data, end = simulate_suite(RigConfig())
     clean = identify(data)
     rng = np.random.default_rng(1)
@@ -78,7 +80,24 @@ def test_late_commands_on_a_breakaway_ramp_do_not_hide_the_breakaway():
                           & (np.abs(data.effort) > 0.5) & (np.abs(data.effort) < 9.5))
     for i in rng.choice(ramp, 40, replace=False):   # 40 stalls of 8 to 15 samples (catch-up steps to 0.06 N)
         data.effort[i + 1:i + 1 + rng.integers(8, 16)] = data.effort[i]
+    for i in rng.choice(ramp, 20, replace=False):   # 20 lags of 5 to 20 samples, for 20 to 100 samples each
+        lag, length = rng.integers(5, 21), rng.integers(20, 101)
+        data.effort[i:i + length] = data.effort[i - lag:i + length - lag].copy()
     late = identify(data)
     assert end == 'done'
     for got, want in zip(late.breakaway, clean.breakaway):
         assert got == pytest.approx(want, abs=0.05)                 # the same break-away, within 5 ramp samples
+
+
+def test_the_suite_identifies_the_rig_with_every_command_20_ms_late():
+    """In real time the tracking loop closes through two processes; on a busy machine answers come late."""
+    data, end = simulate_suite(RigConfig(), delay=20)
+    assert end == 'done'
+    result = identify(data)
+    got, err = result.parameters(), result.uncertainties()
+    assert len(result.speeds) >= 10          # of 20: the slowest steps may stick-slip
+    for name, true in (('coulomb', 8.0), ('viscous', 3.0)):
+        key = f'friction.{name}'
+        assert abs(got[key] - true) < 4 * err[key], (name, got[key], err[key])
+    assert got['friction.static'] == pytest.approx(10.0, rel=0.02)
+    assert got['mass'] == pytest.approx(5.0, rel=0.02)

@@ -28,7 +28,8 @@ MAX_SPEED_MISMATCH = 0.05      # relative: carriage mean speed against the drive
 MAX_WOBBLE_COUNTS = 2          # counts: position scatter about the straight line of steady sliding
 MIN_INERTIA_SAMPLES = 100      # samples of one-way sliding in the inertia run
 MIN_INERTIA_ACCEL = 0.02       # m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
-RAMP_MAX_STEP = 0.02           # N per sample (and per held sample before it): faster is no slow ramp
+RAMP_MAX_STEP = 0.02           # N per sample on average over RAMP_CATCH_UP samples: faster is no slow ramp
+RAMP_CATCH_UP = 25             # samples of a ramp that one catch-up step after late commands may bring at once
 MIN_RAMP_SAMPLES = 50          # samples of a break-away ramp
 MIN_RAMP_RISING = 0.5          # share of the ramp's samples that rise
 MIN_RAMP_RISE = 0.5            # N the ramp rises in all
@@ -48,13 +49,6 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """[i, j) index ranges where ``mask`` is True."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
     return list(zip(edges[::2], edges[1::2]))
-
-
-def _held(du: np.ndarray) -> np.ndarray:
-    """For each sample, how many samples in a row just before it kept the force unchanged (du == 0)."""
-    k = np.arange(du.size)
-    last_change = np.maximum.accumulate(np.where(du != 0, k, -1))
-    return k - 1 - np.concatenate([[-1], last_change[:-1]])
 
 
 def steady_steps(d: ExperimentData, kn: Knowns, dt: float) -> list[tuple[int, int]]:
@@ -96,15 +90,17 @@ def breakaway(d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, d
     """Fs in + and - direction (N): the largest pull of each slow force ramp with the drive at rest.
 
     A ramp ends with a slip of ``kn.breakaway_distance`` its way within
-    ``kn.breakaway_window``: creep and a flickering count are no slip. A held
-    sample (a late command in real time) does not end a ramp, nor does the
-    catch-up step after it: a step may be ``RAMP_MAX_STEP`` for each sample it
-    follows that held the force.
+    ``kn.breakaway_window``: creep and a flickering count are no slip. Late
+    commands in real time hold the force for some samples and then catch up
+    in one step, or catch up a lag built long before: a ramp is slow on
+    average, ``RAMP_MAX_STEP`` per sample over ``RAMP_CATCH_UP`` samples.
     """
     found = {1.0: [], -1.0: []}
     rest = np.abs(d.drive_velocity) <= AT_REST
+    before = np.concatenate([np.zeros(RAMP_CATCH_UP), d.effort[:-RAMP_CATCH_UP]])
+    limit = RAMP_MAX_STEP * RAMP_CATCH_UP
     ramping = (rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0))
-               & (np.abs(du) < RAMP_MAX_STEP * (1 + _held(du))))
+               & (np.abs(du) < limit) & (np.abs(d.effort - before) < limit))
     lag = max(1, int(round(kn.breakaway_window / dt)))
     for i, j in _runs(ramping):
         sign = float(np.sign(d.effort[i]))

@@ -23,6 +23,7 @@ experiments in the data, so a bag of this run gives the same result.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,6 +64,18 @@ class ExperimentParams:
                                  1e-5, 1.0)
     step_min_time: float = param(0.45, 's', 'shortest staircase step', 0.05, 60.0)
     step_max_time: float = param(2.0, 's', 'longest staircase step', 0.05, 600.0)
+    # The tracking of the staircase and the inertia experiment closes through the topics, two processes,
+    # so on a busy machine its commands come some ms late. The default is a velocity loop: kd damps the
+    # belt mode (omega0 = sqrt(k/m) = 63 rad/s on the default rig) and a slow integral keeps the carriage
+    # on the profile. Delayed velocity feedback damps that mode until the delay nears a quarter of its
+    # period (25 ms): with every command 20 ms late the suite still slides steadily at 12 of its 20
+    # speeds (16 in lockstep). A stiff loop (1.5e5 N/m, 1.5e6 N/(m s), 1500 N s/m) holds 18 in
+    # lockstep and rejects friction ripple, but loses its phase margin at 3 ms: 5 ms left no speed.
+    tracking_kp: float = param(0.0, 'N/m', 'position gain of the tracking loop (stiff loops need a prompt '
+                               'loop: lockstep or a quiet machine)', 0.0, 1e9)
+    tracking_ki: float = param(3e4, 'N/(m s)', 'integral gain of the tracking loop', 0.0, 1e12)
+    tracking_kd: float = param(150.0, 'N s/m', 'speed gain of the tracking loop (damping added to the belt)',
+                               0.0, 1e7)
     mass_speed: float = param(0.025, 'm/s', 'mean speed of the inertia experiment', 0.0, 10.0)
     mass_amplitude: float = param(0.015, 'm/s', 'speed amplitude of the inertia experiment (below mass_speed)',
                                   0.0, 10.0)
@@ -119,11 +132,11 @@ class ExperimentSuite:
     limit stopped it (force and drive speed zero from then on).
     """
 
-    def __init__(self, params: ExperimentParams, dt: float, gains: PIDGains = PIDGains(deadband=0.0,
-                                                                                       reset_on_crossing=False,
-                                                                                       deadband_release=0.0)):
+    def __init__(self, params: ExperimentParams, dt: float):
         self.params = params.validate()
         self.dt = dt
+        gains = PIDGains(kp=params.tracking_kp, ki=params.tracking_ki, kd=params.tracking_kd, deadband=0.0,
+                         reset_on_crossing=False, deadband_release=0.0)
         self.pid = PID(gains, dt, params.max_effort)
         self.done = False
         self.aborted: str | None = None
@@ -242,22 +255,27 @@ class ExperimentSuite:
         yield from self._track(speeds, 'mass')
 
 
-def simulate_suite(rig: RigConfig, params: ExperimentParams = ExperimentParams()) -> tuple[ExperimentData, str]:
+def simulate_suite(rig: RigConfig, params: ExperimentParams = ExperimentParams(),
+                   delay: int = 0) -> tuple[ExperimentData, str]:
     """Run the suite on the simulated rig without ROS, timed as ``rig_node`` in lockstep.
 
-    Returns the samples as the topics would carry them and the suite's end
-    (``'done'`` or the reason it aborted).
+    ``delay``: samples by which each command comes later than in lockstep (a
+    loop through the topics on a busy machine; 0: the answer to a sample acts
+    over the next period). Returns the samples as the topics would carry them
+    and the suite's end (``'done'`` or the reason it aborted).
     """
     sim = SimRig(rig)
     suite = ExperimentSuite(params, rig.dt)
     rows = ExperimentRecorder()
-    cmd = Command()
+    pending = deque([Command()] * (delay + 1), maxlen=delay + 1)   # commands on their way, oldest first
     k = 0
     while not suite.done:
         now = k * rig.dt
+        cmd = pending[0]
         sim.command(cmd.effort, now)
         s = sim.step(cmd.drive_velocity, now)
-        cmd = suite.step(s.measurement())
-        rows.add(s, cmd.desired.acceleration)
+        answer = suite.step(s.measurement())
+        pending.append(answer)
+        rows.add(s, answer.desired.acceleration)
         k += 1
     return rows.data(), suite.aborted or 'done'

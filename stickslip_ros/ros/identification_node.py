@@ -43,12 +43,14 @@ from ..model.plant import BeltParams
 from ..model.safety import ERROR, OK, WARN
 from ..model.sensors import COUNT
 from ..params import NodeParameters, check, nested, param
-from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, ros_time, sample_of
+from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, ros_time, sample_of, seconds
 from .parameters import ParameterBinding
 from .runner import run
 
 WATCHDOG_PERIOD = 0.05    # s (ROS time) between checks for missing samples
 SAMPLE_TIMEOUT = 0.1      # s without joint_states that aborts a running experiment
+LATE_ANSWER = 0.01        # s: an answer this old is late (the suite's tracking holds up to 20 ms)
+LATE_SHARE = 0.01         # share of late answers at which a failure names the loop as its likely cause
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,8 @@ class IdentificationNode(Node):
         self.recorder = ExperimentRecorder()
         self.received: list[float] = []               # receive time of each sample, s (monotonic)
         self.accel_log: list[tuple[float, float]] = []  # (receive time s, acceleration m/s^2)
+        self.ages: dict[str, list[float]] = {}        # per experiment: age of each sample when answered, s
+        self.late = 0                                 # answers older than LATE_ANSWER
         self.state = 'idle'          # idle, waiting (for the controller to yield), running, fitting, done, failed
         self.message = 'idle: call identification/run'
         self.level = OK
@@ -139,7 +143,7 @@ class IdentificationNode(Node):
 
     def _begin(self) -> None:
         self.suite = ExperimentSuite(self.params.config.experiment, self.params.config.dt)
-        self.recorder, self.received, self.accel_log = ExperimentRecorder(), [], []
+        self.recorder, self.received, self.accel_log, self.ages, self.late = ExperimentRecorder(), [], [], {}, 0
         self.result = None
         self._set('running', OK, 'experiments running')
 
@@ -178,6 +182,9 @@ class IdentificationNode(Node):
                                               s.drive_velocity, s.acceleration)):
             return self._abort('non-finite sample from the rig')
         cmd = self.suite.step(s.measurement())
+        age = ros_time(self) - seconds(msg.header.stamp)
+        self.ages.setdefault(cmd.phase, []).append(age)
+        self.late += age > LATE_ANSWER
         self.recorder.add(s, cmd.desired.acceleration)
         self.received.append(time.monotonic())
         self._command(cmd, msg.header.stamp)
@@ -245,7 +252,24 @@ class IdentificationNode(Node):
                                                         if isinstance(v, float))
                      + (f'; written to {self.params.config.output}' if self.params.config.output else ''))
 
+    def late_answers(self) -> str:
+        """The experiments whose commands often came late (in real time, a busy machine), as a clause; or ''.
+
+        Each answer's age is the node's clock at the answer less the sample's
+        stamp: the command reaches the rig that much after the sample (0 in lockstep).
+        """
+        late = []
+        for phase, ages in self.ages.items():
+            a = np.array(ages)
+            share = float(np.mean(a > LATE_ANSWER)) if a.size else 0.0
+            if share >= LATE_SHARE:
+                late.append(f'"{phase}" {share:.0%} of {a.size} over {LATE_ANSWER * 1e3:g} ms, worst {a.max() * 1e3:.0f} ms')
+        return ('; the commands came late (the machine is too busy for the loop through the topics): '
+                + ', '.join(late)) if late else ''
+
     def _finish(self, ok: bool, message: str) -> None:
+        if not ok:
+            message += self.late_answers()
         if not ok and self.client is not None and self.state in ('running', 'fitting', 'waiting'):
             self.client.set_parameters([Parameter('enabled', value=True)])   # give the actuator back
         self.suite = None
@@ -286,7 +310,7 @@ class IdentificationNode(Node):
         values = {'state': self.state}
         if self.suite is not None:
             total = self.params.config.experiment.duration(self.params.config.dt)
-            values.update(phase=self.suite.phase, samples=str(len(self.recorder)),
+            values.update(phase=self.suite.phase, samples=str(len(self.recorder)), late_answers=str(self.late),
                           progress=f'{min(1.0, len(self.recorder) * self.params.config.dt / total):.0%}')
         if self.result is not None:
             err = self.result.uncertainties()

@@ -8,7 +8,8 @@ guard that limits every command, the force applied, and a hook per input.
   ``effort_command`` that answers it, then advances one period; free-running
   while nobody publishes commands, or after ``LOCKSTEP_WAIT`` without one.
 - :class:`RealTime` (sim): a steady wall-clock timer samples at ``rate_hz``
-  and applies the latest command at the next sample.
+  and applies the latest command at the next sample; a late tick catches up
+  the periods it missed, so the plant keeps to the wall clock.
 - :class:`Hardware`: the device samples on its own clock and the backend's
   thread hands each sample over; every sample and every command is answered
   with the guarded force, and zero force while the backend reports an ERROR.
@@ -98,22 +99,65 @@ class Simulated:
         self.sim.close()
 
 
-class RealTime(RosTime, Simulated):
-    """The simulated rig sampled by a steady wall-clock timer at ``rate_hz``."""
+class RealTime(Simulated):
+    """The simulated rig sampled by a steady wall-clock timer at ``rate_hz``, kept on the wall clock.
+
+    The plant does not wait for the computer: a tick that comes late first
+    simulates (and publishes) the periods it missed with the force held, as a
+    buffered DAQ delivers its samples after a stall, so every sample's stamp
+    is its time on the plant's clock, anchored to ROS time at the start. A
+    stall longer than ``MAX_CATCH_UP`` periods is skipped (the plant pauses);
+    the loop timing counts the missed ticks either way.
+    """
+
+    MAX_CATCH_UP = 100   # periods a late tick simulates at most
 
     def __init__(self, node, cfg: RigConfig):
         super().__init__(node, cfg)
         self.timing = LoopTiming(cfg.dt)
+        self.dt = cfg.dt
+        self._anchor()
         node.create_timer(cfg.dt, self._tick, clock=self.steady)
+
+    def _anchor(self) -> None:
+        """The next tick is the plant's present: its period count and ROS time start there."""
+        self.origin = ros_time(self.node) - self.sim.time   # ROS time of plant time 0, s
+        self.started: float | None = None                   # monotonic time of that tick, s
+        self.taken = 0                                       # periods simulated since then
+
+    def now(self) -> float:
+        """Rig time in s: the plant's clock on the ROS time line."""
+        return self.origin + self.sim.time
+
+    def header(self):
+        return stamp(self.now())
 
     def command(self) -> None:
         self.timing.command()
 
+    def reset(self) -> str:
+        message = super().reset()
+        self._anchor()
+        return message
+
     def _tick(self) -> None:
         self.timing.tick()
-        s = self.sample()
-        self.node.publish_sample(s, self.header())
-        self.timing.published()
+        wall = time.monotonic()
+        if self.started is None:
+            self.started = wall
+            self.origin = ros_time(self.node) - self.sim.time
+        due = int(round((wall - self.started) / self.dt)) + 1 - self.taken   # periods owed by now
+        if due > self.MAX_CATCH_UP:   # a long stall: the plant pauses for what lies beyond the catch-up
+            skipped = (due - self.MAX_CATCH_UP) * self.dt
+            self.started += skipped
+            self.origin += skipped
+            due = self.MAX_CATCH_UP
+        for _ in range(due):
+            s = self.sample()
+            self.taken += 1
+            self.node.publish_sample(s, self.header())
+        if due > 0:
+            self.timing.published()
 
 
 class Lockstep(Simulated):
