@@ -4,7 +4,7 @@
 # Tuning: the PID family is a 28 Hz, zeta 0.87 loop on the 5 kg carriage (kp = m w^2,
 # kd = 2 zeta m w), integral corner ki/kp = 10 rad/s; smc rejects friction up to 20 N with
 # its speed gain at 0.87 of the discrete limit m/T. Doubles are written as floats on purpose.
-controller:
+/**/controller:   # the node named controller in any namespace
   ros__parameters:
     mode: smc    # control law
     enabled: true    # false: publish no effort_command and hold (another node, e.g. identification, owns the actuator)
@@ -29,6 +29,8 @@ controller:
     trajectory:
       max_velocity: 0.05    # largest desired speed of a move [m/s]
       max_acceleration: 0.5    # largest desired acceleration of a move [m/s^2]
+      position_min: -0.2    # lowest reference accepted (the rig's soft travel limit) [m]
+      position_max: 0.2    # highest reference accepted (the rig's soft travel limit) [m]
     friction:
       model: lugre    # friction model
       coulomb: 8.0    # kinetic (Coulomb) friction Fc [N]

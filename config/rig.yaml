@@ -5,7 +5,7 @@
 # speed v_c = 4.3 mm/s = 259 mm/min (exact), so the whole range the paper names for
 # stick-slip, 0.18 to 180 mm/min, stick-slips; the jump at low speed is about 0.17 mm
 # (35 counts of the transducer). Doubles are written as floats on purpose.
-rig:
+/**/rig:   # the node named rig in any namespace (-r __ns:=/left)
   ros__parameters:
     backend: sim            # sim (simulated plant), serial (I/O board), nidaqmx (NI DAQ): README, Hardware
     rate_hz: 1000.0         # the paper's NI DAQ loop, about 1 kHz

@@ -1,5 +1,7 @@
 """ROS 2 parameter files (``--params-file``): write and read the nested ``node: ros__parameters:`` YAML.
 
+Files are written keyed ``/**/node``, so they apply to that node in any namespace.
+
 Dotted names become nested keys; doubles are always written with a decimal
 point or exponent, so ROS reads them back as doubles and not integers.
 """
@@ -38,7 +40,7 @@ def to_yaml(node: str, values: dict, comments: dict | None = None, header: str =
             level = level.setdefault(g, {})
         level[leaf] = (value, comments.get(name, ''))
     lines = [f'# {line}' if line else '#' for line in header.splitlines()]
-    lines += [f'{node}:', '  ros__parameters:']
+    lines += [f'/**/{node}:', '  ros__parameters:']   # in any namespace
 
     def emit(level: dict, indent: int) -> None:
         for key, item in level.items():
@@ -63,7 +65,24 @@ def flatten(tree: dict, prefix: str = '') -> dict:
     return out
 
 
+def applies(key: str, node: str) -> bool:
+    """Whether a parameter file's top-level ``key`` applies to the node named ``node`` in any namespace.
+
+    As rcl reads the keys: ``node``, ``/node``, ``/**/node``, ``/**`` (all nodes).
+    """
+    return key in (node, '/' + node, '/**/' + node, '/**')
+
+
 def read(path: str | Path, node: str) -> dict:
-    """The dotted-name parameters of ``node`` in a parameter file (KeyError if the node is not in it)."""
+    """The dotted-name parameters a parameter file gives ``node`` (KeyError if none of its keys applies).
+
+    Keys that apply are merged in file order, a later value over an earlier one.
+    """
     doc = yaml.safe_load(Path(path).read_text()) or {}
-    return flatten(doc[node]['ros__parameters'])
+    sections = [v['ros__parameters'] for k, v in doc.items() if applies(k, node)]
+    if not sections:
+        raise KeyError(node)
+    out: dict = {}
+    for section in sections:
+        out.update(flatten(section))
+    return out

@@ -32,7 +32,9 @@ def backend_groups():
 @pytest.mark.parametrize('file, node, config, extra', [('rig.yaml', 'rig', RigConfig, backend_groups),
                                                         ('controller.yaml', 'controller', ControllerConfig, dict)])
 def test_yaml_matches_defaults_and_validates(file, node, config, extra):
-    given = dict(flatten(yaml.safe_load((ROOT / 'config' / file).read_text())[node]['ros__parameters']))
+    doc = yaml.safe_load((ROOT / 'config' / file).read_text())
+    assert list(doc) == [f'/**/{node}']   # the node of that name in any namespace
+    given = dict(flatten(doc[f'/**/{node}']['ros__parameters']))
     defaults = {name: value for name, value, _ in iter_specs(config())}
     defaults.update(extra())
     assert given == defaults

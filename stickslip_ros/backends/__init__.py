@@ -13,6 +13,6 @@ its own when that backend is selected (``serial.*``, ``daq.*``).
 from __future__ import annotations
 
 from .base import BackendError, HardwareBackend
-from .registry import ENTRY_POINTS, backend_class
+from .registry import ENTRY_POINTS, backend_class, builtin_prefixes
 
-__all__ = ['BackendError', 'ENTRY_POINTS', 'HardwareBackend', 'backend_class']
+__all__ = ['BackendError', 'ENTRY_POINTS', 'HardwareBackend', 'backend_class', 'builtin_prefixes']

@@ -27,3 +27,8 @@ def backend_class(name: str) -> type | None:
         raise BackendError(f'no backend {name!r} (built in: {", ".join(BUILTIN)}; none installed under '
                            f'the entry-point group {ENTRY_POINTS} by that name)')
     return found[0].load()
+
+
+def builtin_prefixes() -> set[str]:
+    """The parameter groups (``serial``, ``daq``) of the built-in hardware backends."""
+    return {backend_class(name).PREFIX for name in BUILTIN if name != 'sim'}

@@ -21,10 +21,24 @@ class TrajectoryLimits:
 
     max_velocity: float = param(0.05, 'm/s', 'largest desired speed of a move', 1e-7, 10.0)
     max_acceleration: float = param(0.5, 'm/s^2', 'largest desired acceleration of a move', 1e-6, 1e3)
+    position_min: float = param(-0.2, 'm', 'lowest reference accepted (the rig\'s soft travel limit)', -1e3, 1e3)
+    position_max: float = param(0.2, 'm', 'highest reference accepted (the rig\'s soft travel limit)', -1e3, 1e3)
 
     def validate(self) -> 'TrajectoryLimits':
         check(self, 'trajectory.')
+        if self.position_min >= self.position_max:
+            raise ValueError(f'trajectory.position_min ({self.position_min}) must be below trajectory.position_max '
+                             f'({self.position_max})')
         return self
+
+    def refuses(self, target: float) -> str:
+        """Why the reference ``target`` (m) is refused, or '' when it may be followed."""
+        if not math.isfinite(target):
+            return f'non-finite reference {target}'
+        if not self.position_min <= target <= self.position_max:
+            return (f'reference {target:.6g} m outside the travel [{self.position_min:g}, {self.position_max:g}] m '
+                    f'(trajectory.position_min/max)')
+        return ''
 
 
 @dataclass(frozen=True)

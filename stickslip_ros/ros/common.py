@@ -66,27 +66,31 @@ def desired_state(desired, t: TimeMsg) -> JointState:
 
 
 class Diagnostics:
-    """One node's ``diagnostics`` status: published when its conditions change and every period otherwise.
+    """One node's ``diagnostics`` status: published when a condition comes, goes or changes its level,
+    and every period otherwise.
 
     ``conditions`` maps a key to (level, message); the status's level is the
-    worst of them and its message joins theirs.
+    worst of them and its message joins theirs. A message whose text alone
+    changes (a count in it) waits for the period: a fault that lasts costs one
+    comparison per sample, not a message.
     """
 
     def __init__(self, node: Node, name: str, period: float = DIAGNOSTICS_PERIOD, hardware_id: str = ''):
         self.pub = node.create_publisher(DiagnosticArray, 'diagnostics', RELIABLE)
         self.name, self.period, self.hardware_id = name, period, hardware_id
         self.next = -math.inf
-        self.published: dict | None = None
+        self.published: dict | None = None   # key -> level of the last status
 
     def due(self, t: float, conditions: dict) -> bool:
         """Whether a status is due at time ``t`` (s) with these conditions."""
-        return t >= self.next or conditions != self.published
+        return t >= self.next or self.published is None or len(conditions) != len(self.published) or any(
+            self.published.get(k, -1) != level for k, (level, _) in conditions.items())
 
     def publish(self, t: float, header: TimeMsg, conditions: dict, values: dict[str, str],
                 message: str | None = None, level: int | None = None) -> None:
         """Publish the status now; ``message`` and ``level`` override the ones the conditions give."""
         self.next = t + self.period
-        self.published = dict(conditions)
+        self.published = {k: level for k, (level, _) in conditions.items()}
         if level is None:
             level = max((lv for lv, _ in conditions.values()), default=OK)
         if message is None:

@@ -78,9 +78,10 @@ class ControllerNode(Node):
         self.acceleration = msg.data
 
     def _on_reference(self, msg: Float64) -> None:
-        if not math.isfinite(msg.data):
-            self._flag('reference', WARN, f'non-finite reference {msg.data} ignored')
-            self.get_logger().error(f'non-finite reference {msg.data} ignored', throttle_duration_sec=1.0)
+        why = self.params.config.trajectory.refuses(msg.data)
+        if why:
+            self._flag('reference', WARN, f'{why}: ignored, the target stays')
+            self.get_logger().warning(f'{why}: ignored, the target stays', throttle_duration_sec=1.0)
             return
         self.conditions.pop('reference', None)
         self.reference = msg.data

@@ -7,40 +7,67 @@ publication to the first command after it (the sensor-to-command round trip
 through the controller); a sample whose answer had not arrived by the next
 tick is a late command (the plant got the previous force once more); late
 commands count once a controller has answered at all. A tick more than 1.5
-periods after the previous one is a missed cycle: the simulated plant then
-runs slower than the wall clock (it advances one period per tick).
+periods after the previous one is a missed cycle.
+
+Every figure is kept in O(1) per sample: percentiles come from a fixed
+histogram of log-spaced bins (:class:`LogHistogram`), so reporting costs
+the same after an hour as after a second.
 """
 from __future__ import annotations
 
+import math
 import time
-from collections import deque
 
 import numpy as np
 
 
-class LoopTiming:
-    """Percentiles over the last ``window`` samples, maxima over the run; times from ``time.perf_counter``."""
+class LogHistogram:
+    """Counts of durations (s) in log-spaced bins from ``low`` to ``high``; percentiles to one bin's width.
 
-    def __init__(self, period: float, window: int = 30_000):
+    ``per_decade`` bins per factor of ten: 50 gives percentiles within 5 %.
+    Durations below ``low`` count in the first bin, above ``high`` in the last.
+    """
+
+    def __init__(self, low: float = 1e-6, high: float = 10.0, per_decade: int = 50):
+        self.low, self.per_decade = low, per_decade
+        self.counts = np.zeros(int(math.ceil(math.log10(high / low) * per_decade)) + 1, dtype=np.int64)
+        self.n = 0
+
+    def add(self, seconds: float) -> None:
+        k = int(math.log10(seconds / self.low) * self.per_decade) if seconds > self.low else 0
+        self.counts[min(k, self.counts.size - 1)] += 1
+        self.n += 1
+
+    def percentile(self, q: float) -> float:
+        """The duration (s, the upper edge of its bin) below which ``q`` percent of the counts lie."""
+        k = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.n))
+        return self.low * 10 ** ((k + 1) / self.per_decade)
+
+
+class LoopTiming:
+    """Percentiles and maxima over the run; times from ``time.perf_counter``."""
+
+    def __init__(self, period: float):
         self.period = period
-        self.latency: deque[float] = deque(maxlen=window)    # s
-        self.intervals: deque[float] = deque(maxlen=window)  # s between ticks
+        self.latency = LogHistogram()      # s, sample out to the command that answers it
+        self.deviation = LogHistogram()    # s, |tick interval - period|
         self.last_tick: float | None = None
         self.sent: float | None = None
         self.late = 0
         self.missed = 0       # ticks that came more than 1.5 periods after the previous one
-        self.worst_latency = 0.0    # s, over the whole run
-        self.worst_interval = 0.0   # s, over the whole run
+        self.worst_latency = 0.0    # s
+        self.worst_interval = 0.0   # s
 
     def tick(self) -> None:
         now = time.perf_counter()
         if self.last_tick is not None:
-            self.intervals.append(now - self.last_tick)
-            self.worst_interval = max(self.worst_interval, now - self.last_tick)
-            if now - self.last_tick > 1.5 * self.period:
+            interval = now - self.last_tick
+            self.deviation.add(abs(interval - self.period))
+            self.worst_interval = max(self.worst_interval, interval)
+            if interval > 1.5 * self.period:
                 self.missed += 1
         self.last_tick = now
-        if self.sent is not None and self.latency:   # answered before, but not the previous sample
+        if self.sent is not None and self.latency.n:   # answered before, but not the previous sample
             self.late += 1
 
     def published(self) -> None:
@@ -49,19 +76,18 @@ class LoopTiming:
     def command(self) -> None:
         if self.sent is not None:
             lat = time.perf_counter() - self.sent
-            self.latency.append(lat)
+            self.latency.add(lat)
             self.worst_latency = max(self.worst_latency, lat)
             self.sent = None
 
     def summary(self) -> dict[str, str]:
         """Diagnostic values: latency p50/p99/max and period jitter in us, late commands."""
         out = {'late_commands': str(self.late), 'missed_cycles': str(self.missed)}
-        if self.latency:
-            lat = np.array(self.latency) * 1e6
-            out.update(latency_p50_us=f'{np.percentile(lat, 50):.0f}', latency_p99_us=f'{np.percentile(lat, 99):.0f}',
+        if self.latency.n:
+            out.update(latency_p50_us=f'{self.latency.percentile(50) * 1e6:.0f}',
+                       latency_p99_us=f'{self.latency.percentile(99) * 1e6:.0f}',
                        latency_max_us=f'{self.worst_latency * 1e6:.0f}')
-        if self.intervals:
-            dev = np.abs(np.array(self.intervals) - self.period) * 1e6
-            out.update(period_jitter_p99_us=f'{np.percentile(dev, 99):.0f}',
+        if self.deviation.n:
+            out.update(period_jitter_p99_us=f'{self.deviation.percentile(99) * 1e6:.0f}',
                        period_jitter_max_us=f'{(self.worst_interval - self.period) * 1e6:.0f}')
         return out

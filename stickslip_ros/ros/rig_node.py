@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from ..backends import BackendError, backend_class
+from ..backends import BackendError, backend_class, builtin_prefixes
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from .common import RELIABLE, Diagnostics, joint_states
@@ -104,6 +104,10 @@ class RigNode(Node):
         return super().destroy_node()
 
     # --- output -------------------------------------------------------------------------
+    def idle_parameter(self, name: str) -> bool:
+        """A parameter of a built-in backend other than the one in use (the shipped rig.yaml has them all)."""
+        return name.split('.')[0] in builtin_prefixes()
+
     def publish_sample(self, s: Sample, t) -> None:
         """Publish one sample stamped ``t``; diagnostics when due."""
         # acceleration first: a controller stepping on joint_states then has this sample's reading

@@ -16,9 +16,11 @@ from __future__ import annotations
 import os
 import signal
 import sys
+from pathlib import Path
 from typing import Callable
 
 import rclpy
+import yaml
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -35,14 +37,52 @@ def _interrupt(signum, frame):
         raise KeyboardInterrupt
 
 
+def check_params_files(argv: list[str]) -> None:
+    """Each ``--params-file`` of ``argv`` exists and is a YAML mapping; ConfigError (one line) if not."""
+    for flag, path in zip(argv, argv[1:]):
+        if flag != '--params-file':
+            continue
+        try:
+            doc = yaml.safe_load(Path(path).read_text())
+        except OSError as e:
+            raise ConfigError(f'--params-file {path}: {e.strerror}') from None
+        except yaml.YAMLError as e:
+            where = getattr(e, 'problem_mark', None)
+            raise ConfigError(f'--params-file {path}: not valid YAML'
+                              + (f' (line {where.line + 1}, column {where.column + 1})' if where else '')
+                              + f': {getattr(e, "problem", None) or e}') from None
+        if not isinstance(doc, dict) or not all(isinstance(v, dict) and 'ros__parameters' in v for v in doc.values()):
+            raise ConfigError(f'--params-file {path}: not a ROS parameter file (expected "<node>: ros__parameters:")')
+
+
+def warn_unknown_overrides(node: Node) -> None:
+    """Log the parameters given to ``node`` (file or ``-p``) that it does not have.
+
+    A warning, not a refusal: ROS parameter files may hold parameters for
+    several nodes under ``/**``, and a node ignores what is not its own. A
+    node's ``idle_parameter(name)``, where it has one, names the parameters it
+    knows but does not use now (the rig's other backends).
+    """
+    idle = getattr(node, 'idle_parameter', lambda name: False)
+    unknown = sorted(n for n in set(node._parameter_overrides) - set(node._parameters) if not idle(n))
+    if unknown:
+        node.get_logger().warning(f'not parameters of this node (ignored; a typo?): {", ".join(unknown)}')
+
+
 def run(make_node: Callable[[], Node], program: str, args=None) -> int:
     """Run one node until Ctrl-C or SIGTERM, or until it sets ``exit_code``; a bad configuration exits 2."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        check_params_files(sys.argv if args is None else args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except (ConfigError, RuntimeError) as e:   # rclpy's RCLError is a RuntimeError
+        print(f'{program}: {str(e).splitlines()[0] if str(e) else type(e).__name__}', file=sys.stderr)
+        return 2
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     node = executor = None
     try:
         node = make_node()
+        warn_unknown_overrides(node)
         executor = make_executor(os.environ.get('STICKSLIP_EXECUTOR', 'events'), node.context)
         executor.add_node(node)
         _stop['spinning'] = True

@@ -1,0 +1,112 @@
+"""Faults injected one at a time, each with the outcome it must have (issue 17): start-up errors, a
+reference outside the travel, a fault that lasts, late answers in real time."""
+import queue
+import signal
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from std_msgs.msg import Float64
+
+from stickslip_ros.model.safety import ERROR, WARN
+from stickslip_ros.ros.common import Diagnostics
+from stickslip_ros.ros.loop_timing import LogHistogram
+from stickslip_ros.testing.harness import Harness
+
+from conftest import CONFIG
+
+
+def start(module: str, *args) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-m', f'stickslip_ros.ros.{module}', '--ros-args', *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.parametrize('content, reason', [
+    (None, 'No such file'),
+    ('rig:\n  ros__parameters:\n    rate_hz: [1000.0\n', 'not valid YAML (line 4'),
+    ('- just\n- a list\n', 'not a ROS parameter file'),
+])
+def test_a_bad_params_file_is_one_line_and_exit_2(tmp_path, content, reason):
+    path = tmp_path / 'rig.yaml'
+    if content is not None:
+        path.write_text(content)
+    proc = start('rig_node', '--params-file', str(path))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    assert err.strip().count('\n') == 0 and err.startswith('rig_node: --params-file') and reason in err, err
+
+
+def test_unknown_names_in_a_params_file_are_named(tmp_path):
+    path = tmp_path / 'typo.yaml'
+    path.write_text('controller:\n  ros__parameters:\n    friction:\n      colomb: 7.0\n')
+    proc = start('controller_node', '--params-file', str(CONFIG / 'controller.yaml'), '--params-file', str(path))
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in proc.stderr], daemon=True).start()
+    try:
+        line = ''
+        while 'not parameters of this node' not in line:   # logged once the node is built
+            line = lines.get(timeout=60)
+        assert 'friction.colomb' in line and 'friction.coulomb' not in line, line
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+
+
+def test_a_reference_outside_the_travel_is_refused_and_the_target_stays():
+    with Harness(rig={'drive.mode': 'force'}, controller={'mode': 'pid_ff'}) as h:
+        h.reference(1e-3)
+        h.run(0.5)
+        h.probe.reference_pub.publish(Float64(data=1e308))
+        h.run(0.5)
+        rec = h.record()
+    assert h.controller.reference == 1e-3
+    assert abs(rec.position[-1] - 1e-3) <= 5e-6 and np.max(np.abs(rec.effort)) < 50.0
+    warned = [s for d in rec.diagnostics for s in d.status
+              if s.name == 'controller' and s.level == bytes([WARN]) and 'outside the travel' in s.message]
+    assert warned, [s.message for d in rec.diagnostics for s in d.status]
+
+
+class _Publisher:
+    def __init__(self):
+        self.sent = []
+
+    def publish(self, msg):
+        self.sent.append(msg)
+
+
+class _Node:
+    """Just enough of a node for Diagnostics: its publisher keeps what is sent."""
+
+    def create_publisher(self, *args):
+        self.pub = _Publisher()
+        return self.pub
+
+
+def test_a_lasting_fault_whose_text_changes_publishes_once_per_period():
+    node = _Node()
+    diag = Diagnostics(node, 'rig', period=0.5)
+
+    def sample(t, conditions):
+        if diag.due(t, conditions):
+            diag.publish(t, Time(), conditions, {})
+    for k in range(2000):   # 2 s at 1 kHz, a count in the fault's text that changes every sample
+        sample(k * 1e-3, {'nonfinite': (ERROR, f'non-finite effort_command refused ({k} so far)')})
+    assert len(node.pub.sent) == 4                     # at 0, 0.5, 1 and 1.5 s, not 2000
+    sample(2.1, {'nonfinite': (WARN, 'refused')})       # a level change is news at once
+    sample(2.2, {})                                     # and so is the fault going
+    assert len(node.pub.sent) == 6
+    assert node.pub.sent[-1].status[0].level == b'\x00'
+
+
+def test_loop_statistics_are_percentiles_to_five_percent_from_a_fixed_histogram():
+    rng = np.random.default_rng(0)
+    latency = rng.lognormal(np.log(300e-6), 0.8, 50_000)    # s
+    hist = LogHistogram()
+    for x in latency:
+        hist.add(float(x))
+    for q in (50, 90, 99):
+        assert hist.percentile(q) == pytest.approx(np.percentile(latency, q), rel=0.05)
+    assert hist.counts.size == 351                          # fixed, whatever the run's length

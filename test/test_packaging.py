@@ -1,0 +1,74 @@
+"""The package as a colcon or pip user meets it: every third-party import declared where each looks."""
+import ast
+import importlib
+import pathlib
+import re
+import sys
+
+import pytest
+import rclpy
+import yaml
+from rclpy.context import Context
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+# import name -> (package.xml key, pip distribution); ROS packages are their own keys
+PYTHON = {'numpy': ('python3-numpy', 'numpy'), 'scipy': ('python3-scipy', 'scipy'),
+          'yaml': ('python3-yaml', 'PyYAML'), 'serial': ('python3-serial', 'pyserial'),
+          'matplotlib': ('python3-matplotlib', 'matplotlib'), 'rosbags': ('python3-rosbags-pip', 'rosbags')}
+OPTIONAL = {'nidaqmx'}   # the NI-DAQmx backend: an extra, imported only when that backend is chosen
+
+
+def third_party_imports() -> dict[str, str]:
+    """Top-level module -> a file that imports it, over the whole package."""
+    found = {}
+    for path in sorted((ROOT / 'stickslip_ros').rglob('*.py')):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            for name in names:
+                top = name.split('.')[0]
+                if top not in sys.stdlib_module_names and top != 'stickslip_ros':
+                    found.setdefault(top, str(path.relative_to(ROOT)))
+    return found
+
+
+def test_every_import_is_declared_in_package_xml_and_setup_py():
+    xml = set(re.findall(r'<(?:exec_)?depend>([^<]+)</', (ROOT / 'package.xml').read_text()))
+    setup = (ROOT / 'setup.py').read_text()
+    extras = re.search(r'extras_require=\{(.*?)\}', setup, re.S).group(1)
+    requires = set(re.findall(r"'([A-Za-z0-9_.-]+)[<>=!~]", re.search(r'install_requires=\[(.*?)\]', setup,
+                                                                        re.S).group(1)))
+    imports = third_party_imports()
+    assert {'rclpy', 'numpy', 'rosbags'} <= set(imports)   # the walk sees the package
+    for module, where in imports.items():
+        if module in OPTIONAL:
+            assert f"'{module}" in extras, (module, where)
+        elif module in PYTHON:
+            key, dist = PYTHON[module]
+            assert key in xml, f'{module} (imported in {where}) is not in package.xml as {key}'
+            assert dist in requires, f'{module} (imported in {where}) is not in setup.py install_requires'
+        else:   # a ROS package: rosdep resolves it by its own name
+            assert module in xml, f'{module} (imported in {where}) is not an exec_depend of package.xml'
+
+
+@pytest.mark.parametrize('node_class, file, name, value', [
+    ('stickslip_ros.ros.controller_node:ControllerNode', 'controller.yaml', 'effort_limit', 33.0),
+    ('stickslip_ros.ros.rig_node:RigNode', 'rig.yaml', 'command_timeout', 0.25),
+])
+def test_the_shipped_configs_apply_under_a_namespace(tmp_path, node_class, file, name, value):
+    """The shipped YAML, one value changed, loads into the node started with -r __ns:=/left."""
+    doc = yaml.safe_load((ROOT / 'config' / file).read_text())
+    (key, section), = doc.items()
+    section['ros__parameters'][name] = value
+    path = tmp_path / file
+    path.write_text(yaml.safe_dump({key: section}))
+    module, cls = node_class.split(':')
+    ctx = Context()
+    rclpy.init(context=ctx, args=['test', '--ros-args', '--params-file', str(path), '-r', '__ns:=/left'])
+    try:
+        node = getattr(importlib.import_module(module), cls)(context=ctx)
+        assert node.get_fully_qualified_name() == f'/left/{file.removesuffix(".yaml")}'
+        assert node.get_parameter(name).value == value
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
