@@ -193,3 +193,49 @@ def test_split_recording_reads_back_whole(tmp_path):
     assert len(parts) >= 3 and all((p / 'metadata.yaml').exists() for p in parts)
     assert sum(metadata_counts(p).get('/joint_states', 0) for p in parts) == n
     np.testing.assert_array_equal(read_bag(bag).joint('carriage').position, np.arange(n) * 1e-6)
+
+
+def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_path):
+    """Ctrl-C on a recorder beside the real-time rig: it stops, keeps every message it had, adds none."""
+    bag = tmp_path / 'rig'
+    rig = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.rig_node'], stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    recorder = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
+                                 f'output:={bag}', '-p', 'topics:=[joint_states, acceleration]'],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = iter(recorder.stderr.readline, '')
+        assert 'recording 2 topics' in next(line for line in lines if 'recording' in line)   # none waiting
+        ctx = Context()
+        rclpy.init(context=ctx)
+        try:   # until the recorder has had a second of samples
+            user = Node('user', context=ctx)
+            seen = []
+            user.create_subscription(JointState, 'joint_states', seen.append, RELIABLE)
+            ex = make_executor('events', ctx)
+            ex.add_node(user)
+            end = time.monotonic() + 60
+            while len(seen) < 1000 and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert len(seen) >= 1000
+            ex.shutdown()
+            user.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=ctx)
+        signalled = time.time_ns()
+        recorder.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        assert recorder.wait(timeout=30) == 0
+        took = time.monotonic() - t0
+        closed = next(line for line in lines if 'closed' in line)
+    finally:
+        rig.send_signal(signal.SIGINT)
+        rig.wait(timeout=20)
+        recorder.kill()
+    counts = metadata_counts(bag)
+    assert f': {sum(counts.values())} messages' in closed, (closed, counts)   # written = received
+    assert counts['/joint_states'] >= 1000
+    data = read_bag(bag)
+    received = data.joint('carriage').t * 1e9      # ns, the recorder's receive times
+    assert np.sum(received > signalled + 5e7) == 0  # nothing that came in 50 ms after the signal
+    assert took < 5.0, took                # it stopped at once (1 kHz input never goes quiet)

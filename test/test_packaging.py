@@ -72,3 +72,15 @@ def test_the_shipped_configs_apply_under_a_namespace(tmp_path, node_class, file,
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_doc_interface_lists_the_parameters_the_nodes_declare():
+    from stickslip_ros.tools import interface
+    text = interface.DOC.read_text()
+    assert interface.current(text) == text, 'doc/interface.md is stale: python -m stickslip_ros.tools.interface'
+    assert '`friction.coulomb`' in text and '`experiment.tracking_kd`' in text
+
+
+def test_the_docs_refer_to_nothing_outside_the_repository():
+    for path in [ROOT / 'README.md', *sorted((ROOT / 'doc').glob('*.md'))]:
+        assert '../shared' not in path.read_text(), path

@@ -28,8 +28,8 @@ MAX_SPEED_MISMATCH = 0.05      # relative: carriage mean speed against the drive
 MAX_WOBBLE_COUNTS = 2          # counts: position scatter about the straight line of steady sliding
 MIN_INERTIA_SAMPLES = 100      # samples of one-way sliding in the inertia run
 MIN_INERTIA_ACCEL = 0.02       # m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
-RAMP_MAX_STEP = 0.02           # N per sample on average over RAMP_CATCH_UP samples: faster is no slow ramp
-RAMP_CATCH_UP = 25             # samples of a ramp that one catch-up step after late commands may bring at once
+RAMP_MAX_STEP = 0.02           # N per sample, on average over the ramp: faster is no slow ramp
+RAMP_CATCH_UP = 250            # samples of a ramp one catch-up step may bring at once (a 0.25 s stall of the loop)
 MIN_RAMP_SAMPLES = 50          # samples of a break-away ramp
 MIN_RAMP_RISING = 0.5          # share of the ramp's samples that rise
 MIN_RAMP_RISE = 0.5            # N the ramp rises in all
@@ -92,20 +92,20 @@ def breakaway(d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, d
     A ramp ends with a slip of ``kn.breakaway_distance`` its way within
     ``kn.breakaway_window``: creep and a flickering count are no slip. Late
     commands in real time hold the force for some samples and then catch up
-    in one step, or catch up a lag built long before: a ramp is slow on
-    average, ``RAMP_MAX_STEP`` per sample over ``RAMP_CATCH_UP`` samples.
+    in one step, or catch up a lag built long before: a ramp rises by at most
+    ``RAMP_MAX_STEP`` per sample on average, and by at most ``RAMP_CATCH_UP``
+    of those in one step.
     """
     found = {1.0: [], -1.0: []}
     rest = np.abs(d.drive_velocity) <= AT_REST
-    before = np.concatenate([np.zeros(RAMP_CATCH_UP), d.effort[:-RAMP_CATCH_UP]])
-    limit = RAMP_MAX_STEP * RAMP_CATCH_UP
     ramping = (rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0))
-               & (np.abs(du) < limit) & (np.abs(d.effort - before) < limit))
+               & (np.abs(du) < RAMP_MAX_STEP * RAMP_CATCH_UP))
     lag = max(1, int(round(kn.breakaway_window / dt)))
     for i, j in _runs(ramping):
         sign = float(np.sign(d.effort[i]))
         rise = sign * du[i + 1:j]
-        if j - i < MIN_RAMP_SAMPLES or np.mean(rise > 0) < MIN_RAMP_RISING or np.sum(rise) < MIN_RAMP_RISE:
+        if (j - i < MIN_RAMP_SAMPLES or np.mean(rise > 0) < MIN_RAMP_RISING or np.sum(rise) < MIN_RAMP_RISE
+                or np.sum(rise) > RAMP_MAX_STEP * (j - i)):
             continue
         x = d.position[i:min(len(d), j + RAMP_TAIL)]
         moved = sign * (x[lag:] - x[:-lag]) >= kn.breakaway_distance * (1 - 1e-6)

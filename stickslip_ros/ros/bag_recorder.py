@@ -1,13 +1,15 @@
 """bag_recorder: record topics into a rosbag2 (mcap or sqlite3) through ``rosbags``.
 
-Subscribes raw (the CDR bytes as they arrive) to every topic of ``topics``
-that has a publisher, checking for new ones every ``discovery_period``, and
-writes them with the Jazzy message definitions and type hashes, stamped with
-the receive time. What was received reaches the disk at least every
-``flush_period``. On Ctrl-C, SIGTERM or node shutdown it takes in what is
-still queued, then closes the bag with its metadata. It never overwrites a
-bag; with ``split_duration`` or ``split_size`` the output folder holds
-consecutive complete bags ``part_000``, ``part_001``, ...
+Subscribes raw (the CDR bytes as they arrive) to every topic of ``topics``:
+the package's own topics at once (their types are known), any other as soon
+as a publisher shows its type (checked every ``discovery_period``). Writes
+them with the Jazzy message definitions and type hashes, stamped with the
+receive time. What was received reaches the disk at least every
+``flush_period``. On Ctrl-C, SIGTERM or node shutdown it stops subscribing at
+once, so the bag holds exactly what came in up to the signal, and closes it
+with its metadata. It never overwrites a bag; with ``split_duration`` or
+``split_size`` the output folder holds consecutive complete bags
+``part_000``, ``part_001``, ...
 """
 from __future__ import annotations
 
@@ -19,7 +21,6 @@ from datetime import datetime
 from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -28,11 +29,13 @@ from ..params import NodeParameters, check, param
 from .parameters import ConfigError, ParameterBinding
 from .runner import run
 
-# everything the rig, the controller and the identification publish
-DEFAULT_TOPICS = ('joint_states', 'acceleration', 'friction_force', 'effort_command', 'drive_velocity', 'reference',
-                  'reference_state', 'tracking_error', 'friction_compensation', 'diagnostics')
-DRAIN_QUIET = 0.2   # s without a message that ends the drain at shutdown
-DRAIN_MAX = 5.0     # s the drain may take at most
+# everything the rig, the controller and the identification publish (all reliably), with its type
+TOPIC_TYPES = {'joint_states': 'sensor_msgs/msg/JointState', 'acceleration': 'std_msgs/msg/Float64',
+               'friction_force': 'std_msgs/msg/Float64', 'effort_command': 'std_msgs/msg/Float64',
+               'drive_velocity': 'std_msgs/msg/Float64', 'reference': 'std_msgs/msg/Float64',
+               'reference_state': 'sensor_msgs/msg/JointState', 'tracking_error': 'std_msgs/msg/Float64',
+               'friction_compensation': 'std_msgs/msg/Float64', 'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
+DEFAULT_TOPICS = tuple(TOPIC_TYPES)
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,7 @@ class BagRecorder(Node):
         self.parts: list[Path] = []
         self.wanted = [self.resolve_topic_name(t) for t in cfg.topics]
         self.types: dict[str, str] = {}
+        self.recording_subs: list = []   # (topic, subscription)
         self.received = 0
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         try:
@@ -80,8 +84,15 @@ class BagRecorder(Node):
             raise ConfigError(str(e)) from None
         self.create_timer(cfg.discovery_period, self._discover, clock=self.steady)
         self.create_timer(cfg.flush_period, self._flush, clock=self.steady)
+        known = dict(self.get_topic_names_and_types())
+        for topic in self.wanted:   # the package's topics need no publisher to be subscribed
+            msgtype = TOPIC_TYPES.get(topic.rsplit('/', 1)[-1])
+            if msgtype is not None and known.get(topic, [msgtype])[0] == msgtype:
+                self._subscribe(topic, msgtype, reliable=True)
         self._discover()
-        self.get_logger().info(f'recording {len(self.wanted)} topics into {self.base} ({cfg.storage})')
+        waiting = [t for t in self.wanted if t not in self.types]
+        self.get_logger().info(f'recording {len(self.types)} topics into {self.base} ({cfg.storage})'
+                               + (f'; waiting for a publisher of {", ".join(waiting)}' if waiting else ''))
 
     def _open(self) -> BagWriter:
         path = self.base / f'part_{len(self.parts):03d}' if self.split else self.base
@@ -97,17 +108,20 @@ class BagRecorder(Node):
         for topic in self.wanted:
             if topic in self.types or topic not in known:
                 continue
-            msgtype = known[topic][0]
-            pkg, _, name = msgtype.split('/')
-            cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
             infos = self.get_publishers_info_by_topic(topic)
-            reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-            qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE if reliable
-                             else ReliabilityPolicy.BEST_EFFORT)
-            self.types[topic] = msgtype
-            self.writer.add_topic(topic, msgtype)
-            self.create_subscription(cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
-            self.get_logger().info(f'recording {topic} ({msgtype})')
+            self._subscribe(topic, known[topic][0],
+                            reliable=all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos))
+            self.get_logger().info(f'recording {topic} ({known[topic][0]})')
+
+    def _subscribe(self, topic: str, msgtype: str, reliable: bool) -> None:
+        pkg, _, name = msgtype.split('/')
+        cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
+        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE if reliable
+                         else ReliabilityPolicy.BEST_EFFORT)
+        self.types[topic] = msgtype
+        self.writer.add_topic(topic, msgtype)
+        self.recording_subs.append((topic, self.create_subscription(
+            cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)))
 
     def _on_message(self, topic: str, data: bytes) -> None:
         self.writer.write(topic, self.get_clock().now().nanoseconds, data)
@@ -121,22 +135,27 @@ class BagRecorder(Node):
             self.writer.close()
             self.writer = self._open()
 
-    def _drain(self) -> None:
-        """Take in what is still queued for the subscriptions before the bag closes."""
-        ex = SingleThreadedExecutor(context=self.context)
-        ex.add_node(self)
-        start = last = time.monotonic()
-        seen = self.received
-        while time.monotonic() - last < DRAIN_QUIET and time.monotonic() - start < DRAIN_MAX:
-            ex.spin_once(timeout_sec=0.02)
-            if self.received != seen:
-                seen, last = self.received, time.monotonic()
-        ex.remove_node(self)
+    def _take_queued(self, until: int) -> None:
+        """Write what the middleware had received by ``until`` (ns, system time) but not yet handed over.
+
+        Straight from each subscription's queue, without spinning: it ends at the
+        first message received later, or when the queue is empty.
+        """
+        for topic, sub in self.recording_subs:
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None or taken[1]['received_timestamp'] > until:
+                    break
+                self.writer.write(topic, taken[1]['received_timestamp'], taken[0])
+                self.received += 1
 
     def destroy_node(self):
         if getattr(self, 'writer', None) is not None:
-            if self.context.ok():
-                self._drain()
+            self._take_queued(time.time_ns())
+            for _, sub in self.recording_subs:   # stop means stop: nothing after the signal comes in
+                self.destroy_subscription(sub)
+            self.recording_subs = []
             self.writer.close()
             counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.counts.items()))
             self.get_logger().info(f'closed {self.parts[-1]}: {self.received} messages ({counts})')

@@ -48,7 +48,8 @@ from .parameters import ParameterBinding
 from .runner import run
 
 WATCHDOG_PERIOD = 0.05    # s (ROS time) between checks for missing samples
-SAMPLE_TIMEOUT = 0.1      # s without joint_states that aborts a running experiment
+RIG_SILENCE = 1.0         # s (ROS time) without joint_states: the rig is gone, the experiments abort
+SAMPLE_GAP = 0.1          # s between the stamps of two samples that is a hole in the data: abort
 LATE_ANSWER = 0.01        # s: an answer this old is late (the suite's tracking holds up to 20 ms)
 LATE_SHARE = 0.01         # share of late answers at which a failure names the loop as its likely cause
 
@@ -109,7 +110,8 @@ class IdentificationNode(Node):
         self.level = OK
         self.result: Identification | None = None
         self.exit_code: int | None = None
-        self.last_seen: float | None = None
+        self.last_seen: float | None = None    # ROS time of the last joint_states, s
+        self.last_stamp: float | None = None   # its stamp, s
         self.fit_thread: threading.Thread | None = None
         self.client: AsyncParameterClient | None = None
         self.pending = None          # parameter-service future in flight
@@ -166,6 +168,7 @@ class IdentificationNode(Node):
 
     def _on_joint_states(self, msg: JointState) -> None:
         self.last_seen = ros_time(self)
+        stamp, self.last_stamp = self.last_stamp, seconds(msg.header.stamp)
         if self.state == 'idle' and self.params.config.autostart:
             ok, why = self.start()
             if not ok:
@@ -181,6 +184,9 @@ class IdentificationNode(Node):
         if not all(math.isfinite(q) for q in (s.position, s.velocity, s.carriage_effort, s.drive_position,
                                               s.drive_velocity, s.acceleration)):
             return self._abort('non-finite sample from the rig')
+        if stamp is not None and self.last_stamp - stamp > SAMPLE_GAP:
+            return self._abort(f'a hole of {self.last_stamp - stamp:.3g} s in the samples from the rig '
+                               f'(in experiment "{self.suite.phase}")')
         cmd = self.suite.step(s.measurement())
         age = ros_time(self) - seconds(msg.header.stamp)
         self.ages.setdefault(cmd.phase, []).append(age)
@@ -299,8 +305,8 @@ class IdentificationNode(Node):
             self._after_fit()
         if self.state in ('waiting', 'pushing'):
             self._poll_handover()
-        if self.state == 'running' and self.last_seen is not None and ros_time(self) - self.last_seen > SAMPLE_TIMEOUT:
-            self._abort(f'no joint_states for {SAMPLE_TIMEOUT:g} s')
+        if self.state == 'running' and self.last_seen is not None and ros_time(self) - self.last_seen > RIG_SILENCE:
+            self._abort(f'no joint_states for {RIG_SILENCE:g} s (in experiment "{self.suite.phase}")')
         self._publish_diagnostics()
 
     def _publish_diagnostics(self, force: bool = False) -> None:

@@ -105,17 +105,18 @@ class RealTime(Simulated):
     The plant does not wait for the computer: a tick that comes late first
     simulates (and publishes) the periods it missed with the force held, as a
     buffered DAQ delivers its samples after a stall, so every sample's stamp
-    is its time on the plant's clock, anchored to ROS time at the start. A
-    stall longer than ``MAX_CATCH_UP`` periods is skipped (the plant pauses);
-    the loop timing counts the missed ticks either way.
+    is its time on the plant's clock, anchored to ROS time at the start. Of
+    a stall longer than ``MAX_CATCH_UP`` the rest is skipped (the plant
+    pauses, the stamps jump); the loop timing counts the missed ticks.
     """
 
-    MAX_CATCH_UP = 100   # periods a late tick simulates at most
+    MAX_CATCH_UP = 1.0   # s of periods a late tick simulates at most
 
     def __init__(self, node, cfg: RigConfig):
         super().__init__(node, cfg)
         self.timing = LoopTiming(cfg.dt)
         self.dt = cfg.dt
+        self.max_due = max(1, int(round(self.MAX_CATCH_UP / cfg.dt)))
         self._anchor()
         node.create_timer(cfg.dt, self._tick, clock=self.steady)
 
@@ -147,11 +148,11 @@ class RealTime(Simulated):
             self.started = wall
             self.origin = ros_time(self.node) - self.sim.time
         due = int(round((wall - self.started) / self.dt)) + 1 - self.taken   # periods owed by now
-        if due > self.MAX_CATCH_UP:   # a long stall: the plant pauses for what lies beyond the catch-up
-            skipped = (due - self.MAX_CATCH_UP) * self.dt
+        if due > self.max_due:   # a long stall: the plant pauses for what lies beyond the catch-up
+            skipped = (due - self.max_due) * self.dt
             self.started += skipped
             self.origin += skipped
-            due = self.MAX_CATCH_UP
+            due = self.max_due
         for _ in range(due):
             s = self.sample()
             self.taken += 1
