@@ -104,9 +104,10 @@ def test_interrupt_keeps_every_message_and_closes_the_bag(tmp_path, stop):
     np.testing.assert_array_equal(data.joint('carriage').position, np.arange(n) * 1e-6)
 
 
-def test_killed_recorder_leaves_a_bag_readable_to_the_last_flush(tmp_path):
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_killed_recorder_leaves_a_bag_readable_to_the_last_flush(tmp_path, storage):
     n = 2000
-    bag, proc = record_while_publishing(tmp_path, n, signal.SIGKILL, flush_period=0.2)
+    bag, proc = record_while_publishing(tmp_path, n, signal.SIGKILL, flush_period=0.2, storage=storage)
     assert not (bag / 'metadata.yaml').exists()
     data = read_bag(bag)
     assert data.recovered and f'recovered {n} messages' in data.note
@@ -239,3 +240,13 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
     received = data.joint('carriage').t * 1e9      # ns, the recorder's receive times
     assert np.sum(received > signalled + 5e7) == 0  # nothing that came in 50 ms after the signal
     assert took < 5.0, took                # it stopped at once (1 kHz input never goes quiet)
+
+
+def test_stamped_readings_pair_by_stamp_whatever_order_they_came_in():
+    from stickslip_ros.bag.reader import StampedSeries
+    stamps = 1.7e9 + np.arange(10) * 1e-3               # s, today's epoch: float64 resolves ~0.2 us
+    order = np.array([1, 0, 2, 3, 5, 4, 6, 7, 9, 8])    # received in bursts, out of step
+    imu = StampedSeries(np.arange(10) * 1e-3, stamps[order], order * 0.5)
+    got = imu.at_stamps(np.append(stamps, stamps[-1] + 1e-3))   # and one sample without a reading
+    np.testing.assert_array_equal(got[:10], np.arange(10) * 0.5)
+    assert np.isnan(got[10])

@@ -5,18 +5,23 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
+import rclpy
 from builtin_interfaces.msg import Time
+from conftest import CONFIG
+from rclpy.context import Context
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from stickslip_ros.model.safety import ERROR, WARN
 from stickslip_ros.ros.common import Diagnostics
 from stickslip_ros.ros.loop_timing import LogHistogram
-from stickslip_ros.testing.harness import Harness
-
-from conftest import CONFIG
+from stickslip_ros.testing.harness import Harness, make_executor
 
 
 def start(module: str, *args) -> subprocess.Popen:
@@ -110,3 +115,61 @@ def test_loop_statistics_are_percentiles_to_five_percent_from_a_fixed_histogram(
     for q in (50, 90, 99):
         assert hist.percentile(q) == pytest.approx(np.percentile(latency, q), rel=0.05)
     assert hist.counts.size == 351                          # fixed, whatever the run's length
+
+
+def test_a_second_clock_publisher_is_named_by_the_lockstep_rig():
+    def intruder(context, parameter_overrides):
+        node = Node('other_sim', context=context)
+        node.create_publisher(ClockMsg, '/clock', 10)
+        return node
+    with Harness(nodes=[intruder]) as h:
+        h.spin_until(lambda: 'clock' in h.lockstep.faults())   # the rig's 0.1 s check of the graph
+        h.run(0.6)                                             # a status goes out with it
+        rec = h.record()
+    warned = [s.message for d in rec.diagnostics for s in d.status if s.level == bytes([WARN])]
+    assert any('/other_sim' in m and 'ROS_DOMAIN_ID' in m for m in warned), warned
+
+
+def test_a_stalled_controller_comes_back_without_overshoot():
+    """SIGSTOP the controller for 1 s at its target, SIGCONT: it ignores the samples that went stale and
+    starts a new profile from where the carriage is, with no integral from before (issue 17: 515-760 um
+    against a 500 um target)."""
+    target, count = 500e-6, 5e-6
+    rig = start('rig_node', '--params-file', str(CONFIG / 'rig.yaml'), '-p', 'drive.mode:=force')
+    ctrl = start('controller_node', '--params-file', str(CONFIG / 'controller.yaml'))
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        user = Node('user', context=ctx)
+        xs: list[tuple[float, float]] = []    # (receive time s, carriage position m)
+        user.create_subscription(JointState, 'joint_states',
+                                 lambda m: xs.append((time.monotonic(), m.position[0])), 100)
+        ref = user.create_publisher(Float64, 'reference', 10)
+        ex = make_executor('events', ctx)
+        ex.add_node(user)
+
+        def spin(until, limit=60.0):
+            end = time.monotonic() + limit
+            while not until() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert until(), (rig.poll(), ctrl.poll())
+        spin(lambda: ref.get_subscription_count() > 0 and len(xs) > 100)
+        ref.publish(Float64(data=target))
+        spin(lambda: len(xs) > 1500 and all(abs(x - target) <= count for _, x in xs[-300:]))   # settled
+        ctrl.send_signal(signal.SIGSTOP)
+        stopped = time.monotonic()
+        spin(lambda: time.monotonic() > stopped + 1.0)
+        ctrl.send_signal(signal.SIGCONT)
+        resumed = time.monotonic()
+        spin(lambda: time.monotonic() > resumed + 2.5)
+        ex.shutdown()
+        user.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        ctrl.send_signal(signal.SIGCONT)
+        for p in (ctrl, rig):
+            p.send_signal(signal.SIGINT)
+            p.wait(timeout=20)
+    after = np.array([x for t, x in xs if t > resumed])
+    assert after.size > 1000
+    assert np.max(np.abs(after - target)) <= 2 * count, np.max(np.abs(after - target)) / count

@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from conftest import CONFIG, node_process
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
@@ -17,13 +18,12 @@ from rclpy.parameter_client import AsyncParameterClient
 from stickslip_ros import param_file
 from stickslip_ros.testing.harness import make_executor
 
-from conftest import CONFIG, node_process
 
 def test_identification_node_against_rig_node_then_offline_and_into_the_controller(tmp_path):
     out, bag = tmp_path / 'identified.yaml', tmp_path / 'run'
     rig = node_process('rig_node', CONFIG / 'rig.yaml')
     recorder = node_process('bag_recorder', f'output:={bag}',
-                     'topics:=[/joint_states,/acceleration,/reference_state]')
+                     'topics:=[/joint_states,/imu,/reference_state]')
     procs = [rig, recorder]
     try:
         time.sleep(3.0)   # the recorder has found the rig's topics before the experiments start

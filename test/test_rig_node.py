@@ -4,8 +4,11 @@ import sys
 
 import numpy as np
 import pytest
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from stickslip_ros.rig.config import RigConfig
@@ -119,3 +122,22 @@ def test_bad_start_configuration_exits_with_reason(args, text):
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert text in p.stderr and 'Traceback' not in p.stderr
+
+
+def test_imu_carries_each_samples_acceleration_with_its_stamp():
+    got = []
+
+    def listener(context, parameter_overrides):
+        node = Node('imu_listener', context=context, parameter_overrides=parameter_overrides)
+        node.create_subscription(Imu, 'imu', got.append, QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+        return node
+    with Harness(nodes=[listener]) as h:
+        h.drive_velocity(0.01)
+        h.run(0.3)
+        rec = h.record()
+    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in got}
+    assert len(got) == len(rec.t) == 300
+    for t, a in zip(rec.t, rec.acceleration):   # the same reading, the same stamp as the sample's
+        m = stamps[(int(t), int(round((t - int(t)) * 1e9)))]
+        assert m.linear_acceleration.x == a and m.header.frame_id == 'carriage'
+        assert m.orientation_covariance[0] == -1.0

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from conftest import CONFIG, node_process, stop
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.node import Node
@@ -21,8 +22,7 @@ from std_msgs.msg import Float64
 from stickslip_ros.backends.serial import protocol as proto
 from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.testing.harness import make_executor
-
-from conftest import CONFIG, node_process, stop
+from stickslip_ros.tools.serial_stress import stress
 
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -175,3 +175,12 @@ def test_nidaqmx_backend_without_the_library_or_device_says_so_and_exits_non_zer
     assert p.returncode != 0
     assert 'nidaqmx' in p.stderr and ('pip install nidaqmx' in p.stderr or 'no NI-DAQmx device' in p.stderr)
     assert 'Traceback' not in p.stderr
+
+
+def test_rig_node_survives_the_board_killed_while_commands_stream_at_2_khz():
+    """The board SIGKILLed 5 times (bench/serial_stress.py does 100): the node lives, the force goes to zero
+    and comes back on each new board."""
+    result = stress(5, CONFIG / 'rig.yaml', rate_hz=2000.0)
+    assert result.rig_exit is None and not result.failure, result.summary(0.05)
+    assert result.cycles == len(result.to_zero) == len(result.to_back) == 5
+    assert max(result.to_zero) < 0.25, result.summary(0.05)   # seen through diagnostics: delivery included

@@ -3,6 +3,7 @@ import time
 
 import numpy as np
 import rclpy
+from conftest import CONFIG, node_process
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -13,9 +14,6 @@ from std_msgs.msg import Float64
 
 from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.testing.harness import make_executor
-
-from conftest import CONFIG, node_process
-
 
 
 def test_reference_steps_end_within_one_count_with_smc_and_pid_ff():

@@ -17,8 +17,10 @@ reason, never a traceback from inside the storage layer.
 """
 from __future__ import annotations
 
+import shutil
 import sqlite3
 import struct
+import tempfile
 from array import array
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -33,6 +35,7 @@ from .writer import BagError
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64 = 'std_msgs/msg/Float64'
+IMU = 'sensor_msgs/msg/Imu'
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
@@ -45,6 +48,27 @@ class JointSeries:
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+
+
+@dataclass
+class StampedSeries:
+    """A stamped scalar (``imu``'s linear_acceleration.x): receive time t and header stamp in s, values."""
+
+    t: np.ndarray
+    stamp: np.ndarray
+    value: np.ndarray
+
+    def at_stamps(self, stamps) -> np.ndarray:
+        """The value stamped with each of ``stamps`` (s, within 0.1 us); NaN where none is."""
+        stamps = np.asarray(stamps, float)
+        if not self.stamp.size:
+            return np.full(stamps.size, np.nan)
+        order = np.argsort(self.stamp, kind='stable')
+        k = np.clip(np.searchsorted(self.stamp[order], stamps), 0, self.stamp.size - 1)
+        near = np.clip(k - 1, 0, None)   # the neighbour below may be the closer one
+        k = np.where(np.abs(self.stamp[order][near] - stamps) < np.abs(self.stamp[order][k] - stamps), near, k)
+        hit = np.abs(self.stamp[order][k] - stamps) < 1e-7
+        return np.where(hit, self.value[order][k], np.nan)
 
 
 @dataclass
@@ -94,6 +118,7 @@ class BagData:
 
     joints: dict[str, dict[str, JointSeries]] = field(default_factory=dict)   # topic -> joint -> series
     scalars: dict[str, ScalarSeries] = field(default_factory=dict)            # topic -> series
+    stamped: dict[str, StampedSeries] = field(default_factory=dict)           # Imu topic -> acceleration x
     counts: dict[str, int] = field(default_factory=dict)                      # messages per topic
     types: dict[str, str] = field(default_factory=dict)                       # topic -> ROS type
     recovered: bool = False      # read from an unfinished bag (no metadata.yaml)
@@ -119,6 +144,17 @@ def _align(o: int, n: int) -> int:
 def decode_float64(data: bytes) -> float:
     """std_msgs/Float64 from CDR: the double right after the 4-byte encapsulation header."""
     return struct.unpack_from('<d', data, 4)[0]
+
+
+def decode_imu_x(data: bytes) -> tuple[float, float]:
+    """sensor_msgs/Imu from CDR: (stamp s, linear_acceleration.x m/s^2)."""
+    if data[1] != 1:
+        raise ValueError('not little-endian CDR')
+    b = 4
+    sec, nsec = _I32U32.unpack_from(data, b)
+    o = _align(12 + _U32.unpack_from(data, b + 8)[0], 8)   # past the frame_id, to the doubles
+    # orientation (4), its covariance (9), angular velocity (3), its covariance (9), then x
+    return sec + nsec * 1e-9, struct.unpack_from('<d', data, b + o + 8 * 25)[0]
 
 
 def decode_joint_state(data: bytes) -> tuple[float, list[str], tuple, tuple, tuple]:
@@ -229,10 +265,36 @@ def _sources(path: Path, stats: dict) -> Iterable[tuple[str, str, int, bytes]]:
     if path.is_dir() and (path / 'metadata.yaml').exists():
         return _finished(path)
     mcaps = sorted(path.glob('*.mcap')) if path.is_dir() else ([path] if path.suffix == '.mcap' else [])
-    if not mcaps:
-        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml and no .mcap file)')
+    dbs = sorted(path.glob('*.db3')) if path.is_dir() else ([path] if path.suffix == '.db3' else [])
+    if not mcaps and not dbs:
+        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml, no .mcap or .db3 file)')
     stats['recovered'] = True
-    return (m for f in mcaps for m in _recovered(f, stats))
+    return (m for f in mcaps + dbs for m in (_recovered(f, stats) if f.suffix == '.mcap' else
+                                             _recovered_db3(f, stats)))
+
+
+def _recovered_db3(path: Path, stats: dict) -> Iterator[tuple[str, str, int, bytes]]:
+    """Messages of an sqlite3 bag without metadata, up to its last committed flush.
+
+    Read from a copy, so SQLite's rollback of the killed writer's open
+    transaction (its ``-journal``) leaves the original as it was found.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / path.name
+        for suffix in ('', '-journal', '-wal'):
+            if Path(f'{path}{suffix}').exists():
+                shutil.copyfile(f'{path}{suffix}', f'{copy}{suffix}')
+        try:
+            con = sqlite3.connect(copy)
+            try:
+                topics = {i: (name, msgtype) for i, name, msgtype in con.execute('SELECT id, name, type FROM topics')}
+                rows = con.execute('SELECT topic_id, timestamp, data FROM messages ORDER BY id')
+                for topic_id, t, data in rows:
+                    yield (*topics[topic_id], t, bytes(data))
+            finally:
+                con.close()
+        except sqlite3.Error as e:
+            raise BagError(f'{path}: corrupt sqlite3 bag ({e})') from None
 
 
 def message_total(paths: Iterable[Path]) -> int | None:
@@ -249,7 +311,7 @@ def message_total(paths: Iterable[Path]) -> int | None:
 
 def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | None = None,
              progress: Callable[[int, int | None], None] | None = None) -> BagData:
-    """Read the JointState and Float64 topics of one or more bags into numpy series.
+    """Read the JointState, Float64 and Imu topics of one or more bags into numpy series.
 
     ``progress(done, total)`` is called every 50000 messages and at the end
     (total None for an unfinished bag).
@@ -263,6 +325,7 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
     joints: dict = defaultdict(lambda: defaultdict(lambda: (array('q'), array('d'), array('d'), array('d'),
                                                             array('d'))))
     scalars: dict = defaultdict(lambda: (array('q'), array('d')))
+    stamped: dict = defaultdict(lambda: (array('q'), array('d'), array('d')))
     counts: dict[str, int] = defaultdict(int)
     types: dict[str, str] = {}
     stats = {'recovered': False, 'truncated': False, 'chunks': 0}
@@ -280,6 +343,12 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
                     col = scalars[topic]
                     col[0].append(t)
                     col[1].append(decode_float64(data))
+                elif msgtype == IMU:
+                    stamp, x = decode_imu_x(data)
+                    col = stamped[topic]
+                    col[0].append(t)
+                    col[1].append(stamp)
+                    col[2].append(x)
                 elif msgtype == JOINT_STATE:
                     stamp, names, pos, vel, eff = decode_joint_state(data)
                     per = joints[topic]
@@ -297,11 +366,14 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
     out = BagData(counts=dict(counts), types=types, recovered=stats['recovered'])
     for topic, (t, v) in scalars.items():
         out.scalars[topic] = ScalarSeries(np.frombuffer(t, np.int64) * 1e-9, np.frombuffer(v).copy())
+    for topic, (t, st, v) in stamped.items():
+        out.stamped[topic] = StampedSeries(np.frombuffer(t, np.int64) * 1e-9, np.frombuffer(st).copy(),
+                                           np.frombuffer(v).copy())
     for topic, per in joints.items():
         out.joints[topic] = {name: JointSeries(np.frombuffer(c[0], np.int64) * 1e-9,
                                                *(np.frombuffer(a).copy() for a in c[1:])) for name, c in per.items()}
     if out.recovered:
-        out.note = (f'unfinished bag (no metadata.yaml): recovered {sum(counts.values())} messages from '
-                    f'{stats["chunks"]} complete chunks' + ('; the rest of the file was cut off'
-                                                            if stats['truncated'] else ''))
+        out.note = (f'unfinished bag (no metadata.yaml): recovered {sum(counts.values())} messages'
+                    + (f' from {stats["chunks"]} complete chunks' if stats['chunks'] else ' (to the last flush)')
+                    + ('; the rest of the file was cut off' if stats['truncated'] else ''))
     return out

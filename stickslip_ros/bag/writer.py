@@ -3,8 +3,9 @@
 The bag is rosbag2 version 9 (what Jazzy's ``ros2 bag`` writes), mcap or
 sqlite3. Messages go in as the bytes they arrived as, so nothing is decoded
 and re-encoded on the way. A bag is never overwritten. ``flush()`` puts what
-was written so far on disk (an mcap chunk), so a killed recorder leaves a file
-that :func:`stickslip_ros.bag.reader.recover` can read up to that point.
+was written so far on disk (an mcap chunk, an sqlite3 commit), so a killed
+recorder leaves a file that :func:`stickslip_ros.bag.reader.read_bag` reads up
+to that point.
 """
 from __future__ import annotations
 
@@ -53,8 +54,12 @@ class BagWriter:
         self.bytes += len(data)
 
     def flush(self) -> None:
-        """Put everything written so far on disk (mcap: close the pending chunk)."""
+        """Put everything written so far on disk (mcap: close the pending chunk; sqlite3: commit)."""
         storage = getattr(self.writer, 'storage', None)
+        conn = getattr(storage, 'conn', None)
+        if conn is not None:   # sqlite3: one transaction per flush, durable at its commit
+            conn.commit()
+            return
         chunk = getattr(storage, 'chunk', None)
         if chunk is not None and chunk.bio.tell():
             storage.close_chunk()

@@ -31,6 +31,7 @@ from .runner import run
 
 # everything the rig, the controller and the identification publish (all reliably), with its type
 TOPIC_TYPES = {'joint_states': 'sensor_msgs/msg/JointState', 'acceleration': 'std_msgs/msg/Float64',
+               'imu': 'sensor_msgs/msg/Imu',
                'friction_force': 'std_msgs/msg/Float64', 'effort_command': 'std_msgs/msg/Float64',
                'drive_velocity': 'std_msgs/msg/Float64', 'reference': 'std_msgs/msg/Float64',
                'reference_state': 'sensor_msgs/msg/JointState', 'tracking_error': 'std_msgs/msg/Float64',

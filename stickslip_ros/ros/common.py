@@ -12,7 +12,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 
 from ..model.safety import OK
 from ..rig.sample import Sample
@@ -44,6 +44,21 @@ def joint_states(s: Sample, t: TimeMsg) -> JointState:
                     velocity=[s.velocity, s.drive_velocity], effort=[s.carriage_effort, s.drive_effort])
     js.header.stamp = t
     return js
+
+
+def imu(s: Sample, t: TimeMsg, noise: float) -> Imu:
+    """The accelerometer reading as ``imu``: ``linear_acceleration.x`` m/s^2 (along the travel), stamped ``t``.
+
+    Frame ``carriage``; no orientation or rate (covariance -1, as REP-145
+    has it for a quantity not measured); ``noise`` (m/s^2, one sigma) gives the
+    x variance.
+    """
+    msg = Imu()
+    msg.header.stamp, msg.header.frame_id = t, 'carriage'
+    msg.orientation_covariance[0] = msg.angular_velocity_covariance[0] = -1.0
+    msg.linear_acceleration.x = float(s.acceleration)
+    msg.linear_acceleration_covariance[0] = noise ** 2
+    return msg
 
 
 def sample_of(msg: JointState, acceleration: float) -> Sample:

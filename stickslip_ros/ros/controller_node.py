@@ -60,6 +60,7 @@ class ControllerNode(Node):
         self.last_position: float | None = None
         self.last_stamp: float | None = None
         self.last_seen: float | None = None   # ROS time of the last joint_states, s
+        self.sample_stamp: float | None = None   # its stamp, s
         self.holding = True                  # the next valid sample starts the trajectory where it is
         self.timed_out = False
         self.reference: float | None = None
@@ -133,6 +134,14 @@ class ControllerNode(Node):
             self._publish_diagnostics()
             return
         self.conditions.pop('disabled', None)
+        stale = self._stale(msg)
+        if stale:   # history: never a force from it; the next fresh sample starts a new profile
+            self._flag('stale', ERROR, stale)
+            self.holding = True
+            self.controller.suspend()
+            self._publish_diagnostics()
+            return
+        self.conditions.pop('stale', None)
         if self.timed_out:
             self.timed_out = False
             self.conditions.pop('timeout', None)
@@ -167,6 +176,25 @@ class ControllerNode(Node):
         else:
             self.conditions.pop('saturation', None)
         self._publish_diagnostics()
+
+    def _stale(self, msg: JointState) -> str:
+        """Why the sample is too old to act on ('' when it is not); notes a hole before it.
+
+        Old: its stamp is more than ``measurement_timeout`` behind the node's
+        clock (the controller stalled, the link lags, or the machines' clocks
+        differ). A hole of more than that between two samples' stamps (the rig
+        stalled) restarts the profile from where the carriage is.
+        """
+        stamp = seconds(msg.header.stamp)
+        previous, self.sample_stamp = self.sample_stamp, stamp
+        timeout = self.params.config.measurement_timeout
+        age = ros_time(self) - stamp
+        if age > timeout:
+            return (f'joint_states {age * 1e3:.0f} ms old (the controller stalled, the link lags or the clocks '
+                    f'differ): ignored, a new profile from where the carriage is')
+        if previous is not None and stamp - previous > timeout:
+            self.holding = True
+        return ''
 
     def _publish_effort(self, effort: float) -> None:
         self.effort = effort

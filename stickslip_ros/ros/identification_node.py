@@ -30,7 +30,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
@@ -95,6 +95,7 @@ class IdentificationNode(Node):
         self.diagnostics = Diagnostics(self, 'identification')
         # reliable and deep: every sample and reading is data (the rig publishes both reliably)
         self.create_subscription(Float64, 'acceleration', self._on_acceleration, SAMPLES)
+        self.create_subscription(Imu, 'imu', self._on_imu, SAMPLES)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, SAMPLES)
         self.create_service(Trigger, 'identification/run', self._on_run)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
@@ -103,6 +104,8 @@ class IdentificationNode(Node):
         self.recorder = ExperimentRecorder()
         self.received: list[float] = []               # receive time of each sample, s (monotonic)
         self.accel_log: list[tuple[float, float]] = []  # (receive time s, acceleration m/s^2)
+        self.imu_log: dict[tuple[int, int], float] = {}  # imu stamp (sec, nanosec) -> acceleration m/s^2
+        self.stamps: list[tuple[int, int]] = []          # each sample's stamp
         self.ages: dict[str, list[float]] = {}        # per experiment: age of each sample when answered, s
         self.late = 0                                 # answers older than LATE_ANSWER
         self.state = 'idle'          # idle, waiting (for the controller to yield), running, fitting, done, failed
@@ -146,6 +149,7 @@ class IdentificationNode(Node):
     def _begin(self) -> None:
         self.suite = ExperimentSuite(self.params.config.experiment, self.params.config.dt)
         self.recorder, self.received, self.accel_log, self.ages, self.late = ExperimentRecorder(), [], [], {}, 0
+        self.imu_log, self.stamps = {}, []
         self.result = None
         self._set('running', OK, 'experiments running')
 
@@ -165,6 +169,10 @@ class IdentificationNode(Node):
         self.acceleration = msg.data
         if self.state == 'running':
             self.accel_log.append((time.monotonic(), msg.data))
+
+    def _on_imu(self, msg: Imu) -> None:
+        if self.state == 'running':
+            self.imu_log[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = msg.linear_acceleration.x
 
     def _on_joint_states(self, msg: JointState) -> None:
         self.last_seen = ros_time(self)
@@ -193,6 +201,7 @@ class IdentificationNode(Node):
         self.late += age > LATE_ANSWER
         self.recorder.add(s, cmd.desired.acceleration)
         self.received.append(time.monotonic())
+        self.stamps.append((msg.header.stamp.sec, msg.header.stamp.nanosec))
         self._command(cmd, msg.header.stamp)
         if self.suite.done:
             if self.suite.aborted:
@@ -215,10 +224,14 @@ class IdentificationNode(Node):
     def _fit(self) -> None:
         self._command(Command(), self.get_clock().now().to_msg())
         self._set('fitting', OK, f'experiments done ({len(self.recorder)} samples): fitting')
-        # each sample's accelerometer reading paired by order, as stickslip-identify pairs a bag's: the
-        # latest reading at a joint_states callback is now and then the one before
+        # each sample's accelerometer reading: the imu message with its stamp; from a rig without imu,
+        # the acceleration reading paired by order, as stickslip-identify pairs an old bag's (the latest
+        # reading at a joint_states callback is now and then the one before)
         data = self.recorder.data()
-        if self.accel_log:
+        if self.imu_log:
+            paired = np.array([self.imu_log.get(k, np.nan) for k in self.stamps])
+            data.acceleration = np.where(np.isfinite(paired), paired, data.acceleration)
+        elif self.accel_log:
             t_acc, values = (np.array(c) for c in zip(*self.accel_log))
             paired = ScalarSeries(t_acc, values).paired(np.array(self.received))
             data.acceleration = np.where(np.isfinite(paired), paired, data.acceleration)

@@ -16,12 +16,13 @@ guard that limits every command, the force applied, and a hook per input.
 """
 from __future__ import annotations
 
+import threading
 import time
 
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from ..model.safety import ERROR, ActuatorGuard
+from ..model.safety import ERROR, WARN, ActuatorGuard
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from ..rig.sim import SimRig
@@ -172,6 +173,7 @@ class Lockstep(Simulated):
         self.awaiting = False
         self.waited_since = 0.0
         self.free_run = False
+        self.clock_fault: dict = {}
         # free-running steps come from a short steady timer (EventsExecutor has no guard conditions)
         self.kick = node.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
         node.create_timer(0.1, self._watchdog, clock=self.steady)
@@ -183,6 +185,9 @@ class Lockstep(Simulated):
 
     def header(self):
         return stamp(self.sim.time)
+
+    def faults(self) -> dict:
+        return self.clock_fault
 
     def start(self) -> None:
         """Begin or resume stepping."""
@@ -222,6 +227,16 @@ class Lockstep(Simulated):
             self.kick.reset()
 
     def _watchdog(self) -> None:
+        me = (self.node.get_name(), self.node.get_namespace())
+        others = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in
+                        self.node.get_publishers_info_by_topic('/clock') if (i.node_name, i.node_namespace) != me)
+        if others and not self.clock_fault:
+            why = (f'another node publishes /clock ({", ".join(others)}): sim time jumps between two clocks; '
+                   f'run each lockstep rig on its own ROS_DOMAIN_ID')
+            self.node.get_logger().warning(why)
+            self.clock_fault = {'clock': (WARN, why)}
+        elif not others:
+            self.clock_fault = {}
         if self.awaiting and time.monotonic() - self.waited_since > LOCKSTEP_WAIT:
             self.node.get_logger().warn(f'no effort_command answered sample {self.node.samples} within '
                                         f'{LOCKSTEP_WAIT} s: running on without waiting until one arrives')
@@ -231,11 +246,20 @@ class Lockstep(Simulated):
 
 
 class Hardware(RosTime):
-    """A hardware backend that samples on its own clock; the node answers each sample and each command."""
+    """A hardware backend that samples on its own clock; the node answers each sample and each command.
+
+    The backend's thread (samples) and the executor (commands, e-stop, the
+    health check) both write to the device: each write decides the force and
+    writes it under one lock, so the last write is always the newest decision
+    (an e-stop's zero is never overtaken by a force decided before it). An
+    exception from the backend is an ERROR with zero force, never a dead node.
+    """
 
     def __init__(self, node, cfg: RigConfig, backend):
         self.node = node
         self.backend = backend
+        self.lock = threading.Lock()
+        self.failure = ''                  # the last exception from the backend, if any
         self.guard = ActuatorGuard(cfg.limits, cfg.command_timeout)
         self.timing = LoopTiming(cfg.dt)
         self.applied = 0.0
@@ -258,7 +282,7 @@ class Hardware(RosTime):
         self.guard.configure(cfg.limits, cfg.command_timeout)
 
     def faults(self) -> dict:
-        return self.current
+        return {**self.current, 'backend': (ERROR, self.failure)} if self.failure else self.current
 
     def command(self) -> None:
         self.timing.command()
@@ -272,6 +296,7 @@ class Hardware(RosTime):
 
     def reset(self) -> str:
         self.guard.reset()
+        self.failure = ''
         return 'latch cleared'
 
     def close(self) -> None:
@@ -283,23 +308,43 @@ class Hardware(RosTime):
         self.last = s
         self.node.samples += 1
         self._write()
-        self.node.publish_sample(s, self.header())
+        try:
+            self.node.publish_sample(s, self.header())
+        except Exception as e:   # at shutdown the context may go first: the sample is lost, not the thread
+            self._failed('publishing a sample', e)
         self.timing.published()
 
     def _write(self, faults: dict | None = None) -> None:
         """Write the guarded force and drive speed; zero while the backend reports an ERROR."""
-        self.current = self.backend.faults() if faults is None else faults
-        x = self.last.position if self.last is not None else 0.0
-        now = self.now()
-        u, vd = self.guard.effort(x, now), self.guard.drive_velocity(self.node.drive_speed, x)
-        if any(level >= ERROR for level, _ in self.current.values()):
-            u = vd = 0.0
-        self.applied = u
-        self.backend.write(u, vd, enable=not self.guard.estop)
+        with self.lock:
+            try:
+                self.current = self.backend.faults() if faults is None else faults
+                x = self.last.position if self.last is not None else 0.0
+                now = self.now()
+                u, vd = self.guard.effort(x, now), self.guard.drive_velocity(self.node.drive_speed, x)
+                if self.failure or any(level >= ERROR for level, _ in self.current.values()):
+                    u = vd = 0.0
+                self.applied = u
+                self.backend.write(u, vd, enable=not self.guard.estop)
+            except Exception as e:
+                self._failed('writing to the device', e)
+                self.applied = 0.0
+                try:
+                    self.backend.write(0.0, 0.0, enable=False)
+                except Exception:   # the device is unreachable: its own watchdog zeroes the force
+                    pass
+
+    def _failed(self, doing: str, e: Exception) -> None:
+        self.failure = f'backend error {doing}: {type(e).__name__}: {e}: zero force'
+        self.node.get_logger().error(self.failure, throttle_duration_sec=1.0)
 
     def _health(self) -> None:
         """Zero force and a prompt ERROR when the link fails between samples."""
-        faults = self.current = self.backend.faults()
+        try:
+            self.current = self.backend.faults()
+        except Exception as e:
+            self._failed('checking the device', e)
+        faults = self.faults()
         if any(level >= ERROR for level, _ in faults.values()):
             self._write(faults)
         if faults != self.last_faults:

@@ -14,14 +14,14 @@ import sys
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from ..backends import BackendError, backend_class, builtin_prefixes
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
-from .common import RELIABLE, Diagnostics, joint_states
+from .common import RELIABLE, Diagnostics, imu, joint_states
 from .parameters import ConfigError, ParameterBinding
 from .rig_clocking import Hardware, Lockstep, RealTime
 from .runner import run
@@ -50,6 +50,7 @@ class RigNode(Node):
         self.samples = 0
         self.joint_pub = self.create_publisher(JointState, 'joint_states', RELIABLE)
         self.accel_pub = self.create_publisher(Float64, 'acceleration', RELIABLE)
+        self.imu_pub = self.create_publisher(Imu, 'imu', RELIABLE)
         self.friction_pub = self.create_publisher(Float64, 'friction_force', RELIABLE)
         self.diagnostics = Diagnostics(self, 'rig: actuator', hardware_id=cfg.backend)
         if cfg.lockstep:   # the rig is the clock: its own time is the simulated one
@@ -112,6 +113,7 @@ class RigNode(Node):
         """Publish one sample stamped ``t``; diagnostics when due."""
         # acceleration first: a controller stepping on joint_states then has this sample's reading
         self.accel_pub.publish(Float64(data=s.acceleration))
+        self.imu_pub.publish(imu(s, t, self.params.config.sensor.acceleration_noise))
         self.joint_pub.publish(joint_states(s, t))
         if not self.hardware:
             self.friction_pub.publish(Float64(data=s.friction))

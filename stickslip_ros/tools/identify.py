@@ -31,13 +31,15 @@ class MissingTopic(LookupError):
 
 
 def experiment_data(bag: BagData, joint_states: str = '/joint_states', acceleration: str = '/acceleration',
-                    reference_state: str = '/reference_state') -> ExperimentData:
+                    reference_state: str = '/reference_state', imu: str = '/imu') -> ExperimentData:
     """The samples the estimators take, from a bag: one row per ``joint_states`` message.
 
-    The accelerometer reading of each sample is found by order
+    The accelerometer reading of each sample is the ``imu`` message with the
+    sample's stamp where the bag has that topic; in older bags, the
+    ``acceleration`` reading found by order
     (:meth:`~stickslip_ros.bag.reader.ScalarSeries.paired`): the rig publishes
     one reading with each sample, and receive times alone would pair them
-    wrongly when a busy recorder takes messages in bursts; samples without a
+    wrongly when a busy recorder takes messages in bursts. Samples without a
     reading are left out. The desired acceleration is the ``reference_state``
     that answered the sample (same header stamp), NaN where none did.
     """
@@ -49,9 +51,9 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
         if joint not in bag.joints[joint_states]:
             raise MissingTopic(f'{joint_states} has no joint {joint!r} (joints: '
                                f'{", ".join(bag.joints[joint_states])})')
-    if acceleration not in bag.scalars:
-        raise MissingTopic(f'no Float64 topic {acceleration} in the bag (topics: {topics}); '
-                           f'name it with --acceleration')
+    if imu not in bag.stamped and acceleration not in bag.scalars:
+        raise MissingTopic(f'no Imu topic {imu} nor Float64 topic {acceleration} in the bag (topics: {topics}); '
+                           f'name one with --imu or --acceleration')
     c, d = bag.joints[joint_states]['carriage'], bag.joints[joint_states]['drive']
     n = min(c.t.size, d.t.size)
     desired = np.full(n, np.nan)
@@ -62,7 +64,8 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
         k = np.clip(np.searchsorted(stamps, c.stamp[:n]), 0, stamps.size - 1)
         hit = np.abs(stamps[k] - c.stamp[:n]) < 1e-7
         desired[hit] = acc[k[hit]]
-    acc = bag.scalars[acceleration].paired(c.t[:n])
+    acc = (bag.stamped[imu].at_stamps(c.stamp[:n]) if imu in bag.stamped else
+           bag.scalars[acceleration].paired(c.t[:n]))
     keep = np.isfinite(acc)   # samples recorded before or after the accelerometer topic are left out
     return ExperimentData(c.stamp[:n][keep], c.position[:n][keep], c.velocity[:n][keep], d.position[:n][keep],
                           d.velocity[:n][keep], c.effort[:n][keep], acc[keep], desired[keep])
@@ -102,7 +105,8 @@ def main(argv=None) -> int:
                                  epilog='Exit codes: 3 missing topic, 4 too little excitation, 5 corrupt bag.')
     ap.add_argument('bags', nargs='+', help='rosbag2 folders (or split-recording folders)')
     ap.add_argument('--joint-states', default='/joint_states', help='JointState topic (default /joint_states)')
-    ap.add_argument('--acceleration', default='/acceleration', help='Float64 accelerometer topic')
+    ap.add_argument('--acceleration', default='/acceleration', help='Float64 accelerometer topic (bags without --imu)')
+    ap.add_argument('--imu', default='/imu', help='sensor_msgs/Imu topic, paired with the samples by stamp')
     ap.add_argument('--reference-state', default='/reference_state', help='desired motion (optional)')
     ap.add_argument('-o', '--output', default='identified.yaml', help='parameter file to write')
     ap.add_argument('--node', default='controller', help='node name in the parameter file')
@@ -135,7 +139,7 @@ def main(argv=None) -> int:
     if bag.note:
         print(f'stickslip-identify: note: {bag.note}', file=sys.stderr)
     try:
-        data = experiment_data(bag, args.joint_states, args.acceleration, args.reference_state)
+        data = experiment_data(bag, args.joint_states, args.acceleration, args.reference_state, args.imu)
         result = identify(data, Knowns(args.belt_stiffness, args.belt_damping, args.resolution,
                                        args.stribeck_exponent))
     except MissingTopic as e:

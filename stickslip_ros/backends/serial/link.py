@@ -7,6 +7,13 @@ the speeds with the same observer as the simulated rig, and answers with a
 COMMAND frame. A reader thread does the I/O and calls ``rig_node`` back per
 sample.
 
+Threads: the reader thread and the executor's callbacks share the port. One
+lock covers every use of it that can change it: a write, and losing the link
+(closing the port), which happens in one place, :meth:`SerialBackend._lose`;
+the reader reads from the port it took under that lock, and a read that
+fails because the port went away is a lost link, whatever pyserial raises.
+The corrupt-frame times are kept by the reader thread alone.
+
 Link faults, each an ERROR in :meth:`SerialBackend.faults` (``rig_node``
 then commands zero force): the port vanishes (reopened every
 ``serial.reconnect_period`` until the board is back), no valid sample for
@@ -19,6 +26,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from typing import Callable
 
 from ...model.safety import ERROR, WARN
@@ -46,7 +54,7 @@ class SerialBackend(HardwareBackend):
             raise BackendError('the serial backend needs pyserial: pip install pyserial') from None
         self.serial = serial
         self.port = None
-        self.lock = threading.Lock()      # one writer at a time on the port
+        self.lock = threading.Lock()      # the port: writes, and losing it
         self.thread: threading.Thread | None = None
         self.running = False
         self.parser = proto.Parser()
@@ -57,7 +65,9 @@ class SerialBackend(HardwareBackend):
         self.lost_reason = ''
         self.last_sample = time.monotonic()
         self.last_write = 0.0
-        self.bad_times: list[float] = []
+        self.write_timeouts = 0           # frames the port would not take in time (dropped)
+        self.last_timeout = -1e9          # monotonic time of the last one
+        self.bad_times: deque[float] = deque()   # monotonic times of corrupt frames (the reader's alone)
         self.board_status = 0
         self.samples = 0
         self._observers()
@@ -82,16 +92,19 @@ class SerialBackend(HardwareBackend):
         self.lost_since = None
         self.last_sample = time.monotonic()
 
-    def _lose(self, why: str) -> None:
-        if self.port is not None:
+    def _lose(self, why: str, port=None) -> None:
+        """The link is gone: close the port (``port``: only if it is still that one), note why."""
+        with self.lock:
+            if self.port is None or (port is not None and port is not self.port):
+                return   # already lost (and perhaps reopened since): nothing to close
             try:
                 self.port.close()
-            except (OSError, self.serial.SerialException):
+            except Exception:   # a port that failed may fail to close too: it is gone either way
                 pass
-        self.port = None
-        self.lost_reason = why
-        if self.lost_since is None:
-            self.lost_since = time.monotonic()
+            self.port = None
+            self.lost_reason = why
+            if self.lost_since is None:
+                self.lost_since = time.monotonic()
 
     # --- the reader thread --------------------------------------------------------------
     def start(self, on_sample: Callable[[Sample], None]) -> None:
@@ -103,28 +116,33 @@ class SerialBackend(HardwareBackend):
     def _run(self) -> None:
         next_try = 0.0
         while self.running:
-            if self.port is None:
+            port = self.port   # one look per pass: a writer may lose it meanwhile
+            if port is None:
                 now = time.monotonic()
                 if now >= next_try:
                     next_try = now + self.params.reconnect_period
                     try:
-                        self._connect()
+                        with self.lock:
+                            self._connect()
                     except (OSError, self.serial.SerialException):
                         pass
                 time.sleep(0.005)
                 continue
             try:
-                data = self.port.read(max(1, self.port.in_waiting))
-            except (OSError, self.serial.SerialException, TypeError) as e:
-                self._lose(f'read failed: {e}')
+                data = port.read(max(1, port.in_waiting))
+            except Exception as e:   # closed under the read (pyserial: TypeError, AttributeError) or gone
+                self._lose(f'read failed: {type(e).__name__}: {e}', port)
                 continue
             bad = self.parser.bad
             for msg in self.parser.feed(data):
                 self._handle(msg)
+            now = time.monotonic()
             if self.parser.bad > bad:
-                self.bad_times += [time.monotonic()] * (self.parser.bad - bad)
-            if time.monotonic() - self.last_write > HEARTBEAT_PERIOD:
-                self._send(proto.Frame(proto.HEARTBEAT, self.seq, ()))
+                self.bad_times.extend([now] * (self.parser.bad - bad))
+            while self.bad_times and now - self.bad_times[0] >= 1.0:
+                self.bad_times.popleft()
+            if now - self.last_write > HEARTBEAT_PERIOD:
+                self._send(proto.HEARTBEAT, ())
 
     def _handle(self, msg) -> None:
         if isinstance(msg, proto.Hello):
@@ -148,19 +166,26 @@ class SerialBackend(HardwareBackend):
 
     # --- commands -----------------------------------------------------------------------
     def write(self, effort: float, drive_velocity: float, enable: bool = True) -> None:
-        self._send(proto.Frame(proto.COMMAND, self.seq, (float(effort), float(drive_velocity), int(enable))))
+        self._send(proto.COMMAND, (float(effort), float(drive_velocity), int(enable)))
 
-    def _send(self, frame: proto.Frame) -> None:
+    def _send(self, kind: int, payload: tuple) -> None:
+        """One frame to the board, numbered under the lock; a port that will not take it in time drops it."""
+        failed = None
         with self.lock:
             port = self.port
             if port is None:
                 return
             try:
-                port.write(frame.encode())
+                port.write(proto.Frame(kind, self.seq, payload).encode())
                 self.seq = (self.seq + 1) & 0xFFFF
                 self.last_write = time.monotonic()
-            except (OSError, self.serial.SerialException) as e:
-                self._lose(f'write failed: {e}')
+            except self.serial.SerialTimeoutException:
+                self.write_timeouts += 1   # a busy port, not a lost one: the next command follows
+                self.last_timeout = time.monotonic()
+            except Exception as e:
+                failed = f'write failed: {type(e).__name__}: {e}'
+        if failed:
+            self._lose(failed, port)
 
     def faults(self) -> dict[str, tuple[int, str]]:
         s, now = self.params, time.monotonic()
@@ -171,12 +196,15 @@ class SerialBackend(HardwareBackend):
         elif now - self.last_sample > s.timeout:
             out['stalled'] = (ERROR, f'board stalled: no valid sample for {now - self.last_sample:.3f} s '
                                      f'(> serial.timeout {s.timeout:g} s): zero force')
-        self.bad_times = [t for t in self.bad_times if now - t < 1.0]
-        if len(self.bad_times) > s.max_bad_frames:
-            out['corrupt'] = (ERROR, f'{len(self.bad_times)} corrupt frames in the last second '
+        bad = sum(1 for t in tuple(self.bad_times) if now - t < 1.0)   # a snapshot: the reader appends
+        if bad > s.max_bad_frames:
+            out['corrupt'] = (ERROR, f'{bad} corrupt frames in the last second '
                                      f'(> serial.max_bad_frames {s.max_bad_frames}): zero force')
-        elif self.bad_times:
-            out['corrupt'] = (WARN, f'{len(self.bad_times)} corrupt frames in the last second (dropped)')
+        elif bad:
+            out['corrupt'] = (WARN, f'{bad} corrupt frames in the last second (dropped)')
+        if now - self.last_timeout < 1.0:
+            out['write_timeout'] = (WARN, f'{self.write_timeouts} frames dropped so far: the port did not take '
+                                          f'them within 10 ms (a busy machine)')
         if self.version_error:
             out['version'] = (ERROR, self.version_error + ': zero force')
         if self.board_status & proto.FAULT:
@@ -190,5 +218,4 @@ class SerialBackend(HardwareBackend):
         self.running = False
         if self.thread is not None:
             self.thread.join(timeout=1.0)
-        with self.lock:
-            self._lose('closed')
+        self._lose('closed')
