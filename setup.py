@@ -13,6 +13,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
     # ROS itself (rclpy, messages) comes from the ROS install or from requirements.txt.
@@ -31,6 +32,7 @@ setup(
             'controller_node = stickslip_ros.ros.controller_node:main',
             'identification_node = stickslip_ros.ros.identification_node:main',
             'bag_recorder = stickslip_ros.ros.bag_recorder:main',
+            'stickslip_bringup = stickslip_ros.ros.bringup:main',
             'stickslip-identify = stickslip_ros.tools.identify:main',
             'stickslip-demo = stickslip_ros.tools.demo:main',
             'stickslip-board-emulator = stickslip_ros.backends.serial.emulator:main',

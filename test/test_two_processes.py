@@ -1,7 +1,9 @@
-"""rig_node and controller_node as separate processes with their default config files, real time."""
+"""rig_node and controller_node as separate processes with their default config files, real time; and the two
+nodes in one process (stickslip_bringup) with the same files."""
 import time
 
 import numpy as np
+import pytest
 import rclpy
 from conftest import CONFIG, node_process
 from rclpy.context import Context
@@ -16,8 +18,10 @@ from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.testing.harness import make_executor
 
 
-def test_reference_steps_end_within_one_count_with_smc_and_pid_ff():
-    procs = [node_process('rig_node', CONFIG / 'rig.yaml'), node_process('controller_node', CONFIG / 'controller.yaml')]
+@pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup'])
+def test_reference_steps_end_within_one_count_with_smc_and_pid_ff(setup):
+    procs = ([node_process('rig_node', CONFIG / 'rig.yaml'), node_process('controller_node', CONFIG / 'controller.yaml')]
+             if setup == 'two processes' else [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml')])
     ctx = Context()
     rclpy.init(context=ctx)
     try:

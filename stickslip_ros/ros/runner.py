@@ -1,4 +1,4 @@
-"""The one ``main()`` every executable shares: init, build the node, spin, shut down in ``finally``.
+"""The one ``main()`` every executable shares: init, build the node(s), spin, shut down in ``finally``.
 
 SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
 the loop to stop after the callback that runs (nothing is torn down under a
@@ -69,8 +69,9 @@ def warn_unknown_overrides(node: Node) -> None:
         node.get_logger().warning(f'not parameters of this node (ignored; a typo?): {", ".join(unknown)}')
 
 
-def run(make_node: Callable[[], Node], program: str, args=None) -> int:
-    """Run one node until Ctrl-C or SIGTERM, or until it sets ``exit_code``; a bad configuration exits 2."""
+def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> int:
+    """Run one node (or the nodes ``make_node`` returns, on one executor) until Ctrl-C or SIGTERM, or until one
+    sets ``exit_code``; a bad configuration exits 2."""
     try:
         check_params_files(sys.argv if args is None else args)
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -79,26 +80,30 @@ def run(make_node: Callable[[], Node], program: str, args=None) -> int:
         return 2
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
-    node = executor = None
+    nodes: list[Node] = []
+    executor = None
     try:
-        node = make_node()
-        warn_unknown_overrides(node)
-        executor = make_executor(os.environ.get('STICKSLIP_EXECUTOR', 'events'), node.context)
-        executor.add_node(node)
+        made = make_node()
+        nodes = made if isinstance(made, list) else [made]
+        executor = make_executor(os.environ.get('STICKSLIP_EXECUTOR', 'events'), nodes[0].context)
+        for node in nodes:
+            warn_unknown_overrides(node)
+            executor.add_node(node)
         _stop['spinning'] = True
-        while node.context.ok() and not _stop['requested']:   # a signal lands between callbacks
+        while nodes[0].context.ok() and not _stop['requested']:   # a signal lands between callbacks
             executor.spin_once(timeout_sec=0.1)
-            if getattr(node, 'exit_code', None) is not None:   # a node that has finished its job
-                return node.exit_code
+            for node in nodes:
+                if getattr(node, 'exit_code', None) is not None:   # a node that has finished its job
+                    return node.exit_code
     except ConfigError as e:
         print(f'{program}: {e}', file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if executor is not None:
-            executor.remove_node(node)
-        if node is not None:
+        for node in reversed(nodes):
+            if executor is not None:
+                executor.remove_node(node)
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
