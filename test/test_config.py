@@ -8,6 +8,7 @@ from stickslip_ros.backends import backend_class
 from stickslip_ros.control.controller import ControllerConfig
 from stickslip_ros.params import iter_specs
 from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.tools.control_study import RIGS, SETTINGS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -41,3 +42,18 @@ def test_yaml_matches_defaults_and_validates(file, node, config, extra):
     for name, value in given.items():   # ROS typing: a double is written as a float
         assert type(value) is type(defaults[name]), name
     config().with_changes({k: v for k, v in given.items() if k in {n for n, _, _ in iter_specs(config())}})
+
+
+@pytest.mark.parametrize('file, base, node, changes', [
+    ('rig_belt.yaml', 'rig.yaml', 'rig', RIGS['belt drive']),
+    ('controller_belt.yaml', 'controller.yaml', 'controller', {'mode': 'pid_ff', **SETTINGS['belt drive']}),
+])
+def test_the_papers_rig_configs_are_the_defaults_with_the_belt_drive_study_settings(file, base, node, changes):
+    """config/*_belt.yaml: the paper's rig (the motor the only actuator) as the closed-loop study runs it."""
+    def values(name):
+        return dict(flatten(yaml.safe_load((ROOT / 'config' / name).read_text())[f'/**/{node}']['ros__parameters']))
+    belt, default = values(file), values(base)
+    assert set(belt) == set(default)
+    assert {k: v for k, v in belt.items() if default[k] != v} == {k: v for k, v in changes.items() if default[k] != v}
+    config = RigConfig if node == 'rig' else ControllerConfig
+    config().with_changes({k: v for k, v in belt.items() if k in {n for n, _, _ in iter_specs(config())}})
