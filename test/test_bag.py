@@ -1,5 +1,6 @@
 """bag_recorder and the bag reader: nothing lost, read back message for message, bad bags reported."""
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -129,6 +130,14 @@ def test_bad_bags_give_clear_errors(tmp_path):
     mcap.write_bytes(whole[:40] + bytes(len(whole) - 40))               # corrupt
     with pytest.raises(BagError, match='corrupt'):
         read_bag(bag)
+    at = whole.index(struct.pack('<d', 250e-6))                          # sample 250's carriage position
+    mcap.write_bytes(whole[:at] + bytes([whole[at] ^ 0x10]) + whole[at + 1:])   # one bit flipped in the data
+    with pytest.raises(BagError, match='checksum'):                     # not 250e-6 read back wrong
+        read_bag(bag)
+    (bag / 'metadata.yaml').rename(bag / 'metadata.away')                # and so in a recovery
+    with pytest.raises(BagError, match='fails its CRC'):
+        read_bag(bag)
+    (bag / 'metadata.away').rename(bag / 'metadata.yaml')
     (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: [')
     with pytest.raises(BagError):
         read_bag(bag)

@@ -21,6 +21,7 @@ import shutil
 import sqlite3
 import struct
 import tempfile
+import zlib
 from array import array
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -237,6 +238,9 @@ def _recovered(path: Path, stats: dict) -> Iterator[tuple[str, str, int, bytes]]
             if comp:
                 raise BagError(f'{path}: compressed ({comp}) chunks cannot be recovered here')
             size = struct.unpack_from('<Q', rec, o)[0]
+            crc = _U32.unpack_from(rec, 24)[0]
+            if crc and zlib.crc32(rec[o + 8:o + 8 + size]) != crc:
+                raise BagError(f'{path}: chunk {stats["chunks"] + 1} fails its CRC: corrupt message data')
             stats['chunks'] += 1
             for iop, irec in _mcap_records(rec, o + 8, o + 8 + size, stats):
                 msg = handle(iop, irec)

@@ -10,18 +10,40 @@ to that point.
 from __future__ import annotations
 
 import os
+import struct
+import zlib
 from collections import Counter
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
+CHUNK_CRC_OFFSET = 9 + 24   # opcode and length, then start time, end time, uncompressed size
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
 class BagError(RuntimeError):
     """A bag that cannot be written or read; the message says which and why."""
+
+
+def _checksum_chunks(storage) -> None:
+    """Make an mcap storage write each chunk's CRC-32 of its records (rosbags writes 0, "none").
+
+    Readers (rosbags, and the recovery of an unfinished bag here) check it,
+    so a flipped byte in message data is reported, not returned as data.
+    """
+    close_chunk = storage.close_chunk
+
+    def with_crc() -> None:
+        crc = zlib.crc32(storage.chunk.bio.getvalue())
+        start = storage.bio.tell()
+        close_chunk()
+        end = storage.bio.tell()
+        storage.bio.seek(start + CHUNK_CRC_OFFSET)
+        storage.bio.write(struct.pack('<I', crc))
+        storage.bio.seek(end)
+    storage.close_chunk = with_crc
 
 
 class BagWriter:
@@ -38,6 +60,8 @@ class BagWriter:
             self.writer.open()
         except (WriterError, OSError) as e:
             raise BagError(f'cannot create bag {self.path}: {e}') from None
+        if storage == 'mcap':
+            _checksum_chunks(self.writer.storage)
         self.connections: dict[str, object] = {}
         self.counts: Counter[str] = Counter()
         self.bytes = 0
