@@ -45,10 +45,13 @@ def friction_map(result: Identification, path: str | Path, truth=None) -> None:
     grid = np.geomspace(min(v.min(), result.friction.stribeck_velocity) / 10, v.max() * 1.5, 300)
     f = result.friction
     fitted = f.force(grid) - f.offset
-    ax.semilogx(grid, fitted, '-', label=f'fit: Fc {f.coulomb:.3g} N, Fs {f.static:.3g} N, '
-                                         f'vs {f.stribeck_velocity * 1e3:.2g} mm/s'
-                                         + (' (bound)' if result.stribeck_bound else '')
-                                         + f', sigma2 {f.viscous:.3g} N s/m')
+    measured = (grid >= v.min()) & (grid <= v.max())   # the fit as a line only where there are points
+    ax.semilogx(grid[measured], fitted[measured], '-', color='C2',
+                label=f'fit: Fc {f.coulomb:.3g} N, Fs {f.static:.3g} N, vs {f.stribeck_velocity * 1e3:.2g} mm/s'
+                      + (' (bound)' if result.stribeck_bound else '') + f', sigma2 {f.viscous:.3g} N s/m')
+    ax.semilogx(grid[grid <= v.min()], fitted[grid <= v.min()], ':', color='C2',
+                label='fit beyond the measured speeds (no data)')
+    ax.semilogx(grid[grid >= v.max()], fitted[grid >= v.max()], ':', color='C2')
     if truth is not None:
         ax.semilogx(grid, steady_state(truth, grid), 'k--', lw=1, label='truth (simulated rig)')
     ax.axhline(result.breakaway[0], color='gray', lw=0.8, ls=':', label='break-away, + and -')

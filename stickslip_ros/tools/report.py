@@ -107,7 +107,7 @@ def bag_section(res) -> str:
 
 def plot_stickslip(res, path: Path) -> None:
     plt = pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True, sharey=True)   # one speed scale to compare
     for ax, name in zip(axes, ('no control', 'active damping')):
         if name not in res.traces:
             ax.set_visible(False)
@@ -142,12 +142,18 @@ def plot_controllers(res, path: Path) -> None:
     plt = pyplot()
     names = list(res.controllers)
     fig, axes = plt.subplots(1, 3, figsize=(10, 3.5))
-    for ax, key, title in zip(axes, ('ok', 'hunting', 'rms'), ('moves within 1 count', 'max hunting [counts]',
-                                                              'RMS tracking at 18 mm/min [counts]')):
+    moves = max(res.controllers[n]['moves'] for n in names)
+    for ax, key, title, unit in zip(axes, ('ok', 'hunting', 'rms'),
+                                    (f'moves within 1 count (of {moves})', 'max hunting at hold',
+                                     'RMS tracking error at 18 mm/min'),
+                                    (f'moves (of {moves})', 'peak-to-peak [counts of 5 um]', 'RMS [counts of 5 um]')):
         ax.bar(range(len(names)), [res.controllers[n][key] for n in names])
         ax.set_xticks(range(len(names)), [n.replace(' (identified)', '\n(identified)') for n in names],
                       fontsize=7)
+        ax.set_ylabel(unit, fontsize=8)
         ax.set_title(title, fontsize=9)
+    axes[0].set_ylim(0, moves)
+    fig.suptitle('Point-to-point moves and slow tracking through the topics, per controller', fontsize=10)
     save(fig, path)
 
 
