@@ -4,12 +4,13 @@ rig_node, identification_node (starts at once, writes ``output`` and exits)
 and bag_recorder (``bag``: the bag folder, empty for a dated name). Arguments:
 ``rig_params``, ``output``, ``bag``, ``namespace``.
 """
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 
 
 def generate_launch_description():

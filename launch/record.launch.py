@@ -1,9 +1,10 @@
 """Record the package's topics: ``ros2 launch stickslip_ros record.launch.py [bag:=run1] [storage:=sqlite3]``."""
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
 
 
 def generate_launch_description():

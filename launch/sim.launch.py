@@ -5,11 +5,12 @@ clock on /clock and the controller runs on sim time), ``rig_params`` and
 ``controller_params`` (parameter files; the shipped ones by default),
 ``namespace`` (both nodes under it; the shipped files apply in any namespace).
 """
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
-from launch_ros.actions import Node
-from launch_ros.substitutions import FindPackageShare
 
 CONFIG = PathJoinSubstitution([FindPackageShare('stickslip_ros'), 'config'])
 

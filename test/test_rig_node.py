@@ -129,7 +129,8 @@ def test_imu_carries_each_samples_acceleration_with_its_stamp():
 
     def listener(context, parameter_overrides):
         node = Node('imu_listener', context=context, parameter_overrides=parameter_overrides)
-        node.create_subscription(Imu, 'imu', got.append, QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+        node.create_subscription(Imu, 'imu', got.append,
+                                 QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
         return node
     with Harness(nodes=[listener]) as h:
         h.drive_velocity(0.01)

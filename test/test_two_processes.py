@@ -20,8 +20,10 @@ from stickslip_ros.testing.harness import make_executor
 
 @pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup'])
 def test_reference_steps_end_within_one_count_with_smc_and_pid_ff(setup):
-    procs = ([node_process('rig_node', CONFIG / 'rig.yaml'), node_process('controller_node', CONFIG / 'controller.yaml')]
-             if setup == 'two processes' else [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml')])
+    if setup == 'two processes':
+        procs = [node_process('rig_node', CONFIG / 'rig.yaml'), node_process('controller_node', CONFIG / 'controller.yaml')]
+    else:
+        procs = [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml')]
     ctx = Context()
     rclpy.init(context=ctx)
     try:

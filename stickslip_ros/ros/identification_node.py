@@ -282,7 +282,8 @@ class IdentificationNode(Node):
             a = np.array(ages)
             share = float(np.mean(a > LATE_ANSWER)) if a.size else 0.0
             if share >= LATE_SHARE:
-                late.append(f'"{phase}" {share:.0%} of {a.size} over {LATE_ANSWER * 1e3:g} ms, worst {a.max() * 1e3:.0f} ms')
+                late.append(f'"{phase}" {share:.0%} of {a.size} over {LATE_ANSWER * 1e3:g} ms, '
+                            f'worst {a.max() * 1e3:.0f} ms')
         return ('; the commands came late (the machine is too busy for the loop through the topics): '
                 + ', '.join(late)) if late else ''
 
