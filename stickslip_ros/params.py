@@ -72,6 +72,13 @@ def iter_specs(obj: Any, prefix: str = '') -> Iterator[tuple[str, Any, Spec]]:
             yield name, value, f.metadata['spec']
 
 
+def check_below(obj: Any, prefix: str, low: str, high: str) -> None:
+    """ValueError unless parameter ``low`` of ``obj`` is below ``high`` (a range such as the travel)."""
+    a, b = getattr(obj, low), getattr(obj, high)
+    if a >= b:
+        raise ValueError(f'{prefix}{low} ({a}) must be below {prefix}{high} ({b})')
+
+
 def check(obj: Any, prefix: str = '') -> None:
     """Validate every leaf of ``obj`` against its spec (ValueError with the reason)."""
     for name, value, spec in iter_specs(obj, prefix):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..params import check, param
+from ..params import check, check_below, param
 
 
 @dataclass(frozen=True)
@@ -26,9 +26,7 @@ class TrajectoryLimits:
 
     def validate(self) -> 'TrajectoryLimits':
         check(self, 'trajectory.')
-        if self.position_min >= self.position_max:
-            raise ValueError(f'trajectory.position_min ({self.position_min}) must be below trajectory.position_max '
-                             f'({self.position_max})')
+        check_below(self, 'trajectory.', 'position_min', 'position_max')
         return self
 
     def refuses(self, target: float) -> str:

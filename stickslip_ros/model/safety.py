@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..params import check, param
+from ..params import check, check_below, param
 from .ops import ARRAY, backend_for
 
 OK, WARN, ERROR = 0, 1, 2
@@ -26,9 +26,7 @@ class LimitParams:
 
     def validate(self) -> 'LimitParams':
         check(self, 'limits.')
-        if self.position_min >= self.position_max:
-            raise ValueError(f'limits.position_min ({self.position_min}) must be below '
-                             f'limits.position_max ({self.position_max})')
+        check_below(self, 'limits.', 'position_min', 'position_max')
         return self
 
 
