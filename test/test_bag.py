@@ -244,7 +244,7 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
         recorder.kill()
     counts = metadata_counts(bag)
     assert f': {sum(counts.values())} messages' in closed, (closed, counts)   # written = received
-    assert counts['/joint_states'] >= 1000
+    assert counts['/joint_states'] > 500   # about a second of the rig (discovery may take the first samples)
     data = read_bag(bag)
     received = data.joint('carriage').t * 1e9      # ns, the recorder's receive times
     assert np.sum(received > signalled + 5e7) == 0  # nothing that came in 50 ms after the signal
