@@ -20,6 +20,8 @@ from stickslip_ros.bag.writer import BagError
 from stickslip_ros.ros.bag_recorder import BagRecorder
 from stickslip_ros.testing.harness import Harness, make_executor, overrides
 
+from conftest import node_process
+
 RELIABLE = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -208,11 +210,8 @@ def test_split_recording_reads_back_whole(tmp_path):
 def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_path):
     """Ctrl-C on a recorder beside the real-time rig: it stops, keeps every message it had, adds none."""
     bag = tmp_path / 'rig'
-    rig = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.rig_node'], stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL)
-    recorder = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
-                                 f'output:={bag}', '-p', 'topics:=[joint_states, acceleration]'],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    rig = node_process('rig_node')
+    recorder = node_process('bag_recorder', f'output:={bag}', 'topics:=[joint_states, acceleration]')
     try:
         lines = iter(recorder.stderr.readline, '')
         assert 'recording 2 topics' in next(line for line in lines if 'recording' in line)   # none waiting

@@ -2,8 +2,6 @@
 reference outside the travel, a fault that lasts, late answers in real time."""
 import queue
 import signal
-import subprocess
-import sys
 import threading
 import time
 
@@ -11,7 +9,7 @@ import numpy as np
 import pytest
 import rclpy
 from builtin_interfaces.msg import Time
-from conftest import CONFIG
+from conftest import CONFIG, node_process
 from rclpy.context import Context
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -24,11 +22,6 @@ from stickslip_ros.ros.loop_timing import LogHistogram
 from stickslip_ros.testing.harness import Harness, make_executor
 
 
-def start(module: str, *args) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, '-m', f'stickslip_ros.ros.{module}', '--ros-args', *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-
-
 @pytest.mark.parametrize('content, reason', [
     (None, 'No such file'),
     ('rig:\n  ros__parameters:\n    rate_hz: [1000.0\n', 'not valid YAML (line 4'),
@@ -38,7 +31,7 @@ def test_a_bad_params_file_is_one_line_and_exit_2(tmp_path, content, reason):
     path = tmp_path / 'rig.yaml'
     if content is not None:
         path.write_text(content)
-    proc = start('rig_node', '--params-file', str(path))
+    proc = node_process('rig_node', path)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2, err
     assert err.strip().count('\n') == 0 and err.startswith('rig_node: --params-file') and reason in err, err
@@ -47,7 +40,7 @@ def test_a_bad_params_file_is_one_line_and_exit_2(tmp_path, content, reason):
 def test_unknown_names_in_a_params_file_are_named(tmp_path):
     path = tmp_path / 'typo.yaml'
     path.write_text('controller:\n  ros__parameters:\n    friction:\n      colomb: 7.0\n')
-    proc = start('controller_node', '--params-file', str(CONFIG / 'controller.yaml'), '--params-file', str(path))
+    proc = node_process('controller_node', CONFIG / 'controller.yaml', path)
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(line) for line in proc.stderr], daemon=True).start()
     try:
@@ -135,8 +128,8 @@ def test_a_stalled_controller_comes_back_without_overshoot():
     starts a new profile from where the carriage is, with no integral from before (issue 17: 515-760 um
     against a 500 um target)."""
     target, count = 500e-6, 5e-6
-    rig = start('rig_node', '--params-file', str(CONFIG / 'rig.yaml'), '-p', 'drive.mode:=force')
-    ctrl = start('controller_node', '--params-file', str(CONFIG / 'controller.yaml'))
+    rig = node_process('rig_node', CONFIG / 'rig.yaml', 'drive.mode:=force')
+    ctrl = node_process('controller_node', CONFIG / 'controller.yaml')
     ctx = Context()
     rclpy.init(context=ctx)
     try:

@@ -65,11 +65,12 @@ class StampedSeries:
         if not self.stamp.size:
             return np.full(stamps.size, np.nan)
         order = np.argsort(self.stamp, kind='stable')
-        k = np.clip(np.searchsorted(self.stamp[order], stamps), 0, self.stamp.size - 1)
+        sorted_stamps, values = self.stamp[order], self.value[order]
+        k = np.clip(np.searchsorted(sorted_stamps, stamps), 0, sorted_stamps.size - 1)
         near = np.clip(k - 1, 0, None)   # the neighbour below may be the closer one
-        k = np.where(np.abs(self.stamp[order][near] - stamps) < np.abs(self.stamp[order][k] - stamps), near, k)
-        hit = np.abs(self.stamp[order][k] - stamps) < 1e-7
-        return np.where(hit, self.value[order][k], np.nan)
+        k = np.where(np.abs(sorted_stamps[near] - stamps) < np.abs(sorted_stamps[k] - stamps), near, k)
+        hit = np.abs(sorted_stamps[k] - stamps) < 1e-7
+        return np.where(hit, values[k], np.nan)
 
 
 @dataclass

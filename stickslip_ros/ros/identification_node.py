@@ -196,7 +196,7 @@ class IdentificationNode(Node):
             return self._abort(f'a hole of {self.last_stamp - stamp:.3g} s in the samples from the rig '
                                f'(in experiment "{self.suite.phase}")')
         cmd = self.suite.step(s.measurement())
-        age = ros_time(self) - seconds(msg.header.stamp)
+        age = ros_time(self) - self.last_stamp
         self.ages.setdefault(cmd.phase, []).append(age)
         self.late += age > LATE_ANSWER
         self.recorder.add(s, cmd.desired.acceleration)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bag.reader import BagData, read_bag
+from ..bag.reader import BagData, StampedSeries, read_bag
 from ..bag.writer import BagError
 from ..identification.data import ExperimentData, Knowns, TooLittleExcitation
 from ..identification.detection import identify
@@ -56,14 +56,9 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
                            f'name one with --imu or --acceleration')
     c, d = bag.joints[joint_states]['carriage'], bag.joints[joint_states]['drive']
     n = min(c.t.size, d.t.size)
-    desired = np.full(n, np.nan)
     ref = bag.joints.get(reference_state, {}).get('carriage')
-    if ref is not None and ref.stamp.size:
-        order = np.argsort(ref.stamp, kind='stable')
-        stamps, acc = ref.stamp[order], ref.effort[order]
-        k = np.clip(np.searchsorted(stamps, c.stamp[:n]), 0, stamps.size - 1)
-        hit = np.abs(stamps[k] - c.stamp[:n]) < 1e-7
-        desired[hit] = acc[k[hit]]
+    desired = (StampedSeries(ref.t, ref.stamp, ref.effort).at_stamps(c.stamp[:n]) if ref is not None
+               else np.full(n, np.nan))
     acc = (bag.stamped[imu].at_stamps(c.stamp[:n]) if imu in bag.stamped else
            bag.scalars[acceleration].paired(c.t[:n]))
     keep = np.isfinite(acc)   # samples recorded before or after the accelerometer topic are left out

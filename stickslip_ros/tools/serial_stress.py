@@ -23,13 +23,12 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ..ros.common import SAMPLES
 from ..ros.runner import make_executor
 
-RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 COMMAND = 3.0   # N on the carriage: below break-away, so the carriage stays where it is
 
 
@@ -79,15 +78,15 @@ def stress(cycles: int, params_file: Path, rate_hz: float = 2000.0, timeout: flo
         try:
             node = Node('stress', context=ctx)
             applied, status = [], []   # the carriage effort the board reports; (time, level, applied) of the rig
-            node.create_subscription(JointState, 'joint_states', lambda m: applied.append(m.effort[0]), RELIABLE)
+            node.create_subscription(JointState, 'joint_states', lambda m: applied.append(m.effort[0]), SAMPLES)
 
             def on_diag(msg):
                 for s in msg.status:
                     if s.name == 'rig: actuator':
                         values = {kv.key: kv.value for kv in s.values}
                         status.append((time.monotonic(), s.level[0], float(values.get('applied_effort_N', 'nan'))))
-            node.create_subscription(DiagnosticArray, 'diagnostics', on_diag, RELIABLE)
-            push = node.create_publisher(Float64, 'effort_command', RELIABLE)
+            node.create_subscription(DiagnosticArray, 'diagnostics', on_diag, SAMPLES)
+            push = node.create_publisher(Float64, 'effort_command', SAMPLES)
             ex = make_executor('events', ctx)
             ex.add_node(node)
             period, next_push = 1.0 / rate_hz, 0.0
