@@ -352,6 +352,6 @@ class Hardware(RosTime):
             for level, message in faults.values():
                 if level >= ERROR:
                     self.node.get_logger().error(message, throttle_duration_sec=1.0)
-            self.node.publish_diagnostics(force=True)
-        else:
-            self.node.publish_diagnostics()
+        # due against what the last status said: a fault that cleared and came back between two
+        # checks is news too (comparing with the last check missed it, and the status waited 0.5 s)
+        self.node.publish_diagnostics()
