@@ -101,9 +101,12 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            # detach every callback and timer first: the EventsExecutor only drops a removed node's callbacks on its
+            # next spin, so a node destroyed after remove_node() alone still had DDS listeners and the timer
+            # thread pointing at it (the likely cause of a rig that once hung on SIGTERM in CI)
+            executor.shutdown()
         for node in reversed(nodes):
-            if executor is not None:
-                executor.remove_node(node)
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
