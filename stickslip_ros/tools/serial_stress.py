@@ -26,7 +26,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ..ros.common import SAMPLES
+from ..ros.common import SAMPLES, seconds
 from ..ros.runner import make_executor
 
 COMMAND = 3.0   # N on the carriage: below break-away, so the carriage stays where it is
@@ -77,8 +77,10 @@ def stress(cycles: int, params_file: Path, rate_hz: float = 2000.0, timeout: flo
         rclpy.init(context=ctx)
         try:
             node = Node('stress', context=ctx)
-            applied, status = [], []   # the carriage effort the board reports; (time, level, applied) of the rig
-            node.create_subscription(JointState, 'joint_states', lambda m: applied.append(m.effort[0]), SAMPLES)
+            # (stamp s, carriage effort N) of the board's samples; (time, level, applied) of the rig's status
+            applied, status = [], []
+            node.create_subscription(JointState, 'joint_states',
+                                     lambda m: applied.append((seconds(m.header.stamp), m.effort[0])), SAMPLES)
 
             def on_diag(msg):
                 for s in msg.status:
@@ -104,14 +106,17 @@ def stress(cycles: int, params_file: Path, rate_hz: float = 2000.0, timeout: flo
                     ex.spin_once(timeout_sec=period / 4)
                 return True
 
+            since = 0.0   # wall time from which samples count: a sample of the killed board may still be queued
+
             def commanded() -> bool:
-                return len(applied) > 5 and all(abs(e - COMMAND) < 1e-9 for e in applied[-5:])
+                fresh = [e for t, e in applied[-5:] if t > since]
+                return len(fresh) == 5 and all(abs(e - COMMAND) < 1e-9 for e in fresh)
             if not spin_until(commanded):
                 result.failure = 'the rig never applied the command'
             for _ in range(cycles if not result.failure else 0):
+                killed = time.monotonic()   # before the signal: the rig may see the link go before wait() returns
                 board.send_signal(signal.SIGKILL)
                 board.wait()
-                killed = time.monotonic()
                 result.cycles += 1
                 if not spin_until(lambda: any(t > killed and level == 2 and a == 0.0 for t, level, a in status[-5:])):
                     result.failure = 'no ERROR with zero force after a kill'
@@ -119,7 +124,7 @@ def stress(cycles: int, params_file: Path, rate_hz: float = 2000.0, timeout: flo
                 result.to_zero.append(next(t for t, level, a in status if t > killed and level == 2 and a == 0.0)
                                       - killed)
                 board = _emulator(link, params_file)
-                started = time.monotonic()
+                started, since = time.monotonic(), time.time()
                 applied.clear()
                 if not spin_until(commanded):
                     result.failure = 'the rig did not apply the command again on a new board'
