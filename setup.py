@@ -18,7 +18,7 @@ setup(
     python_requires='>=3.10',
     # ROS itself (rclpy, messages) comes from the ROS install or from requirements.txt.
     install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'PyYAML>=6', 'pyserial>=3.4',
-                      'matplotlib>=3.5', 'rosbags>=0.11'],
+                      'matplotlib>=3.5', 'rosbags>=0.11', 'numba>=0.59'],
     # the nidaqmx backend: pip install nidaqmx (and NI's NI-DAQmx driver)
     extras_require={'test': ['pytest>=7'], 'nidaqmx': ['nidaqmx>=0.9']},
     zip_safe=True,

@@ -4,8 +4,9 @@
    against a bare rclpy ping-pong of the same message types on the same executor;
 2. realtime: rig_node and controller_node as two processes at 1 kHz: sensor-to-command
    latency p50/p99/max, period jitter, late and missed cycles (the rig's own diagnostics);
-3. sim core: the fixed-step plant, one machine and batches, against scipy solve_ivp
-   (Radau, LSODA) at matched accuracy on the LuGre stick-slip case;
+3. sim core: the fixed-step plant (compiled kernels), one machine and batches, against scipy
+   solve_ivp (Radau, LSODA) at matched accuracy on the LuGre stick-slip case, and against the
+   same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled);
 4. bag: a bag of 1 million joint_states (and 1 million accelerometer readings) of identification
    runs: read_bag and the whole stickslip-identify against a bare rosbags loop, peak memory.
 
@@ -178,18 +179,35 @@ def solve(method: str, rtol: float):
     return el, period(tt, sol.sol(tt)[1])
 
 
-def sim_core(batch_sizes=(100, 10000)) -> dict:
-    _, p_ref = solve('Radau', 1e-10)
+def plant_rate(seconds: float = T_SIM) -> tuple[float, float, np.ndarray]:
+    """One machine at stick-slip for ``seconds``: (steps/s, wall s per simulated s, carriage speed record)."""
     plant = Plant(Mechanics())
-    n = int(T_SIM / plant.dt)
+    n = int(seconds / plant.dt)
     vv = np.zeros(n + 1)
     t0 = time.perf_counter()
     for i in range(n):
         plant.step(0.0, V_DRIVE)
         vv[i + 1] = plant.state.v
     el = time.perf_counter() - t0
-    ours_err = abs(period(np.arange(n + 1) * plant.dt, vv) / p_ref - 1)
-    out = {'plant_steps_per_s': n / el, 'plant_period_error': ours_err, 'plant_s_per_sim_s': el / T_SIM}
+    return n / el, el / seconds, vv
+
+
+def batch_rate(m: int) -> float:
+    """Machine-steps/s of a batch of ``m`` machines."""
+    bp = Plant(with_changes(Mechanics(), {'carriage.mass': np.full(m, 5.0)}))
+    steps = 100 if m <= 1000 else 20
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        bp.step(0.0, V_DRIVE)
+    return m * steps / (time.perf_counter() - t0)
+
+
+def sim_core(batch_sizes=(100, 10000)) -> dict:
+    _, p_ref = solve('Radau', 1e-10)
+    rate, wall, vv = plant_rate()
+    el = wall * T_SIM
+    ours_err = abs(period(np.arange(vv.size) * 1e-3, vv) / p_ref - 1)
+    out = {'plant_steps_per_s': rate, 'plant_period_error': ours_err, 'plant_s_per_sim_s': wall}
     for method in ('Radau', 'LSODA'):
         for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9):   # the loosest that is as accurate as ours
             el_ivp, p = solve(method, rtol)
@@ -209,15 +227,8 @@ def sim_core(batch_sizes=(100, 10000)) -> dict:
     out['LSODA_per_sample_s_per_sim_s'] = (time.perf_counter() - t0) / t_end
     out['speedup_vs_LSODA_per_sample'] = out['LSODA_per_sample_s_per_sim_s'] / out['plant_s_per_sim_s']
     for m in batch_sizes:
-        mech = with_changes(Mechanics(), {'carriage.mass': np.full(m, 5.0)})
-        bp = Plant(mech)
-        steps = 100 if m <= 1000 else 20
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            bp.step(0.0, V_DRIVE)
-        rate = m * steps / (time.perf_counter() - t0)
-        out[f'batch_{m}_machine_steps_per_s'] = rate
-        out[f'batch_{m}_vs_one_machine'] = rate / out['plant_steps_per_s']
+        out[f'batch_{m}_machine_steps_per_s'] = batch_rate(m)
+        out[f'batch_{m}_vs_one_machine'] = out[f'batch_{m}_machine_steps_per_s'] / out['plant_steps_per_s']
     return out
 
 
@@ -278,7 +289,7 @@ def bag(n: int) -> dict:
     return out
 
 
-PARTS = ('lockstep', 'realtime', 'sim_core', 'bag')
+PARTS = ('lockstep', 'realtime', 'sim_core', 'sim_core_uncompiled', 'bag')
 
 
 def run_part(part: str, quick: bool) -> dict:
@@ -293,6 +304,8 @@ def run_part(part: str, quick: bool) -> dict:
         return {kind: realtime(kind, 3.0 if quick else 30.0) for kind in EXECUTORS}
     if part == 'sim_core':
         return sim_core((100,) if quick else (100, 10000))
+    if part == 'sim_core_uncompiled':   # run with NUMBA_DISABLE_JIT=1: the same kernels as plain Python
+        return {'plant_steps_per_s': plant_rate(0.3)[0], 'batch_100_machine_steps_per_s': batch_rate(100)}
     return bag(100_000 if quick else 1_000_000)
 
 
@@ -310,19 +323,25 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
                      f'{r["period_jitter_max_us"]:.0f} us, {r["late_commands"]:.0f}, {r["missed_cycles"]:.0f}',
                      f'of {r["samples"]:.0f} samples', f'{r["late_commands"] / r["samples"]:.3f} late'))
     s = results['sim_core']
+    u = results['sim_core_uncompiled']
     rows.append(('plant, one machine', f'{s["plant_steps_per_s"]:,.0f} steps/s',
                  f'period error {s["plant_period_error"]:.1e}', ''))
+    rows.append(('  vs the same kernels uncompiled', f'{s["plant_steps_per_s"]:,.0f} steps/s',
+                 f'{u["plant_steps_per_s"]:,.0f} steps/s', f'{s["plant_steps_per_s"] / u["plant_steps_per_s"]:.1f}x'))
     for method in ('Radau', 'LSODA'):
         rows.append((f'  vs solve_ivp {method} (rtol {s[method + "_rtol"]:g})',
                      f'{s[method + "_s_per_sim_s"] * 1e3:.0f} ms per sim s',
                      f'error {s[method + "_period_error"]:.1e}', f'{s["speedup_vs_" + method]:.2f} speed ratio'))
-    rows.append(('  vs LSODA restarted every 1 ms sample', f'{s["LSODA_per_sample_s_per_sim_s"] * 1e3:.0f} ms per sim s',
+    rows.append(('  vs LSODA restarted every 1 ms sample',
+                 f'{s["LSODA_per_sample_s_per_sim_s"] * 1e3:.0f} ms per sim s',
                  'as a closed loop needs', f'{s["speedup_vs_LSODA_per_sample"]:.2f} speed ratio'))
     for key in s:
         if key.startswith('batch_') and key.endswith('_machine_steps_per_s'):
             m = key.split('_')[1]
             rows.append((f'plant, batch of {m}', f'{s[key]:,.0f} machine-steps/s', 'vs one machine',
                          f'{s[f"batch_{m}_vs_one_machine"]:.1f}x'))
+    rows.append(('plant, batch of 100, uncompiled', f'{u["batch_100_machine_steps_per_s"]:,.0f} machine-steps/s',
+                 'compiled', f'{u["batch_100_machine_steps_per_s"] / s["batch_100_machine_steps_per_s"]:.3f}'))
     b = results['bag']
     bare = f'bare rosbags {b["bare_msg_per_s"]:,.0f} msg/s, {b["bare_peak_mb"]:.0f} MB'
     rows.append((f'read_bag, {b["joint_states"]:,} joint_states + acceleration',
@@ -347,7 +366,8 @@ def main() -> int:
     for part in PARTS:
         t0 = time.monotonic()
         cmd = [sys.executable, __file__, '--part', part] + (['--quick'] if args.quick else [])
-        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        env = {**os.environ, 'NUMBA_DISABLE_JIT': '1' if part == 'sim_core_uncompiled' else '0'}
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env).stdout
         results[part] = json.loads(out.strip().splitlines()[-1])
         print(f'  {part}: {time.monotonic() - t0:.0f} s', file=sys.stderr)
     rows = table(results)

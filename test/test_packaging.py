@@ -14,7 +14,8 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 # import name -> (package.xml key, pip distribution); ROS packages are their own keys
 PYTHON = {'numpy': ('python3-numpy', 'numpy'), 'scipy': ('python3-scipy', 'scipy'),
           'yaml': ('python3-yaml', 'PyYAML'), 'serial': ('python3-serial', 'pyserial'),
-          'matplotlib': ('python3-matplotlib', 'matplotlib'), 'rosbags': ('python3-rosbags-pip', 'rosbags')}
+          'matplotlib': ('python3-matplotlib', 'matplotlib'), 'rosbags': ('python3-rosbags-pip', 'rosbags'),
+          'numba': ('python3-numba', 'numba')}
 OPTIONAL = {'nidaqmx'}   # the NI-DAQmx backend: an extra, imported only when that backend is chosen
 
 

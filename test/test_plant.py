@@ -96,3 +96,39 @@ def test_rigid_end_stop_holds_the_carriage():
     for _ in range(2000):
         p.step(30.0)
     assert p.state.x == pytest.approx(0.001) and p.state.v == 0.0
+
+
+KERNEL_CASES = '''
+import sys
+import numpy as np
+from stickslip_ros.control.closed_loop import simulate
+from stickslip_ros.control.controller import ControllerConfig
+from stickslip_ros.model import jit
+from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.rig.operating_point import operating_point
+rig = RigConfig()
+v = 0.5 * operating_point(rig, 1e-3).critical_velocity
+stick_slip = simulate(rig, None, 1.5, drive_velocity=v).velocity                       # LuGre autovibration
+move = simulate(rig.with_changes({'friction.model': 'stribeck'}), ControllerConfig().with_changes({'mode': 'smc'}),
+                1.5, [(0.01, 2e-3)]).true_position                                       # Moreau update, closed loop
+np.savez(sys.argv[1], compiled=jit.COMPILED, stick_slip=stick_slip, move=move)
+'''
+
+
+@pytest.mark.skipif(not __import__('stickslip_ros.model.jit', fromlist=['jit']).COMPILED, reason='numba not here')
+def test_compiled_and_uncompiled_kernels_give_the_same_trajectory(tmp_path):
+    import os
+    import subprocess
+    import sys
+    runs = {}
+    for name, disable in (('compiled', '0'), ('python', '1')):
+        out = tmp_path / f'{name}.npz'
+        subprocess.run([sys.executable, '-c', KERNEL_CASES, str(out)], check=True,
+                       env={**os.environ, 'NUMBA_DISABLE_JIT': disable})
+        runs[name] = np.load(out)
+    assert runs['compiled']['compiled'] and not runs['python']['compiled']
+    a, b = runs['compiled'], runs['python']
+    assert np.ptp(a['stick_slip']) > 1e-3 and np.abs(a['move'][-1] - 2e-3) < 1e-5   # the cases do what they say
+    # to rounding: the same operations in the same order, compiled or not (libm may differ in the last bit)
+    assert np.abs(a['stick_slip'] - b['stick_slip']).max() <= 1e-9 * np.abs(a['stick_slip']).max()
+    assert np.abs(a['move'] - b['move']).max() <= 1e-12

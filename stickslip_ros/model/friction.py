@@ -20,13 +20,12 @@ guide.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..params import check, param
-from .ops import ARRAY
+from .jit import kernel
 
 MODELS = ('coulomb', 'stribeck', 'lugre')
 
@@ -66,31 +65,44 @@ def stiction_drop(p: FrictionParams):
     return p.normal_force / p.normal_force_nominal * (p.static - p.coulomb)
 
 
-def scale(p: FrictionParams, x=0.0, xp=ARRAY):
+@kernel
+def level_factor(x, ripple_amplitude, ripple_period, normal_force, normal_force_nominal):
+    """s(x): the dimensionless friction level at carriage position x (m), from the load and the ripple."""
+    return normal_force / normal_force_nominal * (1.0 + ripple_amplitude * np.sin(2.0 * np.pi * x / ripple_period))
+
+
+@kernel
+def stribeck_curve(v, s, coulomb, static, stribeck_velocity, stribeck_exponent, kinetic_only):
+    """The Stribeck curve g(v) in N at speed v (m/s) and level factor s.
+
+    s Fc if ``kinetic_only`` (the Coulomb model), else s (Fc + (Fs - Fc) exp(-|v/vs|^delta)).
+    """
+    if kinetic_only:
+        return s * coulomb + 0.0 * v
+    return s * (coulomb + (static - coulomb) * np.exp(-np.abs(v / stribeck_velocity) ** stribeck_exponent))
+
+
+def scale(p: FrictionParams, x=0.0):
     """Dimensionless friction level factor s(x) at carriage position x (m)."""
-    ripple = 1.0 + p.ripple_amplitude * xp.sin(2.0 * math.pi * xp.asarray(x) / p.ripple_period)
-    return p.normal_force / p.normal_force_nominal * ripple
+    return level_factor.py_func(np.asarray(x, dtype=float), p.ripple_amplitude, p.ripple_period, p.normal_force,
+                                p.normal_force_nominal)
 
 
-def level(p: FrictionParams, v, x=0.0, xp=ARRAY):
+def level(p: FrictionParams, v, x=0.0):
     """Kinetic friction level g(v) > 0 in N at speed v (m/s): the Stribeck curve.
 
     Coulomb model: s Fc. Stribeck and LuGre: s (Fc + (Fs - Fc) exp(-|v/vs|^delta)).
     """
-    v = xp.asarray(v)
-    s = scale(p, x, xp)
-    if p.model == 'coulomb':
-        return s * p.coulomb + 0.0 * v
-    return s * (p.coulomb + (p.static - p.coulomb)
-                * xp.exp(-abs(v / p.stribeck_velocity) ** p.stribeck_exponent))
+    return stribeck_curve.py_func(np.asarray(v, dtype=float), scale(p, x), p.coulomb, p.static, p.stribeck_velocity,
+                                  p.stribeck_exponent, p.model == 'coulomb')
 
 
-def breakaway(p: FrictionParams, x=0.0, xp=ARRAY):
+def breakaway(p: FrictionParams, x=0.0):
     """Largest static friction force in N at position x: s(x) Fs."""
-    return scale(p, x, xp) * p.static
+    return scale(p, x) * p.static
 
 
-def steady_state(p: FrictionParams, v, x=0.0, smooth_velocity: float = 0.0, xp=ARRAY):
+def steady_state(p: FrictionParams, v, x=0.0, smooth_velocity: float = 0.0):
     """Friction-velocity map: steady sliding friction in N at speed v (m/s), position x (m).
 
     ``g(v) sign(v) + sigma2 v``; with ``smooth_velocity`` > 0 the sign is
@@ -98,12 +110,11 @@ def steady_state(p: FrictionParams, v, x=0.0, smooth_velocity: float = 0.0, xp=A
     pass through zero without a jump. At v = 0 the value is 0: standing
     still, friction takes any value in [-Fs, Fs].
     """
-    v = xp.asarray(v)
-    sgn = xp.tanh(v / smooth_velocity) if smooth_velocity > 0 else xp.sign(v)
-    return sgn * level(p, v, x, xp) + p.viscous * v
+    v = np.asarray(v, dtype=float)
+    sgn = np.tanh(v / smooth_velocity) if smooth_velocity > 0 else np.sign(v)
+    return sgn * level(p, v, x) + p.viscous * v
 
 
-def lugre_rate(p: FrictionParams, v, z, x=0.0, xp=ARRAY):
+def lugre_rate(p: FrictionParams, v, z, x=0.0):
     """LuGre bristle rate dz/dt in m/s: v - sigma0 |v| z / g(v) (deflection z in m)."""
-    return v - p.sigma0 * abs(v) * z / level(p, v, x, xp)
-
+    return v - p.sigma0 * np.abs(v) * z / level(p, v, x)

@@ -37,10 +37,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import check, iter_specs, param
+from ..params import check, param
 from . import friction as fr
 from .friction import FrictionParams
-from .ops import ARRAY, SCALAR, backend_for
+from .friction import level_factor, stribeck_curve
+from .jit import kernel, parallel_kernel, prange
 
 DRIVE_MODES = ('velocity', 'force')
 ACTUATORS = ('drive', 'carriage')
@@ -106,26 +107,39 @@ class PlantState:
     drive_force: object = 0.0  # force the drive applies to the belt, N
 
 
+# the kernel's view of the parameters and the state: one row per machine
+KERNEL_PARAMS = (('carriage', 'mass'), ('belt', 'stiffness'), ('belt', 'damping'), ('drive', 'mass'),
+                 ('drive', 'damping'), ('carriage', 'travel_min'), ('carriage', 'travel_max'),
+                 ('friction', 'coulomb'), ('friction', 'static'), ('friction', 'stribeck_velocity'),
+                 ('friction', 'stribeck_exponent'), ('friction', 'viscous'), ('friction', 'sigma0'),
+                 ('friction', 'sigma1'), ('friction', 'ripple_amplitude'), ('friction', 'ripple_period'),
+                 ('friction', 'normal_force'), ('friction', 'normal_force_nominal'))
+STATE_COLUMNS = ('x', 'v', 'z', 'xd', 'vd', 'accel', 'friction', 'drive_force')   # PlantState's fields after t
+MODEL_CODES = {'coulomb': 0, 'stribeck': 1, 'lugre': 2}
+
+
 class Plant:
     """Fixed-step simulation of one rig or of a batch of rigs.
 
     ``dt`` is the sample period in s (the rig's 1/rate_hz); each :meth:`step`
-    advances one sample with the effort (N) and drive speed (m/s) held.
+    advances one sample with the effort (N) and drive speed (m/s) held. The
+    integrator is the compiled kernel :func:`advance` (see :mod:`.jit`).
     """
+
+    PARALLEL_FROM = 512   # machines from which a batch is advanced across the cores
 
     def __init__(self, mech: Mechanics, dt: float = 1e-3, max_substep: float = 5e-5):
         if not dt > 0 or not max_substep > 0:
             raise ValueError('dt and max_substep must be positive')
         self.dt = float(dt)
         self.set_substep(max_substep)
-        self.mech = mech.validate()
-        self.xp = backend_for(*(v for _, v, _ in iter_specs(mech)))
+        self.set_mechanics(mech)
         self.state = PlantState()
         self.reset()
 
     @property
     def batch(self) -> bool:
-        return self.xp is ARRAY
+        return self.shape != ()
 
     def set_substep(self, max_substep: float) -> None:
         """Cut each sample into equal sub-steps of at most ``max_substep`` s."""
@@ -133,79 +147,50 @@ class Plant:
         self.h = self.dt / self.n_sub
 
     def set_mechanics(self, mech: Mechanics) -> None:
-        """Swap in new parameters between samples; the state carries over."""
+        """Swap in new parameters between samples; the state carries over (a batch keeps its size)."""
         self.mech = mech.validate()
+        values = [getattr(getattr(mech, group), name) for group, name in KERNEL_PARAMS]
+        shape = np.broadcast_shapes(*(np.shape(v) for v in values))
+        if getattr(self, 'shape', shape) != shape:
+            raise ValueError(f'the batch of machines changed shape: {self.shape} -> {shape}')
+        self.shape = shape
+        n = math.prod(shape)
+        self._p = np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape).reshape(n)
+                                                 for v in values], axis=1))
+        self._flags = (MODEL_CODES[mech.friction.model], mech.drive.mode == 'velocity', mech.actuator == 'carriage')
+        self._advance = advance_parallel if n >= self.PARALLEL_FROM else advance
+        if not hasattr(self, '_y'):
+            self._y = np.zeros((n, len(STATE_COLUMNS)))
+            self._u, self._w = np.zeros(n), np.zeros(n)
+            # load (or compile) the kernel now, not in the first sample: a rig that streams must not stall once
+            self._advance(self._y.copy(), self._p, self._u, self._w, 0, self.h, *self._flags)
 
     def reset(self, x=0.0) -> None:
         """Carriage at rest at x (m), belt relaxed, bristles unloaded, t = 0."""
-        zero = self._zeros()
-        self.state = PlantState(t=0.0, x=zero + x, v=zero, z=zero, xd=zero + x, vd=zero,
-                                accel=zero, friction=zero, drive_force=zero)
+        self._y[:] = 0.0
+        self._y[:, 0] = np.broadcast_to(np.asarray(x, dtype=float), self.shape).reshape(-1)
+        self._y[:, 3] = self._y[:, 0]
+        self.state = self._state(0.0)
 
-    def _zeros(self):
+    def _state(self, t: float) -> PlantState:
+        y = self._y
         if not self.batch:
-            return 0.0
-        shape = np.broadcast_shapes(*(np.shape(v) for _, v, _ in iter_specs(self.mech)))
-        return np.zeros(shape)
+            return PlantState(t, *(float(c) for c in y[0]))
+        return PlantState(t, *(y[:, j].reshape(self.shape).copy() for j in range(y.shape[1])))
 
     def step(self, effort=0.0, drive_velocity=0.0) -> PlantState:
         """Advance one sample with actuator force ``effort`` (N) and drive speed (m/s) held."""
-        m = self.mech
-        xp, h = self.xp, self.h
-        f = m.friction
-        mass, k, c1 = m.carriage.mass, m.belt.stiffness, m.belt.damping
-        md, bd = m.drive.mass, m.drive.damping
-        lo, hi = m.carriage.travel_min, m.carriage.travel_max
-        u_c = effort if m.actuator == 'carriage' else 0.0
-        u_d = effort if m.actuator == 'drive' else 0.0
-        velocity_source = m.drive.mode == 'velocity'
-        lugre = f.model == 'lugre'
-        s = self.state
-        x, v, z, xd, vd = s.x, s.v, s.z, s.xd, s.vd
-        if velocity_source:
-            vd = drive_velocity
-        for _ in range(self.n_sub):
-            if lugre:
-                # (z, v) as a linear system with the bristle rate a frozen and the
-                # belt input held over the sub-step, solved exactly (2x2 exponential)
-                pull = k * (xd - x + 0.5 * h * (vd - v)) + c1 * vd   # belt force at mid-step, less its -c1 v part
-                d = f.sigma1 + f.viscous + c1                     # all damping on the carriage, N s/m
-                vm = v                                            # speed at which a is frozen
-                for _ in range(2):   # predictor, then corrector with a at the mid-step speed
-                    a = f.sigma0 * abs(vm) / fr.level(f, vm, x, xp)
-                    zs = (pull + u_c) / (f.sigma0 + a * (f.viscous + c1))   # frozen equilibrium
-                    e11, e12, e21, e22 = _expm2(-a, 1.0, (f.sigma1 * a - f.sigma0) / mass, -d / mass, h, xp)
-                    dz, dv = z - zs, v - a * zs
-                    vn = a * zs + e21 * dz + e22 * dv
-                    vm = 0.5 * (v + vn)
-                z = zs + e11 * dz + e12 * dv
-                ff = f.sigma0 * z + f.sigma1 * (vn - a * z) + f.viscous * vn
-                fb = pull - c1 * vn                     # belt force on the carriage, N
-            else:
-                fb = k * (xd - x) + c1 * (vd - v)      # belt force on the carriage, N
-                y = mass * v / h + fb + u_c                   # friction that would stop it in this sub-step
-                g = fr.level(f, v, x, xp)
-                stick = abs(y) <= fr.breakaway(f, x, xp)
-                sg = xp.sign(y)
-                vn = xp.where(stick, 0.0 * y, sg * (abs(y) - g) / (mass / h + f.viscous))
-                ff = xp.where(stick, y, sg * g + f.viscous * vn)
-            accel = (vn - v) / h
-            x = x + 0.5 * h * (v + vn)
-            v = vn
-            if velocity_source:
-                xd = xd + h * vd
-            else:
-                vd = vd + h * (u_d - fb - bd * vd) / md
-                xd = xd + h * vd
-            # rigid end stops: an inelastic impact stops the carriage
-            out = (x > hi) | (x < lo) if self.batch else (x > hi or x < lo)
-            if (out.any() if self.batch else out):
-                x = xp.minimum(xp.maximum(x, lo), hi)
-                v = xp.where(out, 0.0 * v, v)
-        s.t += self.dt
-        s.x, s.v, s.z, s.xd, s.vd, s.accel, s.friction = x, v, z, xd, vd, accel, ff
-        s.drive_force = u_d if not velocity_source else k * (xd - x) + c1 * (vd - v)
-        return s
+        s, y = self.state, self._y
+        if self.batch:
+            for j, value in enumerate((s.x, s.v, s.z, s.xd, s.vd)):   # the state as the caller may have set it
+                y[:, j] = _flat(value)
+            self._u[:], self._w[:] = _flat(effort), _flat(drive_velocity)
+        else:
+            y[0, :5] = s.x, s.v, s.z, s.xd, s.vd
+            self._u[0], self._w[0] = effort, drive_velocity
+        self._advance(y, self._p, self._u, self._w, self.n_sub, self.h, *self._flags)
+        self.state = self._state(s.t + self.dt)
+        return self.state
 
     def rhs(self, t: float, y, effort: float = 0.0, drive_velocity: float = 0.0):
         """Continuous right-hand side dy/dt of y = [x, v, z, xd, vd] (LuGre only), for solve_ivp."""
@@ -217,7 +202,7 @@ class Plant:
         u_c = effort if m.actuator == 'carriage' else 0.0
         u_d = effort if m.actuator == 'drive' else 0.0
         fb = m.belt.stiffness * (xd - x) + m.belt.damping * (vd - v)
-        dz = fr.lugre_rate(f, v, z, x, SCALAR)
+        dz = fr.lugre_rate(f, v, z, x)
         ff = f.sigma0 * z + f.sigma1 * dz + f.viscous * v
         if m.drive.mode == 'velocity':
             dxd, dvd = drive_velocity, 0.0
@@ -226,9 +211,14 @@ class Plant:
         return [v, (fb + u_c - ff) / m.carriage.mass, dz, dxd, dvd]
 
 
+def _flat(value):
+    """A per-machine value (scalar, or array of the batch's shape) as one entry per kernel row."""
+    return np.reshape(value, -1) if np.ndim(value) > 1 else value
 
-def _expm2(m11, m12, m21, m22, h, xp):
-    """exp(M h) of the 2x2 matrix M, elementwise over a batch (Cayley-Hamilton form).
+
+@kernel
+def expm2(m11, m12, m21, m22, h):
+    """exp(M h) of the 2x2 matrix M = [[m11, m12], [m21, m22]] (Cayley-Hamilton form), as (e11, e12, e21, e22).
 
     With tau = tr(M)/2 and mu^2 = tau^2 - det(M): exp(M h) = C I + S (M - tau I),
     C = e^{tau h} cosh(mu h), S = e^{tau h} sinh(mu h)/mu (cos, sin for mu^2 < 0).
@@ -236,16 +226,84 @@ def _expm2(m11, m12, m21, m22, h, xp):
     tau = 0.5 * (m11 + m22)
     half = 0.5 * (m11 - m22)
     mu2 = half * half + m12 * m21
-    w = xp.sqrt(abs(mu2)) + 1e-300
-    et = xp.exp(tau * h)
-    # real eigenvalues: combine the exponentials so that a stiff mode cannot overflow
-    ep, em = xp.exp((tau + w) * h), xp.exp((tau - w) * h)
-    small = w * h < 1e-6
-    c_real = 0.5 * (ep + em)
-    s_real = xp.where(small, et * h, 0.5 * (ep - em) / w)
-    c_osc = et * xp.cos(w * h)
-    s_osc = xp.where(small, et * h, et * xp.sin(w * h) / w)
-    real = mu2 >= 0.0
-    c = xp.where(real, c_real, c_osc)
-    s = xp.where(real, s_real, s_osc)
+    w = math.sqrt(abs(mu2)) + 1e-300
+    et = math.exp(tau * h)
+    if mu2 >= 0.0:   # real eigenvalues: combine the exponentials so that a stiff mode cannot overflow
+        ep, em = math.exp((tau + w) * h), math.exp((tau - w) * h)
+        c = 0.5 * (ep + em)
+        s = et * h if w * h < 1e-6 else 0.5 * (ep - em) / w
+    else:
+        c = et * math.cos(w * h)
+        s = et * h if w * h < 1e-6 else et * math.sin(w * h) / w
     return c + s * half, s * m12, s * m21, c - s * half
+
+
+@kernel
+def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_source, on_carriage):
+    """One machine through one sample: ``n_sub`` sub-steps of ``h`` s with the effort (N) and drive speed (m/s)
+    held. ``y`` is its state row (STATE_COLUMNS, SI, updated in place), ``p`` its KERNEL_PARAMS row."""
+    mass, k, c1, md, bd, lo, hi = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    fc, fs, vs, delta, viscous, sigma0, sigma1 = p[7], p[8], p[9], p[10], p[11], p[12], p[13]
+    ripple, period, normal, nominal = p[14], p[15], p[16], p[17]
+    u_c = effort if on_carriage else 0.0
+    u_d = 0.0 if on_carriage else effort
+    x, v, z, xd, vd = y[0], y[1], y[2], y[3], y[4]
+    if velocity_source:
+        vd = drive_velocity
+    accel, ff = 0.0, 0.0
+    for _ in range(n_sub):
+        if model == 2:   # LuGre
+            # (z, v) as a linear system with the bristle rate a frozen and the
+            # belt input held over the sub-step, solved exactly (2x2 exponential)
+            pull = k * (xd - x + 0.5 * h * (vd - v)) + c1 * vd   # belt force at mid-step, less its -c1 v part
+            d = sigma1 + viscous + c1                            # all damping on the carriage, N s/m
+            s = level_factor(x, ripple, period, normal, nominal)
+            vm = v                                               # speed at which a is frozen
+            a, zs, dz, dv, vn = 0.0, 0.0, 0.0, 0.0, v
+            e11, e12 = 1.0, 0.0
+            for _ in range(2):   # predictor, then corrector with a at the mid-step speed
+                a = sigma0 * abs(vm) / stribeck_curve(vm, s, fc, fs, vs, delta, False)
+                zs = (pull + u_c) / (sigma0 + a * (viscous + c1))   # frozen equilibrium
+                e11, e12, e21, e22 = expm2(-a, 1.0, (sigma1 * a - sigma0) / mass, -d / mass, h)
+                dz, dv = z - zs, v - a * zs
+                vn = a * zs + e21 * dz + e22 * dv
+                vm = 0.5 * (v + vn)
+            z = zs + e11 * dz + e12 * dv
+            ff = sigma0 * z + sigma1 * (vn - a * z) + viscous * vn
+            fb = pull - c1 * vn                                  # belt force on the carriage, N
+        else:            # a static map with stiction: the set-valued (Moreau) update
+            fb = k * (xd - x) + c1 * (vd - v)                    # belt force on the carriage, N
+            stop = mass * v / h + fb + u_c                       # friction that would stop it in this sub-step
+            s = level_factor(x, ripple, period, normal, nominal)
+            if abs(stop) <= s * fs:
+                vn, ff = 0.0, stop
+            else:
+                g = stribeck_curve(v, s, fc, fs, vs, delta, model == 0)
+                sg = 1.0 if stop > 0.0 else -1.0
+                vn = sg * (abs(stop) - g) / (mass / h + viscous)
+                ff = sg * g + viscous * vn
+        accel = (vn - v) / h
+        x = x + 0.5 * h * (v + vn)
+        v = vn
+        if not velocity_source:
+            vd = vd + h * (u_d - fb - bd * vd) / md
+        xd = xd + h * vd
+        if x > hi or x < lo:   # rigid end stops: an inelastic impact stops the carriage
+            x = min(max(x, lo), hi)
+            v = 0.0
+    y[0], y[1], y[2], y[3], y[4], y[5], y[6] = x, v, z, xd, vd, accel, ff
+    y[7] = k * (xd - x) + c1 * (vd - v) if velocity_source else u_d
+
+
+@kernel
+def advance(y, p, effort, drive_velocity, n_sub, h, model, velocity_source, on_carriage):
+    """Every machine (row of ``y``, ``p``, ``effort``, ``drive_velocity``) through one sample, one after another."""
+    for i in range(y.shape[0]):
+        advance_machine(y[i], p[i], effort[i], drive_velocity[i], n_sub, h, model, velocity_source, on_carriage)
+
+
+@parallel_kernel
+def advance_parallel(y, p, effort, drive_velocity, n_sub, h, model, velocity_source, on_carriage):
+    """:func:`advance` with the machines shared among the cores."""
+    for i in prange(y.shape[0]):
+        advance_machine(y[i], p[i], effort[i], drive_velocity[i], n_sub, h, model, velocity_source, on_carriage)

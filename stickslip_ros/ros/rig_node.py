@@ -19,6 +19,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from ..backends import BackendError, backend_class, builtin_prefixes
+from ..model import jit
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from .common import RELIABLE, Diagnostics, imu, joint_states
@@ -67,7 +68,7 @@ class RigNode(Node):
         self.clocking.begin()   # last: a hardware backend's thread calls back into the whole node
         self.get_logger().info(f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, '
                                f'{"lockstep" if cfg.lockstep else "real time"}, actuator on {cfg.actuator}, '
-                               f'drive {cfg.drive.mode}')
+                               f'drive {cfg.drive.mode}' + (f'; plant: {jit.STATUS}' if cfg.backend == 'sim' else ''))
 
     # --- parameters, commands, services -------------------------------------------------
     def _apply(self, cfg: RigConfig) -> None:

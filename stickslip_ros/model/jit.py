@@ -1,0 +1,45 @@
+"""Compiled kernels: numba when it is installed, the same Python functions when it is not.
+
+A kernel is written once, on plain floats (``math`` and comparisons), and is
+the implementation: :func:`kernel` compiles it with numba (``njit``, cached
+on disk so a second start pays no compile time); ``kernel(...).py_func`` is
+the same source uncompiled, which also runs on numpy arrays where a kernel
+uses only numpy-compatible operations (the friction curves, vectorised over
+samples). Without numba the kernels run uncompiled (slowly) and
+:data:`STATUS` says so; ``NUMBA_DISABLE_JIT=1`` does the same on purpose.
+"""
+from __future__ import annotations
+
+import logging
+import os
+
+try:
+    import numba
+except ImportError:   # the package still runs, uncompiled
+    numba = None
+
+COMPILED = numba is not None and os.environ.get('NUMBA_DISABLE_JIT', '0') in ('', '0')
+STATUS = (f'kernels compiled with numba {numba.__version__}' if COMPILED
+          else 'numba disabled (NUMBA_DISABLE_JIT)' if numba is not None
+          else 'numba not installed: the plant runs uncompiled, about 50x slower (pip install numba)')
+if numba is None:
+    logging.getLogger('stickslip_ros').warning(STATUS)
+
+
+def kernel(fn):
+    """``fn`` compiled for the CPU (numba njit, disk cache); ``.py_func`` is ``fn`` itself."""
+    if numba is None:
+        fn.py_func = fn
+        return fn
+    return numba.njit(cache=True)(fn)
+
+
+def parallel_kernel(fn):
+    """As :func:`kernel`, with ``prange`` loops run across the cores."""
+    if numba is None:
+        fn.py_func = fn
+        return fn
+    return numba.njit(cache=True, parallel=True)(fn)
+
+
+prange = numba.prange if numba is not None else range
