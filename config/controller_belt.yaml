@@ -1,11 +1,11 @@
-# The controller for the paper's own rig (config/rig_belt.yaml): pid_ff acting through the motor
-# and the belt, with the belt-drive settings of the closed-loop study (stickslip_ros.tools.
-# control_study SETTINGS['belt drive']): the moved mass includes the 1 kg drive, the gains keep
-# the loop below the 25 Hz belt resonance, and there is no steady belt pull to cancel. Everything
-# else is config/controller.yaml.
+# The controller for the paper's own rig (config/rig_belt.yaml): two_mass acting through the motor
+# and the belt (control/two_mass.py), with the belt-drive settings of the closed-loop study
+# (stickslip_ros.tools.control_study SETTINGS['belt drive']): the moved mass includes the 1 kg drive
+# (two_mass.drive_mass), the other modes' gains keep their loops below the 25 Hz belt resonance, and
+# there is no steady belt pull to cancel. Everything else is config/controller.yaml.
 /**/controller:   # the node named controller in any namespace
   ros__parameters:
-    mode: pid_ff    # PID with friction and inertia feed-forward, through the belt
+    mode: two_mass    # the belt-tension cascade with the break-away endgame, on the motor only
     enabled: true    # false: publish no effort_command and hold (another node, e.g. identification, owns the actuator)
     rate_hz: 1000.0    # sample rate the discrete laws are designed for (the rig rate) [Hz]
     effort_limit: 50.0    # largest force commanded [N]
@@ -66,3 +66,20 @@
       min_velocity: 1.0e-05    # drive speed floor for the optimum gain [m/s]
       use_accelerometer: true    # fuse the accelerometer into the carriage speed estimate
       observer_bandwidth: 50.0    # bandwidth of the carriage speed observer [Hz]
+    two_mass:
+      drive_mass: 1.0    # drive mass md of the model (motor and pulley reflected to the belt); the carriage is mass minus this [kg]
+      drive_damping: 5.0    # drive viscous damping bd of the model [N s/m]
+      inner_bandwidth: 60.0    # bandwidth of the belt-tension loop on the drive mass [Hz]
+      inner_damping: 1.0    # damping ratio of the belt-tension loop
+      drive_observer_bandwidth: 150.0    # bandwidth of the drive speed observer [Hz]
+      outer_bandwidth: 10.0    # bandwidth of the carriage loop during a move [Hz]
+      outer_damping: 0.8    # damping ratio of the carriage loop
+      breakaway_acceleration: 0.08    # carriage acceleration toward the target that, two samples in a row, is a break-away (well above the accelerometer noise) [m/s^2]
+      window: 0.015    # time over which the reading error is averaged before a correction [s]
+      settle_time: 0.01    # quiet accelerometer time after which the carriage stands [s]
+      tolerance: 2.5e-06    # mean error beyond which the endgame corrects (half a count) [m]
+      wind_start: 0.5    # tension a correction starts from, as a share of the break-away force
+      wind_rate: 300.0    # rate at which the belt is wound up toward break-away [N/s]
+      wind_max: 1.6    # tension (share of the break-away force) at which a correction gives up
+      stop_time: 0.006    # initial stopping time after the release (learned per machine) [s]
+      learning_rate: 0.5    # share of each step's measured stopping time and break-away force taken into the estimates

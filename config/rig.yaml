@@ -39,6 +39,7 @@
       normal_force_nominal: 50.0
     sensor:
       position_resolution: 0.000005  # m; the paper's 5 um linear displacement transducer
+      drive_resolution: 0.000005     # m; the drive's position encoder, one count at the belt
       position_noise: 0.000001       # m; 1 um electrical noise before quantisation
       acceleration_noise: 0.01       # m/s^2; piezoelectric accelerometer noise floor
       velocity_bandwidth: 50.0       # Hz; speed observer fusing transducer and accelerometer

@@ -1,9 +1,8 @@
 # The paper's own rig (Dragan & Hagiu, BALKANTRIB'05, Fig. 5): the DC motor drives the carriage
 # through the belt and is the only actuator; the drive is a 1 kg mass on the belt pushed by the
 # motor force (effort_command), not a speed source. Everything else is config/rig.yaml. Use with
-# config/controller_belt.yaml. Through the belt the moved mass is carriage plus drive, and the
-# loop must stay below the belt resonance (25 Hz): doc/results.md has the figures (no mode yet
-# ends every move within a count here; the two_mass controller is open work).
+# config/controller_belt.yaml (mode two_mass: a belt-tension loop on the motor and a break-away
+# endgame; doc/results.md has its figures beside the other modes').
 /**/rig:   # the node named rig in any namespace (-r __ns:=/left)
   ros__parameters:
     backend: sim            # sim (simulated plant), serial (I/O board), nidaqmx (NI DAQ): README, Hardware
@@ -38,6 +37,7 @@
       normal_force_nominal: 50.0
     sensor:
       position_resolution: 0.000005  # m; the paper's 5 um linear displacement transducer
+      drive_resolution: 0.000005     # m; the drive's position encoder, one count at the belt
       position_noise: 0.000001       # m; 1 um electrical noise before quantisation
       acceleration_noise: 0.01       # m/s^2; piezoelectric accelerometer noise floor
       velocity_bandwidth: 50.0       # Hz; speed observer fusing transducer and accelerometer

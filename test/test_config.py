@@ -46,7 +46,7 @@ def test_yaml_matches_defaults_and_validates(file, node, config, extra):
 
 @pytest.mark.parametrize('file, base, node, changes', [
     ('rig_belt.yaml', 'rig.yaml', 'rig', RIGS['belt drive']),
-    ('controller_belt.yaml', 'controller.yaml', 'controller', {'mode': 'pid_ff', **SETTINGS['belt drive']}),
+    ('controller_belt.yaml', 'controller.yaml', 'controller', {'mode': 'two_mass', **SETTINGS['belt drive']}),
 ])
 def test_the_papers_rig_configs_are_the_defaults_with_the_belt_drive_study_settings(file, base, node, changes):
     """config/*_belt.yaml: the paper's rig (the motor the only actuator) as the closed-loop study runs it."""

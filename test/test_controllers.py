@@ -187,3 +187,24 @@ def test_pid_integral_resets_when_the_error_changes_sign():
         plain.step(Desired(2 * COUNT), Measurement(0.0, 0.0))
     plain.step(Desired(2 * COUNT), Measurement(3 * COUNT, 0.0))
     assert plain.integral.value > 0.1
+
+
+def test_two_mass_holds_the_true_position_within_one_and_a_half_counts_through_the_belt():
+    """20 moves, 10 um to 20 mm both ways, on the paper's rig (motor -> belt -> carriage): every reading of each
+    last second within 1 count, and the true carriage within 1.5 counts of the target."""
+    from stickslip_ros.tools import control_study as study
+    rig = RigConfig().with_changes(study.RIGS['belt drive'])
+    ctrl = ControllerConfig().with_changes({**study.SETTINGS['belt drive'], 'mode': 'two_mass'})
+    steps = study.moves(20)
+    refs, t, x, ends = [], 0.05, 0.0, []
+    for d in steps:
+        x = round((x + d) / COUNT) * COUNT
+        refs.append((t, x))
+        t += study.move_duration(d, ctrl)
+        ends.append(t)
+    run = simulate(rig, ctrl, t + 1e-9, refs)
+    res = study.judge(run.t, run.position, steps, [r[0] for r in refs], [r[1] for r in refs], ends)
+    assert all(r.ok for r in res), [round(r.worst, 1) for r in res]
+    true = study.judge(run.t, run.true_position, steps, [r[0] for r in refs], [r[1] for r in refs], ends)
+    assert max(r.worst for r in true) < 1.5
+    assert np.abs(run.effort).max() <= ctrl.effort_limit

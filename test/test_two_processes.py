@@ -1,5 +1,6 @@
-"""rig_node and controller_node as separate processes with their default config files, real time; and the two
-nodes in one process (stickslip_bringup) with the same files."""
+"""rig_node and controller_node as separate processes with their default config files, real time; the two
+nodes in one process (stickslip_bringup) with the same files; and the paper's own rig (config/*_belt.yaml:
+the motor the only actuator, mode two_mass) as two processes."""
 import time
 
 import numpy as np
@@ -17,13 +18,22 @@ from std_msgs.msg import Float64
 from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.testing.harness import make_executor
 
+CARRIAGE_MOVES = (('smc', 5e-4), ('pid_ff', 0.0))   # (mode, target m) in turn
+BELT_MOVES = (('two_mass', 5e-4), ('two_mass', 3.5e-3))
 
-@pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup'])
-def test_reference_steps_end_within_one_count_with_smc_and_pid_ff(setup):
+
+@pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup', 'belt drive, two processes'])
+def test_reference_steps_end_within_one_count(setup):
+    moves = CARRIAGE_MOVES
     if setup == 'two processes':
-        procs = [node_process('rig_node', CONFIG / 'rig.yaml'), node_process('controller_node', CONFIG / 'controller.yaml')]
-    else:
+        procs = [node_process('rig_node', CONFIG / 'rig.yaml'),
+                 node_process('controller_node', CONFIG / 'controller.yaml')]
+    elif setup == 'stickslip_bringup':
         procs = [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml')]
+    else:
+        procs = [node_process('rig_node', CONFIG / 'rig_belt.yaml'),
+                 node_process('controller_node', CONFIG / 'controller_belt.yaml')]
+        moves = BELT_MOVES
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -51,7 +61,7 @@ def test_reference_steps_end_within_one_count_with_smc_and_pid_ff(setup):
         spin_until(lambda: len(commands) > 100 and len(samples) > 100 and ref.get_subscription_count() > 0)
         client = AsyncParameterClient(user, 'controller')
         spin_until(client.services_are_ready)
-        for mode, target in (('smc', 5e-4), ('pid_ff', 0.0)):
+        for mode, target in moves:
             future = client.set_parameters([Parameter('mode', value=mode)])
             spin_until(future.done)
             assert future.result().results[0].successful

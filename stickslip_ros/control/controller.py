@@ -9,7 +9,9 @@ sample in the selected ``mode``:
 - ``adaptive_ff``: PID plus the adaptive FIR feed-forward (:mod:`.adaptive_ff`);
 - ``smc``: discrete-time sliding mode (:mod:`.sliding_mode`);
 - ``active_damping``: the optimum added damping below v_c (:mod:`.active_damping`);
-  the reference is not followed in this mode.
+  the reference is not followed in this mode;
+- ``two_mass``: through the belt, acting only on the motor (actuator on the drive):
+  the belt-tension cascade with the break-away endgame (:mod:`.two_mass`).
 
 A mode switch is bumpless: the force difference between the old and the new
 law at the switch is faded out over ``bumpless_time``. Measurements may be
@@ -32,8 +34,9 @@ from .feedforward import FeedforwardParams, belt_compensation, friction_feedforw
 from .pid import PID, PIDGains
 from .sliding_mode import SlidingMode, SlidingModeParams
 from .trajectory import Desired, TrajectoryLimits, Trapezoid
+from .two_mass import TwoMass, TwoMassParams
 
-MODES = ('pid', 'pid_ff', 'adaptive_ff', 'smc', 'active_damping')
+MODES = ('pid', 'pid_ff', 'adaptive_ff', 'smc', 'active_damping', 'two_mass')
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,7 @@ class ControllerConfig(NodeParameters):
     smc: SlidingModeParams = nested(SlidingModeParams)
     adaptive: AdaptiveParams = nested(AdaptiveParams)
     active_damping: ActiveDampingParams = nested(ActiveDampingParams)
+    two_mass: TwoMassParams = nested(TwoMassParams)
 
     def validate(self) -> 'ControllerConfig':
         check(self)
@@ -92,6 +96,8 @@ class Controller:
         self.adaptive = AdaptiveFeedforward(cfg.adaptive, cfg.gains, cfg.trajectory,
                                             cfg.feedforward.smooth_velocity, cfg.mass, dt)
         self.damping = ActiveDamping(cfg.active_damping, cfg.friction, cfg.belt, cfg.mass, dt, lim)
+        self.two_mass = TwoMass(cfg.two_mass, cfg.friction, cfg.belt, cfg.gains, cfg.feedforward.smooth_velocity,
+                                cfg.mass, dt, lim)
         self.mode = cfg.mode
         self.last_effort = 0.0
         self.offset = 0.0
@@ -106,6 +112,8 @@ class Controller:
         self.smc.configure(cfg.smc, cfg.gains, cfg.mass, lim)
         self.adaptive.configure(cfg.adaptive, cfg.gains, cfg.trajectory, cfg.feedforward.smooth_velocity, cfg.mass)
         self.damping.configure(cfg.active_damping, cfg.friction, cfg.belt, cfg.mass, lim)
+        self.two_mass.configure(cfg.two_mass, cfg.friction, cfg.belt, cfg.gains, cfg.feedforward.smooth_velocity,
+                                cfg.mass, lim)
         if cfg.mode != self.mode:
             if self.mode == 'active_damping':   # the old target is stale: position control starts in place
                 self.trajectory.reset(self.trajectory.current.position if self.last_position is None
@@ -117,6 +125,7 @@ class Controller:
     def set_reference(self, target: float) -> None:
         """Move to ``target`` (m) along the trapezoidal profile."""
         self.trajectory.plan(target)
+        self.two_mass.set_reference()
 
     def hold(self, position) -> None:
         """Stand still at ``position`` (m): the trajectory restarts there, laws start afresh."""
@@ -146,6 +155,8 @@ class Controller:
             return self.pid.step(des, meas, self.adaptive.step(des, error)), 0.0
         if self.mode == 'smc':
             return self.smc.step(des, meas, self._belt(meas) if cfg.smc.use_model else 0.0), 0.0
+        if self.mode == 'two_mass':
+            return self.two_mass.step(des, self.trajectory.target, meas), 0.0
         return self.damping.step(meas), 0.0
 
     def step(self, meas: Measurement) -> Output:
@@ -153,7 +164,7 @@ class Controller:
         des = self.trajectory.step()
         error = des.position - meas.position
         if self.fresh:
-            for law in (self.pid, self.smc, self.adaptive, self.damping):
+            for law in (self.pid, self.smc, self.adaptive, self.damping, self.two_mass):
                 law.reset()
         u, comp = self._law(des, meas, error)
         if self.fresh:   # the new law takes over where the force was

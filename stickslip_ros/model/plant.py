@@ -39,8 +39,7 @@ import numpy as np
 
 from ..params import check, param
 from . import friction as fr
-from .friction import FrictionParams
-from .friction import level_factor, stribeck_curve
+from .friction import FrictionParams, level_factor, stribeck_curve
 from .jit import kernel, parallel_kernel, prange
 
 DRIVE_MODES = ('velocity', 'force')

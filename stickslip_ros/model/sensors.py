@@ -20,6 +20,8 @@ class SensorParams:
     """Sensor chain; the names are the ROS parameters under ``sensor.``."""
 
     position_resolution: float = param(COUNT, 'm', 'linear transducer resolution (one count)', 0.0, 1e-2)
+    drive_resolution: float = param(COUNT, 'm', 'drive position encoder resolution (the motor encoder, '
+                                    'one count at the belt)', 0.0, 1e-2)
     position_noise: float = param(1e-6, 'm', 'position noise std before quantisation', 0.0, 1e-2)
     acceleration_noise: float = param(0.01, 'm/s^2', 'accelerometer noise std', 0.0, 100.0)
     velocity_bandwidth: float = param(
@@ -102,7 +104,7 @@ class Sensors:
         p = self.params
         xm = quantise(x + self._noise(p.position_noise, x), p.position_resolution)
         am = accel + self._noise(p.acceleration_noise, accel)
-        xdm = quantise(xd + self._noise(p.position_noise, xd), p.position_resolution)
+        xdm = quantise(xd + self._noise(p.position_noise, xd), p.drive_resolution)
         if not np.ndim(xm):
             xm, xdm, am = float(xm), float(xdm), float(am)
         return xm, self.carriage.update(xm, am), am, xdm, self.drive.update(xdm, 0.0)

@@ -51,9 +51,11 @@ SETTINGS = {
                    'smc.surface_bandwidth': 10.0, 'smc.reaching_rate': 10.0, 'smc.boundary_layer': 5e-3,
                    'smc.integral_gain': 5.0e4},
 }
-PARTS = ['p2p', 'machines', 'damping', 'tracking']
+PARTS = ['p2p', 'machines', 'sensitivity', 'damping', 'tracking']
 MODES = {'pid (baseline)': PID_BASELINE, 'pid + deadband, reset': {'mode': 'pid'}, 'pid_ff': {'mode': 'pid_ff'},
          'adaptive_ff': {'mode': 'adaptive_ff'}, 'smc': {'mode': 'smc'}}
+# two_mass acts only through the drive: a mode of the belt-drive rig alone
+RIG_MODES = {'carriage': MODES, 'belt drive': {**MODES, 'two_mass': {'mode': 'two_mass'}}}
 
 
 def moves(n: int = 20, smallest: float = 1e-5, largest: float = 2e-2) -> np.ndarray:
@@ -140,14 +142,15 @@ def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | Non
 
 
 def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0,
-                spread: float = 0.3):
+                spread: float = 0.3, rig_changes: dict | None = None):
     """Per machine: (all moves within 1 count?, largest last-second |error| in counts).
 
-    ``spread`` 0 with one machine is the nominal rig alone."""
+    ``spread`` 0 with one machine is the nominal rig alone; ``rig_changes`` alter the rig of ``rig``
+    (its parameter names) before the population is drawn around it."""
     steps = moves(8) if steps is None else steps
     params = {**SETTINGS[rig], **mode}
     ctrl = ControllerConfig().with_changes(params)
-    cfg = population(machines, spread, seed, RigConfig().with_changes(RIGS[rig]))
+    cfg = population(machines, spread, seed, RigConfig().with_changes({**RIGS[rig], **(rig_changes or {})}))
     refs, t, x, ends = [], 0.05, 0.0, []
     for d in steps:
         x = round((x + d) / COUNT) * COUNT
@@ -254,25 +257,45 @@ def main(argv=None) -> int:
     if 'p2p' in args.only:
         results = {}
         for rig in RIGS:
-            for name, mode in MODES.items():
+            for name, mode in RIG_MODES[rig].items():
                 results[(rig, name)] = point_to_point(mode, rig, steps)
                 print(f'  p2p {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
         print(p2p_table(results))
     if 'machines' in args.only:
         rows = []
         for rig in RIGS:
-            for name, mode in MODES.items():
+            for name, mode in RIG_MODES[rig].items():
                 ok, worst = monte_carlo(mode, rig, machines)
                 rows.append([rig, name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
                 print(f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
         print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)',
                      ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows))
+    if 'sensitivity' in args.only:
+        print(sensitivity_table(machines))
     if 'damping' in args.only:
         print(damping_table())
     if 'tracking' in args.only:
         print(tracking_table())
     print(f'\n({time.monotonic() - t0:.0f} s)')
     return 0
+
+
+SENSITIVITY = {'nominal': {}, 'drive encoder 1 um': {'sensor.drive_resolution': 1e-6},
+               'drive encoder 50 um': {'sensor.drive_resolution': 5e-5}, 'belt 10 kN/m': {'belt.stiffness': 1e4},
+               'belt 5 kN/m': {'belt.stiffness': 5e3}, 'motor limit 25 N': {'limits.max_effort': 25.0}}
+
+
+def sensitivity_table(machines: int) -> str:
+    """two_mass through the belt on rigs that differ from the paper's in one respect each."""
+    rows = []
+    for name, changes in SENSITIVITY.items():
+        ctrl_changes = {'belt.stiffness': changes['belt.stiffness']} if 'belt.stiffness' in changes else {}
+        if 'limits.max_effort' in changes:
+            ctrl_changes['effort_limit'] = changes['limits.max_effort']
+        ok, worst = monte_carlo({'mode': 'two_mass', **ctrl_changes}, 'belt drive', machines, rig_changes=changes)
+        rows.append([name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
+    return _table(f'two_mass through the belt: {machines} machines, +-30 %, 8 moves each, one change at a time',
+                  ['rig', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows)
 
 
 def damping_table() -> str:

@@ -1,0 +1,220 @@
+"""Positioning through the belt, acting only on the motor: the two-mass servo of the paper's own rig (Fig. 5).
+
+Eq. (8) says a carriage that breaks away slips by 2 dF/k when the belt end
+stands still; a drive that reacts within milliseconds changes that. The law
+is a cascade with an endgame for the last microns:
+
+- **tension loop** (inner): the motor force sets the belt stretch
+  xd - x to T*/k with a PD on the drive position at ``inner_bandwidth``,
+  the belt's pull on the drive and the drive damping compensated, so the
+  carriage feels the commanded tension T* within a few ms. The drive speed
+  comes from an observer on the drive encoder driven by the known motor force.
+- **move** (outer): T* is a PD on the carriage at ``outer_bandwidth`` plus
+  friction and inertia feed-forward at the desired motion.
+- **endgame**, once the profile has ended and the accelerometer is quiet: the
+  mean reading error over ``window`` (the transducer noise dithers the count,
+  so the mean resolves fractions of one); beyond ``tolerance`` the belt is
+  wound toward the target from ``wind_start`` of the break-away force at
+  ``wind_rate``; break-away is seen on the accelerometer (two samples above
+  ``breakaway_acceleration``); speed and travel since then are integrated from
+  the accelerometer, and the tension is released (T* = 0, the tension loop at
+  full motor force) once travel plus speed times the stopping time reaches the
+  mean error. The stopping time and the break-away force are learned per
+  machine from each step. A break-away not seen by ``wind_max`` times the
+  break-away force ends the step at zero tension.
+
+Every quantity is elementwise: a batch of machines runs one state machine each.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.friction import FrictionParams
+from ..model.measurement import Measurement
+from ..model.plant import BeltParams
+from ..model.sensors import SpeedObserver
+from ..params import param
+from .feedforward import friction_feedforward
+from .pid import PID, PIDGains
+from .trajectory import Desired
+
+MOVE, HOLD, WIND, COAST, RELEASE = range(5)   # the endgame's states, per machine
+
+
+@dataclass(frozen=True)
+class TwoMassParams:
+    """The two-mass law; the names are the ROS parameters under ``two_mass.``."""
+
+    drive_mass: float = param(1.0, 'kg', 'drive mass md of the model (motor and pulley reflected to the belt); '
+                              'the carriage is mass minus this', 1e-4, 1e4)
+    drive_damping: float = param(5.0, 'N s/m', 'drive viscous damping bd of the model', 0.0, 1e6)
+    inner_bandwidth: float = param(60.0, 'Hz', 'bandwidth of the belt-tension loop on the drive mass', 1.0, 1e3)
+    inner_damping: float = param(1.0, '', 'damping ratio of the belt-tension loop', 0.1, 5.0)
+    drive_observer_bandwidth: float = param(150.0, 'Hz', 'bandwidth of the drive speed observer', 1.0, 1e4)
+    outer_bandwidth: float = param(10.0, 'Hz', 'bandwidth of the carriage loop during a move', 0.1, 100.0)
+    outer_damping: float = param(0.8, '', 'damping ratio of the carriage loop', 0.1, 5.0)
+    breakaway_acceleration: float = param(0.08, 'm/s^2', 'carriage acceleration toward the target that, two '
+                                          'samples in a row, is a break-away (well above the accelerometer '
+                                          'noise)', 1e-4, 100.0)
+    window: float = param(0.015, 's', 'time over which the reading error is averaged before a correction', 1e-3, 1.0)
+    settle_time: float = param(0.01, 's', 'quiet accelerometer time after which the carriage stands', 1e-3, 1.0)
+    tolerance: float = param(2.5e-6, 'm', 'mean error beyond which the endgame corrects (half a count)',
+                             0.0, 1e-3)
+    wind_start: float = param(0.5, '', 'tension a correction starts from, as a share of the break-away force',
+                              0.0, 1.0)
+    wind_rate: float = param(300.0, 'N/s', 'rate at which the belt is wound up toward break-away', 1.0, 1e5)
+    wind_max: float = param(1.6, '', 'tension (share of the break-away force) at which a correction gives up',
+                            1.0, 10.0)
+    stop_time: float = param(0.006, 's', 'initial stopping time after the release (learned per machine)',
+                             1e-4, 0.05)
+    learning_rate: float = param(0.5, '', 'share of each step\'s measured stopping time and break-away force '
+                                 'taken into the estimates', 0.0, 1.0)
+
+
+class TwoMass:
+    """One ``step()`` per sample: the motor force (N) that puts the carriage on target through the belt."""
+
+    def __init__(self, p: TwoMassParams, friction: FrictionParams, belt: BeltParams, gains: PIDGains,
+                 smooth_velocity: float, mass: float, dt: float, effort_limit: float):
+        self.dt = dt
+        self.observer = SpeedObserver(dt, p.drive_observer_bandwidth)
+        self.outer = PID(gains, dt, effort_limit)
+        self.configure(p, friction, belt, gains, smooth_velocity, mass, effort_limit)
+        self.reset()
+
+    def configure(self, p: TwoMassParams, friction: FrictionParams, belt: BeltParams, gains: PIDGains,
+                  smooth_velocity: float, mass: float, effort_limit: float) -> None:
+        """New parameters between samples; the learned estimates carry over."""
+        self.p, self.friction, self.belt, self.limit = p, friction, belt, effort_limit
+        self.smooth_velocity = smooth_velocity
+        self.carriage_mass = max(mass - p.drive_mass, 1e-3)
+        w_in, w_out = 2.0 * math.pi * p.inner_bandwidth, 2.0 * math.pi * p.outer_bandwidth
+        self.kp_in, self.kd_in = p.drive_mass * w_in ** 2, 2.0 * p.inner_damping * w_in * p.drive_mass
+        self.outer.configure(PIDGains(kp=self.carriage_mass * w_out ** 2, ki=0.0,
+                                      kd=2.0 * p.outer_damping * w_out * self.carriage_mass,
+                                      derivative_cutoff=gains.derivative_cutoff), effort_limit)
+        self.observer.set_bandwidth(p.drive_observer_bandwidth)
+        self.window = max(1, round(p.window / self.dt))
+        self.settle = max(1, round(p.settle_time / self.dt))
+
+    def reset(self) -> None:
+        """Start afresh (a new law takes over); the learned stopping time and break-away force stay."""
+        self.outer.reset()
+        self.observer.reset()
+        self.u = 0.0                    # motor force of the last sample, N
+        self.state = np.asarray(MOVE)
+        self.tension = 0.0              # T*, N
+        self.quiet = self.n = 0         # samples
+        self.error_sum = self.mean = self.direction = 0.0
+        self.count = 0                  # accelerometer samples above the break-away level in a row
+        self.speed = self.travel = self.aim = self.release_speed = self.release_travel = 0.0
+        if not hasattr(self, 'stop_time'):
+            self.stop_time, self.breakaway = self.p.stop_time, self.friction.static
+
+    def set_reference(self) -> None:
+        """A new move: every machine back to the move state."""
+        self.state = np.zeros_like(self.state)
+
+    def _tension_loop(self, meas: Measurement, tension, drive_speed, acceleration, velocity):
+        """Motor force (N) that holds the belt stretch at tension / k, the drive moving as asked."""
+        b = self.belt
+        pull = b.stiffness * (meas.drive_position - meas.position) + b.damping * (drive_speed - meas.velocity)
+        stretch = meas.position + tension / b.stiffness - meas.drive_position
+        return (pull + self.p.drive_damping * drive_speed + self.p.drive_mass * acceleration
+                + self.kp_in * stretch + self.kd_in * (velocity - drive_speed))
+
+    def _drive_speed(self, meas: Measurement):
+        """Drive speed (m/s): the encoder observer, driven by the drive's acceleration from the known force."""
+        obs, b, p = self.observer, self.belt, self.p
+        if obs.x is None:
+            obs.reset(meas.drive_position)
+        pull = b.stiffness * (obs.x - meas.position) + b.damping * (obs.v - meas.velocity)
+        return obs.update(meas.drive_position, (self.u - pull - p.drive_damping * obs.v) / p.drive_mass)
+
+    def step(self, des: Desired, target, meas: Measurement):
+        """Motor force (N) for this sample, toward ``target`` (m) along the desired motion ``des``."""
+        p, dt = self.p, self.dt
+        vd = self._drive_speed(meas)
+        ff = (friction_feedforward(self.friction, des, self.smooth_velocity)
+              + self.carriage_mass * des.acceleration)
+        t_move = self.outer.step(des, meas, ff)
+        e = target - meas.position
+        a = meas.acceleration
+        calm = np.abs(a) < p.breakaway_acceleration
+        at_rest = ((np.abs(des.velocity) < 1e-12) & (np.abs(des.acceleration) < 1e-12)
+                   & (np.abs(des.position - target) < 1e-12))
+        s = np.broadcast_to(self.state, np.shape(e)).copy()
+        T, quiet = np.broadcast_to(self.tension, s.shape).copy(), np.broadcast_to(self.quiet, s.shape).copy()
+
+        # move: the outer loop owns the tension until the profile has ended and the carriage stands
+        m = s == MOVE
+        quiet = np.where(m, np.where(at_rest & calm, quiet + 1, 0), quiet)
+        T = np.where(m, t_move, T)
+        done = m & (quiet > self.settle)
+        s, T, quiet = np.where(done, HOLD, s), np.where(done, 0.0, T), np.where(done, 0, quiet)
+        n = np.where(done, 0, self.n)
+        esum = np.where(done, 0.0, self.error_sum)
+
+        # hold: average the reading; a mean error beyond the tolerance starts a correction
+        h = s == HOLD
+        esum, n = np.where(h, esum + e, esum), np.where(h, n + 1, n)
+        full = h & (n >= self.window)
+        mean = np.where(full, esum / np.maximum(n, 1), self.mean)
+        esum, n = np.where(full, 0.0, esum), np.where(full, 0, n)
+        go = full & (np.abs(mean) > p.tolerance)
+        direction = np.where(go, np.sign(mean), self.direction)
+        s = np.where(go, WIND, s)
+        T = np.where(go, direction * p.wind_start * self.breakaway, T)
+        count = np.where(go, 0, self.count)
+        speed, travel = np.where(go, 0.0, self.speed), np.where(go, 0.0, self.travel)
+
+        # wind: raise the tension until the accelerometer says the carriage broke away
+        w = s == WIND
+        T = np.where(w, T + direction * p.wind_rate * dt, T)
+        count = np.where(w, np.where(direction * a > p.breakaway_acceleration, count + 1, 0), count)
+        speed = np.where(w, np.where(count > 0, speed + a * dt, 0.0), speed)
+        travel = np.where(w, np.where(count > 0, travel + speed * dt, 0.0), travel)
+        broke = w & (count >= 2)
+        breakaway = np.where(broke, self.breakaway + p.learning_rate * (np.abs(T) - self.breakaway),
+                             self.breakaway)
+        aim = np.where(broke, mean, self.aim)
+        s = np.where(broke, COAST, s)
+        give_up = w & ~broke & (np.abs(T) > p.wind_max * self.breakaway)
+        s, T = np.where(give_up, HOLD, s), np.where(give_up, 0.0, T)
+        esum, n = np.where(give_up, 0.0, esum), np.where(give_up, 0, n)
+
+        # coast: keep the tension until the predicted stop lies on the target
+        c = s == COAST
+        speed = np.where(c, speed + a * dt, speed)
+        travel = np.where(c, travel + speed * dt, travel)
+        let_go = c & ((direction * (travel + speed * self.stop_time) >= direction * aim) | (direction * speed < 0))
+        s, T, quiet = np.where(let_go, RELEASE, s), np.where(let_go, 0.0, T), np.where(let_go, 0, quiet)
+        release_speed = np.where(let_go, speed, self.release_speed)
+        release_travel = np.where(let_go, travel, self.release_travel)
+
+        # release: zero tension until the carriage stands; learn the stopping time from the travel since
+        r = s == RELEASE
+        speed = np.where(r, speed + a * dt, speed)
+        travel = np.where(r, travel + speed * dt, travel)
+        quiet = np.where(r, np.where(calm, quiet + 1, 0), quiet)
+        T = np.where(r, 0.0, T)
+        stood = r & (quiet > self.settle)
+        measured = (travel - release_travel) / np.where(np.abs(release_speed) > 1e-5, release_speed, 1.0)
+        learn = stood & (np.abs(release_speed) > 1e-5)
+        stop_time = np.where(learn, self.stop_time + p.learning_rate * (np.clip(measured, 0.0, 0.05)
+                                                                        - self.stop_time), self.stop_time)
+        s, esum, n = np.where(stood, HOLD, s), np.where(stood, 0.0, esum), np.where(stood, 0, n)
+
+        moving = s == MOVE
+        u = self._tension_loop(meas, T, vd, np.where(moving, des.acceleration, 0.0),
+                               np.where(moving, des.velocity, 0.0))
+        u = np.clip(u, -self.limit, self.limit)
+        (self.state, self.tension, self.quiet, self.n, self.error_sum, self.mean, self.direction, self.count,
+         self.speed, self.travel, self.aim, self.breakaway, self.release_speed, self.release_travel,
+         self.stop_time) = (s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, breakaway,
+                            release_speed, release_travel, stop_time)
+        self.u = u if np.ndim(u) else float(u)
+        return self.u
