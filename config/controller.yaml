@@ -77,10 +77,11 @@
       outer_damping: 0.8    # damping ratio of the carriage loop
       breakaway_acceleration: 0.08    # carriage acceleration toward the target that, two samples in a row, is a break-away (well above the accelerometer noise) [m/s^2]
       window: 0.015    # time over which the reading error is averaged before a correction [s]
-      settle_time: 0.01    # quiet accelerometer time after which the carriage stands [s]
+      settle_time: 0.007    # quiet accelerometer time after which the carriage stands [s]
       tolerance: 2.5e-06    # mean error beyond which the endgame corrects (half a count) [m]
       wind_start: 0.5    # tension a correction starts from, as a share of the break-away force
       wind_rate: 300.0    # rate at which the belt is wound up toward break-away [N/s]
       wind_max: 1.6    # tension (share of the break-away force) at which a correction gives up
+      coast_time: 0.05    # longest the tension is held after a break-away before the release (a break-away the carriage did not follow) [s]
       stop_time: 0.006    # initial stopping time after the release (learned per machine) [s]
       learning_rate: 0.5    # share of each step's measured stopping time and break-away force taken into the estimates

@@ -19,9 +19,9 @@ is a cascade with an endgame for the last microns:
   ``breakaway_acceleration``); speed and travel since then are integrated from
   the accelerometer, and the tension is released (T* = 0, the tension loop at
   full motor force) once travel plus speed times the stopping time reaches the
-  mean error. The stopping time and the break-away force are learned per
-  machine from each step. A break-away not seen by ``wind_max`` times the
-  break-away force ends the step at zero tension.
+  mean error (or after ``coast_time``). The stopping time and the break-away
+  force are learned per machine from each step. A break-away not seen by
+  ``wind_max`` times the break-away force ends the step at zero tension.
 
 Every quantity is elementwise: a batch of machines runs one state machine each.
 """
@@ -60,7 +60,7 @@ class TwoMassParams:
                                           'samples in a row, is a break-away (well above the accelerometer '
                                           'noise)', 1e-4, 100.0)
     window: float = param(0.015, 's', 'time over which the reading error is averaged before a correction', 1e-3, 1.0)
-    settle_time: float = param(0.01, 's', 'quiet accelerometer time after which the carriage stands', 1e-3, 1.0)
+    settle_time: float = param(0.007, 's', 'quiet accelerometer time after which the carriage stands', 1e-3, 1.0)
     tolerance: float = param(2.5e-6, 'm', 'mean error beyond which the endgame corrects (half a count)',
                              0.0, 1e-3)
     wind_start: float = param(0.5, '', 'tension a correction starts from, as a share of the break-away force',
@@ -68,6 +68,8 @@ class TwoMassParams:
     wind_rate: float = param(300.0, 'N/s', 'rate at which the belt is wound up toward break-away', 1.0, 1e5)
     wind_max: float = param(1.6, '', 'tension (share of the break-away force) at which a correction gives up',
                             1.0, 10.0)
+    coast_time: float = param(0.05, 's', 'longest the tension is held after a break-away before the release '
+                              '(a break-away the carriage did not follow)', 1e-3, 1.0)
     stop_time: float = param(0.006, 's', 'initial stopping time after the release (learned per machine)',
                              1e-4, 0.05)
     learning_rate: float = param(0.5, '', 'share of each step\'s measured stopping time and break-away force '
@@ -99,6 +101,7 @@ class TwoMass:
         self.observer.set_bandwidth(p.drive_observer_bandwidth)
         self.window = max(1, round(p.window / self.dt))
         self.settle = max(1, round(p.settle_time / self.dt))
+        self.coast = max(1, round(p.coast_time / self.dt))
 
     def reset(self) -> None:
         """Start afresh (a new law takes over); the learned stopping time and break-away force stay."""
@@ -190,7 +193,9 @@ class TwoMass:
         c = s == COAST
         speed = np.where(c, speed + a * dt, speed)
         travel = np.where(c, travel + speed * dt, travel)
-        let_go = c & ((direction * (travel + speed * self.stop_time) >= direction * aim) | (direction * speed < 0))
+        count = np.where(c, count + 1, count)   # samples since the break-away
+        let_go = c & ((direction * (travel + speed * self.stop_time) >= direction * aim) | (direction * speed < 0)
+                      | (count > self.coast))
         s, T, quiet = np.where(let_go, RELEASE, s), np.where(let_go, 0.0, T), np.where(let_go, 0, quiet)
         release_speed = np.where(let_go, speed, self.release_speed)
         release_travel = np.where(let_go, travel, self.release_travel)
