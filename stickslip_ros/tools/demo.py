@@ -36,7 +36,7 @@ from ..rig.operating_point import operating_point
 from ..theory import equations as theory
 from ..theory import metrics
 
-PARTS = ('stickslip', 'identification', 'controllers', 'damping', 'bag')
+PARTS = ('stickslip', 'identification', 'controllers', 'belt', 'damping', 'bag')
 
 
 class Progress:
@@ -62,6 +62,9 @@ class Results:
     ident_seconds: float = math.nan
     controllers: dict = field(default_factory=dict)     # mode -> dict of figures
     monte_carlo: dict = field(default_factory=dict)     # mode -> worst errors per machine, counts
+    belt: dict = field(default_factory=dict)            # mode -> figures of the moves through the belt
+    belt_traces: dict = field(default_factory=dict)     # mode -> (t s, carriage reading m) of a 0.5 mm move
+    belt_machines: object = None                        # two_mass worst errors per machine, counts
     damping: object = None                              # DampingResult
     damping_sticks: tuple = ()                          # (without, with) stick phases through the topics
     damping_gain: float = math.nan                      # the controller's added damping, N s/m
@@ -155,6 +158,27 @@ def controllers(res: Results, say: Progress, moves: int = 6, machines: int = 40)
         res.monte_carlo[name] = worst
 
 
+def belt(res: Results, say: Progress, moves: int = 6, machines: int = 40) -> None:
+    """Part 4: the paper's own rig (its Fig. 7): positioning through the belt, the motor the only actuator."""
+    from . import control_study as study
+    steps = study.moves(moves)
+    for name in ('pid_ff', 'two_mass'):
+        say(f'belt drive: {name}, {moves} point-to-point moves through the topics')
+        results = study.point_to_point({'mode': name}, 'belt drive', steps)
+        res.belt[name] = {'ok': sum(r.ok for r in results), 'moves': len(results),
+                          'worst': max(r.worst for r in results),
+                          'settle': float(np.median([r.settle for r in results]))}
+        with _harness(rig=study.RIGS['belt drive'], controller={**study.SETTINGS['belt drive'], 'mode': name}) as h:
+            h.run(0.05)
+            h.reference(5e-4)
+            h.run(0.8)
+            r = h.record()
+        res.belt_traces[name] = (r.t, r.position)
+    say(f'belt drive: two_mass on {machines} machines with +-30 % spread (batched core simulation)')
+    _, res.belt_machines = study.monte_carlo({'mode': 'two_mass'}, 'belt drive', machines=machines,
+                                             steps=study.moves(4), seed=res.seed)
+
+
 def damping(res: Results, say: Progress, seconds: float = 3.0) -> None:
     """Part 4: the optimum active damping at 0.5 v_c, through the topics, and its least gain."""
     from . import control_study as study
@@ -216,6 +240,7 @@ def main(argv=None) -> int:
     steps = {'stickslip': lambda: stick_slip(res, say),
              'identification': lambda: identification(res, say, folder),
              'controllers': lambda: controllers(res, say, machines=args.machines),
+             'belt': lambda: belt(res, say, machines=args.machines),
              'damping': lambda: damping(res, say),
              'bag': lambda: bag(res, say)}
     for part in PARTS:

@@ -76,10 +76,40 @@ def controllers_section(res) -> str:
             + '\n\n![controllers](controllers.png)\n\n![Monte Carlo](monte_carlo.png)\n')
 
 
+def belt_section(res) -> str:
+    rows = [[name, f'{b["ok"]}/{b["moves"]}', f'{b["worst"]:.0f}',
+             f'{b["settle"]:.3f}' if np.isfinite(b['settle']) else 'never'] for name, b in res.belt.items()]
+    w = res.belt_machines
+    return ('## 4. The paper\'s own rig: positioning through the belt\n\nThe DC motor drives the carriage '
+            'through the belt and is the only actuator (`config/rig_belt.yaml`, `config/controller_belt.yaml`), '
+            'as in the paper\'s Fig. 5; the paper\'s Fig. 7 is positioning on it without and with the '
+            'controller. pid_ff through the belt meets the eq. (8) slip at every break-away; two_mass sets the '
+            'belt tension from the motor and finishes each move with its break-away endgame.\n\n'
+            + markdown_table(['mode', 'within 1 count', 'max |e| last 1 s [counts]', 'median settle [s]'], rows)
+            + (f'\n\ntwo_mass on {w.size} machines with +-30 % spread (4 moves each): '
+               f'{100 * np.mean(w <= 1 + 1e-6):.0f} % within 1 count, worst {w.max():.0f} counts.'
+               if w is not None else '')
+            + '\n\n![belt drive](belt_drive.png)\n')
+
+
+def plot_belt(res, path: Path) -> None:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for name, (t, x) in res.belt_traces.items():
+        ax.plot(t, x * 1e6, lw=0.8, label=name)
+    ax.axhspan(500 - 5, 500 + 5, color='0.85', label='target +- 1 count')
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('carriage reading [um]')
+    ax.set_title('A 0.5 mm move through the belt, the motor the only actuator (the paper\'s Fig. 7 on its rig)',
+                 fontsize=9)
+    ax.legend(fontsize=8)
+    save(fig, path)
+
+
 def damping_section(res) -> str:
     d = res.damping
     without, with_ = res.damping_sticks
-    return ('## 4. Optimum active damping at 0.5 v_c\n\n'
+    return ('## 5. Optimum active damping at 0.5 v_c\n\n'
             + markdown_table(['quantity', 'value'], [
                 ['drive speed', f'{d.velocity * 6e4:.0f} mm/min'],
                 ['jump without control: measured / exact', f'{_um(d.jump_uncontrolled)} / {_um(d.jump_exact)} um'],
@@ -100,7 +130,7 @@ def bag_section(res) -> str:
         a, b = on.parameters()[name], off.parameters()[name]
         e = err.get(name, math.nan)
         rows.append([name, f'{a:.6g}', f'{b:.6g}', f'{abs(b - a):.2g}', f'{e:.2g}' if np.isfinite(e) else '-'])
-    return ('## 5. The bag of the identification, offline\n\n'
+    return ('## 6. The bag of the identification, offline\n\n'
             f'`stickslip-identify {res.bag}` uses the same estimators on the recorded topics.\n\n'
             + markdown_table(['parameter', 'online', 'from the bag', '|difference|', 'std. error'], rows) + '\n')
 
@@ -185,6 +215,9 @@ def write_report(res, folder: Path, truth: dict) -> Path:
         plot_controllers(res, folder / 'controllers.png')
         plot_monte_carlo(res, folder / 'monte_carlo.png')
         parts.append(controllers_section(res))
+    if res.belt:
+        plot_belt(res, folder / 'belt_drive.png')
+        parts.append(belt_section(res))
     if res.damping is not None:
         if 'no control' in res.traces or 'active damping' in res.traces:
             plot_stickslip(res, folder / 'stickslip.png')
