@@ -208,3 +208,24 @@ def test_two_mass_holds_the_true_position_within_one_and_a_half_counts_through_t
     true = study.judge(run.t, run.true_position, steps, [r[0] for r in refs], [r[1] for r in refs], ends)
     assert max(r.worst for r in true) < 1.5
     assert np.abs(run.effort).max() <= ctrl.effort_limit
+
+
+def test_two_mass_corrects_only_with_every_reading():
+    """A carriage stuck 2 counts short: with every reading the endgame winds the belt toward break-away; with a
+    reading missing (Measurement.complete false) it starts no correction and holds zero tension."""
+    from stickslip_ros.control.two_mass import MOVE
+    from stickslip_ros.tools import control_study as study
+    cfg = ControllerConfig().with_changes({**study.SETTINGS['belt drive'], 'mode': 'two_mass'})
+    peak = {}
+    for complete in (True, False):
+        c = Controller(cfg)
+        c.set_reference(0.0)
+        stuck = Measurement(-2 * COUNT, 0.0, 0.0, 0.0, -2 * COUNT, complete=complete)
+        tensions = []
+        for _ in range(100):
+            c.step(stuck)
+            if int(c.two_mass.state) != MOVE:
+                tensions.append(float(c.two_mass.tension))
+        peak[complete] = max(tensions)
+    assert peak[True] >= cfg.two_mass.wind_start * cfg.friction.static   # wound toward the target (+)
+    assert peak[False] == 0.0

@@ -22,6 +22,9 @@ is a cascade with an endgame for the last microns:
   mean error (or after ``coast_time``). The stopping time and the break-away
   force are learned per machine from each step. A break-away not seen by
   ``wind_max`` times the break-away force ends the step at zero tension.
+  With a reading missing or replaced (``Measurement.complete`` false: no
+  accelerometer, no drive encoder) there is no endgame: a correction under
+  way ends at zero tension, and none starts until the readings are back.
 
 Every quantity is elementwise: a batch of machines runs one state machine each.
 """
@@ -161,8 +164,13 @@ class TwoMass:
         n = np.where(done, 0, self.n)
         esum = np.where(done, 0.0, self.error_sum)
 
+        if not meas.complete:   # no endgame without every reading: a correction under way lets go
+            stop = (s == WIND) | (s == COAST) | (s == RELEASE)
+            s, T, quiet = np.where(stop, HOLD, s), np.where(stop, 0.0, T), np.where(stop, 0, quiet)
+            n, esum = np.where(s == HOLD, 0, n), np.where(s == HOLD, 0.0, esum)
+
         # hold: average the reading; a mean error beyond the tolerance starts a correction
-        h = s == HOLD
+        h = (s == HOLD) & meas.complete
         esum, n = np.where(h, esum + e, esum), np.where(h, n + 1, n)
         full = h & (n >= self.window)
         mean = np.where(full, esum / np.maximum(n, 1), self.mean)

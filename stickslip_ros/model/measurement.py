@@ -17,3 +17,4 @@ class Measurement:
     acceleration: object = 0.0      # carriage accelerometer, m/s^2
     drive_velocity: object = 0.0    # drive (belt end) speed, m/s
     drive_position: object = 0.0    # drive (belt end) position, m
+    complete: bool = True           # False: a reading was missing or non-finite and stands replaced

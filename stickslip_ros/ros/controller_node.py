@@ -118,13 +118,16 @@ class ControllerNode(Node):
         if 'drive' in msg.name:
             j = msg.name.index('drive')
             vd = msg.velocity[j] if j < len(msg.velocity) and math.isfinite(msg.velocity[j]) else 0.0
-            xd = msg.position[j] if j < len(msg.position) and math.isfinite(msg.position[j]) else x
+            xd = msg.position[j] if j < len(msg.position) and math.isfinite(msg.position[j]) else math.nan
+            if not math.isfinite(xd):
+                xd = x
+                problems.append('drive position missing')
         if problems:
             self._flag('measurement', WARN, 'non-finite input: ' + ', '.join(problems))
         else:
             self.conditions.pop('measurement', None)
         self.last_position, self.last_stamp = x, t
-        return Measurement(x, v, a, vd, xd)
+        return Measurement(x, v, a, vd, xd, complete=not problems)
 
     def _on_joint_states(self, msg: JointState) -> None:
         self.last_seen = ros_time(self)
