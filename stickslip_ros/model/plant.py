@@ -38,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import check, param
-from . import friction as fr
 from .friction import FrictionParams, level_factor, stribeck_curve
 from .jit import kernel, parallel_kernel, prange
 
@@ -201,7 +200,11 @@ class Plant:
         u_c = effort if m.actuator == 'carriage' else 0.0
         u_d = effort if m.actuator == 'drive' else 0.0
         fb = m.belt.stiffness * (xd - x) + m.belt.damping * (vd - v)
-        dz = fr.lugre_rate(f, v, z, x)
+        # the compiled friction curve on floats: the baseline solvers get the plant's own speed of evaluation
+        g = stribeck_curve(v, level_factor(x, f.ripple_amplitude, f.ripple_period, f.normal_force,
+                                           f.normal_force_nominal),
+                           f.coulomb, f.static, f.stribeck_velocity, f.stribeck_exponent, False)
+        dz = v - f.sigma0 * abs(v) * z / g
         ff = f.sigma0 * z + f.sigma1 * dz + f.viscous * v
         if m.drive.mode == 'velocity':
             dxd, dvd = drive_velocity, 0.0
