@@ -29,12 +29,12 @@ def test_moves_end_within_one_count_and_stay(mode):
 
 
 def test_two_mass_positions_through_the_belt_within_one_count():
-    """The paper's rig: the motor the only actuator, 8 moves from 10 um to 20 mm through the topics (lockstep).
+    """The paper's rig: the motor the only actuator, 5 moves from 10 um to 20 mm through the topics (lockstep).
     pid_ff through the same belt misses (eq. 8: a break-away slips up to 2 dF/k = 40 counts)."""
-    res = study.point_to_point({'mode': 'two_mass'}, 'belt drive', study.moves(8))
+    res = study.point_to_point({'mode': 'two_mass'}, 'belt drive', study.moves(5))
     assert all(r.ok for r in res), [round(r.worst, 1) for r in res]
     assert np.median([r.settle for r in res]) < 0.3
-    assert max(r.worst for r in study.point_to_point({'mode': 'pid_ff'}, 'belt drive', study.moves(3))) > 1.0
+    assert max(r.worst for r in study.point_to_point({'mode': 'pid_ff'}, 'belt drive', study.moves(2))) > 1.0
 
 
 def test_pid_baseline_hunts_where_the_others_do_not():

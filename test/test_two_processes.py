@@ -22,8 +22,11 @@ CARRIAGE_MOVES = (('smc', 5e-4), ('pid_ff', 0.0))   # (mode, target m) in turn
 BELT_MOVES = (('two_mass', 5e-4), ('two_mass', 3.5e-3))
 
 
-@pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup', 'belt drive, two processes'])
+@pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup', 'belt drive, two processes',
+                                   'belt drive, two processes, lockstep'])
 def test_reference_steps_end_within_one_count(setup):
+    """Each move is judged on the last second of 2.5 s of rig time after the reference (sample stamps: wall
+    time in real time, sim time in lockstep)."""
     moves = CARRIAGE_MOVES
     if setup == 'two processes':
         procs = [node_process('rig_node', CONFIG / 'rig.yaml'),
@@ -31,25 +34,22 @@ def test_reference_steps_end_within_one_count(setup):
     elif setup == 'stickslip_bringup':
         procs = [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml')]
     else:
-        procs = [node_process('rig_node', CONFIG / 'rig_belt.yaml'),
-                 node_process('controller_node', CONFIG / 'controller_belt.yaml')]
+        lockstep = setup.endswith('lockstep')
+        procs = [node_process('rig_node', CONFIG / 'rig_belt.yaml', *(['lockstep:=true'] if lockstep else [])),
+                 node_process('controller_node', CONFIG / 'controller_belt.yaml',
+                              *(['use_sim_time:=true'] if lockstep else []))]
         moves = BELT_MOVES
     ctx = Context()
     rclpy.init(context=ctx)
     try:
         user = Node('user', context=ctx)
         samples, commands = [], []
-        user.create_subscription(JointState, 'joint_states',
-                                 lambda m: samples.append((time.monotonic(), m.position[0])), qos_profile_sensor_data)
+        user.create_subscription(JointState, 'joint_states', lambda m: samples.append(
+            (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.position[0])), qos_profile_sensor_data)
         user.create_subscription(Float64, 'effort_command', commands.append, qos_profile_sensor_data)
         ref = user.create_publisher(Float64, 'reference', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         ex = make_executor('events', ctx)
         ex.add_node(user)
-
-        def spin(seconds):
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
 
         def spin_until(cond, limit=30.0):
             end = time.monotonic() + limit
@@ -65,9 +65,9 @@ def test_reference_steps_end_within_one_count(setup):
             future = client.set_parameters([Parameter('mode', value=mode)])
             spin_until(future.done)
             assert future.result().results[0].successful
+            t0 = samples[-1][0]   # rig time of the newest sample when the reference goes out
             ref.publish(Float64(data=target))
-            t0 = time.monotonic()
-            spin(2.5)
+            spin_until(lambda: samples[-1][0] >= t0 + 2.5)
             last = np.array([x for t, x in samples if t > t0 + 1.5])    # the last second
             assert last.size > 100                                      # the loop really ran
             assert np.abs(last - target).max() <= COUNT * (1 + 1e-6), (mode, np.unique(np.round((last - target) / COUNT)))
