@@ -142,11 +142,12 @@ def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | Non
 
 
 def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0,
-                spread: float = 0.3, rig_changes: dict | None = None):
+                spread: float = 0.3, rig_changes: dict | None = None, **loop):
     """Per machine: (all moves within 1 count?, largest last-second |error| in counts).
 
     ``spread`` 0 with one machine is the nominal rig alone; ``rig_changes`` alter the rig of ``rig``
-    (its parameter names) before the population is drawn around it."""
+    (its parameter names) before the population is drawn around it; ``loop`` goes to
+    :func:`~stickslip_ros.control.closed_loop.simulate` (``delay``, ``accelerometer``)."""
     steps = moves(8) if steps is None else steps
     params = {**SETTINGS[rig], **mode}
     ctrl = ControllerConfig().with_changes(params)
@@ -157,7 +158,7 @@ def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=No
         refs.append((t, x))
         t += move_duration(d, ctrl)
         ends.append(t)
-    run = simulate(cfg, ctrl, t + 1e-9, refs)
+    run = simulate(cfg, ctrl, t + 1e-9, refs, **loop)
     worst = np.zeros(machines)
     for (t0, xt), t1 in zip(refs, ends):
         w = (run.t > t1 - 1.0) & (run.t <= t1)
@@ -280,19 +281,24 @@ def main(argv=None) -> int:
     return 0
 
 
+# one change each: rig parameters, or how the loop runs (closed_loop.simulate's delay and accelerometer)
 SENSITIVITY = {'nominal': {}, 'drive encoder 1 um': {'sensor.drive_resolution': 1e-6},
                'drive encoder 50 um': {'sensor.drive_resolution': 5e-5}, 'belt 10 kN/m': {'belt.stiffness': 1e4},
-               'belt 5 kN/m': {'belt.stiffness': 5e3}, 'motor limit 25 N': {'limits.max_effort': 25.0}}
+               'belt 5 kN/m': {'belt.stiffness': 5e3}, 'motor limit 25 N': {'limits.max_effort': 25.0},
+               'one more sample of delay': {'delay': 1}, 'no accelerometer': {'accelerometer': False}}
 
 
 def sensitivity_table(machines: int) -> str:
     """two_mass through the belt on rigs that differ from the paper's in one respect each."""
     rows = []
     for name, changes in SENSITIVITY.items():
+        loop = {k: v for k, v in changes.items() if k in ('delay', 'accelerometer')}
+        rig_changes = {k: v for k, v in changes.items() if k not in loop}
         ctrl_changes = {'belt.stiffness': changes['belt.stiffness']} if 'belt.stiffness' in changes else {}
         if 'limits.max_effort' in changes:
             ctrl_changes['effort_limit'] = changes['limits.max_effort']
-        ok, worst = monte_carlo({'mode': 'two_mass', **ctrl_changes}, 'belt drive', machines, rig_changes=changes)
+        ok, worst = monte_carlo({'mode': 'two_mass', **ctrl_changes}, 'belt drive', machines,
+                                rig_changes=rig_changes, **loop)
         rows.append([name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
     return _table(f'two_mass through the belt: {machines} machines, +-30 %, 8 moves each, one change at a time',
                   ['rig', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows)
