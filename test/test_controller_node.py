@@ -139,3 +139,34 @@ def test_nonfinite_measurements_and_silence_give_zero_force_and_errors():
         feed.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_an_accelerometer_that_goes_quiet_is_named_frozen():
+    """No new acceleration reading for 50 samples (a real one always has noise): WARN, and the measurement
+    is incomplete (two_mass makes no correction without it)."""
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        ctrl = ControllerNode(context=ctx)
+        feed = Feeder(ctx)
+        ex = make_executor('events', ctx)
+        ex.add_node(ctrl)
+        ex.add_node(feed)
+
+        def spin_until(cond, limit=5.0):
+            end = time.monotonic() + limit
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert cond()
+        spin_until(lambda: feed.pub.get_subscription_count() > 0 and ctrl.effort_pub.get_subscription_count() > 0)
+        for k in range(60):   # joint_states only: the acceleration topic stays silent
+            n = len(feed.efforts)
+            feed.sample(0.0)
+            spin_until(lambda: len(feed.efforts) > n)
+        spin_until(lambda: any(s.level == b'\x01' and 'acceleration frozen' in s.message
+                               for d in feed.diags for s in d.status))
+        ex.shutdown()
+        ctrl.destroy_node()
+        feed.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -37,6 +37,7 @@ from .parameters import ParameterBinding
 from .runner import run
 
 WATCHDOG_PERIOD = 0.02     # s (ROS time) between measurement-timeout checks
+FROZEN_SAMPLES = 50   # samples of an unchanged acceleration reading that make it frozen (or gone)
 
 
 class ControllerNode(Node):
@@ -57,6 +58,8 @@ class ControllerNode(Node):
         self.create_subscription(Float64, 'reference', self._on_reference, RELIABLE)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.acceleration = 0.0
+        self.acceleration_new = False        # an acceleration reading came since the last sample
+        self.acceleration_same = 0           # samples in a row with no new or a bit-identical acceleration
         self.last_position: float | None = None
         self.last_stamp: float | None = None
         self.last_seen: float | None = None   # ROS time of the last joint_states, s
@@ -76,6 +79,7 @@ class ControllerNode(Node):
         self.controller.configure(cfg)
 
     def _on_acceleration(self, msg: Float64) -> None:
+        self.acceleration_new = self.acceleration_new or msg.data != self.acceleration
         self.acceleration = msg.data
 
     def _on_reference(self, msg: Float64) -> None:
@@ -111,9 +115,14 @@ class ControllerNode(Node):
             v = (x - self.last_position) / dt if dt > 0 else 0.0
             problems.append('carriage speed from position differences')
         a = self.acceleration
+        self.acceleration_same = 0 if self.acceleration_new else self.acceleration_same + 1
+        self.acceleration_new = False
         if not math.isfinite(a):
             a = 0.0
             problems.append('acceleration taken as zero')
+        elif self.acceleration_same >= FROZEN_SAMPLES:   # a real accelerometer's noise never repeats a value
+            problems.append(f'acceleration frozen at {a:g} m/s^2 (or not coming) for {self.acceleration_same} '
+                            f'samples')
         vd, xd = 0.0, x   # without a drive joint: no belt pull
         if 'drive' in msg.name:
             j = msg.name.index('drive')

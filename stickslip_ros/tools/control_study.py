@@ -141,9 +141,23 @@ def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | Non
                                'friction.sigma0': draw(f.sigma0), 'belt.stiffness': draw(base.belt.stiffness)})
 
 
-def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0,
-                spread: float = 0.3, rig_changes: dict | None = None, **loop):
-    """Per machine: (all moves within 1 count?, largest last-second |error| in counts).
+@dataclass(frozen=True)
+class Population:
+    """A population's moves, per machine (arrays of machines)."""
+
+    worst: np.ndarray          # largest last-second |reading - target| over the moves, counts
+    true_worst: np.ndarray     # the same for the true carriage position, counts
+    force_spread: np.ndarray   # largest peak-to-peak actuator force over a move's last second (the hold), N
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Every move within 1 count."""
+        return self.worst <= 1.0 + 1e-6
+
+
+def population_moves(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0,
+                     spread: float = 0.3, rig_changes: dict | None = None, **loop) -> Population:
+    """The moves of ``steps`` (default 8) on ``machines`` machines drawn around ``rig`` with ``mode``.
 
     ``spread`` 0 with one machine is the nominal rig alone; ``rig_changes`` alter the rig of ``rig``
     (its parameter names) before the population is drawn around it; ``loop`` goes to
@@ -159,11 +173,19 @@ def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=No
         t += move_duration(d, ctrl)
         ends.append(t)
     run = simulate(cfg, ctrl, t + 1e-9, refs, **loop)
-    worst = np.zeros(machines)
+    worst, true_worst, force = np.zeros(machines), np.zeros(machines), np.zeros(machines)
     for (t0, xt), t1 in zip(refs, ends):
         w = (run.t > t1 - 1.0) & (run.t <= t1)
         worst = np.maximum(worst, np.abs(xt - run.position[w]).max(axis=0) / COUNT)
-    return worst <= 1.0 + 1e-6, worst
+        true_worst = np.maximum(true_worst, np.abs(xt - run.true_position[w]).max(axis=0) / COUNT)
+        force = np.maximum(force, np.ptp(run.effort[w], axis=0))
+    return Population(worst, true_worst, force)
+
+
+def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0, **kw):
+    """Per machine: (all moves within 1 count?, largest last-second |error| in counts); see population_moves."""
+    p = population_moves(mode, rig, machines, steps, seed, **kw)
+    return p.ok, p.worst
 
 
 @dataclass(frozen=True)
@@ -266,11 +288,13 @@ def main(argv=None) -> int:
         rows = []
         for rig in RIGS:
             for name, mode in RIG_MODES[rig].items():
-                ok, worst = monte_carlo(mode, rig, machines)
-                rows.append([rig, name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
+                p = population_moves(mode, rig, machines)
+                rows.append([rig, name, f'{p.ok.mean() * 100:.0f} %', f'{np.median(p.worst):.1f}',
+                             f'{p.worst.max():.0f}', f'{p.true_worst.max():.2f}', f'{np.median(p.force_spread):.2f}'])
                 print(f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
         print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)',
-                     ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows))
+                     ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]',
+                      'max true |e| [counts]', 'median force p-p at hold [N]'], rows))
     if 'sensitivity' in args.only:
         print(sensitivity_table(machines))
     if 'damping' in args.only:
