@@ -79,7 +79,7 @@
       settle_time: 0.007    # quiet accelerometer time after which the carriage stands [s]
       tolerance: 2.5e-06    # mean error beyond which the endgame corrects (half a count) [m]
       wind_start: 0.5    # tension a correction starts from, as a share of the break-away force
-      wind_rate: 300.0    # rate at which the belt is wound up toward break-away [N/s]
+      wind_rate: 400.0    # rate at which the belt is wound up toward break-away [N/s]
       wind_max: 1.6    # tension (share of the break-away force) at which a correction gives up
       coast_time: 0.05    # longest the tension is held after a break-away before the release (a break-away the carriage did not follow) [s]
       stop_time: 0.006    # initial stopping time after the release (learned per machine) [s]

@@ -68,7 +68,7 @@ class TwoMassParams:
                              0.0, 1e-3)
     wind_start: float = param(0.5, '', 'tension a correction starts from, as a share of the break-away force',
                               0.0, 1.0)
-    wind_rate: float = param(300.0, 'N/s', 'rate at which the belt is wound up toward break-away', 1.0, 1e5)
+    wind_rate: float = param(400.0, 'N/s', 'rate at which the belt is wound up toward break-away', 1.0, 1e5)
     wind_max: float = param(1.6, '', 'tension (share of the break-away force) at which a correction gives up',
                             1.0, 10.0)
     coast_time: float = param(0.05, 's', 'longest the tension is held after a break-away before the release '

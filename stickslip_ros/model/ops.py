@@ -1,9 +1,10 @@
 """Two array backends with one vocabulary: numpy for batches, ``math`` for one machine.
 
-The plant integrator runs tens of thousands of tiny updates per simulated
-second. For a single machine numpy's per-call overhead (about 1 us) would
-dominate, so the same kernel code runs on plain floats through :data:`SCALAR`,
-and on arrays (one element per machine) through :data:`ARRAY`.
+The actuator guard decides every sample's force, for one machine in a node
+or for a batch in a study. For a single machine numpy's per-call overhead
+(about 1 us) would dominate, so the same code runs on plain floats through
+:data:`SCALAR`, and on arrays (one element per machine) through :data:`ARRAY`.
+(The plant's integrator is a compiled kernel instead, :mod:`.jit`.)
 """
 from __future__ import annotations
 

@@ -123,10 +123,12 @@ def point_to_point(mode: dict, rig: str = 'carriage', steps=None) -> list[MoveRe
     return judge(rec.t, rec.position, steps, starts, targets, ends)
 
 
-def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | None = None) -> RigConfig:
+def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | None = None,
+               also: tuple[str, ...] = ()) -> RigConfig:
     """``n`` machines, each of mass, Fc, Fs, vs, sigma0 and k drawn uniformly within +-spread.
 
-    Fs is kept at or above Fc (a contact never breaks away below its kinetic friction).
+    Fs is kept at or above Fc (a contact never breaks away below its kinetic friction). ``also``:
+    more parameters (dotted names) drawn the same way, after those six (the six stay as they were).
     """
     base = base or RigConfig()
     rng = np.random.default_rng(seed)
@@ -135,10 +137,17 @@ def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | Non
         return v * rng.uniform(1.0 - spread, 1.0 + spread, n)
     f = base.friction
     fc, fs = draw(f.coulomb), draw(f.static)
-    return with_changes(base, {'carriage.mass': draw(base.carriage.mass), 'friction.coulomb': fc,
-                               'friction.static': np.maximum(fs, fc),
-                               'friction.stribeck_velocity': draw(f.stribeck_velocity),
-                               'friction.sigma0': draw(f.sigma0), 'belt.stiffness': draw(base.belt.stiffness)})
+    changes = {'carriage.mass': draw(base.carriage.mass), 'friction.coulomb': fc,
+               'friction.static': np.maximum(fs, fc), 'friction.stribeck_velocity': draw(f.stribeck_velocity),
+               'friction.sigma0': draw(f.sigma0), 'belt.stiffness': draw(base.belt.stiffness)}
+    for name in also:
+        group, leaf = name.split('.')
+        changes[name] = draw(getattr(getattr(base, group), leaf))
+    return with_changes(base, changes)
+
+
+# what else varies from machine to machine when the motor drives the belt
+SPREAD_ALSO = {'carriage': (), 'belt drive': ('drive.mass', 'belt.damping')}
 
 
 @dataclass(frozen=True)
@@ -165,7 +174,8 @@ def population_moves(mode: dict, rig: str = 'carriage', machines: int = 100, ste
     steps = moves(8) if steps is None else steps
     params = {**SETTINGS[rig], **mode}
     ctrl = ControllerConfig().with_changes(params)
-    cfg = population(machines, spread, seed, RigConfig().with_changes({**RIGS[rig], **(rig_changes or {})}))
+    cfg = population(machines, spread, seed, RigConfig().with_changes({**RIGS[rig], **(rig_changes or {})}),
+                     SPREAD_ALSO[rig])
     refs, t, x, ends = [], 0.05, 0.0, []
     for d in steps:
         x = round((x + d) / COUNT) * COUNT
