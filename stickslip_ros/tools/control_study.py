@@ -302,7 +302,8 @@ def main(argv=None) -> int:
                 rows.append([rig, name, f'{p.ok.mean() * 100:.0f} %', f'{np.median(p.worst):.1f}',
                              f'{p.worst.max():.0f}', f'{p.true_worst.max():.2f}', f'{np.median(p.force_spread):.2f}'])
                 print(f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
-        print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k; 8 moves each (batched core sim)',
+        print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k (through the belt also drive mass '
+                     f'and belt damping); 8 moves each (batched core sim)',
                      ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]',
                       'max true |e| [counts]', 'median force p-p at hold [N]'], rows))
     if 'sensitivity' in args.only:
