@@ -83,5 +83,5 @@
       wind_rate: 400.0    # rate at which the belt is wound up toward break-away [N/s]
       wind_max: 1.6    # tension (share of the break-away force) at which a correction gives up
       coast_time: 0.05    # longest the tension is held after a break-away before the release (a break-away the carriage did not follow) [s]
-      stop_time: 0.006    # initial stopping time after the release (learned per machine) [s]
+      stop_time: 0.015    # initial stopping time after the release (learned per machine) [s]
       learning_rate: 0.5    # share of each step's measured stopping time and break-away force taken into the estimates

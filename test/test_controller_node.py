@@ -1,4 +1,5 @@
 """controller_node through its topics and parameter services, closing the loop with rig_node."""
+import contextlib
 import math
 import time
 
@@ -100,7 +101,9 @@ class Feeder(Node):
         self.pub.publish(js)
 
 
-def test_nonfinite_measurements_and_silence_give_zero_force_and_errors():
+@contextlib.contextmanager
+def fed_controller():
+    """controller_node with a Feeder in its place of the rig, on one executor: (node, feeder, spin_until)."""
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -116,6 +119,16 @@ def test_nonfinite_measurements_and_silence_give_zero_force_and_errors():
                 ex.spin_once(timeout_sec=0.01)
             assert cond()
         spin_until(lambda: feed.pub.get_subscription_count() > 0 and ctrl.effort_pub.get_subscription_count() > 0)
+        yield ctrl, feed, spin_until
+        ex.shutdown()
+        ctrl.destroy_node()
+        feed.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_nonfinite_measurements_and_silence_give_zero_force_and_errors():
+    with fed_controller() as (ctrl, feed, spin_until):
         feed.sample(0.0)
         spin_until(lambda: len(feed.efforts) >= 1)
         ctrl.controller.set_reference(1e-3)
@@ -134,39 +147,15 @@ def test_nonfinite_measurements_and_silence_give_zero_force_and_errors():
         assert feed.efforts[-1] == 0.0
         spin_until(lambda: any(s.level == b'\x02' and 'no joint_states' in s.message
                                for d in feed.diags for s in d.status))
-        ex.shutdown()
-        ctrl.destroy_node()
-        feed.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
 
 
 def test_an_accelerometer_that_goes_quiet_is_named_frozen():
     """No new acceleration reading for 50 samples (a real one always has noise): WARN, and the measurement
     is incomplete (two_mass makes no correction without it)."""
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
-        ctrl = ControllerNode(context=ctx)
-        feed = Feeder(ctx)
-        ex = make_executor('events', ctx)
-        ex.add_node(ctrl)
-        ex.add_node(feed)
-
-        def spin_until(cond, limit=5.0):
-            end = time.monotonic() + limit
-            while not cond() and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
-            assert cond()
-        spin_until(lambda: feed.pub.get_subscription_count() > 0 and ctrl.effort_pub.get_subscription_count() > 0)
+    with fed_controller() as (ctrl, feed, spin_until):
         for k in range(60):   # joint_states only: the acceleration topic stays silent
             n = len(feed.efforts)
             feed.sample(0.0)
             spin_until(lambda: len(feed.efforts) > n)
         spin_until(lambda: any(s.level == b'\x01' and 'acceleration frozen' in s.message
                                for d in feed.diags for s in d.status))
-        ex.shutdown()
-        ctrl.destroy_node()
-        feed.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)

@@ -73,7 +73,7 @@ class TwoMassParams:
                             1.0, 10.0)
     coast_time: float = param(0.05, 's', 'longest the tension is held after a break-away before the release '
                               '(a break-away the carriage did not follow)', 1e-3, 1.0)
-    stop_time: float = param(0.006, 's', 'initial stopping time after the release (learned per machine)',
+    stop_time: float = param(0.015, 's', 'initial stopping time after the release (learned per machine)',
                              1e-4, 0.05)
     learning_rate: float = param(0.5, '', 'share of each step\'s measured stopping time and break-away force '
                                  'taken into the estimates', 0.0, 1.0)
