@@ -26,7 +26,7 @@ from ..model.safety import ERROR, WARN, ActuatorGuard
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from ..rig.sim import SimRig
-from .common import RELIABLE, ros_time, stamp
+from .common import RELIABLE, SAMPLES, ros_time, stamp
 from .loop_timing import LoopTiming
 
 LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its command
@@ -111,13 +111,14 @@ class RealTime(Simulated):
     pauses, the stamps jump); the loop timing counts the missed ticks.
     """
 
-    MAX_CATCH_UP = 1.0   # s of periods a late tick simulates at most
+    MAX_CATCH_UP = 1.0   # s of periods a late tick simulates at most (and no more than SAMPLES.depth periods)
 
     def __init__(self, node, cfg: RigConfig):
         super().__init__(node, cfg)
         self.timing = LoopTiming(cfg.dt)
         self.dt = cfg.dt
-        self.max_due = max(1, int(round(self.MAX_CATCH_UP / cfg.dt)))
+        # at most what the sample publishers' history holds, so that a lagging reliable reader loses none
+        self.max_due = max(1, min(int(round(self.MAX_CATCH_UP / cfg.dt)), SAMPLES.depth))
         self._anchor()
         node.create_timer(cfg.dt, self._tick, clock=self.steady)
 

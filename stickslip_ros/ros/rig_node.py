@@ -22,7 +22,7 @@ from ..backends import BackendError, backend_class, builtin_prefixes
 from ..model import jit
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
-from .common import RELIABLE, Diagnostics, imu, joint_states
+from .common import RELIABLE, SAMPLES, Diagnostics, imu, joint_states
 from .parameters import ConfigError, ParameterBinding
 from .rig_clocking import Hardware, Lockstep, RealTime
 from .runner import run
@@ -49,10 +49,12 @@ class RigNode(Node):
         self.hardware = cls is not None
         self.drive_speed = 0.0
         self.samples = 0
-        self.joint_pub = self.create_publisher(JointState, 'joint_states', RELIABLE)
-        self.accel_pub = self.create_publisher(Float64, 'acceleration', RELIABLE)
-        self.imu_pub = self.create_publisher(Imu, 'imu', RELIABLE)
-        self.friction_pub = self.create_publisher(Float64, 'friction_force', RELIABLE)
+        # a history of a second of samples: a late real-time tick publishes the periods it caught up in one
+        # burst (up to RealTime.MAX_CATCH_UP), and a reliable reader that lags must not lose them
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', SAMPLES)
+        self.accel_pub = self.create_publisher(Float64, 'acceleration', SAMPLES)
+        self.imu_pub = self.create_publisher(Imu, 'imu', SAMPLES)
+        self.friction_pub = self.create_publisher(Float64, 'friction_force', SAMPLES)
         self.diagnostics = Diagnostics(self, 'rig: actuator', hardware_id=cfg.backend)
         if cfg.lockstep:   # the rig is the clock: its own time is the simulated one
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
