@@ -1,8 +1,10 @@
 """What the nodes share: QoS profiles, time and stamps, diagnostics, and the messages of a sample.
 
-Publishers of sensor data are reliable (:data:`RELIABLE`); consumers that only
-need the newest sample subscribe with sensor-data QoS, those that record every
-sample with :data:`SAMPLES`.
+Every publisher is reliable. Those of one message per sample (the rig's
+readings, the commands, the desired state) keep a second of history
+(:data:`SAMPLES`), so that a reader that lags loses none; the others use
+:data:`RELIABLE`. Consumers that only need the newest sample subscribe with
+sensor-data QoS, those that record every sample with :data:`SAMPLES`.
 """
 from __future__ import annotations
 

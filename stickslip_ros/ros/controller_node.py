@@ -32,7 +32,7 @@ from std_msgs.msg import Float64
 from ..control.controller import Controller, ControllerConfig
 from ..model.measurement import Measurement
 from ..model.safety import ERROR, OK, WARN
-from .common import RELIABLE, Diagnostics, desired_state, ros_time, seconds
+from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, ros_time, seconds
 from .parameters import ParameterBinding
 from .runner import run
 
@@ -48,10 +48,11 @@ class ControllerNode(Node):
         self.params = ParameterBinding(self, ControllerConfig(), self._apply)
         cfg = self.params.config
         self.controller = Controller(cfg)
-        self.effort_pub = self.create_publisher(Float64, 'effort_command', RELIABLE)
-        self.state_pub = self.create_publisher(JointState, 'reference_state', RELIABLE)
-        self.error_pub = self.create_publisher(Float64, 'tracking_error', RELIABLE)
-        self.comp_pub = self.create_publisher(Float64, 'friction_compensation', RELIABLE)
+        # one message per sample each, a second of history: a recorder that lags loses none
+        self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+        self.state_pub = self.create_publisher(JointState, 'reference_state', SAMPLES)
+        self.error_pub = self.create_publisher(Float64, 'tracking_error', SAMPLES)
+        self.comp_pub = self.create_publisher(Float64, 'friction_compensation', SAMPLES)
         self.diagnostics = Diagnostics(self, 'controller')
         self.create_subscription(Float64, 'acceleration', self._on_acceleration, qos_profile_sensor_data)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data)

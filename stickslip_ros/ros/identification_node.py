@@ -43,7 +43,7 @@ from ..model.plant import BeltParams
 from ..model.safety import ERROR, OK, WARN
 from ..model.sensors import COUNT
 from ..params import NodeParameters, check, nested, param
-from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, ros_time, sample_of, seconds
+from .common import SAMPLES, Diagnostics, desired_state, ros_time, sample_of, seconds
 from .parameters import ParameterBinding
 from .runner import run
 
@@ -89,9 +89,10 @@ class IdentificationNode(Node):
     def __init__(self, **kwargs):
         super().__init__('identification', **kwargs)
         self.params = ParameterBinding(self, IdentificationConfig(), lambda cfg: None)
-        self.effort_pub = self.create_publisher(Float64, 'effort_command', RELIABLE)
-        self.drive_pub = self.create_publisher(Float64, 'drive_velocity', RELIABLE)
-        self.state_pub = self.create_publisher(JointState, 'reference_state', RELIABLE)
+        # one message per sample each, a second of history: a recorder that lags loses none
+        self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+        self.drive_pub = self.create_publisher(Float64, 'drive_velocity', SAMPLES)
+        self.state_pub = self.create_publisher(JointState, 'reference_state', SAMPLES)
         self.diagnostics = Diagnostics(self, 'identification')
         # reliable and deep: every sample and reading is data (the rig publishes both reliably)
         self.create_subscription(Float64, 'acceleration', self._on_acceleration, SAMPLES)
