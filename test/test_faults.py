@@ -18,7 +18,7 @@ from std_msgs.msg import Float64
 
 from stickslip_ros.model.safety import ERROR, WARN
 from stickslip_ros.ros.common import Diagnostics
-from stickslip_ros.ros.loop_timing import LogHistogram
+from stickslip_ros.ros.loop_timing import HEALTH_WINDOW, LogHistogram, LoopTiming
 from stickslip_ros.testing.harness import Harness, make_executor
 
 
@@ -108,6 +108,29 @@ def test_loop_statistics_are_percentiles_to_five_percent_from_a_fixed_histogram(
     for q in (50, 90, 99):
         assert hist.percentile(q) == pytest.approx(np.percentile(latency, q), rel=0.05)
     assert hist.counts.size == 351                          # fixed, whatever the run's length
+
+
+def test_a_loop_that_stalls_is_a_warn_until_a_quiet_window_has_passed():
+    """1 kHz ticks with one 30 ms stall: 29 ms lost in the last second is a WARN (above 1 %); one second of
+    regular ticks later it is gone. A 5 ms stall (0.4 %) is not one."""
+    timing, t = LoopTiming(1e-3), 0.0
+    for stall in (0.005, 0.030):
+        for _ in range(2000):
+            t += 1e-3
+            timing.tick(t)
+        assert timing.health(t) is None
+        t += stall
+        timing.tick(t)
+        health = timing.health(t)
+        if stall < 0.01:
+            assert health is None
+        else:
+            level, why = health
+            assert level == WARN and '2.9%' in why and 'worst 29 ms' in why
+    for _ in range(int(HEALTH_WINDOW / 1e-3) + 1):
+        t += 1e-3
+        timing.tick(t)
+    assert timing.health(t) is None
 
 
 def test_a_second_clock_publisher_is_named_by_the_lockstep_rig():

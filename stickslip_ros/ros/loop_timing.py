@@ -7,7 +7,9 @@ publication to the first command after it (the sensor-to-command round trip
 through the controller); a sample whose answer had not arrived by the next
 tick is a late command (the plant got the previous force once more); late
 commands count once a controller has answered at all. A tick more than 1.5
-periods after the previous one is a missed cycle.
+periods after the previous one is a missed cycle; :meth:`LoopTiming.health`
+is a WARN while late ticks have cost more than ``WARN_SHARE`` of the last
+``HEALTH_WINDOW`` (the machine is too busy for the rate).
 
 Every figure is kept in O(1) per sample: percentiles come from a fixed
 histogram of log-spaced bins (:class:`LogHistogram`), so reporting costs
@@ -17,8 +19,14 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 
 import numpy as np
+
+from ..model.safety import WARN
+
+HEALTH_WINDOW = 1.0   # s over which the loop's health is judged
+WARN_SHARE = 0.01     # share of that window lost to late ticks that makes a WARN
 
 
 class LogHistogram:
@@ -57,15 +65,20 @@ class LoopTiming:
         self.missed = 0       # ticks that came more than 1.5 periods after the previous one
         self.worst_latency = 0.0    # s
         self.worst_interval = 0.0   # s
+        self.stalls: deque[tuple[float, float]] = deque()   # (time s, time lost s) of the window's late ticks
+        self.lost = 0.0             # s, their sum
 
-    def tick(self) -> None:
-        now = time.perf_counter()
+    def tick(self, now: float | None = None) -> None:
+        """A sample is due now (``time.perf_counter()`` s unless given)."""
+        now = time.perf_counter() if now is None else now
         if self.last_tick is not None:
             interval = now - self.last_tick
             self.deviation.add(abs(interval - self.period))
             self.worst_interval = max(self.worst_interval, interval)
             if interval > 1.5 * self.period:
                 self.missed += 1
+                self.stalls.append((now, interval - self.period))
+                self.lost += interval - self.period
         self.last_tick = now
         if self.sent is not None and self.latency.n:   # answered before, but not the previous sample
             self.late += 1
@@ -79,6 +92,18 @@ class LoopTiming:
             self.latency.add(lat)
             self.worst_latency = max(self.worst_latency, lat)
             self.sent = None
+
+    def health(self, now: float | None = None) -> tuple[int, str] | None:
+        """(WARN, why) while late ticks cost more than WARN_SHARE of the last HEALTH_WINDOW; else None."""
+        now = time.perf_counter() if now is None else now
+        while self.stalls and self.stalls[0][0] < now - HEALTH_WINDOW:
+            self.lost -= self.stalls.popleft()[1]
+        share = self.lost / HEALTH_WINDOW
+        if not self.stalls or share <= WARN_SHARE:
+            return None
+        worst = max(lost for _, lost in self.stalls)
+        return WARN, (f'late ticks cost {share:.1%} of the last {HEALTH_WINDOW:g} s (worst {worst * 1e3:.0f} ms): '
+                      f'the machine is too busy for the rate; the samples were caught up')
 
     def summary(self) -> dict[str, str]:
         """Diagnostic values: latency p50/p99/max and period jitter in us, late commands."""

@@ -138,6 +138,10 @@ class RealTime(Simulated):
     def command(self) -> None:
         self.timing.command()
 
+    def faults(self) -> dict:
+        health = self.timing.health()
+        return {'loop': health} if health else {}
+
     def reset(self) -> str:
         message = super().reset()
         self._anchor()
