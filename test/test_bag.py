@@ -192,9 +192,13 @@ def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     assert counts['/joint_states'] == recorded.size
     published = np.array([s for s in stamps if s >= first]) * 1e-9
     assert published.size > 200                 # the rig ran (its rate is for bench/ to measure)
-    kept = recorded[recorded >= published[0] - 1e-6]
-    assert kept.size == published.size                                      # none lost, none extra
-    np.testing.assert_allclose(kept, published, rtol=0, atol=1e-6)
+    # the recorder's reader may match the rig's writer a little later than the listener's did (volatile
+    # QoS: what was published before is not delivered); from its first sample on it must hold every one
+    start = max(published[0], recorded[0])
+    assert start - published[0] < 1.0, (published[0], recorded[0])          # it did start recording
+    kept, sent = recorded[recorded >= start - 1e-6], published[published >= start - 1e-6]
+    assert sent.size > 200 and kept.size == sent.size, (kept.size, sent.size, start - published[0])
+    np.testing.assert_allclose(kept, sent, rtol=0, atol=1e-6)                 # none lost, none extra
 
 
 def test_split_recording_reads_back_whole(tmp_path):
