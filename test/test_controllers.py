@@ -196,13 +196,8 @@ def test_two_mass_holds_the_true_position_within_one_and_a_half_counts_through_t
     rig = RigConfig().with_changes(study.RIGS['belt drive'])
     ctrl = ControllerConfig().with_changes({**study.SETTINGS['belt drive'], 'mode': 'two_mass'})
     steps = study.moves(20)
-    refs, t, x, ends = [], 0.05, 0.0, []
-    for d in steps:
-        x = round((x + d) / COUNT) * COUNT
-        refs.append((t, x))
-        t += study.move_duration(d, ctrl)
-        ends.append(t)
-    run = simulate(rig, ctrl, t + 1e-9, refs)
+    refs, ends = study.move_schedule(steps, ctrl)
+    run = simulate(rig, ctrl, ends[-1] + 1e-9, refs)
     res = study.judge(run.t, run.position, steps, [r[0] for r in refs], [r[1] for r in refs], ends)
     assert all(r.ok for r in res), [round(r.worst, 1) for r in res]
     true = study.judge(run.t, run.true_position, steps, [r[0] for r in refs], [r[1] for r in refs], ends)

@@ -72,6 +72,18 @@ def move_duration(step: float, ctrl: ControllerConfig) -> float:
     return float(t) + HOLD
 
 
+def move_schedule(steps, ctrl: ControllerConfig, start: float = 0.05) -> tuple[list[tuple[float, float]], list[float]]:
+    """The references of moves of ``steps`` (m) one after another: ((time s, target m) per move, end time s of each
+    move's profile and hold); targets on whole counts."""
+    refs, ends, t, x = [], [], start, 0.0
+    for d in steps:
+        x = round((x + d) / COUNT) * COUNT
+        refs.append((t, x))
+        t += move_duration(d, ctrl)
+        ends.append(t)
+    return refs, ends
+
+
 @dataclass(frozen=True)
 class MoveResult:
     """One point-to-point move judged on the transducer reading."""
@@ -176,13 +188,8 @@ def population_moves(mode: dict, rig: str = 'carriage', machines: int = 100, ste
     ctrl = ControllerConfig().with_changes(params)
     cfg = population(machines, spread, seed, RigConfig().with_changes({**RIGS[rig], **(rig_changes or {})}),
                      SPREAD_ALSO[rig])
-    refs, t, x, ends = [], 0.05, 0.0, []
-    for d in steps:
-        x = round((x + d) / COUNT) * COUNT
-        refs.append((t, x))
-        t += move_duration(d, ctrl)
-        ends.append(t)
-    run = simulate(cfg, ctrl, t + 1e-9, refs, **loop)
+    refs, ends = move_schedule(steps, ctrl)
+    run = simulate(cfg, ctrl, ends[-1] + 1e-9, refs, **loop)
     worst, true_worst, force = np.zeros(machines), np.zeros(machines), np.zeros(machines)
     for (t0, xt), t1 in zip(refs, ends):
         w = (run.t > t1 - 1.0) & (run.t <= t1)
