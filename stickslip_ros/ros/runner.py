@@ -6,6 +6,12 @@ running callback, no callback is cut off with a traceback); before, it raises
 KeyboardInterrupt. Every node's ``destroy_node`` (which flushes, e.g. the bag
 recorder) runs.
 
+Once the nodes are built, everything allocated so far (the imports, numba's
+compiler, the nodes) is moved out of the garbage collector's reach
+(``gc.freeze``): a full collection then scans only what the running loop
+allocates. Before, a full collection in ``controller_node`` took up to 50 ms,
+50 samples without a command at 1 kHz.
+
 The executor is rclpy's EventsExecutor (it sustains the rig's 1 kHz loop
 here where the SingleThreadedExecutor does not; ``bench/`` compares them), or
 the SingleThreadedExecutor with the environment variable
@@ -13,6 +19,7 @@ the SingleThreadedExecutor with the environment variable
 """
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -89,6 +96,8 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
         for node in nodes:
             warn_unknown_overrides(node)
             executor.add_node(node)
+        gc.collect()
+        gc.freeze()
         _stop['spinning'] = True
         while nodes[0].context.ok() and not _stop['requested']:   # a signal lands between callbacks
             executor.spin_once(timeout_sec=0.1)
