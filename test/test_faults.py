@@ -18,7 +18,7 @@ from std_msgs.msg import Float64
 
 from stickslip_ros.model.safety import ERROR, WARN
 from stickslip_ros.ros.common import Diagnostics
-from stickslip_ros.ros.loop_timing import HEALTH_WINDOW, LogHistogram, LoopTiming
+from stickslip_ros.ros.loop_timing import ANSWERING, LogHistogram, LoopTiming
 from stickslip_ros.testing.harness import Harness, make_executor
 
 
@@ -110,27 +110,41 @@ def test_loop_statistics_are_percentiles_to_five_percent_from_a_fixed_histogram(
     assert hist.counts.size == 351                          # fixed, whatever the run's length
 
 
-def test_a_loop_that_stalls_is_a_warn_until_a_quiet_window_has_passed():
-    """1 kHz ticks with one 30 ms stall: 29 ms lost in the last second is a WARN (above 1 %); one second of
-    regular ticks later it is gone. A 5 ms stall (0.4 %) is not one."""
+def test_loop_health_warns_at_one_late_sample_in_a_thousand_or_a_missed_cycle_and_errs_above_five_percent():
+    """1 kHz ticks answered by a controller: 1 late answer in a second is healthy, 2 a WARN (over 0.1 %), 60
+    an ERROR (over 5 %); one missed cycle is a WARN; one quiet second later the loop is healthy again."""
     timing, t = LoopTiming(1e-3), 0.0
-    for stall in (0.005, 0.030):
-        for _ in range(2000):
-            t += 1e-3
+
+    def second(late=0, gap=0.0):
+        """One second of samples; ``late`` answers come after the next tick; one tick ``gap`` s late."""
+        nonlocal t
+        pending = False
+        for k in range(1000):
+            t += 1e-3 + (gap if k == 500 else 0.0)
             timing.tick(t)
-        assert timing.health(t) is None
-        t += stall
-        timing.tick(t)
+            if pending:                        # the previous sample's answer comes after this tick
+                timing.command(t + 1e-4)
+            timing.published(t + 2e-4)
+            pending = k < late
+            if not pending:
+                timing.command(t + 5e-4)
+    second()
+    assert timing.health(t) is None
+    for late, gap, level, text in ((1, 0.0, None, ''), (2, 0.0, WARN, '2 of 1000 samples answered late'),
+                                   (60, 0.0, ERROR, '60 of 1000 samples answered late'),
+                                   (0, 2.2e-3, WARN, '2 cycles missed')):
+        second()                               # a quiet second clears the window
+        second(late, gap)
         health = timing.health(t)
-        if stall < 0.01:
-            assert health is None
-        else:
-            level, why = health
-            assert level == WARN and '2.9%' in why and 'worst 29 ms' in why
-    for _ in range(int(HEALTH_WINDOW / 1e-3) + 1):
+        assert (health and health[0]) == level, (late, gap, health)
+        assert text in (health[1] if health else ''), health
+    second()
+    assert timing.health(t) is None and timing.missed == 2 and timing.late == 63
+    for _ in range(100):                       # the controller stopped: unanswered samples are no late answers
         t += 1e-3
         timing.tick(t)
-    assert timing.health(t) is None
+        timing.published(t)
+    assert timing.late == 63 + ANSWERING - 1       # late until ANSWERING periods after the last command
 
 
 def test_a_second_clock_publisher_is_named_by_the_lockstep_rig():

@@ -14,6 +14,8 @@ from ..model.safety import LimitParams
 from ..model.sensors import SensorParams
 from ..params import NodeParameters, check, nested, param
 
+LOOPS = ('thread', 'timer')   # how the real-time simulated rig is sampled
+
 
 @dataclass(frozen=True)
 class SimParams:
@@ -31,6 +33,12 @@ class RigConfig(NodeParameters):
                          'under the entry-point group stickslip_ros.backends', read_only=True)
     rate_hz: float = param(1000.0, 'Hz', 'sample rate of the rig', 1.0, 20000.0, read_only=True)
     lockstep: bool = param(False, '', 'sim only: publish /clock and wait for each command', read_only=True)
+    loop: str = param('thread', '', 'real-time sim: sample on a thread of its own at absolute deadlines (thread) '
+                      'or on an executor timer that catches up late ticks (timer, the baseline)',
+                      choices=LOOPS, read_only=True)
+    loop_priority: int = param(50, '', 'SCHED_FIFO priority asked for the sampling thread (real-time sim and '
+                               'hardware backends) where the OS permits it; 0 keeps normal priority', 0, 99,
+                               read_only=True)
     actuator: str = param('carriage', '', 'where the actuator force acts', choices=ACTUATORS)
     command_timeout: float = param(0.1, 's', 'zero force when no effort_command came for this long', 1e-3, 60.0)
     carriage: CarriageParams = nested(CarriageParams)

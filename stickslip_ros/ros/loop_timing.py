@@ -6,10 +6,12 @@ latest command), :meth:`published` when the sample is out and
 publication to the first command after it (the sensor-to-command round trip
 through the controller); a sample whose answer had not arrived by the next
 tick is a late command (the plant got the previous force once more); late
-commands count once a controller has answered at all. A tick more than 1.5
-periods after the previous one is a missed cycle; :meth:`LoopTiming.health`
-is a WARN while late ticks have cost more than ``WARN_SHARE`` of the last
-``HEALTH_WINDOW`` (the machine is too busy for the rate).
+commands count while a controller answers (a command within the last
+``ANSWERING`` periods). A tick more than 1.5 periods after the previous one
+missed the cycles in between. :meth:`LoopTiming.health` judges the last
+``HEALTH_WINDOW``: a WARN when more than ``WARN_SHARE`` of its samples were
+late or any cycle was missed, an ERROR when late and missed samples are more
+than ``ERROR_SHARE`` of it (the machine cannot keep the rate).
 
 Every figure is kept in O(1) per sample: percentiles come from a fixed
 histogram of log-spaced bins (:class:`LogHistogram`), so reporting costs
@@ -23,10 +25,12 @@ from collections import deque
 
 import numpy as np
 
-from ..model.safety import WARN
+from ..model.safety import ERROR, WARN
 
 HEALTH_WINDOW = 1.0   # s over which the loop's health is judged
-WARN_SHARE = 0.01     # share of that window lost to late ticks that makes a WARN
+WARN_SHARE = 0.001    # share of that window's samples answered late that makes a WARN (as does any missed cycle)
+ERROR_SHARE = 0.05    # share of that window's samples late or missed that makes an ERROR
+ANSWERING = 10        # periods after the last command during which an unanswered sample counts as late
 
 
 class LogHistogram:
@@ -65,45 +69,61 @@ class LoopTiming:
         self.missed = 0       # ticks that came more than 1.5 periods after the previous one
         self.worst_latency = 0.0    # s
         self.worst_interval = 0.0   # s
-        self.stalls: deque[tuple[float, float]] = deque()   # (time s, time lost s) of the window's late ticks
-        self.lost = 0.0             # s, their sum
+        self.last_command = -math.inf
+        self.events: deque[tuple[float, int, int]] = deque()   # (time s, late, missed) in the health window
+        self.window_late = self.window_missed = 0               # their sums
 
     def tick(self, now: float | None = None) -> None:
         """A sample is due now (``time.perf_counter()`` s unless given)."""
         now = time.perf_counter() if now is None else now
+        missed = late = 0
         if self.last_tick is not None:
             interval = now - self.last_tick
             self.deviation.add(abs(interval - self.period))
             self.worst_interval = max(self.worst_interval, interval)
             if interval > 1.5 * self.period:
-                self.missed += 1
-                self.stalls.append((now, interval - self.period))
-                self.lost += interval - self.period
+                missed = max(1, int(round(interval / self.period)) - 1)
         self.last_tick = now
-        if self.sent is not None and self.latency.n:   # answered before, but not the previous sample
-            self.late += 1
+        # answered before, but not the previous sample
+        if self.sent is not None and self.latency.n and now - self.last_command < ANSWERING * self.period:
+            late = 1
+        if missed or late:
+            self.missed += missed
+            self.late += late
+            self.events.append((now, late, missed))
+            self.window_late += late
+            self.window_missed += missed
 
-    def published(self) -> None:
-        self.sent = time.perf_counter()
+    def published(self, now: float | None = None) -> None:
+        """The sample is out (now, s)."""
+        self.sent = time.perf_counter() if now is None else now
 
-    def command(self) -> None:
+    def command(self, now: float | None = None) -> None:
+        """An effort_command arrived (now, s)."""
+        self.last_command = time.perf_counter() if now is None else now
         if self.sent is not None:
-            lat = time.perf_counter() - self.sent
+            lat = self.last_command - self.sent
             self.latency.add(lat)
             self.worst_latency = max(self.worst_latency, lat)
             self.sent = None
 
     def health(self, now: float | None = None) -> tuple[int, str] | None:
-        """(WARN, why) while late ticks cost more than WARN_SHARE of the last HEALTH_WINDOW; else None."""
+        """(WARN or ERROR, why) by the late and missed samples of the last HEALTH_WINDOW; None when healthy."""
         now = time.perf_counter() if now is None else now
-        while self.stalls and self.stalls[0][0] < now - HEALTH_WINDOW:
-            self.lost -= self.stalls.popleft()[1]
-        share = self.lost / HEALTH_WINDOW
-        if not self.stalls or share <= WARN_SHARE:
+        while self.events and self.events[0][0] < now - HEALTH_WINDOW:
+            _, late, missed = self.events.popleft()
+            self.window_late -= late
+            self.window_missed -= missed
+        late, missed = self.window_late, self.window_missed
+        expected = HEALTH_WINDOW / self.period
+        if late + missed > ERROR_SHARE * expected:
+            level, why = ERROR, 'the machine cannot keep the rate'
+        elif late > WARN_SHARE * expected or missed:
+            level, why = WARN, 'the machine is too busy for the rate'
+        else:
             return None
-        worst = max(lost for _, lost in self.stalls)
-        return WARN, (f'late ticks cost {share:.1%} of the last {HEALTH_WINDOW:g} s (worst {worst * 1e3:.0f} ms): '
-                      f'the machine is too busy for the rate; the samples were caught up')
+        return level, (f'in the last {HEALTH_WINDOW:g} s, {late} of {expected:.0f} samples answered late and '
+                       f'{missed} cycles missed: {why}')
 
     def summary(self) -> dict[str, str]:
         """Diagnostic values: latency p50/p99/max and period jitter in us, late commands."""

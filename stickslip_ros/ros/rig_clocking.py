@@ -2,13 +2,18 @@
 
 Each class owns what its way of sampling needs (timers, the backend, the loop
 timing) and gives the node the same few things: the rig time ``now()``, the
-guard that limits every command, the force applied, and a hook per input.
+guard that limits every command, the force applied, a hook per input, and
+``lock``: the node's callbacks (commands, parameters, services, diagnostics)
+hold it while they touch the rig, and a sampling thread holds it for a whole
+sample, so a change lands between two samples, never inside one.
 
 - :class:`Lockstep` (sim): publishes ``/clock`` and the sample, waits for the
   ``effort_command`` that answers it, then advances one period; free-running
   while nobody publishes commands, or after ``LOCKSTEP_WAIT`` without one.
-- :class:`RealTime` (sim): a steady wall-clock timer samples at ``rate_hz``
-  and applies the latest command at the next sample; a late tick catches up
+- :class:`RealTime` (sim): samples at ``rate_hz`` on the wall clock and
+  applies the latest command at the next sample: on a thread of its own at
+  absolute deadlines (``loop: thread``, :mod:`.deadline_loop`) or on an
+  executor timer (``loop: timer``, the baseline); a late tick catches up
   the periods it missed, so the plant keeps to the wall clock.
 - :class:`Hardware`: the device samples on its own clock and the backend's
   thread hands each sample over; every sample and every command is answered
@@ -19,6 +24,7 @@ from __future__ import annotations
 import threading
 import time
 
+from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -27,6 +33,7 @@ from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from ..rig.sim import SimRig
 from .common import RELIABLE, SAMPLES, ros_time, stamp
+from .deadline_loop import DeadlineLoop, raise_priority
 from .loop_timing import LoopTiming
 
 LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its command
@@ -58,6 +65,7 @@ class Simulated:
         self.sim = SimRig(cfg)
         self.guard = self.sim.guard
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.lock = threading.RLock()
 
     @property
     def applied(self) -> float:
@@ -101,14 +109,16 @@ class Simulated:
 
 
 class RealTime(Simulated):
-    """The simulated rig sampled by a steady wall-clock timer at ``rate_hz``, kept on the wall clock.
+    """The simulated rig sampled at ``rate_hz`` on the wall clock; every stamp is the sample's plant time.
 
-    The plant does not wait for the computer: a tick that comes late first
-    simulates (and publishes) the periods it missed with the force held, as a
-    buffered DAQ delivers its samples after a stall, so every sample's stamp
-    is its time on the plant's clock, anchored to ROS time at the start. Of
-    a stall longer than ``MAX_CATCH_UP`` the rest is skipped (the plant
-    pauses, the stamps jump); the loop timing counts the missed ticks.
+    The plant does not wait for the computer. With ``loop: thread`` a
+    :class:`~.deadline_loop.DeadlineLoop` samples at absolute deadlines of its
+    own thread; with ``loop: timer`` (the baseline) an executor timer does.
+    A tick that comes late first simulates and publishes the periods it
+    missed, with the force held, then the one due; of a stall longer than
+    ``MAX_CATCH_UP`` the rest is skipped (the plant pauses, the stamps jump).
+    The stamps are the plant's clock anchored to ROS time at the first tick;
+    the loop timing counts the late and missed cycles.
     """
 
     MAX_CATCH_UP = 1.0   # s of periods a late tick simulates at most (and no more than SAMPLES.depth periods)
@@ -117,52 +127,103 @@ class RealTime(Simulated):
         super().__init__(node, cfg)
         self.timing = LoopTiming(cfg.dt)
         self.dt = cfg.dt
+        self._anchor()
         # at most what the sample publishers' history holds, so that a lagging reliable reader loses none
         self.max_due = max(1, min(int(round(self.MAX_CATCH_UP / cfg.dt)), SAMPLES.depth))
-        self._anchor()
-        node.create_timer(cfg.dt, self._tick, clock=self.steady)
+        self.loop: DeadlineLoop | None = None
+        if cfg.loop == 'thread':
+            self.loop = DeadlineLoop(cfg.dt, self._on_deadline, cfg.loop_priority, name='rig-sampling')
+        else:
+            node.create_timer(cfg.dt, self._tick, clock=self.steady)
 
     def _anchor(self) -> None:
         """The next tick is the plant's present: its period count and ROS time start there."""
-        self.origin = ros_time(self.node) - self.sim.time   # ROS time of plant time 0, s
+        self._set_origin()
         self.started: float | None = None                   # monotonic time of that tick, s
         self.taken = 0                                       # periods simulated since then
 
+    def _set_origin(self) -> None:
+        """Plant time 0 on the ROS time line is now minus the plant's time (in ns: a float of ROS time in s
+        resolves only 0.24 us)."""
+        self.origin_ns = self.node.get_clock().now().nanoseconds - int(round(self.sim.time * 1e9))
+
+    def begin(self) -> None:
+        """Start the sampling thread once the executor spins: while the rest of the process is built, the
+        thread would wait for the interpreter lock (tens of ms, missed cycles before the first sample)."""
+        if self.loop is not None:
+            self.start_timer = self.node.create_timer(1e-3, self._start_loop, clock=self.steady)
+
+    def _start_loop(self) -> None:
+        self.start_timer.cancel()
+        self.node.destroy_timer(self.start_timer)
+        self.loop.start()
+
+    def close(self) -> None:
+        if self.loop is not None:
+            self.loop.stop()
+        super().close()
+
     def now(self) -> float:
         """Rig time in s: the plant's clock on the ROS time line."""
-        return self.origin + self.sim.time
+        return (self.origin_ns + int(round(self.sim.time * 1e9))) * 1e-9
 
     def header(self):
-        return stamp(self.now())
+        ns = self.origin_ns + int(round(self.sim.time * 1e9))
+        return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def command(self) -> None:
         self.timing.command()
 
     def faults(self) -> dict:
+        if self.loop is not None and self.loop.failure:
+            return {'loop': (ERROR, f'the sampling thread stopped: {self.loop.failure}')}
         health = self.timing.health()
         return {'loop': health} if health else {}
+
+    def scheduling(self) -> str:
+        """How the samples are taken, for diagnostics."""
+        return f'thread, {self.loop.scheduling}' if self.loop is not None else 'executor timer'
 
     def reset(self) -> str:
         message = super().reset()
         self._anchor()
         return message
 
+    def _on_deadline(self, missed: int) -> None:
+        """A deadline of the sampling thread: the sample due now, after the ``missed`` ones before it."""
+        with self.lock:
+            if self.started is None:
+                self.node.get_logger().info(f'sampling: {self.scheduling()}')
+            self._take(missed + 1)
+
     def _tick(self) -> None:
+        """A tick of the executor timer: the periods the wall clock says are due since the first tick."""
+        with self.lock:
+            due = 1 if self.started is None else (
+                int(round((time.monotonic() - self.started) / self.dt)) + 1 - self.taken)
+            self._take(due)
+
+    def _take(self, due: int) -> None:
+        """Simulate and publish ``due`` periods with the latest command, each stamped with its plant time.
+
+        The samples of a stall come together, as a buffered DAQ delivers them:
+        the controllers are discrete-time laws that need every sample (with
+        the missed ones left out, the belt drive's real-time move failed in 8
+        of 8 runs, and passed in 8 of 8 with them). Beyond ``max_due`` the
+        plant pauses for the rest of the stall (its stamps jump).
+        """
         self.timing.tick()
-        wall = time.monotonic()
         if self.started is None:
-            self.started = wall
-            self.origin = ros_time(self.node) - self.sim.time
-        due = int(round((wall - self.started) / self.dt)) + 1 - self.taken   # periods owed by now
-        if due > self.max_due:   # a long stall: the plant pauses for what lies beyond the catch-up
+            self.started = time.monotonic()
+            self._set_origin()
+        if due > self.max_due:
             skipped = (due - self.max_due) * self.dt
             self.started += skipped
-            self.origin += skipped
+            self.origin_ns += int(round(skipped * 1e9))
             due = self.max_due
         for _ in range(due):
-            s = self.sample()
-            self.taken += 1
-            self.node.publish_sample(s, self.header())
+            self.node.publish_sample(self.sample(), self.header())
+        self.taken += due
         if due > 0:
             self.timing.published()
 
@@ -255,7 +316,7 @@ class Hardware(RosTime):
 
     The backend's thread (samples) and the executor (commands, e-stop, the
     health check) both write to the device: each write decides the force and
-    writes it under one lock, so the last write is always the newest decision
+    writes it under ``lock``, so the last write is always the newest decision
     (an e-stop's zero is never overtaken by a force decided before it). An
     exception from the backend is an ERROR with zero force, never a dead node.
     """
@@ -263,7 +324,9 @@ class Hardware(RosTime):
     def __init__(self, node, cfg: RigConfig, backend):
         self.node = node
         self.backend = backend
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()
+        self.priority = cfg.loop_priority
+        self.thread_scheduling = ''        # what the backend's sampling thread got, once it sampled
         self.failure = ''                  # the last exception from the backend, if any
         self.guard = ActuatorGuard(cfg.limits, cfg.command_timeout)
         self.timing = LoopTiming(cfg.dt)
@@ -304,20 +367,26 @@ class Hardware(RosTime):
         self.failure = ''
         return 'latch cleared'
 
+    def scheduling(self) -> str:
+        return f'backend thread, {self.thread_scheduling or "not sampling yet"}'
+
     def close(self) -> None:
         self.backend.close()
 
     def _on_sample(self, s: Sample) -> None:
         """A new sample from the device (the backend's thread): answer it, publish it."""
-        self.timing.tick()
-        self.last = s
-        self.node.samples += 1
-        self._write()
-        try:
-            self.node.publish_sample(s, self.header())
-        except Exception as e:   # at shutdown the context may go first: the sample is lost, not the thread
-            self._failed('publishing a sample', e)
-        self.timing.published()
+        if not self.thread_scheduling:   # the first sample: the thread that samples is known now
+            self.thread_scheduling = raise_priority(self.priority)
+        with self.lock:
+            self.timing.tick()
+            self.last = s
+            self.node.samples += 1
+            self._write()
+            try:
+                self.node.publish_sample(s, self.header())
+            except Exception as e:   # at shutdown the context may go first: the sample is lost, not the thread
+                self._failed('publishing a sample', e)
+            self.timing.published()
 
     def _write(self, faults: dict | None = None) -> None:
         """Write the guarded force and drive speed; zero while the backend reports an ERROR."""

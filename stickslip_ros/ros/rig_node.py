@@ -49,7 +49,7 @@ class RigNode(Node):
         self.hardware = cls is not None
         self.drive_speed = 0.0
         self.samples = 0
-        # a history of a second of samples: a late real-time tick publishes the periods it caught up in one
+        # a history of a second of samples: a late timer tick publishes the periods it caught up in one
         # burst (up to RealTime.MAX_CATCH_UP), and a reliable reader that lags must not lose them
         self.joint_pub = self.create_publisher(JointState, 'joint_states', SAMPLES)
         self.accel_pub = self.create_publisher(Float64, 'acceleration', SAMPLES)
@@ -67,39 +67,48 @@ class RigNode(Node):
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_service(Trigger, '~/emergency_stop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self.clocking.begin()   # last: a hardware backend's thread calls back into the whole node
-        self.get_logger().info(f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, '
-                               f'{"lockstep" if cfg.lockstep else "real time"}, actuator on {cfg.actuator}, '
-                               f'drive {cfg.drive.mode}' + (f'; plant: {jit.STATUS}' if cfg.backend == 'sim' else ''))
+        self.clocking.begin()   # last: a sampling thread calls back into the whole node
+        timing = 'lockstep' if cfg.lockstep else 'real time' if self.hardware else f'real time ({cfg.loop} loop)'
+        self.get_logger().info(f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, {timing}, actuator on '
+                               f'{cfg.actuator}, drive {cfg.drive.mode}'
+                               + (f'; plant: {jit.STATUS}' if cfg.backend == 'sim' else ''))
 
     # --- parameters, commands, services -------------------------------------------------
+    # each holds the clocking's lock: a sampling thread sees a change before a sample or after it
     def _apply(self, cfg: RigConfig) -> None:
-        self.clocking.configure(cfg)
+        with self.clocking.lock:
+            self.clocking.configure(cfg)
 
     def _apply_backend(self, params) -> None:
-        self.clocking.configure(self.params.config, params)
+        with self.clocking.lock:
+            self.clocking.configure(self.params.config, params)
 
     def _on_effort(self, msg: Float64) -> None:
-        if not self.clocking.guard.accept(msg.data, self.clocking.now()):
+        with self.clocking.lock:
+            accepted = self.clocking.guard.accept(msg.data, self.clocking.now())
+            self.clocking.command()
+        if not accepted:
             self.get_logger().error(f'non-finite effort_command {msg.data} refused; holding zero force',
                                     throttle_duration_sec=1.0)
-        self.clocking.command()
 
     def _on_drive_velocity(self, msg: Float64) -> None:
-        self.drive_speed = msg.data
-        self.clocking.drive_changed()
+        with self.clocking.lock:
+            self.drive_speed = msg.data
+            self.clocking.drive_changed()
 
     def _on_estop(self, request, response):
-        self.clocking.guard.emergency_stop()
-        self.clocking.estop()
+        with self.clocking.lock:
+            self.clocking.guard.emergency_stop()
+            self.clocking.estop()
         response.success, response.message = True, 'emergency stop latched: zero force, drive stopped'
         self.get_logger().warn(response.message)
         self.publish_diagnostics(force=True)
         return response
 
     def _on_reset(self, request, response):
-        self.drive_speed = 0.0
-        response.success, response.message = True, self.clocking.reset()
+        with self.clocking.lock:
+            self.drive_speed = 0.0
+            response.success, response.message = True, self.clocking.reset()
         self.get_logger().info(response.message)
         return response
 
@@ -124,15 +133,16 @@ class RigNode(Node):
 
     def publish_diagnostics(self, force: bool = False) -> None:
         c = self.clocking
-        t = c.now()
-        cond = {**c.guard.conditions, **c.faults()}
-        if not force and not self.diagnostics.due(t, cond):
-            return
-        values = {'applied_effort_N': f'{c.applied:.6g}', 'position_m': f'{c.position:.9f}',
-                  'samples': str(self.samples), 'rejected_commands': str(c.guard.rejected)}
-        if c.timing is not None:
-            values.update(c.timing.summary())
-        self.diagnostics.publish(t, c.header(), cond, values)
+        with c.lock:
+            t = c.now()
+            cond = {**c.guard.conditions, **c.faults()}
+            if not force and not self.diagnostics.due(t, cond):
+                return
+            values = {'applied_effort_N': f'{c.applied:.6g}', 'position_m': f'{c.position:.9f}',
+                      'samples': str(self.samples), 'rejected_commands': str(c.guard.rejected)}
+            if c.timing is not None:
+                values.update(c.timing.summary(), sampling=c.scheduling())
+            self.diagnostics.publish(t, c.header(), cond, values)
 
 
 def main(args=None) -> int:

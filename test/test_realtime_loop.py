@@ -1,0 +1,136 @@
+"""The rig's real-time sampling thread (issue 14): absolute deadlines, a stall counted and the grid kept, and
+the state it shares with the executor's callbacks (commands, parameters) handed over whole."""
+import time
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from stickslip_ros.ros.common import SAMPLES
+from stickslip_ros.ros.deadline_loop import SPIN, DeadlineLoop
+from stickslip_ros.ros.rig_node import RigNode
+from stickslip_ros.testing.harness import make_executor
+
+T = 1e-3
+
+
+class FakeClock:
+    """Monotonic time that a sleep advances, and every reading by 1 us (a spin ends)."""
+
+    def __init__(self):
+        self.t = 100.0
+        self.sleeps = []
+
+    def __call__(self):
+        self.t += 1e-6
+        return self.t
+
+    def sleep(self, d):
+        self.sleeps.append(d)
+        self.t += d
+
+
+def test_a_stall_skips_the_deadlines_it_passed_counts_them_and_keeps_the_grid():
+    clock = FakeClock()
+    ticks = []
+
+    def work(missed):
+        ticks.append((clock.t, missed))
+        if len(ticks) == 3:
+            clock.t += 3.4 * T               # this tick stalls for 3.4 periods
+
+    loop = DeadlineLoop(T, work, clock=clock, sleep=clock.sleep)
+    t0 = clock.t + 1e-6                       # the loop's first reading
+    loop.run(lambda: len(ticks) >= 8)
+    at = np.array([t for t, _ in ticks]) - t0
+    missed = [m for _, m in ticks]
+    # deadlines 1, 2, 3; the stall ends at 6.4 T: 4 and 5 are skipped, 6 runs late, then 7, 8, ... on time
+    assert missed == [0, 0, 0, 2, 0, 0, 0, 0] and loop.missed == 2 and loop.ticks == 8
+    on_time = [0, 1, 2, 4, 5, 6, 7]
+    assert np.allclose(at[on_time], (np.array(on_time) + 1 + [0, 0, 0, 2, 2, 2, 2]) * T, atol=3e-6)
+    assert at[3] >= 6.4 * T                   # no catch-up burst: the late tick is one tick
+    assert all(d <= T - SPIN + 1e-9 for d in clock.sleeps)   # each sleep ends a spin before its deadline
+
+
+def test_an_exception_in_the_work_ends_the_loop_and_is_kept():
+    def work(missed):
+        raise RuntimeError('the device went away')
+    loop = DeadlineLoop(T, work)
+    loop.start()
+    loop.thread.join(5.0)
+    assert not loop.alive and loop.failure == 'RuntimeError: the device went away'
+
+
+def test_commands_and_parameter_changes_from_the_executor_land_whole_between_samples():
+    """The sampling thread runs while the executor sends 2000 saturated commands (+-100 N) and 1000 changes
+    of limits.max_effort (20 N <-> 30 N) through the parameter service: every sample carries exactly one of
+    the allowed forces, the stamps keep the 1 ms grid, and the last change holds. Each change is made slow
+    (0.3 ms with the interpreter lock released in the middle): no sample may be taken inside one (without
+    the rig's lock, hundreds are)."""
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        rig = RigNode(context=ctx, parameter_overrides=[Parameter('drive.mode', value='force')])
+        sim, inside, torn = rig.clocking.sim, [False], []
+        configure, step = sim.configure, sim.step
+
+        def slow_configure(cfg):
+            inside[0] = True
+            time.sleep(3e-4)                  # another thread may run here
+            configure(cfg)
+            inside[0] = False
+
+        def watched_step(*args):
+            torn.append(inside[0])
+            return step(*args)
+        sim.configure, sim.step = slow_configure, watched_step
+        user = Node('user', context=ctx)
+        samples = []
+        user.create_subscription(JointState, 'joint_states', samples.append, SAMPLES)
+        commands = user.create_publisher(Float64, 'effort_command',
+                                         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        client = AsyncParameterClient(user, 'rig')
+        ex = make_executor('events', ctx)
+        ex.add_node(rig)
+        ex.add_node(user)
+
+        def spin_until(cond, limit=60.0):
+            end = time.monotonic() + limit
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert cond()
+        assert client.wait_for_services(10.0)
+        spin_until(lambda: len(samples) > 100 and commands.get_subscription_count() > 0)
+        for change in range(1000):
+            limit = 20.0 if change % 2 else 30.0
+            future = client.set_parameters([Parameter('limits.max_effort', value=limit)])
+            for _ in range(2):   # the sign turns every second change: the carriage stays near the middle
+                commands.publish(Float64(data=100.0 if change // 2 % 2 else -100.0))
+            spin_until(future.done)
+            assert future.result().results[0].successful
+        final = len(samples)
+        end = time.monotonic() + 60.0
+        while len(samples) < final + 200 and time.monotonic() < end:   # commands go on: no timeout
+            commands.publish(Float64(data=100.0))
+            ex.spin_once(timeout_sec=0.01)
+        assert rig.clocking.loop.alive and not rig.clocking.loop.failure
+        assert len(torn) > 1000 and not any(torn)      # no sample inside a parameter change
+        efforts = np.array([m.effort[0] for m in samples])
+        assert set(np.round(np.abs(efforts), 9)) <= {0.0, 20.0, 30.0}
+        assert np.count_nonzero(efforts) > 1000
+        assert np.all(efforts[-50:] == 20.0)            # the last change (999 is odd: 20 N) holds
+        ns = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in samples])
+        steps = np.diff(ns) / (T * 1e9)
+        assert np.allclose(steps, np.round(steps), atol=1e-6) and steps.min() >= 1   # whole periods, in ns
+        assert rig.samples >= len(samples)
+        ex.shutdown()
+        for node in (user, rig):
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
