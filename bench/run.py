@@ -2,8 +2,12 @@
 
 1. lockstep: rig + controller through the topics in one process (harness), steps/s,
    against a bare rclpy ping-pong of the same message types on the same executor;
-2. realtime: rig_node and controller_node as two processes at 1 kHz: sensor-to-command
-   latency p50/p99/max, period jitter, late and missed cycles (the rig's own diagnostics);
+2. realtime: a closed smc loop at 1 kHz, rig_node and controller_node as two processes and
+   as stickslip_bringup (one process), the rig's deadline thread and the executor timer it
+   replaced (the baseline), on a quiet machine and with one core kept busy by a process the
+   benchmark starts and stops: rate, sensor-to-command latency p50/p99/max, late and missed
+   cycles (the rig's own diagnostics); and the paper's belt drive (mode two_mass) in real time: how
+   many of 8 moves end within one count, for each loop;
 3. sim core: the fixed-step plant (compiled kernels), one machine and batches, against scipy
    solve_ivp (Radau, LSODA) at matched accuracy on the LuGre stick-slip case, and against the
    same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled);
@@ -41,6 +45,7 @@ from std_msgs.msg import Float64
 from stickslip_ros.bag.writer import BagWriter
 from stickslip_ros.identification.experiments import simulate_suite
 from stickslip_ros.model.plant import Mechanics, Plant
+from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.params import with_changes
 from stickslip_ros.rig.config import RigConfig
 from stickslip_ros.rig.operating_point import operating_point
@@ -112,12 +117,23 @@ def lockstep(kind: str, seconds: float) -> float:
         return seconds * 1000 / (time.perf_counter() - t0)
 
 
-# --- 2. real time, two processes ------------------------------------------------------------
-def realtime(kind: str, seconds: float) -> dict:
-    env = {**os.environ, 'STICKSLIP_EXECUTOR': kind}
-    procs = [subprocess.Popen([sys.executable, '-m', f'stickslip_ros.ros.{m}'], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for m in ('rig_node', 'controller_node')]
+# --- 2. real time: two processes and the one-process bringup, thread and timer loops, quiet and busy ----
+REALTIME_SETUPS = ('two processes', 'bringup')
+LOOPS = ('thread', 'timer')     # the rig's deadline thread, and the executor timer it replaced (the baseline)
+LOADS = ('quiet', 'one core busy')
+
+
+def realtime(setup: str, loop: str, load: str, seconds: float) -> dict:
+    """The rig's own figures over ``seconds`` of a closed 1 kHz smc loop (differences of its diagnostics)."""
+    config = Path(__file__).resolve().parents[1] / 'config'
+    params = Path(tempfile.mkdtemp()) / 'loop.yaml'
+    params.write_text(f'/**/rig:\n  ros__parameters:\n    loop: {loop}\n')
+    files = ['--params-file', str(config / 'rig.yaml'), '--params-file', str(config / 'controller.yaml'),
+             '--params-file', str(params)]
+    modules = ['bringup'] if setup == 'bringup' else ['rig_node', 'controller_node']
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])] if load != 'quiet' else []
+    procs = [subprocess.Popen([sys.executable, '-m', f'stickslip_ros.ros.{m}', '--ros-args', *files],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for m in modules]
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node('bench_monitor', context=ctx)
@@ -131,29 +147,82 @@ def realtime(kind: str, seconds: float) -> dict:
         end = time.monotonic() + duration
         while time.monotonic() < end and not until():
             ex.spin_once(timeout_sec=0.01)
-    spin(60, lambda: commands[0] > 200)       # the loop is closed
-    first = len(diags)
-    spin(seconds)
 
     def rig_status():
         return [(d.header.stamp.sec + d.header.stamp.nanosec * 1e-9, {kv.key: kv.value for kv in s.values})
                 for d in diags[first:] for s in d.status if s.name == 'rig: actuator']
-    spin(5.0, lambda: len(rig_status()) >= 2)
-    rig = rig_status()
-    for p in procs:
+    spin(60, lambda: commands[0] > 1000)       # the loop is closed (and the start-up is a second behind)
+    first = len(diags)
+    spin(5.0, lambda: len(rig_status()) >= 1)
+    start = rig_status()[0]
+    first = len(diags)
+    spin(seconds)
+    spin(5.0, lambda: len(rig_status()) >= 1)
+    end = rig_status()[-1]
+    for p in procs + busy:
         p.terminate()
-    for p in procs:
+    for p in procs + busy:
         p.wait(timeout=20)
     spin(0.2)
     ex.shutdown()
     node.destroy_node()
     rclpy.try_shutdown(context=ctx)
-    (t_a, a), (t_b, values) = rig[0], rig[-1]
-    out = {'rate_hz': (float(values['samples']) - float(a['samples'])) / (t_b - t_a)}   # the rig's own count
+    (t_a, a), (t_b, b) = start, end
+    out = {'seconds': t_b - t_a, 'sampling': b.get('sampling', '')}
+    for key in ('samples', 'late_commands', 'missed_cycles'):
+        out[key] = float(b[key]) - float(a[key])
+    out['rate_hz'] = out['samples'] / out['seconds']
     for key in ('latency_p50_us', 'latency_p99_us', 'latency_max_us', 'period_jitter_p99_us',
-                'period_jitter_max_us', 'late_commands', 'missed_cycles', 'samples'):
-        out[key] = float(values.get(key, 'nan'))
+                'period_jitter_max_us'):   # over the whole run
+        out[key] = float(b.get(key, 'nan'))
     return out
+
+
+BELT_TARGETS = (5e-4, 3.5e-3)   # m, the belt drive's moves in turn (as the lockstep test makes them)
+
+
+def belt_moves(loop: str, moves: int) -> dict:
+    """The paper's rig (config/*_belt.yaml, mode two_mass) as two processes in real time: of ``moves`` moves
+    of 2.5 s, how many end within one count over their last second."""
+    config = Path(__file__).resolve().parents[1] / 'config'
+    procs = [subprocess.Popen([sys.executable, '-m', f'stickslip_ros.ros.{m}', '--ros-args', '--params-file',
+                               str(config / f'{name}_belt.yaml'), '-p', *args], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+             for m, name, args in (('rig_node', 'rig', [f'loop:={loop}']),
+                                   ('controller_node', 'controller', ['mode:=two_mass']))]
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node('bench_mover', context=ctx)
+    samples = []
+    node.create_subscription(JointState, 'joint_states', lambda m: samples.append(
+        (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.position[0])), QOS)
+    ref = node.create_publisher(Float64, 'reference', QOS)
+    ex = make_executor('events', ctx)
+    ex.add_node(node)
+
+    def spin_until(cond, limit=60.0):
+        end = time.monotonic() + limit
+        while not cond() and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        return cond()
+    worst = []
+    if spin_until(lambda: len(samples) > 1000 and ref.get_subscription_count() > 0):
+        for k in range(moves):
+            target = BELT_TARGETS[k % len(BELT_TARGETS)]
+            t0 = samples[-1][0]
+            ref.publish(Float64(data=target))
+            if not spin_until(lambda: samples[-1][0] >= t0 + 2.5):
+                break
+            worst.append(max(abs(x - target) for t, x in samples if t > t0 + 1.5) / COUNT)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.wait(timeout=20)
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    return {'moves': len(worst), 'within_one_count': sum(w <= 1 + 1e-6 for w in worst),
+            'worst_counts': max(worst, default=float('nan'))}
 
 
 # --- 3. simulation core against solve_ivp ---------------------------------------------------
@@ -289,7 +358,7 @@ def bag(n: int) -> dict:
     return out
 
 
-PARTS = ('lockstep', 'realtime', 'sim_core', 'sim_core_uncompiled', 'bag')
+PARTS = ('lockstep', 'realtime', 'realtime_belt', 'sim_core', 'sim_core_uncompiled', 'bag')
 
 
 def run_part(part: str, quick: bool) -> dict:
@@ -301,7 +370,10 @@ def run_part(part: str, quick: bool) -> dict:
             out[kind] = {'loop_steps_per_s': loop, 'ping_pong_per_s': limit, 'ratio': loop / limit}
         return out
     if part == 'realtime':
-        return {kind: realtime(kind, 3.0 if quick else 30.0) for kind in EXECUTORS}
+        return {f'{setup}, {loop}, {load}': realtime(setup, loop, load, 3.0 if quick else 30.0)
+                for setup in REALTIME_SETUPS for load in LOADS for loop in LOOPS}
+    if part == 'realtime_belt':
+        return {loop: belt_moves(loop, 2 if quick else 8) for loop in LOOPS}
     if part == 'sim_core':
         return sim_core((100,) if quick else (100, 10000))
     if part == 'sim_core_uncompiled':   # run with NUMBA_DISABLE_JIT=1: the same kernels as plain Python
@@ -314,14 +386,19 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
     for kind, r in results['lockstep'].items():
         rows.append((f'lockstep loop, {kind} executor', f'{r["loop_steps_per_s"]:,.0f} steps/s',
                      f'ping-pong {r["ping_pong_per_s"]:,.0f}/s', f'{r["ratio"]:.2f}'))
-    for kind, r in results['realtime'].items():
-        rows.append((f'real time 1 kHz, {kind} executor', f'{r["rate_hz"]:.0f} Hz', 'rate 1000 Hz',
-                     f'{r["rate_hz"] / 1000:.3f}'))
+    for name, r in results['realtime'].items():
+        setup, loop, load = name.split(', ', 2)
+        rows.append((f'real time 1 kHz, {setup}, {loop} loop{" (baseline)" if loop == "timer" else ""}, {load}',
+                     f'{r["rate_hz"]:.1f} Hz', 'rate 1000 Hz', f'{r["rate_hz"] / 1000:.4f}'))
         rows.append(('  latency p50 / p99 / max', f'{r["latency_p50_us"]:.0f} / {r["latency_p99_us"]:.0f} / '
                      f'{r["latency_max_us"]:.0f} us', 'period 1000 us', f'{r["latency_p99_us"] / 1000:.3f} (p99)'))
-        rows.append(('  jitter p99 / max, late, missed', f'{r["period_jitter_p99_us"]:.0f} / '
-                     f'{r["period_jitter_max_us"]:.0f} us, {r["late_commands"]:.0f}, {r["missed_cycles"]:.0f}',
-                     f'of {r["samples"]:.0f} samples', f'{r["late_commands"] / r["samples"]:.3f} late'))
+        rows.append((f'  late, missed in {r["seconds"]:.0f} s', f'{r["late_commands"]:.0f}, {r["missed_cycles"]:.0f}',
+                     f'of {r["samples"]:.0f} samples', f'{r["late_commands"] / r["samples"]:.2%} late, '
+                     f'{r["missed_cycles"] / r["samples"]:.2%} missed'))
+    for loop, r in results['realtime_belt'].items():
+        rows.append((f'belt drive, two processes, real time, {loop} loop', f'{r["within_one_count"]} of '
+                     f'{r["moves"]} moves within one count', f'worst {r["worst_counts"]:.0f} counts',
+                     f'{r["within_one_count"] / max(r["moves"], 1):.2f}'))
     s = results['sim_core']
     u = results['sim_core_uncompiled']
     rows.append(('plant, one machine', f'{s["plant_steps_per_s"]:,.0f} steps/s',
