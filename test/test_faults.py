@@ -112,7 +112,8 @@ def test_loop_statistics_are_percentiles_to_five_percent_from_a_fixed_histogram(
 
 def test_loop_health_warns_at_one_late_sample_in_a_thousand_or_a_missed_cycle_and_errs_above_five_percent():
     """1 kHz ticks answered by a controller: 1 late answer in a second is healthy, 2 a WARN (over 0.1 %), 60
-    an ERROR (over 5 %); one missed cycle is a WARN; one quiet second later the loop is healthy again."""
+    an ERROR (over 5 %); one missed cycle is a WARN; one quiet second later the loop is healthy again. A
+    node that commands at its own lower rate makes no late answers."""
     timing, t = LoopTiming(1e-3), 0.0
 
     def second(late=0, gap=0.0):
@@ -145,6 +146,13 @@ def test_loop_health_warns_at_one_late_sample_in_a_thousand_or_a_missed_cycle_an
         timing.tick(t)
         timing.published(t)
     assert timing.late == 63 + ANSWERING - 1       # late until ANSWERING periods after the last command
+    for k in range(1000):                      # a node commanding at 200 Hz answers no sample: no late ones
+        t += 1e-3
+        timing.tick(t)
+        timing.published(t)
+        if k % 5 == 0:
+            timing.command(t + 5e-4)
+    assert timing.late > 63 + ANSWERING and timing.health(t) is None
 
 
 def test_a_second_clock_publisher_is_named_by_the_lockstep_rig():

@@ -11,7 +11,10 @@ commands count while a controller answers (a command within the last
 missed the cycles in between. :meth:`LoopTiming.health` judges the last
 ``HEALTH_WINDOW``: a WARN when more than ``WARN_SHARE`` of its samples were
 late or any cycle was missed, an ERROR when late and missed samples are more
-than ``ERROR_SHARE`` of it (the machine cannot keep the rate).
+than ``ERROR_SHARE`` of it (the machine cannot keep the rate). Late answers
+count there only from a per-sample controller (more than ``PER_SAMPLE``
+commands per sample in the window): a node that commands at its own, lower
+rate answers no sample.
 
 Every figure is kept in O(1) per sample: percentiles come from a fixed
 histogram of log-spaced bins (:class:`LogHistogram`), so reporting costs
@@ -31,6 +34,7 @@ HEALTH_WINDOW = 1.0   # s over which the loop's health is judged
 WARN_SHARE = 0.001    # share of that window's samples answered late that makes a WARN (as does any missed cycle)
 ERROR_SHARE = 0.05    # share of that window's samples late or missed that makes an ERROR
 ANSWERING = 10        # periods after the last command during which an unanswered sample counts as late
+PER_SAMPLE = 0.5      # commands per sample in the window above which the commander is a per-sample controller
 
 
 class LogHistogram:
@@ -72,6 +76,7 @@ class LoopTiming:
         self.last_command = -math.inf
         self.events: deque[tuple[float, int, int]] = deque()   # (time s, late, missed) in the health window
         self.window_late = self.window_missed = 0               # their sums
+        self.commands: deque[float] = deque()                   # times of the window's commands, s
 
     def tick(self, now: float | None = None) -> None:
         """A sample is due now (``time.perf_counter()`` s unless given)."""
@@ -101,6 +106,7 @@ class LoopTiming:
     def command(self, now: float | None = None) -> None:
         """An effort_command arrived (now, s)."""
         self.last_command = time.perf_counter() if now is None else now
+        self.commands.append(self.last_command)
         if self.sent is not None:
             lat = self.last_command - self.sent
             self.latency.add(lat)
@@ -114,8 +120,11 @@ class LoopTiming:
             _, late, missed = self.events.popleft()
             self.window_late -= late
             self.window_missed -= missed
-        late, missed = self.window_late, self.window_missed
+        while self.commands and self.commands[0] < now - HEALTH_WINDOW:
+            self.commands.popleft()
         expected = HEALTH_WINDOW / self.period
+        per_sample = len(self.commands) > PER_SAMPLE * expected
+        late, missed = self.window_late if per_sample else 0, self.window_missed
         if late + missed > ERROR_SHARE * expected:
             level, why = ERROR, 'the machine cannot keep the rate'
         elif late > WARN_SHARE * expected or missed:

@@ -175,10 +175,13 @@ class RealTime(Simulated):
         self.timing.command()
 
     def faults(self) -> dict:
-        if self.loop is not None and self.loop.failure:
-            return {'loop': (ERROR, f'the sampling thread stopped: {self.loop.failure}')}
+        """The loop's health (the rig owns the loop here; a hardware backend's device keeps its own clock and
+        reports its own conditions), and a sampling thread that stopped."""
         health = self.timing.health()
-        return {'loop': health} if health else {}
+        out = {'loop': health} if health else {}
+        if self.loop is not None and self.loop.failure:
+            out['sampling'] = (ERROR, f'the sampling thread stopped: {self.loop.failure}')
+        return out
 
     def scheduling(self) -> str:
         """How the samples are taken, for diagnostics."""
