@@ -34,6 +34,7 @@ setup(
             'bag_recorder = stickslip_ros.ros.bag_recorder:main',
             'stickslip_bringup = stickslip_ros.ros.bringup:main',
             'stickslip-identify = stickslip_ros.tools.identify:main',
+            'stickslip-monitor = stickslip_ros.tools.monitor:main',
             'stickslip-demo = stickslip_ros.tools.demo:main',
             'stickslip-board-emulator = stickslip_ros.backends.serial.emulator:main',
         ],

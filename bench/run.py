@@ -10,7 +10,8 @@
    many of 8 moves end within one count, for each loop;
 3. sim core: the fixed-step plant (compiled kernels), one machine and batches, against scipy
    solve_ivp (Radau, LSODA) at matched accuracy on the LuGre stick-slip case, and against the
-   same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled);
+   same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled); and the live
+   stick-slip monitor's CPU per sample;
 4. bag: a bag of 1 million joint_states (and 1 million accelerometer readings) of identification
    runs: read_bag and the whole stickslip-identify against a bare rosbags loop, peak memory.
 
@@ -49,7 +50,9 @@ from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.params import with_changes
 from stickslip_ros.rig.config import RigConfig
 from stickslip_ros.rig.operating_point import operating_point
+from stickslip_ros.rig.sim import SimRig
 from stickslip_ros.testing.harness import Harness, make_executor
+from stickslip_ros.theory.monitor import StickSlipMonitor, levels
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 EXECUTORS = ('single', 'events')
@@ -298,7 +301,24 @@ def sim_core(batch_sizes=(100, 10000)) -> dict:
     for m in batch_sizes:
         out[f'batch_{m}_machine_steps_per_s'] = batch_rate(m)
         out[f'batch_{m}_vs_one_machine'] = out[f'batch_{m}_machine_steps_per_s'] / out['plant_steps_per_s']
+    out.update(monitor_cost())
     return out
+
+
+def monitor_cost(seconds: float = 20.0) -> dict:
+    """CPU per sample of the live stick-slip monitor over a recorded stick-slip run (0.5 v_c, default rig),
+    against the plant's own step."""
+    cfg = RigConfig()
+    op = operating_point(cfg, V_DRIVE)
+    sim = SimRig(cfg)
+    sim.command(0.0, 0.0)
+    samples = [sim.step(V_DRIVE, i * cfg.dt) for i in range(int(seconds / cfg.dt))]
+    monitor = StickSlipMonitor(*levels(op.delta_f, cfg.belt.stiffness, cfg.carriage.mass, V_DRIVE))
+    t0 = time.process_time()
+    for s in samples:
+        monitor.update(s.t, s.position, s.velocity)
+    cost = (time.process_time() - t0) / len(samples)
+    return {'monitor_us_per_sample': cost * 1e6, 'monitor_cycles': monitor.cycles}
 
 
 # --- 4. bag pipeline --------------------------------------------------------------------------
@@ -417,6 +437,8 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
             m = key.split('_')[1]
             rows.append((f'plant, batch of {m}', f'{s[key]:,.0f} machine-steps/s', 'vs one machine',
                          f'{s[f"batch_{m}_vs_one_machine"]:.1f}x'))
+    rows.append((f'stick-slip monitor, {s["monitor_cycles"]} cycles', f'{s["monitor_us_per_sample"]:.2f} us per sample',
+                 'plant step', f'{s["monitor_us_per_sample"] * 1e-6 * s["plant_steps_per_s"]:.3f}'))
     rows.append(('plant, batch of 100, uncompiled', f'{u["batch_100_machine_steps_per_s"]:,.0f} machine-steps/s',
                  'compiled', f'{u["batch_100_machine_steps_per_s"] / s["batch_100_machine_steps_per_s"]:.3f}'))
     b = results['bag']

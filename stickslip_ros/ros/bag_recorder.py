@@ -35,7 +35,8 @@ TOPIC_TYPES = {'joint_states': 'sensor_msgs/msg/JointState', 'acceleration': 'st
                'friction_force': 'std_msgs/msg/Float64', 'effort_command': 'std_msgs/msg/Float64',
                'drive_velocity': 'std_msgs/msg/Float64', 'reference': 'std_msgs/msg/Float64',
                'reference_state': 'sensor_msgs/msg/JointState', 'tracking_error': 'std_msgs/msg/Float64',
-               'friction_compensation': 'std_msgs/msg/Float64', 'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
+               'friction_compensation': 'std_msgs/msg/Float64', 'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+               'stick_slip': 'std_msgs/msg/Float64MultiArray'}
 DEFAULT_TOPICS = tuple(TOPIC_TYPES)
 
 

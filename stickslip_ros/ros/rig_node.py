@@ -1,7 +1,8 @@
 """rig_node: the rig driver, on the backend ``backend`` names (:mod:`stickslip_ros.backends`).
 
 Publishes ``joint_states`` (joints ``carriage`` and ``drive``), ``acceleration``,
-``friction_force`` (sim truth, ``sim`` only) and ``diagnostics``; takes
+``friction_force`` (sim truth, ``sim`` only), ``diagnostics`` and ``stick_slip`` (the live
+stick-slip monitor against the theory, :mod:`.stick_slip_watch`); takes
 ``effort_command`` (N) and ``drive_velocity`` (m/s), limited by the actuator
 guard (saturation, travel limits, command timeout, emergency stop) before they
 reach the actuator. How the rig is sampled (lockstep, real time, a hardware
@@ -25,6 +26,7 @@ from ..rig.sample import Sample
 from .common import RELIABLE, SAMPLES, Diagnostics, imu, joint_states
 from .parameters import ConfigError, ParameterBinding
 from .rig_clocking import Hardware, Lockstep, RealTime
+from .stick_slip_watch import StickSlipWatch
 from .runner import run
 
 
@@ -56,6 +58,8 @@ class RigNode(Node):
         self.imu_pub = self.create_publisher(Imu, 'imu', SAMPLES)
         self.friction_pub = self.create_publisher(Float64, 'friction_force', SAMPLES)
         self.diagnostics = Diagnostics(self, 'rig: actuator', hardware_id=cfg.backend)
+        self.stick_slip = StickSlipWatch(self, 'rig')
+        self.stick_slip.configure(cfg, self.drive_speed)
         if cfg.lockstep:   # the rig is the clock: its own time is the simulated one
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
             self.clocking = lockstep(self, cfg)
@@ -78,6 +82,7 @@ class RigNode(Node):
     def _apply(self, cfg: RigConfig) -> None:
         with self.clocking.lock:
             self.clocking.configure(cfg)
+            self.stick_slip.configure(cfg, self.drive_speed)
 
     def _apply_backend(self, params) -> None:
         with self.clocking.lock:
@@ -95,6 +100,7 @@ class RigNode(Node):
         with self.clocking.lock:
             self.drive_speed = msg.data
             self.clocking.drive_changed()
+            self.stick_slip.configure(self.params.config, msg.data)
 
     def _on_estop(self, request, response):
         with self.clocking.lock:
@@ -109,6 +115,7 @@ class RigNode(Node):
         with self.clocking.lock:
             self.drive_speed = 0.0
             response.success, response.message = True, self.clocking.reset()
+            self.stick_slip.configure(self.params.config, 0.0)
         self.get_logger().info(response.message)
         return response
 
@@ -129,6 +136,9 @@ class RigNode(Node):
         self.joint_pub.publish(joint_states(s, t))
         if not self.hardware:
             self.friction_pub.publish(Float64(data=s.friction))
+        now = self.clocking.now()
+        self.stick_slip.update(now, s.position, s.velocity)
+        self.stick_slip.publish(now, t)
         self.publish_diagnostics()
 
     def publish_diagnostics(self, force: bool = False) -> None:

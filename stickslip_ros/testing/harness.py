@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 from ..ros.controller_node import ControllerNode
 from ..ros.rig_clocking import Lockstep
@@ -77,6 +77,7 @@ class Probe(Node):
         self.errors: list[float] = []
         self.desired: list[float] = []
         self.compensation: list[float] = []
+        self.stick_slip: list[Float64MultiArray] = []   # the rig's live stick-slip monitor
         self.create_subscription(JointState, 'joint_states', self.joints.append, PROBE_QOS)
         self.create_subscription(Float64, 'acceleration', lambda m: self.accel.append(m.data), PROBE_QOS)
         self.create_subscription(Float64, 'friction_force', lambda m: self.friction.append(m.data), PROBE_QOS)
@@ -87,6 +88,7 @@ class Probe(Node):
                                  PROBE_QOS)
         self.create_subscription(Float64, 'friction_compensation', lambda m: self.compensation.append(m.data),
                                  PROBE_QOS)
+        self.create_subscription(Float64MultiArray, 'stick_slip', self.stick_slip.append, PROBE_QOS)
         self.drive_pub = self.create_publisher(Float64, 'drive_velocity', PROBE_QOS)
         self.reference_pub = self.create_publisher(Float64, 'reference', PROBE_QOS)
         self._effort_pub = None

@@ -35,6 +35,7 @@ from ..rig.config import RigConfig
 from ..rig.operating_point import operating_point
 from ..theory import equations as theory
 from ..theory import metrics
+from ..theory.monitor import levels
 
 PARTS = ('stickslip', 'identification', 'controllers', 'belt', 'damping', 'bag')
 
@@ -90,11 +91,15 @@ def stick_slip(res: Results, say: Progress, fractions=(0.25, 0.5, 0.8, 1.3), sec
             h.drive_velocity(v)
             h.run(seconds)
             rec = h.record()
+            live = h.probe.stick_slip[-1]   # the rig's own monitor: [jump, period, margin, peak, stuck, level]
         late = rec.t > 1.0
-        slip = max(v, 0.3 * op.delta_f / math.sqrt(cfg.belt.stiffness * cfg.carriage.mass))
+        stick, slip = levels(op.delta_f, cfg.belt.stiffness, cfg.carriage.mass, v)
         st = metrics.stick_slip_stats(rec.t[late], rec.position[late], rec.velocity[late], v, slip_speed=slip,
-                                      stick_speed=0.1 * slip if op.jump else min(0.1 * slip, 0.5 * v))
-        res.stickslip.append({'fraction': frac, 'v': v, 'op': op, 'stats': st,
+                                      stick_speed=stick)
+        say(f'stick-slip: offline {st.cycles} cycles, jump {st.jump * 1e6:.1f} um, period {st.period * 1e3:.0f} ms; '
+            f'live monitor jump {live.data[0] * 1e6:.1f} um, period {live.data[1] * 1e3:.0f} ms, '
+            f'{("OK", "WARN", "ERROR")[int(live.data[-1])]}')
+        res.stickslip.append({'fraction': frac, 'v': v, 'op': op, 'stats': st, 'live': list(live.data),
                               'published': theory.jump_published(op.delta_f, cfg.belt.stiffness, op.alpha)})
         res.chart_points.append((op.alpha, op.a, st.cycles > 0, f'{frac:g} v_c, no control'))
         if frac == 0.5:

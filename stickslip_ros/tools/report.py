@@ -30,12 +30,17 @@ def stickslip_section(res) -> str:
         rows.append([f'{r["fraction"]:g}', f'{r["v"] * 6e4:.0f}', 'stick-slip' if op.jump else 'sliding',
                      str(st.cycles), _um(st.jump), _um(op.jump), _um(r['published']) if op.jump else '-',
                      '-' if not np.isfinite(st.period) else f'{st.period * 1e3:.0f}',
-                     '-' if not op.jump else f'{op.jump / r["v"] * 1e3:.0f}', f'{vc_pub * 6e4:.0f}'])
+                     '-' if not op.jump else f'{op.jump / r["v"] * 1e3:.0f}', f'{vc_pub * 6e4:.0f}',
+                     _um(r['live'][0]), '-' if not np.isfinite(r['live'][1]) else f'{r["live"][1] * 1e3:.0f}',
+                     ('OK', 'WARN', 'ERROR')[int(r['live'][-1])]])
     vc = res.stickslip[0]['op'].critical_velocity if res.stickslip else math.nan
     return (f'## 1. Stick-slip without control\n\nDrive as a velocity source (eq. 1), no control. Exact '
-            f'critical speed v_c = {vc * 6e4:.0f} mm/min; A_c from eq. (4) as published gives the last column.\n\n'
+            f'critical speed v_c = {vc * 6e4:.0f} mm/min; A_c from eq. (4) as published gives the v_c column. The '
+            f'last three columns are the rig\'s live monitor (`stick_slip`, the last four cycles) at the end of '
+            f'the run, beside the offline metrics of the record after its first second.\n\n'
             + markdown_table(['v / v_c', 'v [mm/min]', 'theory (exact)', 'cycles seen', 'jump [um]', 'exact [um]',
-                      'eq. (7) [um]', 'period [ms]', 'exact [ms]', 'v_c eq. (4)-(5) [mm/min]'], rows)
+                      'eq. (7) [um]', 'period [ms]', 'exact [ms]', 'v_c eq. (4)-(5) [mm/min]', 'live jump [um]',
+                      'live period [ms]', 'monitor'], rows)
             + '\n\n![stick-slip](stickslip.png)\n')
 
 

@@ -1,0 +1,74 @@
+"""A node's live stick-slip monitor (:mod:`stickslip_ros.theory.monitor`): fed every sample, published at the
+diagnostics rate.
+
+Two outputs, neither per sample: a ``diagnostics`` status ``<node>: stick_slip``
+(OK sliding, WARN within 10 % of the boundary, ERROR stick-slipping, the
+measured and predicted figures as key-values), and ``stick_slip``, a
+std_msgs/Float64MultiArray of :data:`FIELDS` (a standard type that rqt_plot
+and any bag tool read; its one dimension's label names the fields in order).
+The prediction needs the drive as a velocity source at a speed other than
+zero; otherwise the status says why nothing is predicted.
+"""
+from __future__ import annotations
+
+import math
+
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from ..rig.config import RigConfig
+from ..rig.operating_point import operating_point
+from ..theory.monitor import StickSlipMonitor, levels, prediction, status
+from .common import RELIABLE, Diagnostics
+
+FIELDS = ('jump_m', 'period_s', 'margin', 'slip_peak_m_s', 'stuck_fraction', 'level')
+
+
+class StickSlipWatch:
+    """The monitor of one node, with the prediction for its rig parameters and drive speed."""
+
+    def __init__(self, node, name: str):
+        self.pub = node.create_publisher(Float64MultiArray, 'stick_slip', RELIABLE)
+        self.diagnostics = Diagnostics(node, f'{name}: stick_slip')
+        self.monitor: StickSlipMonitor | None = None
+        self.predicted = None
+        self.why = 'drive at rest: nothing to predict'
+        self.key: tuple | None = None
+
+    def configure(self, cfg: RigConfig, drive_speed: float) -> None:
+        """The rig's parameters or the drive speed (m/s) changed: a new prediction, and the cycles start afresh."""
+        key = (cfg.friction, cfg.belt, cfg.carriage, cfg.drive.mode, drive_speed)
+        if key == self.key:
+            return
+        self.key = key
+        if cfg.drive.mode != 'velocity':
+            self.monitor, self.why = None, 'the drive is no velocity source: the theory does not apply'
+            return
+        if not math.isfinite(drive_speed) or drive_speed == 0.0:
+            self.monitor, self.why = None, 'drive at rest: nothing to predict'
+            return
+        op = operating_point(cfg, drive_speed)
+        k, m = cfg.belt.stiffness, cfg.carriage.mass
+        self.predicted = prediction(op.delta_f, k, m, op.alpha, drive_speed)
+        stick, slip = levels(op.delta_f, k, m, drive_speed)
+        self.monitor = StickSlipMonitor(stick, slip)
+
+    def update(self, t: float, x: float, v: float) -> None:
+        """One sample: time s, measured position m, estimated speed m/s."""
+        if self.monitor is not None:
+            self.monitor.update(t, x, v)
+
+    def publish(self, t: float, header) -> None:
+        """The status and the topic, when a level changes and every diagnostics period."""
+        if self.monitor is None:
+            level, message, values = 0, self.why, {}
+        else:
+            level, message, values = status(self.monitor, self.predicted, t)
+        cond = {'stick_slip': (level, message)}
+        if not self.diagnostics.due(t, cond):
+            return
+        self.diagnostics.publish(t, header, cond, values)
+        m = self.monitor
+        data = [m.jump, m.period, self.predicted.margin, m.slip_peak, m.stuck_fraction] if m else [math.nan] * 5
+        msg = Float64MultiArray(data=[float(x) for x in data] + [float(level)])
+        msg.layout.dim = [MultiArrayDimension(label=','.join(FIELDS), size=len(FIELDS), stride=len(FIELDS))]
+        self.pub.publish(msg)
