@@ -162,37 +162,3 @@ def test_stickslip_monitor_prints_the_cycles_of_a_bag_per_drive_speed(tmp_path, 
     assert f'mean jump {offline.jump * 1e3:.4f} mm' in summary
     assert not any(line.lstrip().startswith('cycle') for line in second) and 'continuous sliding' in second[1]
     assert main([str(tmp_path / 'nothing')]) == 5 and 'stickslip-monitor:' in capsys.readouterr().err
-
-
-def test_auto_damping_ends_a_stick_slip_within_a_second_of_the_first_error_and_lets_go_when_the_drive_stops():
-    """controller_node idle with active_damping.auto, the drive at 0.5 v_c through drive_velocity: the
-    controller's monitor sees the stick-slip, the mode becomes active_damping (its diagnostics and the
-    parameter say so) and, one second after the first ERROR, the carriage slides: no stick-slip cycle in the
-    rig's samples, and the rig's own monitor says it slides (WARN: below v_c, held). The drive stopped, the
-    mode is idle again."""
-    from stickslip_ros.testing.harness import Harness
-    v = 0.5 * VC
-    op = operating_point(CFG, v)
-    stick, slip = levels(op.delta_f, K, M, v)
-    with Harness(controller={'mode': 'idle', 'active_damping.auto': True}) as h:
-        h.drive_velocity(v)
-        h.spin_until(lambda: h.controller.drive_speed == v)
-        h.run(3.0)
-        assert h.controller.params.config.mode == 'active_damping'
-        rec = h.record()
-
-        def stamped(name):
-            return [(d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec, s) for d in rec.diagnostics
-                    for s in d.status if s.name == name]
-        first = min(t for t, s in stamped('controller: stick_slip') if s.level == b'\x02')
-        engaged = min(t for t, s in stamped('controller') if dict((kv.key, kv.value) for kv in s.values)
-                      ['mode'] == 'active_damping')
-        assert first <= engaged <= first + 0.05
-        after = rec.t > first + 1.0
-        late = metrics.stick_slip_stats(rec.t[after], rec.position[after], rec.velocity[after], v,
-                                        stick_speed=stick, slip_speed=slip)
-        assert late.cycles == 0 and late.stick_phases == 0, late
-        rig = [s for t, s in stamped('rig: stick_slip') if t > first + 1.0]   # sliding below v_c: a WARN
-        assert rig and all(s.level == b'\x01' and 'undamped theory predicts' in s.message for s in rig)
-        h.drive_velocity(0.0)
-        h.spin_until(lambda: h.controller.params.config.mode == 'idle')

@@ -3,8 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..model.friction import FrictionParams, stiction_drop
-from ..model.plant import BeltParams
+from ..model.friction import stiction_drop
 from ..theory import equations as theory
 from .config import RigConfig
 
@@ -32,16 +31,10 @@ def operating_point(cfg: RigConfig, velocity: float) -> OperatingPoint:
     as the paper's sudden drop, which holds while vs is well below the slip
     speeds (about dF / sqrt(k m)).
     """
-    return operating_point_of(cfg.friction, cfg.belt, cfg.carriage.mass, velocity)
-
-
-def operating_point_of(friction: FrictionParams, belt: BeltParams, mass: float, velocity: float) -> OperatingPoint:
-    """:func:`operating_point` from the friction, the belt and the carriage mass (kg) alone (a controller's
-    model has these and no rig configuration)."""
-    k, m = belt.stiffness, mass
-    delta_f = stiction_drop(friction)
-    c2 = -friction.viscous
-    al = theory.alpha(belt.damping, c2, k, m)
+    f, k, m = cfg.friction, cfg.belt.stiffness, cfg.carriage.mass
+    delta_f = stiction_drop(f)
+    c2 = -f.viscous
+    al = theory.alpha(cfg.belt.damping, c2, k, m)
     a = theory.a_number(delta_f, velocity, k, m)
     vc = theory.critical_velocity(delta_f, al, k, m, exact=True)
     jump = theory.jump(delta_f, k, m, al, velocity) if velocity < vc else None

@@ -15,9 +15,8 @@ import math
 
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from ..model.friction import FrictionParams
-from ..model.plant import BeltParams
-from ..rig.operating_point import operating_point_of
+from ..rig.config import RigConfig
+from ..rig.operating_point import operating_point
 from ..theory.monitor import StickSlipMonitor, levels, prediction, status
 from .common import RELIABLE, Diagnostics
 
@@ -27,34 +26,31 @@ FIELDS = ('jump_m', 'period_s', 'margin', 'slip_peak_m_s', 'stuck_fraction', 'le
 class StickSlipWatch:
     """The monitor of one node, with the prediction for its rig parameters and drive speed."""
 
-    def __init__(self, node, name: str, topic: bool = True):
-        self.pub = node.create_publisher(Float64MultiArray, 'stick_slip', RELIABLE) if topic else None
+    def __init__(self, node, name: str):
+        self.pub = node.create_publisher(Float64MultiArray, 'stick_slip', RELIABLE)
         self.diagnostics = Diagnostics(node, f'{name}: stick_slip')
         self.monitor: StickSlipMonitor | None = None
         self.predicted = None
         self.why = 'drive at rest: nothing to predict'
         self.key: tuple | None = None
 
-    def configure(self, friction: FrictionParams, belt: BeltParams, mass: float, velocity_source: bool,
-                  drive_speed: float) -> None:
-        """The parameters (mass in kg) or the drive speed (m/s) changed: a new prediction, the cycles afresh."""
-        key = (friction, belt, mass, velocity_source, drive_speed)
+    def configure(self, cfg: RigConfig, drive_speed: float) -> None:
+        """The rig's parameters or the drive speed (m/s) changed: a new prediction, and the cycles start afresh."""
+        key = (cfg.friction, cfg.belt, cfg.carriage, cfg.drive.mode, drive_speed)
         if key == self.key:
             return
         self.key = key
-        if not velocity_source:
+        if cfg.drive.mode != 'velocity':
             self.monitor, self.why = None, 'the drive is no velocity source: the theory does not apply'
             return
         if not math.isfinite(drive_speed) or drive_speed == 0.0:
             self.monitor, self.why = None, 'drive at rest: nothing to predict'
             return
-        op = operating_point_of(friction, belt, mass, drive_speed)
-        self.predicted = prediction(op.delta_f, belt.stiffness, mass, op.alpha, drive_speed)
-        self.monitor = StickSlipMonitor(*levels(op.delta_f, belt.stiffness, mass, drive_speed))
-
-    def stick_slipping(self, t: float) -> bool:
-        """Whether the monitor sees stick-slip at time t (s)."""
-        return self.monitor is not None and self.monitor.stick_slipping(t)
+        op = operating_point(cfg, drive_speed)
+        k, m = cfg.belt.stiffness, cfg.carriage.mass
+        self.predicted = prediction(op.delta_f, k, m, op.alpha, drive_speed)
+        stick, slip = levels(op.delta_f, k, m, drive_speed)
+        self.monitor = StickSlipMonitor(stick, slip)
 
     def update(self, t: float, x: float, v: float) -> None:
         """One sample: time s, measured position m, estimated speed m/s."""
@@ -71,8 +67,6 @@ class StickSlipWatch:
         if not self.diagnostics.due(t, cond):
             return
         self.diagnostics.publish(t, header, cond, values)
-        if self.pub is None:
-            return
         m = self.monitor
         data = [m.jump, m.period, self.predicted.margin, m.slip_peak, m.stuck_fraction] if m else [math.nan] * 5
         msg = Float64MultiArray(data=[float(x) for x in data] + [float(level)])
