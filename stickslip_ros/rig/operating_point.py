@@ -5,6 +5,8 @@ from dataclasses import dataclass
 
 from ..model.friction import stiction_drop
 from ..theory import equations as theory
+from ..theory import monitor
+from ..theory.monitor import Prediction, StickSlipMonitor
 from .config import RigConfig
 
 
@@ -39,3 +41,12 @@ def operating_point(cfg: RigConfig, velocity: float) -> OperatingPoint:
     vc = theory.critical_velocity(delta_f, al, k, m, exact=True)
     jump = theory.jump(delta_f, k, m, al, velocity) if velocity < vc else None
     return OperatingPoint(velocity, delta_f, c2, al, a, vc, jump)
+
+
+def monitor_for(cfg: RigConfig, velocity: float) -> tuple[StickSlipMonitor, Prediction]:
+    """A stick-slip monitor with the speed levels for the rig at drive speed ``velocity`` (m/s), and the
+    theory's prediction for it."""
+    op = operating_point(cfg, velocity)
+    k, m = cfg.belt.stiffness, cfg.carriage.mass
+    return (StickSlipMonitor(*monitor.levels(op.delta_f, k, m, velocity)),
+            monitor.prediction(op.delta_f, k, m, op.alpha, velocity))

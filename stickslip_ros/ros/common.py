@@ -26,7 +26,11 @@ DIAGNOSTICS_PERIOD = 0.5   # s between diagnostics while nothing changes
 
 def stamp(t: float) -> TimeMsg:
     """ROS time of t seconds, rounded to the nanosecond."""
-    ns = int(round(t * 1e9))
+    return stamp_ns(int(round(t * 1e9)))
+
+
+def stamp_ns(ns: int) -> TimeMsg:
+    """ROS time of ``ns`` nanoseconds."""
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 

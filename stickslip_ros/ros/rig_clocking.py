@@ -24,7 +24,6 @@ from __future__ import annotations
 import threading
 import time
 
-from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -32,7 +31,7 @@ from ..model.safety import ERROR, WARN, ActuatorGuard
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from ..rig.sim import SimRig
-from .common import RELIABLE, SAMPLES, ros_time, stamp
+from .common import RELIABLE, SAMPLES, ros_time, stamp, stamp_ns
 from .deadline_loop import DeadlineLoop, raise_priority
 from .loop_timing import LoopTiming
 
@@ -163,13 +162,16 @@ class RealTime(Simulated):
             self.loop.stop()
         super().close()
 
+    def _now_ns(self) -> int:
+        """Rig time in ns: the plant's clock on the ROS time line."""
+        return self.origin_ns + int(round(self.sim.time * 1e9))
+
     def now(self) -> float:
-        """Rig time in s: the plant's clock on the ROS time line."""
-        return (self.origin_ns + int(round(self.sim.time * 1e9))) * 1e-9
+        """Rig time in s."""
+        return self._now_ns() * 1e-9
 
     def header(self):
-        ns = self.origin_ns + int(round(self.sim.time * 1e9))
-        return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        return stamp_ns(self._now_ns())
 
     def command(self) -> None:
         self.timing.command()

@@ -16,8 +16,8 @@ import math
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ..rig.config import RigConfig
-from ..rig.operating_point import operating_point
-from ..theory.monitor import StickSlipMonitor, levels, prediction, status
+from ..rig.operating_point import monitor_for
+from ..theory.monitor import OK, StickSlipMonitor, level, status
 from .common import RELIABLE, Diagnostics
 
 FIELDS = ('jump_m', 'period_s', 'margin', 'slip_peak_m_s', 'stuck_fraction', 'level')
@@ -46,11 +46,7 @@ class StickSlipWatch:
         if not math.isfinite(drive_speed) or drive_speed == 0.0:
             self.monitor, self.why = None, 'drive at rest: nothing to predict'
             return
-        op = operating_point(cfg, drive_speed)
-        k, m = cfg.belt.stiffness, cfg.carriage.mass
-        self.predicted = prediction(op.delta_f, k, m, op.alpha, drive_speed)
-        stick, slip = levels(op.delta_f, k, m, drive_speed)
-        self.monitor = StickSlipMonitor(stick, slip)
+        self.monitor, self.predicted = monitor_for(cfg, drive_speed)
 
     def update(self, t: float, x: float, v: float) -> None:
         """One sample: time s, measured position m, estimated speed m/s."""
@@ -59,16 +55,17 @@ class StickSlipWatch:
 
     def publish(self, t: float, header) -> None:
         """The status and the topic, when a level changes and every diagnostics period."""
-        if self.monitor is None:
-            level, message, values = 0, self.why, {}
-        else:
-            level, message, values = status(self.monitor, self.predicted, t)
-        cond = {'stick_slip': (level, message)}
-        if not self.diagnostics.due(t, cond):
+        lv = level(self.monitor, self.predicted, t) if self.monitor is not None else OK
+        if not self.diagnostics.due(t, {'stick_slip': (lv, '')}):   # levels decide; texts wait for a status
             return
+        if self.monitor is None:
+            message, values = self.why, {}
+        else:
+            lv, message, values = status(self.monitor, self.predicted, t)
+        cond = {'stick_slip': (lv, message)}
         self.diagnostics.publish(t, header, cond, values)
         m = self.monitor
         data = [m.jump, m.period, self.predicted.margin, m.slip_peak, m.stuck_fraction] if m else [math.nan] * 5
-        msg = Float64MultiArray(data=[float(x) for x in data] + [float(level)])
+        msg = Float64MultiArray(data=[float(x) for x in data] + [float(lv)])
         msg.layout.dim = [MultiArrayDimension(label=','.join(FIELDS), size=len(FIELDS), stride=len(FIELDS))]
         self.pub.publish(msg)

@@ -171,18 +171,26 @@ def prediction(delta_f: float, stiffness: float, mass: float, alpha: float, velo
     return Prediction(v, a, a_c, theory.critical_a_published(alpha), a_c / a, jump, period)
 
 
+def level(monitor: StickSlipMonitor, predicted: Prediction, t: float) -> int:
+    """ERROR stick-slipping, WARN sliding within NEAR of the boundary (or beyond it), OK sliding."""
+    if monitor.stick_slipping(t):
+        return ERROR
+    return WARN if predicted.margin < 1.0 + NEAR else OK
+
+
 def status(monitor: StickSlipMonitor, predicted: Prediction, t: float) -> tuple[int, str, dict[str, str]]:
-    """(level, message, key-values) for ``diagnostics``: ERROR stick-slipping, WARN within NEAR of the
-    boundary, OK sliding; the measured cycles beside the predicted ones."""
+    """(level, message, key-values) for ``diagnostics``: the :func:`level`, and the measured cycles beside
+    the predicted ones."""
     p = predicted
     values = {'jump_m': f'{monitor.jump:.6g}', 'period_s': f'{monitor.period:.6g}',
               'slip_peak_m_s': f'{monitor.slip_peak:.6g}', 'stuck_fraction': f'{monitor.stuck_fraction:.3f}',
               'cycles': str(monitor.cycles), 'drive_speed_m_s': f'{p.velocity:.6g}', 'A': f'{p.a:.4g}',
               'A_c': f'{p.a_critical:.4g}', 'A_c_published': f'{p.a_published:.4g}', 'margin': f'{p.margin:.4g}',
               'predicted_jump_m': f'{p.jump:.6g}', 'predicted_period_s': f'{p.period:.6g}'}
-    if monitor.stick_slipping(t):
+    lv = level(monitor, predicted, t)
+    if lv == ERROR:
         return ERROR, (f'stick-slip: jump {monitor.jump * 1e3:.3f} mm every {monitor.period * 1e3:.0f} ms '
                        f'(theory {p.jump * 1e3:.3f} mm, {p.period * 1e3:.0f} ms; A_c/A {p.margin:.2f})'), values
-    if p.margin < 1.0 + NEAR:
+    if lv == WARN:
         return WARN, f'sliding within {NEAR:.0%} of the stick-slip boundary (A_c/A {p.margin:.2f})', values
     return OK, f'sliding (A_c/A {p.margin:.2f})', values

@@ -22,8 +22,8 @@ from ..bag.reader import ScalarSeries, read_bag
 from ..bag.writer import BagError
 from ..params import iter_specs, with_changes
 from ..rig.config import RigConfig
-from ..rig.operating_point import operating_point
-from ..theory.monitor import StickSlipMonitor, levels, prediction, status
+from ..rig.operating_point import monitor_for, operating_point
+from ..theory.monitor import status
 from .identify import EXIT_CORRUPT, EXIT_MISSING_TOPIC
 
 LEVELS = ('OK', 'WARN', 'ERROR')
@@ -45,10 +45,7 @@ def report(cfg: RigConfig, stamp, x, v, drive_speed: float) -> list[str]:
              f'{stamp.size} samples']
     if cfg.drive.mode != 'velocity' or drive_speed == 0.0:
         return lines + ['  not monitored: the theory needs the drive as a velocity source at a speed other than 0']
-    op = operating_point(cfg, drive_speed)
-    k, m = cfg.belt.stiffness, cfg.carriage.mass
-    predicted = prediction(op.delta_f, k, m, op.alpha, drive_speed)
-    monitor = StickSlipMonitor(*levels(op.delta_f, k, m, drive_speed))
+    monitor, predicted = monitor_for(cfg, drive_speed)
     lines.append(f'  theory: A {predicted.a:.4g}, A_c {predicted.a_critical:.4g} (published '
                  f'{predicted.a_published:.4g}), A_c/A {predicted.margin:.3f}; jump '
                  f'{predicted.jump * 1e3:.4f} mm, period {predicted.period * 1e3:.1f} ms'
