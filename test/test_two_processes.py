@@ -1,14 +1,13 @@
 """rig_node and controller_node as separate processes with their default config files, real time; the two
 nodes in one process (stickslip_bringup) with the same files; and the paper's own rig (config/*_belt.yaml:
-the motor the only actuator, mode two_mass) is judged on the closed loop without ROS (test_controller_node)
-and through the nodes in lockstep by the demo's belt part.
+the motor the only actuator, mode two_mass) as two processes in lockstep, the controller started after the
+rig has run free for a while (a controller joining a free-running lockstep rig once went unheard: the
+rig's executor, never idle, starved its discovery; the rig now rests 1 ms every 10 ms while free-running).
 
 The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_belt), not a test: its
 loop holds one count only while the answers come within about two samples, and on a loaded 2-core VM a
 Python controller cannot promise that (it failed 2 to 6 runs in 8 here, the code unchanged, as the
-machine's scheduling noise varied). Its two-process lockstep variant is out of the suite while a known
-fault stands: in about 1 run in 4 late in a full suite the controller process never answered the lockstep
-rig at all (no /clock, no samples reached it: a discovery fault, cause not found)."""
+machine's scheduling noise varied). In lockstep the same processes are judged deterministically."""
 import time
 
 import numpy as np
@@ -27,18 +26,22 @@ from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.testing.harness import make_executor
 
 CARRIAGE_MOVES = (('smc', 5e-4), ('pid_ff', 0.0))   # (mode, target m) in turn
+BELT_MOVES = (('two_mass', 5e-4), ('two_mass', 3.5e-3))
 
 
-@pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup'])
+@pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup', 'belt drive, two processes, lockstep'])
 def test_reference_steps_end_within_one_count(setup):
     """Each move is judged on the last second of 2.5 s of rig time after the reference (sample stamps: wall
-    time)."""
+    time in real time, sim time in lockstep)."""
     moves = CARRIAGE_MOVES
     if setup == 'two processes':
         procs = [node_process('rig_node', CONFIG / 'rig.yaml'),
                  node_process('controller_node', CONFIG / 'controller.yaml')]
-    else:
+    elif setup == 'stickslip_bringup':
         procs = [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml')]
+    else:   # the controller comes once the rig runs free (below)
+        procs = [node_process('rig_node', CONFIG / 'rig_belt.yaml', 'lockstep:=true')]
+        moves = BELT_MOVES
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -57,6 +60,9 @@ def test_reference_steps_end_within_one_count(setup):
                 ex.spin_once(timeout_sec=0.01)
             assert cond(), [p.poll() for p in procs]
 
+        if len(procs) == 1:   # a lockstep rig free-running while nobody commands it; then the controller
+            spin_until(lambda: len(samples) > 3000)
+            procs.append(node_process('controller_node', CONFIG / 'controller_belt.yaml', 'use_sim_time:=true'))
         # the loop is closed once the controller answers the rig's samples
         spin_until(lambda: len(commands) > 100 and len(samples) > 100 and ref.get_subscription_count() > 0)
         client = AsyncParameterClient(user, 'controller')

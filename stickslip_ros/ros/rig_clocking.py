@@ -9,7 +9,9 @@ sample, so a change lands between two samples, never inside one.
 
 - :class:`Lockstep` (sim): publishes ``/clock`` and the sample, waits for the
   ``effort_command`` that answers it, then advances one period; free-running
-  while nobody publishes commands, or after ``LOCKSTEP_WAIT`` without one.
+  while nobody publishes commands, or after ``LOCKSTEP_WAIT`` without one
+  (in bursts of ``FREE_RUN_BURST`` with a rest between, so that discovery
+  keeps up).
 - :class:`RealTime` (sim): samples at ``rate_hz`` on the wall clock and
   applies the latest command at the next sample: on a thread of its own at
   absolute deadlines (``loop: thread``, :mod:`.deadline_loop`) or on an
@@ -37,6 +39,10 @@ from .loop_timing import LoopTiming
 
 LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its command
 LOCKSTEP_AUTOSTART = 1.0   # s of wall time for discovery before the first lockstep sample
+FREE_RUN_BURST = 0.01      # s of wall time the rig free-runs between two rests
+FREE_RUN_REST = 1e-3       # s of wall time the executor idles after each burst
+SETTLE_QUIET = 5e-3        # s of wall time without a command before the rig waits on a new commander
+SETTLE_MAX = 0.1           # s of wall time the rig waits at most for that quiet
 HEALTH_PERIOD = 0.01       # s between checks of a hardware backend's faults
 
 
@@ -245,8 +251,15 @@ class Lockstep(Simulated):
         self.waited_since = 0.0
         self.free_run = False
         self.clock_fault: dict = {}
-        # free-running steps come from a short steady timer (EventsExecutor has no guard conditions)
+        self.burst_end = 0.0   # monotonic s at which the current free-running burst ends
+        self.last_command = -float('inf')   # monotonic s of the newest effort_command
+        self.settling_since: float | None = None
+        # free-running steps come from a short steady timer (EventsExecutor has no guard conditions), in
+        # bursts with a rest between: while its EventsExecutor was never idle, a controller that joined
+        # was not matched for 10 s and more (5 of 6 runs), and the lockstep never closed
         self.kick = node.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
+        self.rest = node.create_timer(FREE_RUN_REST, self._free_step, clock=self.steady, autostart=False)
+        self.settle = node.create_timer(SETTLE_QUIET, self._free_step, clock=self.steady, autostart=False)
         node.create_timer(0.1, self._watchdog, clock=self.steady)
         if self.AUTOSTART is not None:   # give discovery a moment before the first sample
             self.start_timer = node.create_timer(self.AUTOSTART, self._autostart, clock=self.steady)
@@ -269,10 +282,11 @@ class Lockstep(Simulated):
         return True
 
     def command(self) -> None:
+        self.last_command = time.monotonic()
         if self.awaiting:
             self.awaiting = False
             self.step()
-        elif self.free_run:
+        elif self.free_run:   # a commander answers again: the next free step waits on it
             self.free_run = False
 
     def _autostart(self) -> None:
@@ -280,7 +294,24 @@ class Lockstep(Simulated):
         self.start()
 
     def _free_step(self) -> None:
-        self.kick.cancel()
+        """A step of a rig that waits on nobody; once a commander is there, first let its answers run out.
+
+        A commander that heard free-running samples still has some of them
+        queued; if each of its answers stepped the rig, it would answer
+        samples that old for ever after (measured: the belt drive oscillated
+        +-11 counts with the controller a few samples behind). So the rig
+        waits until the commands have been quiet ``SETTLE_QUIET`` (at most
+        ``SETTLE_MAX``), then publishes the sample it waits on.
+        """
+        for timer in (self.kick, self.rest, self.settle):
+            timer.cancel()
+        if not self.free_run and self.node.count_publishers('effort_command') > 0:
+            now = time.monotonic()
+            self.settling_since = self.settling_since or now
+            if now - self.last_command < SETTLE_QUIET and now - self.settling_since < SETTLE_MAX:
+                self.settle.reset()
+                return
+        self.settling_since = None
         self.step()
 
     def step(self) -> None:
@@ -295,7 +326,12 @@ class Lockstep(Simulated):
             self.awaiting = True
             self.waited_since = time.monotonic()
         else:
-            self.kick.reset()
+            now = time.monotonic()
+            if now < self.burst_end:
+                self.kick.reset()
+            else:
+                self.burst_end = now + FREE_RUN_REST + FREE_RUN_BURST
+                self.rest.reset()
 
     def _watchdog(self) -> None:
         me = (self.node.get_name(), self.node.get_namespace())
