@@ -258,7 +258,7 @@ class Lockstep(Simulated):
         # bursts with a rest between: while its EventsExecutor was never idle, a controller that joined
         # was not matched for 10 s and more (5 of 6 runs), and the lockstep never closed
         self.kick = node.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
-        self.rest = node.create_timer(FREE_RUN_REST, self._free_step, clock=self.steady, autostart=False)
+        self.rest = node.create_timer(FREE_RUN_REST, self._rested, clock=self.steady, autostart=False)
         self.settle = node.create_timer(SETTLE_QUIET, self._free_step, clock=self.steady, autostart=False)
         node.create_timer(0.1, self._watchdog, clock=self.steady)
         if self.AUTOSTART is not None:   # give discovery a moment before the first sample
@@ -293,6 +293,11 @@ class Lockstep(Simulated):
         self.start_timer.cancel()
         self.start()
 
+    def _rested(self) -> None:
+        """A rest is over: the next burst of free-running steps begins."""
+        self.burst_end = time.monotonic() + FREE_RUN_BURST
+        self._free_step()
+
     def _free_step(self) -> None:
         """A step of a rig that waits on nobody; once a commander is there, first let its answers run out.
 
@@ -326,12 +331,7 @@ class Lockstep(Simulated):
             self.awaiting = True
             self.waited_since = time.monotonic()
         else:
-            now = time.monotonic()
-            if now < self.burst_end:
-                self.kick.reset()
-            else:
-                self.burst_end = now + FREE_RUN_REST + FREE_RUN_BURST
-                self.rest.reset()
+            (self.kick if time.monotonic() < self.burst_end else self.rest).reset()
 
     def _watchdog(self) -> None:
         me = (self.node.get_name(), self.node.get_namespace())
