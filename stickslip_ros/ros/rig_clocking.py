@@ -243,6 +243,7 @@ class Lockstep(Simulated):
     """The simulated rig as the clock: one period per answered sample, ``/clock`` published with each."""
 
     AUTOSTART: float | None = LOCKSTEP_AUTOSTART   # s before the first sample; None: start() does it
+    REST: float | None = FREE_RUN_REST   # s of rest between free-running bursts; None: no rests
 
     def __init__(self, node, cfg: RigConfig):
         super().__init__(node, cfg)
@@ -257,9 +258,13 @@ class Lockstep(Simulated):
         # free-running steps come from a short steady timer (EventsExecutor has no guard conditions), in
         # bursts with a rest between: while its EventsExecutor was never idle, a controller that joined
         # was not matched for 10 s and more (5 of 6 runs), and the lockstep never closed
-        self.kick = node.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
-        self.rest = node.create_timer(FREE_RUN_REST, self._rested, clock=self.steady, autostart=False)
-        self.settle = node.create_timer(SETTLE_QUIET, self._free_step, clock=self.steady, autostart=False)
+        # (each timer cancels only itself: cancelling idle timers every step slowed the EventsExecutor down
+        # more with every second of run)
+        self.kick = node.create_timer(1e-5, lambda: self._free_step(self.kick), clock=self.steady,
+                                      autostart=False)
+        self.rest = node.create_timer(self.REST or FREE_RUN_REST, self._rested, clock=self.steady, autostart=False)
+        self.settle = node.create_timer(SETTLE_QUIET, lambda: self._free_step(self.settle), clock=self.steady,
+                                        autostart=False)
         node.create_timer(0.1, self._watchdog, clock=self.steady)
         if self.AUTOSTART is not None:   # give discovery a moment before the first sample
             self.start_timer = node.create_timer(self.AUTOSTART, self._autostart, clock=self.steady)
@@ -296,9 +301,9 @@ class Lockstep(Simulated):
     def _rested(self) -> None:
         """A rest is over: the next burst of free-running steps begins."""
         self.burst_end = time.monotonic() + FREE_RUN_BURST
-        self._free_step()
+        self._free_step(self.rest)
 
-    def _free_step(self) -> None:
+    def _free_step(self, timer) -> None:
         """A step of a rig that waits on nobody; once a commander is there, first let its answers run out.
 
         A commander that heard free-running samples still has some of them
@@ -308,8 +313,7 @@ class Lockstep(Simulated):
         waits until the commands have been quiet ``SETTLE_QUIET`` (at most
         ``SETTLE_MAX``), then publishes the sample it waits on.
         """
-        for timer in (self.kick, self.rest, self.settle):
-            timer.cancel()
+        timer.cancel()   # the one that fired
         if not self.free_run and self.node.count_publishers('effort_command') > 0:
             now = time.monotonic()
             self.settling_since = self.settling_since or now
@@ -331,7 +335,8 @@ class Lockstep(Simulated):
             self.awaiting = True
             self.waited_since = time.monotonic()
         else:
-            (self.kick if time.monotonic() < self.burst_end else self.rest).reset()
+            resting = self.REST is not None and time.monotonic() >= self.burst_end
+            (self.rest if resting else self.kick).reset()
 
     def _watchdog(self) -> None:
         me = (self.node.get_name(), self.node.get_namespace())

@@ -36,6 +36,7 @@ from ..ros.rig_clocking import Lockstep
 from ..ros.rig_node import RigNode
 from ..ros.runner import make_executor
 
+RUN_PIECE = 2.0   # s of rig time the harness runs between two deliveries of every message
 PROBE_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -101,9 +102,15 @@ class Probe(Node):
 
 
 class PausingLockstep(Lockstep):
-    """Lockstep that starts when the harness says and pauses once the rig time reaches ``run_until``."""
+    """Lockstep that starts when the harness says and pauses once the rig time reaches ``run_until``.
+
+    No rests while free-running: the harness's nodes share one process and one participant, with no
+    discovery to keep up with (and with rests, the EventsExecutor here grew slower with every second of
+    run: 1 s of rig time took 13 s after 20 s of runs, against 0.5 s without them).
+    """
 
     AUTOSTART = None
+    REST = None
 
     def __init__(self, node, cfg):
         super().__init__(node, cfg)
@@ -188,11 +195,21 @@ class Harness:
         return self.lockstep.now()
 
     def run(self, seconds: float) -> None:
-        """Advance the closed loop by ``seconds`` of simulated time and deliver every message."""
+        """Advance the closed loop by ``seconds`` of simulated time and deliver every message.
+
+        Long runs go in pieces of at most ``RUN_PIECE`` with every message delivered in between: in one
+        piece, 16 s of rig time took 45 s (against 3.5 s in pieces), the executor slowing as it went.
+        """
+        end = self.time + seconds
+        while self.time < end - 0.5 * self.lockstep.sim.cfg.dt:
+            self._run_until(min(end, self.time + RUN_PIECE))
+
+    def _run_until(self, t_end: float) -> None:
         if not self.started:
             self._wait_for_graph()
             self.started = True
-        self.lockstep.run_until = self.time + seconds
+        seconds = t_end - self.time
+        self.lockstep.run_until = t_end
         self.lockstep.start()
         deadline = time.monotonic() + self.timeout + seconds * 100
         while not self.lockstep.paused:
