@@ -67,6 +67,7 @@
       min_velocity: 1.0e-05    # drive speed floor for the optimum gain [m/s]
       use_accelerometer: true    # fuse the accelerometer into the carriage speed estimate
       observer_bandwidth: 50.0    # bandwidth of the carriage speed observer [Hz]
+      auto: false    # true: switch to active_damping on stick-slip (drive_velocity, actuator on the carriage)
     two_mass:
       drive_mass: 1.0    # drive mass md of the model (motor and pulley reflected to the belt); the carriage is mass minus this [kg]
       drive_damping: 5.0    # drive viscous damping bd of the model [N s/m]

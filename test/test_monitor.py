@@ -85,41 +85,73 @@ def test_the_monitor_forgets_a_stick_slip_that_stopped():
     assert monitor.stick_slipping(monitor.t_break + 0.2) and not monitor.stick_slipping(monitor.t_break + 0.21)
 
 
-def test_rig_node_reports_the_stick_slip_it_sees_on_diagnostics_and_stick_slip():
-    """The rig in lockstep, the drive at 0.5 v_c: an ERROR status within two cycles of the first slip, its
-    jump and period within 2 % of the offline metrics of the samples it published; then the drive at 1.3 v_c:
-    OK again, sliding, with no ERROR after the first second of the new speed."""
+def stick_slip_statuses(rec):
+    """(stamp s, DiagnosticStatus) of the rig's stick-slip monitor in a harness record."""
+    return [(d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec, s) for d in rec.diagnostics
+            for s in d.status if s.name == 'rig: stick_slip']
+
+
+@pytest.mark.parametrize('fraction', [0.1, 0.5, 0.9])
+def test_rig_node_reports_the_stick_slip_it_sees_on_diagnostics_and_stick_slip(fraction):
+    """The rig in lockstep, the drive at 0.1, 0.5 and 0.9 v_c, sensor noise on: an ERROR status within two
+    cycles of the first slip, its jump and period within 2 % of the offline metrics of the samples the rig
+    published, the same on the stick_slip topic, at the diagnostics rate; at 0.5 v_c the drive then goes to
+    1.3 v_c: OK again, sliding, with no ERROR after the first second of the new speed."""
     from stickslip_ros.ros.stick_slip_watch import FIELDS
     from stickslip_ros.testing.harness import Harness
-    v = 0.5 * VC
+    v = fraction * VC
     op = operating_point(CFG, v)
     stick, slip = levels(op.delta_f, K, M, v)
+    seconds = max(4.0, 12 * prediction(op.delta_f, K, M, op.alpha, v).period)
     with Harness() as h:
         h.drive_velocity(v)
-        h.run(3.0)
+        h.run(seconds)
         rec = h.record()
-        statuses = [(d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec, s) for d in rec.diagnostics
-                    for s in d.status if s.name == 'rig: stick_slip']
+        statuses = stick_slip_statuses(rec)
         errors = [(t, s) for t, s in statuses if s.level == b'\x02']
         assert errors, [s.message for _, s in statuses]
         offline = metrics.stick_slip_stats(rec.t, rec.position, rec.velocity, v, stick_speed=stick,
                                            slip_speed=slip)
+        assert offline.cycles >= 8
         moving = np.flatnonzero(rec.velocity > slip)
         assert errors[0][0] <= rec.t[moving[0]] + 2 * offline.period          # within two cycles of the onset
         last = dict((kv.key, kv.value) for kv in errors[-1][1].values)
         assert float(last['jump_m']) == pytest.approx(offline.jump, rel=0.02)
         assert float(last['period_s']) == pytest.approx(offline.period, rel=0.02)
-        assert float(last['margin']) == pytest.approx(0.5, rel=1e-3)
+        assert float(last['margin']) == pytest.approx(fraction, rel=1e-3)
         topic = h.probe.stick_slip[-1]
         assert topic.layout.dim[0].label == ','.join(FIELDS) and len(topic.data) == len(FIELDS)
         assert topic.data[0] == pytest.approx(offline.jump, rel=0.02) and topic.data[-1] == ERROR
-        assert len(h.probe.stick_slip) < 3.0 / 0.5 + 10                      # at the diagnostics rate
+        assert topic.data[1] == pytest.approx(offline.period, rel=0.02)
+        assert len(h.probe.stick_slip) < seconds / 0.5 + 10                  # at the diagnostics rate
+        if fraction != 0.5:
+            return
         h.drive_velocity(1.3 * VC)
         t_change = h.time
         h.run(6.0)
-        late = [s for d in h.probe.diagnostics for s in d.status if s.name == 'rig: stick_slip'
-                and d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec > t_change + 1.0]
+        late = [s for t, s in stick_slip_statuses(h.record()) if t > t_change + 1.0]
         assert late and all(s.level == b'\x00' for s in late), [s.message for s in late]
+
+
+def test_rig_node_gives_no_error_in_sixty_seconds_of_sliding_above_the_boundary():
+    """The rig in lockstep, the drive at 1.3 v_c for 60 s from rest, sensor noise on: not one ERROR (nor a
+    WARN: 1.3 v_c is beyond the 10 % band), the monitor counts no cycle, and the samples have none."""
+    from stickslip_ros.testing.harness import Harness
+    v = 1.3 * VC
+    op = operating_point(CFG, v)
+    stick, slip = levels(op.delta_f, K, M, v)
+    with Harness() as h:
+        assert h.rig.params.config.sensor.position_noise > 0 and h.rig.params.config.sensor.acceleration_noise > 0
+        h.drive_velocity(v)
+        h.run(60.0)
+        rec = h.record()
+        statuses = stick_slip_statuses(rec)
+        assert rec.t[-1] >= 60.0 and len(statuses) >= 100
+        assert all(s.level == b'\x00' for _, s in statuses), {s.message for _, s in statuses if s.level != b'\x00'}
+        assert h.rig.stick_slip.monitor.cycles == 0
+        offline = metrics.stick_slip_stats(rec.t, rec.position, rec.velocity, v, stick_speed=stick,
+                                           slip_speed=slip)
+        assert offline.cycles == 0
 
 
 def test_stickslip_monitor_prints_the_cycles_of_a_bag_per_drive_speed(tmp_path, capsys):
@@ -162,3 +194,37 @@ def test_stickslip_monitor_prints_the_cycles_of_a_bag_per_drive_speed(tmp_path, 
     assert f'mean jump {offline.jump * 1e3:.4f} mm' in summary
     assert not any(line.lstrip().startswith('cycle') for line in second) and 'continuous sliding' in second[1]
     assert main([str(tmp_path / 'nothing')]) == 5 and 'stickslip-monitor:' in capsys.readouterr().err
+
+
+def test_auto_damping_ends_a_stick_slip_within_a_second_of_the_first_error_and_lets_go_when_the_drive_stops():
+    """controller_node idle with active_damping.auto, the drive at 0.5 v_c through drive_velocity: the
+    controller's monitor sees the stick-slip, the mode becomes active_damping (its diagnostics and the
+    parameter say so) and, one second after the first ERROR, the carriage slides: no stick-slip cycle in the
+    rig's samples, and the rig's own monitor says it slides (WARN: below v_c, held). The drive stopped, the
+    mode is idle again."""
+    from stickslip_ros.testing.harness import Harness
+    v = 0.5 * VC
+    op = operating_point(CFG, v)
+    stick, slip = levels(op.delta_f, K, M, v)
+    with Harness(controller={'mode': 'idle', 'active_damping.auto': True}) as h:
+        h.drive_velocity(v)
+        h.spin_until(lambda: h.controller.drive_speed == v)
+        h.run(3.0)
+        assert h.controller.params.config.mode == 'active_damping'
+        rec = h.record()
+
+        def stamped(name):
+            return [(d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec, s) for d in rec.diagnostics
+                    for s in d.status if s.name == name]
+        first = min(t for t, s in stamped('controller: stick_slip') if s.level == b'\x02')
+        engaged = min(t for t, s in stamped('controller') if dict((kv.key, kv.value) for kv in s.values)
+                      ['mode'] == 'active_damping')
+        assert first <= engaged <= first + 0.05
+        after = rec.t > first + 1.0
+        late = metrics.stick_slip_stats(rec.t[after], rec.position[after], rec.velocity[after], v,
+                                        stick_speed=stick, slip_speed=slip)
+        assert late.cycles == 0 and late.stick_phases == 0, late
+        rig = [s for t, s in stamped('rig: stick_slip') if t > first + 1.0]   # sliding below v_c: a WARN
+        assert rig and all(s.level == b'\x01' and 'undamped theory predicts' in s.message for s in rig)
+        h.drive_velocity(0.0)
+        h.spin_until(lambda: h.controller.params.config.mode == 'idle')

@@ -37,6 +37,9 @@ class ActiveDampingParams:
     min_velocity: float = param(1e-5, 'm/s', 'drive speed floor for the optimum gain', 1e-9, 10.0)
     use_accelerometer: bool = param(True, '', 'fuse the accelerometer into the carriage speed estimate')
     observer_bandwidth: float = param(50.0, 'Hz', 'bandwidth of the carriage speed observer', 0.1, 1e4)
+    auto: bool = param(False, '', 'controller_node: switch to active_damping when its stick-slip monitor sees '
+                       'stick-slip while drive_velocity drives the rig and the actuator is on the carriage '
+                       '(belt_compensation true); back to the mode before when the drive stops')
 
 
 def optimum_gain(params: ActiveDampingParams, friction: FrictionParams, belt: BeltParams, mass: float,

@@ -11,7 +11,9 @@ sample in the selected ``mode``:
 - ``active_damping``: the optimum added damping below v_c (:mod:`.active_damping`);
   the reference is not followed in this mode;
 - ``two_mass``: through the belt, acting only on the motor (actuator on the drive):
-  the belt-tension cascade with the break-away endgame (:mod:`.two_mass`).
+  the belt-tension cascade with the break-away endgame (:mod:`.two_mass`);
+- ``idle``: zero force, the actuator at rest (an auxiliary damper waiting for
+  stick-slip: ``controller_node``'s ``active_damping.auto``).
 
 A mode switch is bumpless: the force difference between the old and the new
 law at the switch is faded out over ``bumpless_time``. Measurements may be
@@ -36,7 +38,7 @@ from .sliding_mode import SlidingMode, SlidingModeParams
 from .trajectory import Desired, TrajectoryLimits, Trapezoid
 from .two_mass import TwoMass, TwoMassParams
 
-MODES = ('pid', 'pid_ff', 'adaptive_ff', 'smc', 'active_damping', 'two_mass')
+MODES = ('pid', 'pid_ff', 'adaptive_ff', 'smc', 'active_damping', 'two_mass', 'idle')
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,8 @@ class Controller:
             return self.smc.step(des, meas, self._belt(meas) if cfg.smc.use_model else 0.0), 0.0
         if self.mode == 'two_mass':
             return self.two_mass.step(des, self.trajectory.target, meas), 0.0
+        if self.mode == 'idle':
+            return 0.0 * meas.position, 0.0
         return self.damping.step(meas), 0.0
 
     def step(self, meas: Measurement) -> Output:

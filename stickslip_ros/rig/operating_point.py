@@ -3,7 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..model.friction import stiction_drop
+from ..model.friction import FrictionParams, stiction_drop
+from ..model.plant import BeltParams
 from ..theory import equations as theory
 from ..theory import monitor
 from ..theory.monitor import Prediction, StickSlipMonitor
@@ -33,20 +34,28 @@ def operating_point(cfg: RigConfig, velocity: float) -> OperatingPoint:
     as the paper's sudden drop, which holds while vs is well below the slip
     speeds (about dF / sqrt(k m)).
     """
-    f, k, m = cfg.friction, cfg.belt.stiffness, cfg.carriage.mass
-    delta_f = stiction_drop(f)
-    c2 = -f.viscous
-    al = theory.alpha(cfg.belt.damping, c2, k, m)
+    return operating_point_of(cfg.friction, cfg.belt, cfg.carriage.mass, velocity)
+
+
+def operating_point_of(friction: FrictionParams, belt: BeltParams, mass: float, velocity: float) -> OperatingPoint:
+    """:func:`operating_point` from the friction, the belt and the carriage mass (kg) alone (a controller's
+    model has these and no rig configuration)."""
+    k, m = belt.stiffness, mass
+    delta_f = stiction_drop(friction)
+    c2 = -friction.viscous
+    al = theory.alpha(belt.damping, c2, k, m)
     a = theory.a_number(delta_f, velocity, k, m)
     vc = theory.critical_velocity(delta_f, al, k, m, exact=True)
     jump = theory.jump(delta_f, k, m, al, velocity) if velocity < vc else None
     return OperatingPoint(velocity, delta_f, c2, al, a, vc, jump)
 
 
-def monitor_for(cfg: RigConfig, velocity: float) -> tuple[StickSlipMonitor, Prediction]:
-    """A stick-slip monitor with the speed levels for the rig at drive speed ``velocity`` (m/s), and the
+def monitor_for(friction: FrictionParams, belt: BeltParams, mass: float,
+                velocity: float) -> tuple[StickSlipMonitor, Prediction]:
+    """A stick-slip monitor with the speed levels for the rig (its friction, belt and carriage mass in kg, as
+    a rig's configuration or a controller's model has them) at drive speed ``velocity`` (m/s), and the
     theory's prediction for it."""
-    op = operating_point(cfg, velocity)
-    k, m = cfg.belt.stiffness, cfg.carriage.mass
+    op = operating_point_of(friction, belt, mass, velocity)
+    k, m = belt.stiffness, mass
     return (StickSlipMonitor(*monitor.levels(op.delta_f, k, m, velocity)),
             monitor.prediction(op.delta_f, k, m, op.alpha, velocity))

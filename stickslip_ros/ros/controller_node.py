@@ -25,6 +25,7 @@ import math
 import sys
 
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -35,6 +36,7 @@ from ..model.safety import ERROR, OK, WARN
 from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, ros_time, seconds
 from .parameters import ParameterBinding
 from .runner import run
+from .stick_slip_watch import StickSlipWatch
 
 WATCHDOG_PERIOD = 0.02     # s (ROS time) between measurement-timeout checks
 FROZEN_SAMPLES = 50   # samples of an unchanged acceleration reading that make it frozen (or gone)
@@ -54,9 +56,13 @@ class ControllerNode(Node):
         self.error_pub = self.create_publisher(Float64, 'tracking_error', SAMPLES)
         self.comp_pub = self.create_publisher(Float64, 'friction_compensation', SAMPLES)
         self.diagnostics = Diagnostics(self, 'controller')
+        self.stick_slip = StickSlipWatch(self, 'controller', topic=False)   # the rig publishes stick_slip
+        self.drive_speed = 0.0       # m/s, the last drive_velocity command
+        self.auto_from: str | None = None   # the mode active_damping.auto switched away from
         self.create_subscription(Float64, 'acceleration', self._on_acceleration, qos_profile_sensor_data)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data)
         self.create_subscription(Float64, 'reference', self._on_reference, RELIABLE)
+        self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.acceleration = 0.0
         self.acceleration_new = False        # an acceleration reading came since the last sample
@@ -78,6 +84,41 @@ class ControllerNode(Node):
     # --- parameters and inputs ----------------------------------------------------------
     def _apply(self, cfg: ControllerConfig) -> None:
         self.controller.configure(cfg)
+        self._watch(cfg)
+        if self.auto_from is not None and cfg.mode != 'active_damping':   # the user chose a mode meanwhile
+            self.auto_from = None
+
+    def _watch(self, cfg: ControllerConfig) -> None:
+        """The stick-slip monitor on the controller's model; drive_velocity means a velocity source."""
+        self.stick_slip.configure(cfg.friction, cfg.belt, cfg.mass, True, self.drive_speed)
+
+    def _on_drive_velocity(self, msg: Float64) -> None:
+        self.drive_speed = msg.data
+        self._watch(self.params.config)
+        if self.auto_from is not None and msg.data == 0.0:
+            self._switch(self.auto_from, 'the drive stopped')
+            self.auto_from = None
+
+    def _auto(self, t: float) -> None:
+        """``active_damping.auto``: the optimum damping while the rig stick-slips (actuator on the carriage)."""
+        cfg = self.params.config
+        if (cfg.active_damping.auto and self.auto_from is None and cfg.mode != 'active_damping'
+                and cfg.belt_compensation and self.drive_speed != 0.0 and self.stick_slip.stick_slipping(t)):
+            m = self.stick_slip.monitor
+            mode = cfg.mode
+            self._switch('active_damping', f'stick-slip at {self.drive_speed * 1e3:.3f} mm/s (jump '
+                                           f'{m.jump * 1e3:.3f} mm every {m.period * 1e3:.0f} ms)')
+            self.auto_from = mode
+
+    def _switch(self, mode: str, why: str) -> None:
+        """Change ``mode`` through the parameter (``ros2 param get`` sees it; the switch is bumpless)."""
+        old = self.params.config.mode
+        result = self.set_parameters([Parameter('mode', Parameter.Type.STRING, mode)])[0]
+        if result.successful:
+            self.get_logger().info(f'active_damping.auto: {why}: mode {old} -> {mode}')
+            self._publish_diagnostics(force=True)   # a switch is news at once
+        else:
+            self.get_logger().error(f'active_damping.auto: {why}: mode {mode} refused: {result.reason}')
 
     def _on_acceleration(self, msg: Float64) -> None:
         self.acceleration_new = self.acceleration_new or msg.data != self.acceleration
@@ -171,6 +212,10 @@ class ControllerNode(Node):
             self.holding = False
             if self.reference is not None:
                 self.controller.set_reference(self.reference)
+        t = seconds(msg.header.stamp)
+        self.stick_slip.update(t, meas.position, meas.velocity)
+        self.stick_slip.publish(t, msg.header.stamp)
+        self._auto(t)
         out = self.controller.step(meas)
         effort = float(out.effort)
         if not math.isfinite(effort):   # cannot happen with validated gains; never let it through

@@ -59,7 +59,7 @@ class RigNode(Node):
         self.friction_pub = self.create_publisher(Float64, 'friction_force', SAMPLES)
         self.diagnostics = Diagnostics(self, 'rig: actuator', hardware_id=cfg.backend)
         self.stick_slip = StickSlipWatch(self, 'rig')
-        self.stick_slip.configure(cfg, self.drive_speed)
+        self._watch(cfg, self.drive_speed)
         if cfg.lockstep:   # the rig is the clock: its own time is the simulated one
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
             self.clocking = lockstep(self, cfg)
@@ -77,12 +77,17 @@ class RigNode(Node):
                                f'{cfg.actuator}, drive {cfg.drive.mode}'
                                + (f'; plant: {jit.STATUS}' if cfg.backend == 'sim' else ''))
 
+    def _watch(self, cfg: RigConfig, drive_speed: float) -> None:
+        """The stick-slip monitor's prediction for the rig's parameters and the drive speed (m/s)."""
+        self.stick_slip.configure(cfg.friction, cfg.belt, cfg.carriage.mass, cfg.drive.mode == 'velocity',
+                                  drive_speed)
+
     # --- parameters, commands, services -------------------------------------------------
     # each holds the clocking's lock: a sampling thread sees a change before a sample or after it
     def _apply(self, cfg: RigConfig) -> None:
         with self.clocking.lock:
             self.clocking.configure(cfg)
-            self.stick_slip.configure(cfg, self.drive_speed)
+            self._watch(cfg, self.drive_speed)
 
     def _apply_backend(self, params) -> None:
         with self.clocking.lock:
@@ -100,7 +105,7 @@ class RigNode(Node):
         with self.clocking.lock:
             self.drive_speed = msg.data
             self.clocking.drive_changed()
-            self.stick_slip.configure(self.params.config, msg.data)
+            self._watch(self.params.config, msg.data)
 
     def _on_estop(self, request, response):
         with self.clocking.lock:
@@ -115,7 +120,7 @@ class RigNode(Node):
         with self.clocking.lock:
             self.drive_speed = 0.0
             response.success, response.message = True, self.clocking.reset()
-            self.stick_slip.configure(self.params.config, 0.0)
+            self._watch(self.params.config, 0.0)
         self.get_logger().info(response.message)
         return response
 

@@ -15,7 +15,8 @@ import math
 
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from ..rig.config import RigConfig
+from ..model.friction import FrictionParams
+from ..model.plant import BeltParams
 from ..rig.operating_point import monitor_for
 from ..theory.monitor import OK, StickSlipMonitor, level, status
 from .common import RELIABLE, Diagnostics
@@ -26,27 +27,32 @@ FIELDS = ('jump_m', 'period_s', 'margin', 'slip_peak_m_s', 'stuck_fraction', 'le
 class StickSlipWatch:
     """The monitor of one node, with the prediction for its rig parameters and drive speed."""
 
-    def __init__(self, node, name: str):
-        self.pub = node.create_publisher(Float64MultiArray, 'stick_slip', RELIABLE)
+    def __init__(self, node, name: str, topic: bool = True):
+        self.pub = node.create_publisher(Float64MultiArray, 'stick_slip', RELIABLE) if topic else None
         self.diagnostics = Diagnostics(node, f'{name}: stick_slip')
         self.monitor: StickSlipMonitor | None = None
         self.predicted = None
         self.why = 'drive at rest: nothing to predict'
         self.key: tuple | None = None
 
-    def configure(self, cfg: RigConfig, drive_speed: float) -> None:
-        """The rig's parameters or the drive speed (m/s) changed: a new prediction, and the cycles start afresh."""
-        key = (cfg.friction, cfg.belt, cfg.carriage, cfg.drive.mode, drive_speed)
+    def configure(self, friction: FrictionParams, belt: BeltParams, mass: float, velocity_source: bool,
+                  drive_speed: float) -> None:
+        """The parameters (mass in kg) or the drive speed (m/s) changed: a new prediction, the cycles afresh."""
+        key = (friction, belt, mass, velocity_source, drive_speed)
         if key == self.key:
             return
         self.key = key
-        if cfg.drive.mode != 'velocity':
+        if not velocity_source:
             self.monitor, self.why = None, 'the drive is no velocity source: the theory does not apply'
             return
         if not math.isfinite(drive_speed) or drive_speed == 0.0:
             self.monitor, self.why = None, 'drive at rest: nothing to predict'
             return
-        self.monitor, self.predicted = monitor_for(cfg, drive_speed)
+        self.monitor, self.predicted = monitor_for(friction, belt, mass, drive_speed)
+
+    def stick_slipping(self, t: float) -> bool:
+        """Whether the monitor sees stick-slip at time t (s)."""
+        return self.monitor is not None and self.monitor.stick_slipping(t)
 
     def update(self, t: float, x: float, v: float) -> None:
         """One sample: time s, measured position m, estimated speed m/s."""
@@ -64,6 +70,8 @@ class StickSlipWatch:
             lv, message, values = status(self.monitor, self.predicted, t)
         cond = {'stick_slip': (lv, message)}
         self.diagnostics.publish(t, header, cond, values)
+        if self.pub is None:
+            return
         m = self.monitor
         data = [m.jump, m.period, self.predicted.margin, m.slip_peak, m.stuck_fraction] if m else [math.nan] * 5
         msg = Float64MultiArray(data=[float(x) for x in data] + [float(lv)])

@@ -14,7 +14,8 @@ share of the cycle spent stuck) and the totals of the whole run, which equal
 A, A_c(alpha) exact and as published, the margin A_c / A (= v / v_c: below 1
 the rig stick-slips), and the exact jump and period. :func:`status` sets the
 two side by side as a diagnostics level: ERROR while the rig stick-slips,
-WARN within ``NEAR`` of the boundary, OK sliding.
+WARN while it slides within ``NEAR`` of the boundary or beyond it (where the
+undamped theory predicts stick-slip: active damping holds it), OK sliding.
 """
 from __future__ import annotations
 
@@ -191,6 +192,8 @@ def status(monitor: StickSlipMonitor, predicted: Prediction, t: float) -> tuple[
     if lv == ERROR:
         return ERROR, (f'stick-slip: jump {monitor.jump * 1e3:.3f} mm every {monitor.period * 1e3:.0f} ms '
                        f'(theory {p.jump * 1e3:.3f} mm, {p.period * 1e3:.0f} ms; A_c/A {p.margin:.2f})'), values
+    if p.margin < 1.0:
+        return WARN, f'sliding where the undamped theory predicts stick-slip (A_c/A {p.margin:.2f})', values
     if lv == WARN:
         return WARN, f'sliding within {NEAR:.0%} of the stick-slip boundary (A_c/A {p.margin:.2f})', values
     return OK, f'sliding (A_c/A {p.margin:.2f})', values

@@ -45,7 +45,7 @@ def report(cfg: RigConfig, stamp, x, v, drive_speed: float) -> list[str]:
              f'{stamp.size} samples']
     if cfg.drive.mode != 'velocity' or drive_speed == 0.0:
         return lines + ['  not monitored: the theory needs the drive as a velocity source at a speed other than 0']
-    monitor, predicted = monitor_for(cfg, drive_speed)
+    monitor, predicted = monitor_for(cfg.friction, cfg.belt, cfg.carriage.mass, drive_speed)
     lines.append(f'  theory: A {predicted.a:.4g}, A_c {predicted.a_critical:.4g} (published '
                  f'{predicted.a_published:.4g}), A_c/A {predicted.margin:.3f}; jump '
                  f'{predicted.jump * 1e3:.4f} mm, period {predicted.period * 1e3:.1f} ms'
