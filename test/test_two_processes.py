@@ -76,7 +76,8 @@ def test_reference_steps_end_within_one_count(setup):
             spin_until(lambda: samples[-1][0] >= t0 + 2.5)
             last = np.array([x for t, x in samples if t > t0 + 1.5])    # the last second
             assert last.size > 100                                      # the loop really ran
-            assert np.abs(last - target).max() <= COUNT * (1 + 1e-6), (mode, np.unique(np.round((last - target) / COUNT)))
+            counts = np.round((last - target) / COUNT)
+            assert np.abs(last - target).max() <= COUNT * (1 + 1e-6), (mode, np.unique(counts))
         ex.shutdown()
         user.destroy_node()
     finally:

@@ -26,8 +26,8 @@ from ..rig.sample import Sample
 from .common import RELIABLE, SAMPLES, Diagnostics, imu, joint_states
 from .parameters import ConfigError, ParameterBinding
 from .rig_clocking import Hardware, Lockstep, RealTime
-from .stick_slip_watch import StickSlipWatch
 from .runner import run
+from .stick_slip_watch import StickSlipWatch
 
 
 class RigNode(Node):

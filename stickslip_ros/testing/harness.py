@@ -269,4 +269,3 @@ class Harness:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
