@@ -34,6 +34,7 @@ def test_reference_steps_end_within_one_count(setup):
     """Each move is judged on the last second of 2.5 s of rig time after the reference (sample stamps: wall
     time in real time, sim time in lockstep)."""
     moves = CARRIAGE_MOVES
+    late_controller = setup.endswith('lockstep')   # started once the lockstep rig runs free
     if setup == 'two processes':
         procs = [node_process('rig_node', CONFIG / 'rig.yaml'),
                  node_process('controller_node', CONFIG / 'controller.yaml')]
@@ -60,7 +61,7 @@ def test_reference_steps_end_within_one_count(setup):
                 ex.spin_once(timeout_sec=0.01)
             assert cond(), [p.poll() for p in procs]
 
-        if len(procs) == 1:   # a lockstep rig free-running while nobody commands it; then the controller
+        if late_controller:   # a lockstep rig free-running while nobody commands it; then the controller
             spin_until(lambda: len(samples) > 3000)
             procs.append(node_process('controller_node', CONFIG / 'controller_belt.yaml', 'use_sim_time:=true'))
         # the loop is closed once the controller answers the rig's samples
