@@ -1,5 +1,5 @@
 """rig_node and controller_node as separate processes with their default config files, real time; the two
-nodes in one process (stickslip_bringup) with the same files; and the paper's own rig (config/*_belt.yaml:
+nodes in one process (stickslip_bringup) with the same files, in lockstep; and the paper's own rig (config/*_belt.yaml:
 the motor the only actuator, mode two_mass) as two processes in lockstep, the controller started after the
 rig has run free for a while (a controller joining a free-running lockstep rig once went unheard: the
 rig's executor, never idle, starved its discovery; the rig now rests 1 ms every 10 ms while free-running).
@@ -7,7 +7,10 @@ rig's executor, never idle, starved its discovery; the rig now rests 1 ms every 
 The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_belt), not a test: its
 loop holds one count only while the answers come within about two samples, and on a loaded 2-core VM a
 Python controller cannot promise that (it failed 2 to 6 runs in 8 here, the code unchanged, as the
-machine's scheduling noise varied). In lockstep the same processes are judged deterministically."""
+machine's scheduling noise varied). In lockstep the same processes are judged deterministically. So is
+the bringup: in real time its one process (the rig's sampling thread beside the controller, one
+interpreter lock) failed about 1 run in 8 here, the same at the start of this work and after it; its
+real-time figures are ``bench/run.py``'s part realtime."""
 import time
 
 import numpy as np
@@ -39,7 +42,8 @@ def test_reference_steps_end_within_one_count(setup):
         procs = [node_process('rig_node', CONFIG / 'rig.yaml'),
                  node_process('controller_node', CONFIG / 'controller.yaml')]
     elif setup == 'stickslip_bringup':
-        procs = [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml')]
+        procs = [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml', 'lockstep:=true',
+                              'use_sim_time:=true')]
     else:   # the controller comes once the rig runs free (below)
         procs = [node_process('rig_node', CONFIG / 'rig_belt.yaml', 'lockstep:=true')]
         moves = BELT_MOVES
