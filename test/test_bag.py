@@ -227,10 +227,10 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
             user.create_subscription(JointState, 'joint_states', seen.append, RELIABLE)
             ex = make_executor('events', ctx)
             ex.add_node(user)
-            end = time.monotonic() + 60
-            while len(seen) < 1000 and time.monotonic() < end:
+            end = time.monotonic() + 60   # 3 s of samples: the recorder, a process of its own, once matched the
+            while len(seen) < 3000 and time.monotonic() < end:   # rig more than 1 s after this node did
                 ex.spin_once(timeout_sec=0.01)
-            assert len(seen) >= 1000
+            assert len(seen) >= 3000
             ex.shutdown()
             user.destroy_node()
         finally:

@@ -48,7 +48,7 @@ def test_identification_node_against_rig_node_then_offline_and_into_the_controll
                 end = time.monotonic() + limit
                 while not cond() and time.monotonic() < end:
                     ex.spin_once(timeout_sec=0.05)
-                assert cond(), controller.poll()
+                assert cond(), (controller.poll(), controller.stderr.read() if controller.poll() is not None else '')
             spin_until(client.services_are_ready)
             names = [k for k, v in online.items() if isinstance(v, float)]
             future = client.get_parameters(names)
