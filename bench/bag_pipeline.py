@@ -1,4 +1,5 @@
-"""The bag pipeline: messages lost by bag_recorder on Ctrl-C, and read speed against bare rosbags.
+"""
+The bag pipeline: messages lost by bag_recorder on Ctrl-C, and read speed against bare rosbags.
 
 1. joint_states at 1 kHz for --seconds (default 30) into a bag_recorder process,
    then SIGINT: published against recorded (metadata.yaml and read back).
@@ -7,6 +8,7 @@
    best of 3: messages per second and the ratio.
 Run: python bench/bag_pipeline.py [--seconds 30]
 """
+
 import argparse
 import signal
 import subprocess
@@ -30,14 +32,28 @@ from stickslip_ros.testing.harness import make_executor
 
 
 def record(bag: Path, seconds: float) -> int:
-    proc = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
-                             f'output:={bag}', '-p', 'topics:=[joint_states]', '-p', 'discovery_period:=0.05'],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'stickslip_ros.ros.bag_recorder',
+            '--ros-args',
+            '-p',
+            f'output:={bag}',
+            '-p',
+            'topics:=[joint_states]',
+            '-p',
+            'discovery_period:=0.05',
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node('bench_publisher', context=ctx)
-    pub = node.create_publisher(JointState, 'joint_states', QoSProfile(depth=10000,
-                                                                       reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(
+        JointState, 'joint_states', QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+    )
     ex = make_executor('events', ctx)
     ex.add_node(node)
     while pub.get_subscription_count() == 0:
@@ -91,8 +107,11 @@ def main() -> int:
     print(f'loss on SIGINT: published {published}, metadata.yaml {in_meta}, read back {read}, '
           f'lost {published - read}')
     t_bare, t_ours = best(bare, bag), best(read_bag, bag)
-    print(f'read {read} joint_states: bare rosbags loop {read / t_bare:,.0f} msg/s, read_bag {read / t_ours:,.0f} '
-          f'msg/s: {t_bare / t_ours:.2f}x the baseline')
+    print(
+        f'read {read} joint_states: bare rosbags loop {read / t_bare:,.0f} msg/s, read_bag '
+        f'{read / t_ours:,.0f} '
+        f'msg/s: {t_bare / t_ours:.2f}x the baseline'
+    )
     return 0
 
 

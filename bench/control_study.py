@@ -1,8 +1,12 @@
-"""The closed-loop studies of the controllers (the README's closed-loop tables); see stickslip_ros.tools.control_study.
+"""
+The closed-loop studies of the controllers (the README's closed-loop tables).
+
+See stickslip_ros.tools.control_study.
 
 Run: python bench/control_study.py [--quick] [--only p2p machines damping tracking]
 About 8 minutes on 2 cores (the parts run one after the other here).
 """
+
 import sys
 
 from stickslip_ros.tools.control_study import main

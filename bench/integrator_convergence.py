@@ -1,8 +1,10 @@
-"""Fixed-step plant against scipy's Radau on the default rig's LuGre stick-slip at 0.5 v_c.
+"""
+Fixed-step plant against scipy's Radau on the default rig's LuGre stick-slip at 0.5 v_c.
 
 Prints the period and peak-speed errors per sub-step and the cost per sample.
 Run: python bench/integrator_convergence.py
 """
+
 import time
 
 import numpy as np
@@ -24,14 +26,25 @@ def period_and_peak(t, vv):
 
 
 t0 = time.perf_counter()
-ref = solve_ivp(Plant(mech).rhs, (0, T), [0, 0, 0, 0, 0], method='Radau', rtol=1e-10,
-                atol=[1e-13, 1e-12, 1e-16, 1e-13, 1e-13], args=(0.0, v), dense_output=True, max_step=2e-4)
+ref = solve_ivp(
+    Plant(mech).rhs,
+    (0, T),
+    [0, 0, 0, 0, 0],
+    method='Radau',
+    rtol=1e-10,
+    atol=[1e-13, 1e-12, 1e-16, 1e-13, 1e-13],
+    args=(0.0, v),
+    dense_output=True,
+    max_step=2e-4,
+)
 t_radau = time.perf_counter() - t0
 tt = np.arange(0, T, 1e-6)
 p_ref, pk_ref = period_and_peak(tt, ref.sol(tt)[1])
 print(f'Radau rtol 1e-10: period {p_ref * 1e3:.4f} ms, peak {pk_ref * 1e3:.4f} mm/s, '
       f'{t_radau / T * 1e3:.1f} ms per simulated s ... wall {t_radau:.2f} s')
-print(f'{"substep us":>10} {"period err":>10} {"peak err":>9} {"us/sample":>9} {"x Radau speed":>13}')
+print(
+    f'{"substep us":>10} {"period err":>10} {"peak err":>9} {"us/sample":>9} {"x Radau speed":>13}'
+)
 for sub in (2e-4, 1e-4, 5e-5, 2e-5):
     p = Plant(mech, 1e-3, sub)
     n = int(T / 1e-3)

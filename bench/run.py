@@ -1,4 +1,5 @@
-"""The benchmarks: every speed figure as a ratio against a baseline measured in the same run.
+"""
+The benchmarks: every speed figure as a ratio against a baseline measured in the same run.
 
 1. lockstep: rig + controller through the topics in one process (harness), steps/s,
    against a bare rclpy ping-pong of the same message types on the same executor;
@@ -18,6 +19,7 @@
 Nothing fails on a threshold. Run: make bench (python bench/run.py [--quick]); the table
 is printed and written as JSON (--json, default bench-results.json).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -71,7 +73,9 @@ class Ping(Node):
         self.create_subscription(Float64, 'bench_effort', self.answer, QOS)
 
     def send(self):
-        js = JointState(name=['carriage', 'drive'], position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+        js = JointState(
+            name=['carriage', 'drive'], position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0]
+        )
         self.clock.publish(Clock())
         self.accel.publish(Float64(data=0.0))
         self.joints.publish(js)
@@ -86,7 +90,9 @@ class Pong(Node):
     def __init__(self, context):
         super().__init__('pong', context=context)
         self.pub = self.create_publisher(Float64, 'bench_effort', QOS)
-        self.create_subscription(JointState, 'bench_joint_states', lambda m: self.pub.publish(Float64(data=1.0)), QOS)
+        self.create_subscription(
+            JointState, 'bench_joint_states', lambda m: self.pub.publish(Float64(data=1.0)), QOS
+        )
         self.create_subscription(Float64, 'bench_acceleration', lambda m: None, QOS)
 
 
@@ -120,29 +126,51 @@ def lockstep(kind: str, seconds: float) -> float:
         return seconds * 1000 / (time.perf_counter() - t0)
 
 
-# --- 2. real time: two processes and the one-process bringup, thread and timer loops, quiet and busy ----
+# --- 2. real time: two processes and the one-process bringup, thread and timer loops, quiet and
+# busy ----
 REALTIME_SETUPS = ('two processes', 'bringup')
-LOOPS = ('thread', 'timer')     # the rig's deadline thread, and the executor timer it replaced (the baseline)
+# the rig's deadline thread, and the executor timer it replaced (the baseline)
+LOOPS = ('thread', 'timer')
 LOADS = ('quiet', 'one core busy')
 
 
 def realtime(setup: str, loop: str, load: str, seconds: float) -> dict:
-    """The rig's own figures over ``seconds`` of a closed 1 kHz smc loop (differences of its diagnostics)."""
+    """
+    Return the rig's own figures over ``seconds`` of a closed 1 kHz smc loop.
+
+    They are differences of its diagnostics.
+    """
     config = Path(__file__).resolve().parents[1] / 'config'
     params = Path(tempfile.mkdtemp()) / 'loop.yaml'
     params.write_text(f'/**/rig:\n  ros__parameters:\n    loop: {loop}\n')
-    files = ['--params-file', str(config / 'rig.yaml'), '--params-file', str(config / 'controller.yaml'),
-             '--params-file', str(params)]
+    files = [
+        '--params-file',
+        str(config / 'rig.yaml'),
+        '--params-file',
+        str(config / 'controller.yaml'),
+        '--params-file',
+        str(params),
+    ]
     modules = ['bringup'] if setup == 'bringup' else ['rig_node', 'controller_node']
-    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])] if load != 'quiet' else []
-    procs = [subprocess.Popen([sys.executable, '-m', f'stickslip_ros.ros.{m}', '--ros-args', *files],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for m in modules]
+    busy = (
+        [subprocess.Popen([sys.executable, '-c', 'while True: pass'])] if load != 'quiet' else []
+    )
+    procs = [
+        subprocess.Popen(
+            [sys.executable, '-m', f'stickslip_ros.ros.{m}', '--ros-args', *files],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        for m in modules
+    ]
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node('bench_monitor', context=ctx)
     diags, commands = [], [0]
     node.create_subscription(DiagnosticArray, 'diagnostics', diags.append, QOS)
-    node.create_subscription(Float64, 'effort_command', lambda m: commands.__setitem__(0, commands[0] + 1), QOS)
+    node.create_subscription(
+        Float64, 'effort_command', lambda m: commands.__setitem__(0, commands[0] + 1), QOS
+    )
     ex = make_executor('events', ctx)
     ex.add_node(node)
 
@@ -152,9 +180,17 @@ def realtime(setup: str, loop: str, load: str, seconds: float) -> dict:
             ex.spin_once(timeout_sec=0.01)
 
     def rig_status():
-        return [(d.header.stamp.sec + d.header.stamp.nanosec * 1e-9, {kv.key: kv.value for kv in s.values})
-                for d in diags[first:] for s in d.status if s.name == 'rig: actuator']
-    spin(60, lambda: commands[0] > 1000)       # the loop is closed (and the start-up is a second behind)
+        return [
+            (
+                d.header.stamp.sec + d.header.stamp.nanosec * 1e-9,
+                {kv.key: kv.value for kv in s.values},
+            )
+            for d in diags[first:]
+            for s in d.status
+            if s.name == 'rig: actuator'
+        ]
+    # the loop is closed (and the start-up is a second behind)
+    spin(60, lambda: commands[0] > 1000)
     first = len(diags)
     spin(5.0, lambda: len(rig_status()) >= 1)
     start = rig_status()[0]
@@ -181,18 +217,37 @@ def realtime(setup: str, loop: str, load: str, seconds: float) -> dict:
     return out
 
 
-BELT_TARGETS = (5e-4, 3.5e-3)   # m, the belt drive's moves in turn (as the lockstep test makes them)
+# m, the belt drive's moves in turn (as the lockstep test makes them)
+BELT_TARGETS = (5e-4, 3.5e-3)
 
 
 def belt_moves(loop: str, moves: int) -> dict:
-    """The paper's rig (config/*_belt.yaml, mode two_mass) as two processes in real time: of ``moves`` moves
-    of 2.5 s, how many end within one count over their last second."""
+    """
+    Return the paper's rig (config/*_belt.yaml, mode two_mass) as two processes in real time.
+
+    Of ``moves`` moves of 2.5 s, how many end within one count over their last second.
+    """
     config = Path(__file__).resolve().parents[1] / 'config'
-    procs = [subprocess.Popen([sys.executable, '-m', f'stickslip_ros.ros.{m}', '--ros-args', '--params-file',
-                               str(config / f'{name}_belt.yaml'), '-p', *args], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
-             for m, name, args in (('rig_node', 'rig', [f'loop:={loop}']),
-                                   ('controller_node', 'controller', ['mode:=two_mass']))]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                '-m',
+                f'stickslip_ros.ros.{m}',
+                '--ros-args',
+                '--params-file',
+                str(config / f'{name}_belt.yaml'),
+                '-p',
+                *args,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        for m, name, args in (
+            ('rig_node', 'rig', [f'loop:={loop}']),
+            ('controller_node', 'controller', ['mode:=two_mass']),
+        )
+    ]
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node('bench_mover', context=ctx)
@@ -234,7 +289,7 @@ V_DRIVE = 0.5 * operating_point(RigConfig(), 1e-3).critical_velocity
 
 
 def period(t, v):
-    """Mean stick-slip period (s) from upward crossings of half the drive speed."""
+    """Return the mean stick-slip period in s, over upward crossings of half the drive speed."""
     i = np.flatnonzero((v[:-1] < 0.5 * V_DRIVE) & (v[1:] >= 0.5 * V_DRIVE))
     tc = t[i] + (0.5 * V_DRIVE - v[i]) / (v[i + 1] - v[i]) * (t[i + 1] - t[i])
     return np.diff(tc)[1:].mean()
@@ -243,16 +298,27 @@ def period(t, v):
 def solve(method: str, rtol: float):
     mech = Mechanics()
     t0 = time.perf_counter()
-    sol = solve_ivp(Plant(mech).rhs, (0, T_SIM), [0, 0, 0, 0, 0], method=method, rtol=rtol,
-                    atol=[rtol * 1e-3, rtol * 1e-2, rtol * 1e-6, rtol * 1e-3, rtol * 1e-3], args=(0.0, V_DRIVE),
-                    dense_output=True)
+    sol = solve_ivp(
+        Plant(mech).rhs,
+        (0, T_SIM),
+        [0, 0, 0, 0, 0],
+        method=method,
+        rtol=rtol,
+        atol=[rtol * 1e-3, rtol * 1e-2, rtol * 1e-6, rtol * 1e-3, rtol * 1e-3],
+        args=(0.0, V_DRIVE),
+        dense_output=True,
+    )
     el = time.perf_counter() - t0
     tt = np.arange(0, T_SIM, 1e-5)
     return el, period(tt, sol.sol(tt)[1])
 
 
 def plant_rate(seconds: float = T_SIM) -> tuple[float, float, np.ndarray]:
-    """One machine at stick-slip for ``seconds``: (steps/s, wall s per simulated s, carriage speed record)."""
+    """
+    One machine at stick-slip for ``seconds``.
+
+    (steps/s, wall s per simulated s, carriage speed record).
+    """
     plant = Plant(Mechanics())
     n = int(seconds / plant.dt)
     vv = np.zeros(n + 1)
@@ -281,7 +347,8 @@ def sim_core(batch_sizes=(100, 10000)) -> dict:
     ours_err = abs(period(np.arange(vv.size) * 1e-3, vv) / p_ref - 1)
     out = {'plant_steps_per_s': rate, 'plant_period_error': ours_err, 'plant_s_per_sim_s': wall}
     for method in ('Radau', 'LSODA'):
-        for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9):   # the loosest that is as accurate as ours
+        # the loosest that is as accurate as ours
+        for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9):
             el_ivp, p = solve(method, rtol)
             if abs(p / p_ref - 1) <= ours_err:
                 break
@@ -293,21 +360,35 @@ def sim_core(batch_sizes=(100, 10000)) -> dict:
     mech_rhs, y, t_end = Plant(Mechanics()).rhs, [0.0, 0.0, 0.0, 0.0, 0.0], 0.2
     t0 = time.perf_counter()
     for k in range(int(t_end / 1e-3)):
-        sol = solve_ivp(mech_rhs, (k * 1e-3, (k + 1) * 1e-3), y, method='LSODA', rtol=out['LSODA_rtol'],
-                        atol=[out['LSODA_rtol'] * f for f in (1e-3, 1e-2, 1e-6, 1e-3, 1e-3)], args=(0.0, V_DRIVE))
+        sol = solve_ivp(
+            mech_rhs,
+            (k * 1e-3, (k + 1) * 1e-3),
+            y,
+            method='LSODA',
+            rtol=out['LSODA_rtol'],
+            atol=[out['LSODA_rtol'] * f for f in (1e-3, 1e-2, 1e-6, 1e-3, 1e-3)],
+            args=(0.0, V_DRIVE),
+        )
         y = sol.y[:, -1]
     out['LSODA_per_sample_s_per_sim_s'] = (time.perf_counter() - t0) / t_end
-    out['speedup_vs_LSODA_per_sample'] = out['LSODA_per_sample_s_per_sim_s'] / out['plant_s_per_sim_s']
+    out['speedup_vs_LSODA_per_sample'] = (
+        out['LSODA_per_sample_s_per_sim_s'] / out['plant_s_per_sim_s']
+    )
     for m in batch_sizes:
         out[f'batch_{m}_machine_steps_per_s'] = batch_rate(m)
-        out[f'batch_{m}_vs_one_machine'] = out[f'batch_{m}_machine_steps_per_s'] / out['plant_steps_per_s']
+        out[f'batch_{m}_vs_one_machine'] = (
+            out[f'batch_{m}_machine_steps_per_s'] / out['plant_steps_per_s']
+        )
     out.update(monitor_cost())
     return out
 
 
 def monitor_cost(seconds: float = 20.0) -> dict:
-    """CPU per sample of the live stick-slip monitor over a recorded stick-slip run (0.5 v_c, default rig),
-    against the plant's own step."""
+    """
+    CPU per sample of the live stick-slip monitor, against the plant's own step.
+
+    Over a recorded stick-slip run (0.5 v_c, default rig).
+    """
     cfg = RigConfig()
     op = operating_point(cfg, V_DRIVE)
     sim = SimRig(cfg)
@@ -323,15 +404,25 @@ def monitor_cost(seconds: float = 20.0) -> dict:
 
 # --- 4. bag pipeline --------------------------------------------------------------------------
 def make_bag(path: Path, n: int) -> None:
-    """A bag of ``n`` joint_states (and as many acceleration readings): the identification run of the
-    default rig, repeated end to end with advancing stamps, as a long recording of experiments is."""
+    """
+    Return a bag of ``n`` joint_states (and as many acceleration readings).
+
+    The identification run of the default rig, repeated end to end with advancing stamps, as a long
+    recording of experiments is.
+    """
     data, _ = simulate_suite(RigConfig())
     rows = len(data)
     frames = []
-    for k in range(rows):   # serialise each sample once; the stamp bytes are patched per repetition
-        js = JointState(name=['carriage', 'drive'], position=[data.position[k], data.drive_position[k]],
-                        velocity=[data.velocity[k], data.drive_velocity[k]], effort=[data.effort[k], 0.0])
-        frames.append((serialize_message(js), serialize_message(Float64(data=float(data.acceleration[k])))))
+    for k in range(rows):  # serialise each sample once; the stamp bytes are patched per repetition
+        js = JointState(
+            name=['carriage', 'drive'],
+            position=[data.position[k], data.drive_position[k]],
+            velocity=[data.velocity[k], data.drive_velocity[k]],
+            effort=[data.effort[k], 0.0],
+        )
+        frames.append(
+            (serialize_message(js), serialize_message(Float64(data=float(data.acceleration[k]))))
+        )
     w = BagWriter(path)
     w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
     w.add_topic('/acceleration', 'std_msgs/msg/Float64')
@@ -347,22 +438,33 @@ def make_bag(path: Path, n: int) -> None:
 
 
 READERS = {
-    'read_bag': 'from stickslip_ros.bag.reader import read_bag; n = sum(read_bag(P).counts.values())',
-    'stickslip_identify': ('from stickslip_ros.tools.identify import main; import tempfile, os\n'
-                           'd = tempfile.mkdtemp(); assert main([P, "-q", "-o", os.path.join(d, "x.yaml"), '
-                           '"--plot", ""]) == 0\nn = N'),
-    'bare': ('from rosbags.rosbag2 import Reader; from stickslip_ros.bag.writer import TYPESTORE as T\n'
-             'n = 0\nwith Reader(P) as r:\n    for c, t, d in r.messages():\n'
-             '        T.deserialize_cdr(d, c.msgtype); n += 1'),
+    'read_bag': (
+        'from stickslip_ros.bag.reader import read_bag; n = sum(read_bag(P).counts.values())'
+    ),
+    'stickslip_identify': (
+        'from stickslip_ros.tools.identify import main; import tempfile, os\n'
+        'd = tempfile.mkdtemp(); assert main([P, "-q", "-o", os.path.join(d, "x.yaml"), '
+        '"--plot", ""]) == 0\nn = N'
+    ),
+    'bare': (
+        'from rosbags.rosbag2 import Reader; from stickslip_ros.bag.writer import TYPESTORE as T\n'
+        'n = 0\nwith Reader(P) as r:\n    for c, t, d in r.messages():\n'
+        '        T.deserialize_cdr(d, c.msgtype); n += 1'
+    ),
 }
 
 
 def bag_read(path: Path, reader: str, messages: int) -> tuple[float, float]:
     """(messages/s, peak resident memory MB) of one reader in a fresh process."""
-    code = (f'import resource, time\nP = {str(path)!r}\nN = {messages}\nt0 = time.perf_counter()\n{READERS[reader]}\n'
-            'el = time.perf_counter() - t0\n'
-            'print(n / el, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout.split()
+    code = (
+        f'import resource, time\nP = {str(path)!r}\nN = {messages}\nt0 = '
+        f'time.perf_counter()\n{READERS[reader]}\n'
+        'el = time.perf_counter() - t0\n'
+        'print(n / el, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)'
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, check=True
+    ).stdout.split()
     return float(out[-2]), float(out[-1])
 
 
@@ -386,7 +488,9 @@ def run_part(part: str, quick: bool) -> dict:
     if part == 'lockstep':
         out = {}
         for kind in EXECUTORS:
-            loop, limit = lockstep(kind, 1.0 if quick else 5.0), ping_pong(kind, 1000 if quick else 5000)
+            loop, limit = lockstep(kind, 1.0 if quick else 5.0), ping_pong(
+                kind, 1000 if quick else 5000
+            )
             out[kind] = {'loop_steps_per_s': loop, 'ping_pong_per_s': limit, 'ratio': loop / limit}
         return out
     if part == 'realtime':
@@ -396,8 +500,12 @@ def run_part(part: str, quick: bool) -> dict:
         return {loop: belt_moves(loop, 2 if quick else 8) for loop in LOOPS}
     if part == 'sim_core':
         return sim_core((100,) if quick else (100, 10000))
-    if part == 'sim_core_uncompiled':   # run with NUMBA_DISABLE_JIT=1: the same kernels as plain Python
-        return {'plant_steps_per_s': plant_rate(0.3)[0], 'batch_100_machine_steps_per_s': batch_rate(100)}
+    # run with NUMBA_DISABLE_JIT=1: the same kernels as plain Python
+    if part == 'sim_core_uncompiled':
+        return {
+            'plant_steps_per_s': plant_rate(0.3)[0],
+            'batch_100_machine_steps_per_s': batch_rate(100),
+        }
     return bag(100_000 if quick else 1_000_000)
 
 
@@ -408,54 +516,118 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
                      f'ping-pong {r["ping_pong_per_s"]:,.0f}/s', f'{r["ratio"]:.2f}'))
     for name, r in results['realtime'].items():
         setup, loop, load = name.split(', ', 2)
-        rows.append((f'real time 1 kHz, {setup}, {loop} loop{" (baseline)" if loop == "timer" else ""}, {load}',
-                     f'{r["rate_hz"]:.1f} Hz', 'rate 1000 Hz', f'{r["rate_hz"] / 1000:.4f}'))
-        rows.append(('  latency p50 / p99 / max', f'{r["latency_p50_us"]:.0f} / {r["latency_p99_us"]:.0f} / '
-                     f'{r["latency_max_us"]:.0f} us', 'period 1000 us', f'{r["latency_p99_us"] / 1000:.3f} (p99)'))
-        rows.append((f'  late, missed in {r["seconds"]:.0f} s', f'{r["late_commands"]:.0f}, {r["missed_cycles"]:.0f}',
-                     f'of {r["samples"]:.0f} samples', f'{r["late_commands"] / r["samples"]:.2%} late, '
-                     f'{r["missed_cycles"] / r["samples"]:.2%} missed'))
+        rows.append(
+            (
+                f'real time 1 kHz, {setup}, {loop} '
+                f'loop{" (baseline)" if loop == "timer" else ""}, {load}',
+                f'{r["rate_hz"]:.1f} Hz',
+                'rate 1000 Hz',
+                f'{r["rate_hz"] / 1000:.4f}',
+            )
+        )
+        rows.append(
+            (
+                '  latency p50 / p99 / max',
+                f'{r["latency_p50_us"]:.0f} / {r["latency_p99_us"]:.0f} / '
+                f'{r["latency_max_us"]:.0f} us',
+                'period 1000 us',
+                f'{r["latency_p99_us"] / 1000:.3f} (p99)',
+            )
+        )
+        rows.append(
+            (
+                f'  late, missed in {r["seconds"]:.0f} s',
+                f'{r["late_commands"]:.0f}, {r["missed_cycles"]:.0f}',
+                f'of {r["samples"]:.0f} samples',
+                f'{r["late_commands"] / r["samples"]:.2%} late, '
+                f'{r["missed_cycles"] / r["samples"]:.2%} missed',
+            )
+        )
     for loop, r in results['realtime_belt'].items():
-        rows.append((f'belt drive, two processes, real time, {loop} loop', f'{r["within_one_count"]} of '
-                     f'{r["moves"]} moves within one count', f'worst {r["worst_counts"]:.0f} counts',
-                     f'{r["within_one_count"] / max(r["moves"], 1):.2f}'))
+        rows.append(
+            (
+                f'belt drive, two processes, real time, {loop} loop',
+                f'{r["within_one_count"]} of ' f'{r["moves"]} moves within one count',
+                f'worst {r["worst_counts"]:.0f} counts',
+                f'{r["within_one_count"] / max(r["moves"], 1):.2f}',
+            )
+        )
     s = results['sim_core']
     u = results['sim_core_uncompiled']
     rows.append(('plant, one machine', f'{s["plant_steps_per_s"]:,.0f} steps/s',
                  f'period error {s["plant_period_error"]:.1e}', ''))
-    rows.append(('  vs the same kernels uncompiled', f'{s["plant_steps_per_s"]:,.0f} steps/s',
-                 f'{u["plant_steps_per_s"]:,.0f} steps/s', f'{s["plant_steps_per_s"] / u["plant_steps_per_s"]:.1f}x'))
+    rows.append(
+        (
+            '  vs the same kernels uncompiled',
+            f'{s["plant_steps_per_s"]:,.0f} steps/s',
+            f'{u["plant_steps_per_s"]:,.0f} steps/s',
+            f'{s["plant_steps_per_s"] / u["plant_steps_per_s"]:.1f}x',
+        )
+    )
     for method in ('Radau', 'LSODA'):
-        rows.append((f'  vs solve_ivp {method} (rtol {s[method + "_rtol"]:g})',
-                     f'{s[method + "_s_per_sim_s"] * 1e3:.0f} ms per sim s',
-                     f'error {s[method + "_period_error"]:.1e}', f'{s["speedup_vs_" + method]:.2f} speed ratio'))
+        rows.append(
+            (
+                f'  vs solve_ivp {method} (rtol {s[method + "_rtol"]:g})',
+                f'{s[method + "_s_per_sim_s"] * 1e3:.0f} ms per sim s',
+                f'error {s[method + "_period_error"]:.1e}',
+                f'{s["speedup_vs_" + method]:.2f} speed ratio',
+            )
+        )
     rows.append(('  vs LSODA restarted every 1 ms sample',
                  f'{s["LSODA_per_sample_s_per_sim_s"] * 1e3:.0f} ms per sim s',
                  'as a closed loop needs', f'{s["speedup_vs_LSODA_per_sample"]:.2f} speed ratio'))
     for key in s:
         if key.startswith('batch_') and key.endswith('_machine_steps_per_s'):
             m = key.split('_')[1]
-            rows.append((f'plant, batch of {m}', f'{s[key]:,.0f} machine-steps/s', 'vs one machine',
-                         f'{s[f"batch_{m}_vs_one_machine"]:.1f}x'))
-    rows.append((f'stick-slip monitor, {s["monitor_cycles"]} cycles', f'{s["monitor_us_per_sample"]:.2f} us per sample',
-                 'plant step', f'{s["monitor_us_per_sample"] * 1e-6 * s["plant_steps_per_s"]:.3f}'))
-    rows.append(('plant, batch of 100, uncompiled', f'{u["batch_100_machine_steps_per_s"]:,.0f} machine-steps/s',
-                 'compiled', f'{u["batch_100_machine_steps_per_s"] / s["batch_100_machine_steps_per_s"]:.3f}'))
+            rows.append(
+                (
+                    f'plant, batch of {m}',
+                    f'{s[key]:,.0f} machine-steps/s',
+                    'vs one machine',
+                    f'{s[f"batch_{m}_vs_one_machine"]:.1f}x',
+                )
+            )
+    rows.append(
+        (
+            f'stick-slip monitor, {s["monitor_cycles"]} cycles',
+            f'{s["monitor_us_per_sample"]:.2f} us per sample',
+            'plant step',
+            f'{s["monitor_us_per_sample"] * 1e-6 * s["plant_steps_per_s"]:.3f}',
+        )
+    )
+    rows.append(
+        (
+            'plant, batch of 100, uncompiled',
+            f'{u["batch_100_machine_steps_per_s"]:,.0f} machine-steps/s',
+            'compiled',
+            f'{u["batch_100_machine_steps_per_s"] / s["batch_100_machine_steps_per_s"]:.3f}',
+        )
+    )
     b = results['bag']
     bare = f'bare rosbags {b["bare_msg_per_s"]:,.0f} msg/s, {b["bare_peak_mb"]:.0f} MB'
     rows.append((f'read_bag, {b["joint_states"]:,} joint_states + acceleration',
                  f'{b["read_bag_msg_per_s"]:,.0f} msg/s, {b["read_bag_peak_mb"]:.0f} MB', bare,
                  f'{b["read_bag_vs_bare"]:.2f}'))
-    rows.append(('stickslip-identify, same bag (read + fit)', f'{b["stickslip_identify_msg_per_s"]:,.0f} msg/s, '
-                 f'{b["stickslip_identify_peak_mb"]:.0f} MB', bare, f'{b["stickslip_identify_vs_bare"]:.2f}'))
+    rows.append(
+        (
+            'stickslip-identify, same bag (read + fit)',
+            f'{b["stickslip_identify_msg_per_s"]:,.0f} msg/s, '
+            f'{b["stickslip_identify_peak_mb"]:.0f} MB',
+            bare,
+            f'{b["stickslip_identify_vs_bare"]:.2f}',
+        )
+    )
     return rows
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--quick', action='store_true', help='short runs (a smoke test of the benchmarks)')
+    ap.add_argument(
+        '--quick', action='store_true', help='short runs (a smoke test of the benchmarks)'
+    )
     ap.add_argument('--json', default='bench-results.json')
-    ap.add_argument('--part', choices=PARTS, help=argparse.SUPPRESS)   # internal: one part, JSON on stdout
+    # internal: one part, JSON on stdout
+    ap.add_argument('--part', choices=PARTS, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.part:
         print(json.dumps(run_part(args.part, args.quick)))

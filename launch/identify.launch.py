@@ -1,9 +1,11 @@
-"""Identification on the rig, recorded: ``ros2 launch stickslip_ros identify.launch.py``.
+"""
+Identification on the rig, recorded: ``ros2 launch stickslip_ros identify.launch.py``.
 
 rig_node, identification_node (starts at once, writes ``output`` and exits)
 and bag_recorder (``bag``: the bag folder, empty for a dated name). Arguments:
 ``rig_params``, ``output``, ``bag``, ``namespace``.
 """
+
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
@@ -15,21 +17,63 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 
 def generate_launch_description():
     arg = LaunchConfiguration
-    return LaunchDescription([
-        DeclareLaunchArgument('rig_params', default_value=PathJoinSubstitution(
-            [FindPackageShare('stickslip_ros'), 'config', 'rig.yaml'])),
-        DeclareLaunchArgument('output', default_value='identified.yaml', description='parameter file written'),
-        DeclareLaunchArgument('bag', default_value='', description='bag folder; empty: bag_<date>_<time>'),
-        DeclareLaunchArgument('namespace', default_value=''),
-        Node(package='stickslip_ros', executable='rig_node', name='rig', namespace=arg('namespace'),
-             parameters=[arg('rig_params')], output='screen'),
-        Node(package='stickslip_ros', executable='bag_recorder', name='bag_recorder', namespace=arg('namespace'),
-             parameters=[{'output': ParameterValue(arg('bag'), value_type=str),
-                          'topics': ['joint_states', 'imu', 'acceleration', 'reference_state', 'effort_command',
-                                     'drive_velocity', 'diagnostics']}],
-             output='screen'),
-        Node(package='stickslip_ros', executable='identification_node', name='identification',
-             namespace=arg('namespace'), output='screen',
-             parameters=[{'autostart': True, 'exit_when_done': True,
-                          'output': ParameterValue(arg('output'), value_type=str)}]),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'rig_params',
+                default_value=PathJoinSubstitution(
+                    [FindPackageShare('stickslip_ros'), 'config', 'rig.yaml']
+                ),
+            ),
+            DeclareLaunchArgument(
+                'output', default_value='identified.yaml', description='parameter file written'
+            ),
+            DeclareLaunchArgument(
+                'bag', default_value='', description='bag folder; empty: bag_<date>_<time>'
+            ),
+            DeclareLaunchArgument('namespace', default_value=''),
+            Node(
+                package='stickslip_ros',
+                executable='rig_node',
+                name='rig',
+                namespace=arg('namespace'),
+                parameters=[arg('rig_params')],
+                output='screen',
+            ),
+            Node(
+                package='stickslip_ros',
+                executable='bag_recorder',
+                name='bag_recorder',
+                namespace=arg('namespace'),
+                parameters=[
+                    {
+                        'output': ParameterValue(arg('bag'), value_type=str),
+                        'topics': [
+                            'joint_states',
+                            'imu',
+                            'acceleration',
+                            'reference_state',
+                            'effort_command',
+                            'drive_velocity',
+                            'diagnostics',
+                        ],
+                    }
+                ],
+                output='screen',
+            ),
+            Node(
+                package='stickslip_ros',
+                executable='identification_node',
+                name='identification',
+                namespace=arg('namespace'),
+                output='screen',
+                parameters=[
+                    {
+                        'autostart': True,
+                        'exit_when_done': True,
+                        'output': ParameterValue(arg('output'), value_type=str),
+                    }
+                ],
+            ),
+        ]
+    )

@@ -1,10 +1,14 @@
-"""ROS 2 parameter files (``--params-file``): write and read the nested ``node: ros__parameters:`` YAML.
+"""
+Write and read ROS 2 parameter files (``--params-file``).
+
+They are the nested ``node: ros__parameters:`` YAML.
 
 Files are written keyed ``/**/node``, so they apply to that node in any namespace.
 
 Dotted names become nested keys; doubles are always written with a decimal
 point or exponent, so ROS reads them back as doubles and not integers.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,7 +34,11 @@ def _scalar(value) -> str:
 
 
 def to_yaml(node: str, values: dict, comments: dict | None = None, header: str = '') -> str:
-    """The parameter file text for ``node`` with dotted-name ``values`` and a comment per name."""
+    """
+    Return the parameter file text for ``node`` with dotted-name ``values``.
+
+    With a comment per name.
+    """
     comments = comments or {}
     tree: dict = {}
     for name, value in values.items():
@@ -49,7 +57,11 @@ def to_yaml(node: str, values: dict, comments: dict | None = None, header: str =
                 emit(item, indent + 2)
             else:
                 value, comment = item
-                lines.append(' ' * indent + f'{key}: {_scalar(value)}' + (f'    # {comment}' if comment else ''))
+                lines.append(
+                    ' ' * indent
+                    + f'{key}: {_scalar(value)}'
+                    + (f'    # {comment}' if comment else '')
+                )
     emit(tree, 4)
     return '\n'.join(lines) + '\n'
 
@@ -66,7 +78,10 @@ def flatten(tree: dict, prefix: str = '') -> dict:
 
 
 def applies(key: str, node: str) -> bool:
-    """Whether a parameter file's top-level ``key`` applies to the node named ``node`` in any namespace.
+    """
+    Whether a parameter file's top-level ``key`` applies to the node ``node``.
+
+    In any namespace.
 
     As rcl reads the keys: ``node``, ``/node``, ``/**/node``, ``/**`` (all nodes).
     """
@@ -74,7 +89,10 @@ def applies(key: str, node: str) -> bool:
 
 
 def read(path: str | Path, node: str) -> dict:
-    """The dotted-name parameters a parameter file gives ``node`` (KeyError if none of its keys applies).
+    """
+    Return the dotted-name parameters a parameter file gives ``node``.
+
+    KeyError if none of its keys applies.
 
     Keys that apply are merged in file order, a later value over an earlier one.
     """

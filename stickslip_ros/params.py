@@ -1,4 +1,5 @@
-"""Typed parameter sets: dataclass fields that carry their unit, range and meaning.
+"""
+Typed parameter sets: dataclass fields that carry their unit, range and meaning.
 
 The same metadata validates a set in plain Python and becomes the ROS
 ``ParameterDescriptor`` in the node glue, so a range is written down once.
@@ -36,7 +37,9 @@ class Spec:
             if value not in self.choices:
                 raise ValueError(f'{name} = {value!r} is not one of: {", ".join(self.choices)}')
             return
-        if isinstance(value, str) or (isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)):
+        if isinstance(value, str) or (
+            isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
+        ):
             return
         arr = np.asarray(value)
         if arr.dtype == bool:
@@ -52,12 +55,14 @@ class Spec:
 
 def param(default: Any, unit: str, doc: str, lo: float | None = None, hi: float | None = None,
           choices: tuple[str, ...] | None = None, read_only: bool = False) -> Any:
-    """A dataclass field with its :class:`Spec`."""
-    return dataclasses.field(default=default, metadata={'spec': Spec(unit, doc, lo, hi, choices, read_only)})
+    """Return a dataclass field with its :class:`Spec`."""
+    return dataclasses.field(
+        default=default, metadata={'spec': Spec(unit, doc, lo, hi, choices, read_only)}
+    )
 
 
 def nested(cls: type) -> Any:
-    """A dataclass field holding a nested parameter group (default-constructed)."""
+    """Return a dataclass field holding a nested parameter group (default-constructed)."""
     return dataclasses.field(default_factory=cls)
 
 
@@ -73,7 +78,11 @@ def iter_specs(obj: Any, prefix: str = '') -> Iterator[tuple[str, Any, Spec]]:
 
 
 def check_below(obj: Any, prefix: str, low: str, high: str) -> None:
-    """ValueError unless parameter ``low`` of ``obj`` is below ``high`` (a range such as the travel)."""
+    """
+    Raise ValueError unless parameter ``low`` of ``obj`` is below ``high``.
+
+    For a range such as the travel.
+    """
     a, b = getattr(obj, low), getattr(obj, high)
     if a >= b:
         raise ValueError(f'{prefix}{low} ({a}) must be below {prefix}{high} ({b})')
@@ -86,7 +95,8 @@ def check(obj: Any, prefix: str = '') -> None:
 
 
 def with_changes(obj: Any, changes: dict[str, Any]) -> Any:
-    """Copy of ``obj`` with dotted-name ``changes`` applied; nested groups are rebuilt.
+    """
+    Return a copy of ``obj`` with dotted-name ``changes`` applied; nested groups are rebuilt.
 
     Unknown names raise KeyError. No validation here: call the result's
     ``validate()`` so that cross-field rules apply to the whole new set.
@@ -107,9 +117,9 @@ def with_changes(obj: Any, changes: dict[str, Any]) -> Any:
     return dataclasses.replace(obj, **direct)
 
 
-
 class NodeParameters:
-    """Base of a node's whole parameter set: a sample rate ``rate_hz`` and dotted-name updates.
+    """
+    Base of a node's whole parameter set: a sample rate ``rate_hz`` and dotted-name updates.
 
     Subclasses are frozen dataclasses with a ``rate_hz`` field and a
     ``validate()`` that checks the whole set and returns it.
@@ -121,5 +131,5 @@ class NodeParameters:
         return 1.0 / self.rate_hz
 
     def with_changes(self, changes: dict[str, Any]):
-        """Validated copy with dotted-name changes; ValueError/KeyError with the reason."""
+        """Return a validated copy with dotted-name changes; ValueError/KeyError say why."""
         return with_changes(self, changes).validate()

@@ -1,7 +1,8 @@
 import os
 import sys
 
-# keep test traffic off other ROS graphs on this machine: a domain of this run's own (another run has another pid)
+# keep test traffic off other ROS graphs on this machine: a domain of this run's own (another run
+# has another pid)
 os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
 os.environ.setdefault('ROS_LOCALHOST_ONLY', '1')
 sys.path.insert(0, os.path.dirname(__file__))   # test helpers (pins) import as modules
@@ -13,7 +14,11 @@ CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
 
 
 def node_process(module: str, *params) -> subprocess.Popen:
-    """A node of ``stickslip_ros.ros`` as a process; a Path is a parameter file, a string one ``-p name:=value``."""
+    """
+    Return a node of ``stickslip_ros.ros`` as a process.
+
+    A Path is a parameter file, a string one ``-p name:=value``.
+    """
     args = [sys.executable, '-m', f'stickslip_ros.ros.{module}', '--ros-args']
     for p in params:
         args += ['--params-file', str(p)] if isinstance(p, pathlib.Path) else ['-p', p]

@@ -1,10 +1,14 @@
-"""Trajectories pinned bit for bit: a lockstep stick-slip run, closed-loop moves, the experiment suite.
+"""
+Trajectories pinned bit for bit.
+
+A lockstep stick-slip run, closed-loop moves, the experiment suite.
 
 ``python test/pins.py`` writes ``test/data/pins.npz`` from the code as it is;
 ``test_pins.py`` checks that the code still gives exactly those numbers. A
 refactoring that is meant to change nothing must leave them equal; a change
 in the physics or a law rewrites them on purpose, in its own commit.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -25,19 +29,31 @@ def lockstep_stick_slip() -> dict:
         h.drive_velocity(op.velocity)
         h.run(1.5)
         r = h.record()
-    return {'t': r.t, 'position': r.position, 'velocity': r.velocity, 'acceleration': r.acceleration,
-            'friction': r.friction, 'drive_position': r.drive_position}
+    return {
+        't': r.t,
+        'position': r.position,
+        'velocity': r.velocity,
+        'acceleration': r.acceleration,
+        'friction': r.friction,
+        'drive_position': r.drive_position,
+    }
 
 
 def lockstep_move(rig: dict, controller: dict) -> dict:
-    """A 0.5 mm move through the topics, 0.6 s, controller as given."""
+    """Return a 0.5 mm move through the topics, 0.6 s, controller as given."""
     from stickslip_ros.testing.harness import Harness
     with Harness(rig=rig, controller=controller) as h:
         h.reference(5e-4)
         h.run(0.6)
         r = h.record()
-    return {'position': r.position, 'effort': r.effort, 'drive_effort': r.drive_effort, 'command': r.command,
-            'desired': r.desired, 'drive_position': r.drive_position}
+    return {
+        'position': r.position,
+        'effort': r.effort,
+        'drive_effort': r.drive_effort,
+        'command': r.command,
+        'desired': r.desired,
+        'drive_position': r.drive_position,
+    }
 
 
 def core_moves() -> dict:
@@ -49,18 +65,36 @@ def core_moves() -> dict:
     rig = RigConfig().with_changes({'carriage.mass': np.array([4.0, 5.0, 6.0, 5.5]),
                                     'friction.coulomb': np.array([7.0, 8.0, 8.5, 9.0])})
     batch = simulate(rig, ControllerConfig().with_changes({'mode': 'pid_ff'}), 0.4, [(0.0, 2e-4)])
-    return {'one_position': one.position, 'one_effort': one.effort, 'one_true': one.true_position,
-            'batch_position': batch.position, 'batch_effort': batch.effort, 'batch_friction': batch.friction}
+    return {
+        'one_position': one.position,
+        'one_effort': one.effort,
+        'one_true': one.true_position,
+        'batch_position': batch.position,
+        'batch_effort': batch.effort,
+        'batch_friction': batch.friction,
+    }
 
 
 def suite_digest() -> dict:
-    """The identification suite on the simulated rig: a SHA-256 of every sample it records."""
+    """
+    Return the identification suite on the simulated rig.
+
+    A SHA-256 of every sample it records.
+    """
     from stickslip_ros.identification.experiments import simulate_suite
     from stickslip_ros.rig.config import RigConfig
     data, end = simulate_suite(RigConfig())
     h = hashlib.sha256()
-    for name in ('t', 'position', 'velocity', 'drive_position', 'drive_velocity', 'effort', 'acceleration',
-                 'desired_acceleration'):
+    for name in (
+        't',
+        'position',
+        'velocity',
+        'drive_position',
+        'drive_velocity',
+        'effort',
+        'acceleration',
+        'desired_acceleration',
+    ):
         h.update(np.ascontiguousarray(getattr(data, name), dtype=np.float64).tobytes())
     return {'suite_sha256': np.array(h.hexdigest()), 'suite_samples': np.array(len(data)),
             'suite_end': np.array(end)}
@@ -68,9 +102,18 @@ def suite_digest() -> dict:
 
 def all_pins() -> dict:
     out = {'stick_slip_' + k: v for k, v in lockstep_stick_slip().items()}
-    out.update({'smc_' + k: v for k, v in lockstep_move({'drive.mode': 'force'}, {'mode': 'smc'}).items()})
-    out.update({'belt_' + k: v for k, v in lockstep_move({'drive.mode': 'force', 'actuator': 'drive'},
-                                                          {'mode': 'pid_ff', 'belt_compensation': False}).items()})
+    out.update(
+        {'smc_' + k: v for k, v in lockstep_move({'drive.mode': 'force'}, {'mode': 'smc'}).items()}
+    )
+    out.update(
+        {
+            'belt_' + k: v
+            for k, v in lockstep_move(
+                {'drive.mode': 'force', 'actuator': 'drive'},
+                {'mode': 'pid_ff', 'belt_compensation': False},
+            ).items()
+        }
+    )
     out.update(core_moves())
     out.update(suite_digest())
     return out

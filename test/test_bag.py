@@ -1,4 +1,9 @@
-"""bag_recorder and the bag reader: nothing lost, read back message for message, bad bags reported."""
+"""
+bag_recorder and the bag reader.
+
+Nothing lost, read back message for message, bad bags reported.
+"""
+
 import signal
 import struct
 import subprocess
@@ -27,7 +32,9 @@ RELIABLE = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
 def metadata_counts(bag):
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    return {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
+    return {
+        t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']
+    }
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
@@ -39,7 +46,9 @@ def test_recorded_loop_reads_back_message_for_message(tmp_path, storage):
             {'output': str(bag), 'storage': storage}))
     with Harness(rig={'drive.mode': 'force'}, controller={'mode': 'smc'}, nodes=[recorder]) as h:
         rec_node = h.nodes[-1]
-        h.spin_until(lambda: {'/joint_states', '/effort_command', '/tracking_error'} <= set(rec_node.types))
+        h.spin_until(
+            lambda: {'/joint_states', '/effort_command', '/tracking_error'} <= set(rec_node.types)
+        )
         h.reference(1e-3)
         h.run(0.5)
         sent = h.record()
@@ -60,10 +69,24 @@ class Publisher(Node):
 
 
 def record_while_publishing(tmp_path, n, stop_signal, **params):
-    """Publish n joint_states at about 1 kHz into a bag_recorder process, then stop it with a signal."""
+    """
+    Publish n joint_states at about 1 kHz into a bag_recorder process.
+
+    Then stop it with a signal.
+    """
     bag = tmp_path / 'bag'
-    args = [sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p', f'output:={bag}',
-            '-p', 'topics:=[joint_states]', '-p', 'discovery_period:=0.05']
+    args = [
+        sys.executable,
+        '-m',
+        'stickslip_ros.ros.bag_recorder',
+        '--ros-args',
+        '-p',
+        f'output:={bag}',
+        '-p',
+        'topics:=[joint_states]',
+        '-p',
+        'discovery_period:=0.05',
+    ]
     args += [a for k, v in params.items() for a in ('-p', f'{k}:={v}')]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     ctx = Context()
@@ -84,7 +107,8 @@ def record_while_publishing(tmp_path, n, stop_signal, **params):
             node.pub.publish(js)
             while time.monotonic() < t0 + (i + 1) * 1e-3:
                 pass
-        assert node.pub.wait_for_all_acked(Duration(seconds=10))   # all delivered before the writer goes
+        # all delivered before the writer goes
+        assert node.pub.wait_for_all_acked(Duration(seconds=10))
         ex.shutdown()
         node.destroy_node()
     finally:
@@ -110,7 +134,9 @@ def test_interrupt_keeps_every_message_and_closes_the_bag(tmp_path, stop):
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_killed_recorder_leaves_a_bag_readable_to_the_last_flush(tmp_path, storage):
     n = 2000
-    bag, proc = record_while_publishing(tmp_path, n, signal.SIGKILL, flush_period=0.2, storage=storage)
+    bag, proc = record_while_publishing(
+        tmp_path, n, signal.SIGKILL, flush_period=0.2, storage=storage
+    )
     assert not (bag / 'metadata.yaml').exists()
     data = read_bag(bag)
     assert data.recovered and f'recovered {n} messages' in data.note
@@ -132,9 +158,10 @@ def test_bad_bags_give_clear_errors(tmp_path):
     mcap.write_bytes(whole[:40] + bytes(len(whole) - 40))               # corrupt
     with pytest.raises(BagError, match='corrupt'):
         read_bag(bag)
-    at = whole.index(struct.pack('<d', 250e-6))                          # sample 250's carriage position
-    mcap.write_bytes(whole[:at] + bytes([whole[at] ^ 0x10]) + whole[at + 1:])   # one bit flipped in the data
-    with pytest.raises(BagError, match='checksum'):                     # not 250e-6 read back wrong
+    at = whole.index(struct.pack('<d', 250e-6))  # sample 250's carriage position
+    flipped = bytes([whole[at] ^ 0x10])
+    mcap.write_bytes(whole[:at] + flipped + whole[at + 1:])   # one bit flipped in the data
+    with pytest.raises(BagError, match='checksum'):  # not 250e-6 read back wrong
         read_bag(bag)
     (bag / 'metadata.yaml').rename(bag / 'metadata.away')                # and so in a recovery
     with pytest.raises(BagError, match='fails its CRC'):
@@ -147,24 +174,54 @@ def test_bad_bags_give_clear_errors(tmp_path):
 
 def test_recorder_refuses_to_overwrite(tmp_path):
     (tmp_path / 'taken').mkdir()
-    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
-                        f'output:={tmp_path / "taken"}'], capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'stickslip_ros.ros.bag_recorder',
+            '--ros-args',
+            '-p',
+            f'output:={tmp_path / "taken"}',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 2 and 'never overwritten' in p.stderr and 'Traceback' not in p.stderr
 
 
 def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     bag = tmp_path / 'rig'
-    rig = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.rig_node'], stdout=subprocess.DEVNULL,
-                           stderr=subprocess.PIPE, text=True)
-    recorder = subprocess.Popen([sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
-                                 f'output:={bag}'], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    rig = subprocess.Popen(
+        [sys.executable, '-m', 'stickslip_ros.ros.rig_node'],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    recorder = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'stickslip_ros.ros.bag_recorder',
+            '--ros-args',
+            '-p',
+            f'output:={bag}',
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     ctx = Context()
     rclpy.init(context=ctx)
     try:
         user = Node('user', context=ctx)
         stamps = []
-        user.create_subscription(JointState, 'joint_states',
-                                 lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), RELIABLE)
+        user.create_subscription(
+            JointState,
+            'joint_states',
+            lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+            RELIABLE,
+        )
         ex = make_executor('events', ctx)
         ex.add_node(user)
 
@@ -188,22 +245,25 @@ def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     assert recorder.wait(timeout=30) == 0, recorder.stderr.read()
     counts = metadata_counts(bag)
     data = read_bag(bag)
-    recorded = data.joint('carriage').stamp      # s; float64 resolves about 0.2 us at today's epoch
+    recorded = data.joint('carriage').stamp  # s; float64 resolves about 0.2 us at today's epoch
     assert counts['/joint_states'] == recorded.size
     published = np.array([s for s in stamps if s >= first]) * 1e-9
     assert published.size > 200                 # the rig ran (its rate is for bench/ to measure)
-    # the recorder's reader may match the rig's writer a little later than the listener's did (volatile
-    # QoS: what was published before is not delivered); from its first sample on it must hold every one
+    # the recorder's reader may match the rig's writer a little later than the listener's did
+    # (volatile QoS: what was published before is not delivered); from its first sample on it must
+    # hold every one
     start = max(published[0], recorded[0])
-    assert start - published[0] < 1.0, (published[0], recorded[0])          # it did start recording
+    assert start - published[0] < 1.0, (published[0], recorded[0])  # it did start recording
     kept, sent = recorded[recorded >= start - 1e-6], published[published >= start - 1e-6]
     assert sent.size > 200 and kept.size == sent.size, (kept.size, sent.size, start - published[0])
-    np.testing.assert_allclose(kept, sent, rtol=0, atol=1e-6)                 # none lost, none extra
+    np.testing.assert_allclose(kept, sent, rtol=0, atol=1e-6)  # none lost, none extra
 
 
 def test_split_recording_reads_back_whole(tmp_path):
     n = 1500
-    bag, proc = record_while_publishing(tmp_path, n, signal.SIGINT, split_size=0.03, flush_period=0.1)
+    bag, proc = record_while_publishing(
+        tmp_path, n, signal.SIGINT, split_size=0.03, flush_period=0.1
+    )
     assert proc.returncode == 0
     parts = sorted(bag.glob('part_*'))
     assert len(parts) >= 3 and all((p / 'metadata.yaml').exists() for p in parts)
@@ -212,13 +272,20 @@ def test_split_recording_reads_back_whole(tmp_path):
 
 
 def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_path):
-    """Ctrl-C on a recorder beside the real-time rig: it stops, keeps every message it had, adds none."""
+    """
+    Ctrl-C on a recorder beside the real-time rig.
+
+    It stops, keeps every message it had, adds none.
+    """
     bag = tmp_path / 'rig'
     rig = node_process('rig_node')
-    recorder = node_process('bag_recorder', f'output:={bag}', 'topics:=[joint_states, acceleration]')
+    recorder = node_process(
+        'bag_recorder', f'output:={bag}', 'topics:=[joint_states, acceleration]'
+    )
     try:
         lines = iter(recorder.stderr.readline, '')
-        assert 'recording 2 topics' in next(line for line in lines if 'recording' in line)   # none waiting
+        # none waiting
+        assert 'recording 2 topics' in next(line for line in lines if 'recording' in line)
         ctx = Context()
         rclpy.init(context=ctx)
         try:   # until the recorder has had a second of samples
@@ -227,8 +294,10 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
             user.create_subscription(JointState, 'joint_states', seen.append, RELIABLE)
             ex = make_executor('events', ctx)
             ex.add_node(user)
-            end = time.monotonic() + 60   # 3 s of samples: the recorder, a process of its own, once matched the
-            while len(seen) < 3000 and time.monotonic() < end:   # rig more than 1 s after this node did
+            # 3 s of samples: the recorder, a process of its own, once matched the rig more than
+            # 1 s after this node did
+            end = time.monotonic() + 60
+            while len(seen) < 3000 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
             assert len(seen) >= 3000
             ex.shutdown()
@@ -247,7 +316,8 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
         recorder.kill()
     counts = metadata_counts(bag)
     assert f': {sum(counts.values())} messages' in closed, (closed, counts)   # written = received
-    assert counts['/joint_states'] > 500   # about a second of the rig (discovery may take the first samples)
+    # about a second of the rig (discovery may take the first samples)
+    assert counts['/joint_states'] > 500
     data = read_bag(bag)
     received = data.joint('carriage').t * 1e9      # ns, the recorder's receive times
     assert np.sum(received > signalled + 5e7) == 0  # nothing that came in 50 ms after the signal
@@ -256,7 +326,8 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
 
 def test_stamped_readings_pair_by_stamp_whatever_order_they_came_in():
     from stickslip_ros.bag.reader import StampedSeries
-    stamps = 1.7e9 + np.arange(10) * 1e-3               # s, today's epoch: float64 resolves ~0.2 us
+
+    stamps = 1.7e9 + np.arange(10) * 1e-3  # s, today's epoch: float64 resolves ~0.2 us
     order = np.array([1, 0, 2, 3, 5, 4, 6, 7, 9, 8])    # received in bursts, out of step
     imu = StampedSeries(np.arange(10) * 1e-3, stamps[order], order * 0.5)
     got = imu.at_stamps(np.append(stamps, stamps[-1] + 1e-3))   # and one sample without a reading

@@ -22,7 +22,11 @@ def flatten(d, prefix=''):
 
 
 def backend_groups():
-    """The built-in hardware backends' own parameter groups (``serial.*``, ``daq.*``) and their defaults."""
+    """
+    Return the built-in hardware backends' own parameter groups and their defaults.
+
+    ``serial.*``, ``daq.*``.
+    """
     out = {}
     for name in ('serial', 'nidaqmx'):
         cls = backend_class(name)
@@ -30,8 +34,13 @@ def backend_groups():
     return out
 
 
-@pytest.mark.parametrize('file, node, config, extra', [('rig.yaml', 'rig', RigConfig, backend_groups),
-                                                        ('controller.yaml', 'controller', ControllerConfig, dict)])
+@pytest.mark.parametrize(
+    'file, node, config, extra',
+    [
+        ('rig.yaml', 'rig', RigConfig, backend_groups),
+        ('controller.yaml', 'controller', ControllerConfig, dict),
+    ],
+)
 def test_yaml_matches_defaults_and_validates(file, node, config, extra):
     doc = yaml.safe_load((ROOT / 'config' / file).read_text())
     assert list(doc) == [f'/**/{node}']   # the node of that name in any namespace
@@ -41,19 +50,45 @@ def test_yaml_matches_defaults_and_validates(file, node, config, extra):
     assert given == defaults
     for name, value in given.items():   # ROS typing: a double is written as a float
         assert type(value) is type(defaults[name]), name
-    config().with_changes({k: v for k, v in given.items() if k in {n for n, _, _ in iter_specs(config())}})
+    config().with_changes(
+        {k: v for k, v in given.items() if k in {n for n, _, _ in iter_specs(config())}}
+    )
 
 
-@pytest.mark.parametrize('file, base, node, changes', [
-    ('rig_belt.yaml', 'rig.yaml', 'rig', RIGS['belt drive']),
-    ('controller_belt.yaml', 'controller.yaml', 'controller', {'mode': 'two_mass', **SETTINGS['belt drive']}),
-])
-def test_the_papers_rig_configs_are_the_defaults_with_the_belt_drive_study_settings(file, base, node, changes):
-    """config/*_belt.yaml: the paper's rig (the motor the only actuator) as the closed-loop study runs it."""
+@pytest.mark.parametrize(
+    'file, base, node, changes',
+    [
+        ('rig_belt.yaml', 'rig.yaml', 'rig', RIGS['belt drive']),
+        (
+            'controller_belt.yaml',
+            'controller.yaml',
+            'controller',
+            {'mode': 'two_mass', **SETTINGS['belt drive']},
+        ),
+    ],
+)
+def test_the_papers_rig_configs_are_the_defaults_with_the_belt_drive_study_settings(
+    file, base, node, changes
+):
+    """
+    config/*_belt.yaml hold the paper's rig as the closed-loop study runs it.
+
+    The motor is the only actuator.
+    """
     def values(name):
-        return dict(flatten(yaml.safe_load((ROOT / 'config' / name).read_text())[f'/**/{node}']['ros__parameters']))
+        return dict(
+            flatten(
+                yaml.safe_load((ROOT / 'config' / name).read_text())[f'/**/{node}'][
+                    'ros__parameters'
+                ]
+            )
+        )
     belt, default = values(file), values(base)
     assert set(belt) == set(default)
-    assert {k: v for k, v in belt.items() if default[k] != v} == {k: v for k, v in changes.items() if default[k] != v}
+    assert {k: v for k, v in belt.items() if default[k] != v} == {
+        k: v for k, v in changes.items() if default[k] != v
+    }
     config = RigConfig if node == 'rig' else ControllerConfig
-    config().with_changes({k: v for k, v in belt.items() if k in {n for n, _, _ in iter_specs(config())}})
+    config().with_changes(
+        {k: v for k, v in belt.items() if k in {n for n, _, _ in iter_specs(config())}}
+    )

@@ -11,9 +11,11 @@ def test_smc_meets_one_count_on_a_spread_population():
 
 def test_optimum_active_damping_ends_stick_slip_near_the_least_gain():
     d = study.active_damping(tolerance=0.03)
-    assert d.jump_uncontrolled == pytest.approx(d.jump_exact, rel=0.05)   # stick-slip as the theory says
-    assert d.sticks_after_2s == 0                                         # gone with the optimum gain
-    assert d.gain_bisection <= d.gain_optimum <= 1.1 * d.gain_bisection   # and it is near the least one
+    # stick-slip as the theory says
+    assert d.jump_uncontrolled == pytest.approx(d.jump_exact, rel=0.05)
+    assert d.sticks_after_2s == 0  # gone with the optimum gain
+    # and it is near the least one
+    assert d.gain_bisection <= d.gain_optimum <= 1.1 * d.gain_bisection
 
 
 def test_smc_tracks_slowly_without_the_stick_phases_of_pid():

@@ -25,22 +25,31 @@ FREE = {'drive.mode': 'force'}
 @pytest.mark.parametrize('mode', ['smc', 'pid_ff'])
 def test_moves_end_within_one_count_and_stay(mode):
     res = study.point_to_point({'mode': mode}, 'carriage', study.moves(4))
-    assert all(r.ok for r in res), res                  # |reading - target| <= 1 count over the last 1 s
+    assert all(r.ok for r in res), res  # |reading - target| <= 1 count over the last 1 s
     assert all(r.settle < 1.0 for r in res)
 
 
 def test_two_mass_positions_through_the_belt_within_one_count():
-    """The paper's rig: the motor the only actuator, 5 moves from 10 um to 20 mm through the topics (lockstep).
-    pid_ff through the same belt misses (eq. 8: a break-away slips up to 2 dF/k = 40 counts)."""
+    """
+    The paper's rig.
+
+    The motor the only actuator, 5 moves from 10 um to 20 mm through the topics (lockstep). pid_ff
+    through the same belt misses (eq. 8: a break-away slips up to 2 dF/k = 40 counts).
+    """
     res = study.point_to_point({'mode': 'two_mass'}, 'belt drive', study.moves(5))
     assert all(r.ok for r in res), [round(r.worst, 1) for r in res]
     assert np.median([r.settle for r in res]) < 0.3
-    assert max(r.worst for r in study.point_to_point({'mode': 'pid_ff'}, 'belt drive', study.moves(2))) > 1.0
+    assert (
+        max(
+            r.worst for r in study.point_to_point({'mode': 'pid_ff'}, 'belt drive', study.moves(2))
+        )
+        > 1.0
+    )
 
 
 def test_pid_baseline_hunts_where_the_others_do_not():
     res = study.point_to_point(study.PID_BASELINE, 'carriage', study.moves(4))
-    assert max(r.worst for r in res) > 1.0              # integral hunting against stiction, measured
+    assert max(r.worst for r in res) > 1.0  # integral hunting against stiction, measured
 
 
 def test_harness_loop_equals_core_closed_loop():
@@ -48,8 +57,12 @@ def test_harness_loop_equals_core_closed_loop():
         h.reference(1e-3)
         h.run(0.5)
         rec = h.record()
-    run = simulate(RigConfig().with_changes(FREE), ControllerConfig().with_changes({'mode': 'smc'}), 0.5,
-                   [(0.0, 1e-3)])
+    run = simulate(
+        RigConfig().with_changes(FREE),
+        ControllerConfig().with_changes({'mode': 'smc'}),
+        0.5,
+        [(0.0, 1e-3)],
+    )
     assert np.array_equal(rec.position, run.position)    # the same trajectory, sample for sample
     assert np.array_equal(rec.command, run.effort)
     assert np.allclose(rec.tracking_error, run.desired - run.position)
@@ -60,7 +73,10 @@ def test_parameter_changes_take_effect_at_once_and_bad_ones_change_nothing():
         h.reference(1e-3)
         h.run(0.3)
         c = h.controller.controller
-        assert all(r.successful for r in h.set_parameters('controller', {'gains.kp': 1.0e5, 'gains.kd': 1200.0}))
+        assert all(
+            r.successful
+            for r in h.set_parameters('controller', {'gains.kp': 1.0e5, 'gains.kd': 1200.0})
+        )
         assert c.pid.gains.kp == 1.0e5 and c.pid.gains.kd == 1200.0
         n = len(h.probe.commands)
         assert all(r.successful for r in h.set_parameters('controller', {'mode': 'smc'}))
@@ -68,11 +84,15 @@ def test_parameter_changes_take_effect_at_once_and_bad_ones_change_nothing():
         assert c.mode == 'smc'
         u = h.probe.commands
         assert abs(u[n] - u[n - 1]) < 1.0                  # bumpless: no force step at the switch
-        for bad, why in [({'mode': 'bang_bang'}, 'one of'),
-                         ({'smc.reaching_rate': 2000.0}, 'below 1'),       # q T >= 1: unstable reaching law
-                         ({'friction.static': 1.0}, 'friction.static'),      # below coulomb
-                         ({'gains.kp': -1.0}, ''), ({'mass': 5}, ''),        # range; integer for a double
-                         ({'rate_hz': 500.0}, '')]:                         # read-only while running
+        # read-only while running
+        for bad, why in [
+            ({'mode': 'bang_bang'}, 'one of'),
+            ({'smc.reaching_rate': 2000.0}, 'below 1'),  # q T >= 1: unstable reaching law
+            ({'friction.static': 1.0}, 'friction.static'),  # below coulomb
+            ({'gains.kp': -1.0}, ''),
+            ({'mass': 5}, ''),  # range; integer for a double
+            ({'rate_hz': 500.0}, ''),
+        ]:
             res = h.set_parameters('controller', bad)
             assert not res[0].successful, bad
             assert why in res[0].reason
@@ -91,19 +111,27 @@ class Feeder(Node):
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.create_publisher(JointState, 'joint_states', qos)
         self.efforts, self.diags = [], []
-        self.create_subscription(Float64, 'effort_command', lambda m: self.efforts.append(m.data), qos)
+        self.create_subscription(
+            Float64, 'effort_command', lambda m: self.efforts.append(m.data), qos
+        )
         from diagnostic_msgs.msg import DiagnosticArray
         self.create_subscription(DiagnosticArray, 'diagnostics', self.diags.append, qos)
 
     def sample(self, x, v=0.0):
-        js = JointState(name=['carriage', 'drive'], position=[x, 0.0], velocity=[v, 0.0], effort=[0.0, 0.0])
+        js = JointState(
+            name=['carriage', 'drive'], position=[x, 0.0], velocity=[v, 0.0], effort=[0.0, 0.0]
+        )
         js.header.stamp = self.get_clock().now().to_msg()
         self.pub.publish(js)
 
 
 @contextlib.contextmanager
 def fed_controller():
-    """controller_node with a Feeder in its place of the rig, on one executor: (node, feeder, spin_until)."""
+    """
+    controller_node with a Feeder in its place of the rig, on one executor.
+
+    (node, feeder, spin_until).
+    """
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -118,7 +146,10 @@ def fed_controller():
             while not cond() and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
             assert cond()
-        spin_until(lambda: feed.pub.get_subscription_count() > 0 and ctrl.effort_pub.get_subscription_count() > 0)
+        spin_until(
+            lambda: feed.pub.get_subscription_count() > 0
+            and ctrl.effort_pub.get_subscription_count() > 0
+        )
         yield ctrl, feed, spin_until
         ex.shutdown()
         ctrl.destroy_node()
@@ -150,8 +181,11 @@ def test_nonfinite_measurements_and_silence_give_zero_force_and_errors():
 
 
 def test_an_accelerometer_that_goes_quiet_is_named_frozen():
-    """No new acceleration reading for 50 samples (a real one always has noise): WARN, and the measurement
-    is incomplete (two_mass makes no correction without it)."""
+    """
+    No new acceleration reading for 50 samples (a real one always has noise).
+
+    WARN, and the measurement is incomplete (two_mass makes no correction without it).
+    """
     with fed_controller() as (ctrl, feed, spin_until):
         for k in range(60):   # joint_states only: the acceleration topic stays silent
             n = len(feed.efforts)

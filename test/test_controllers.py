@@ -21,7 +21,11 @@ from stickslip_ros.theory.metrics import stick_phases
 
 COUNT = 5e-6
 FREE = {'drive.mode': 'force'}          # the drive a free mass: no anchored belt
-IDEAL = {'sensor.position_noise': 0.0, 'sensor.acceleration_noise': 0.0, 'sensor.position_resolution': 0.0}
+IDEAL = {
+    'sensor.position_noise': 0.0,
+    'sensor.acceleration_noise': 0.0,
+    'sensor.position_resolution': 0.0,
+}
 
 
 def test_trapezoid_respects_limits_and_lands_exactly():
@@ -55,7 +59,11 @@ def test_trapezoid_replans_continuously_from_the_motion():
 
 
 def mass_loop(law, mass=5.0, force=0.0, steps=3000, dt=1e-3, target=1e-3):
-    """A frictionless mass under ``law`` plus a constant disturbance ``force`` (N); exact ZOH."""
+    """
+    Return a frictionless mass under ``law`` plus a constant disturbance ``force`` (N).
+
+    Exact ZOH.
+    """
     x = v = 0.0
     des = Desired(target)
     for _ in range(steps):
@@ -69,7 +77,7 @@ def test_pid_removes_a_constant_disturbance_and_clamps():
     pid = PID(PIDGains(deadband=0.0), 1e-3, 50.0)
     x, v = mass_loop(pid.step, force=-7.0)
     assert abs(x - 1e-3) < 1e-8 and abs(v) < 1e-6               # integral action: no offset
-    assert pid.integral.value == pytest.approx(7.0, rel=1e-3)           # it holds exactly the disturbance
+    assert pid.integral.value == pytest.approx(7.0, rel=1e-3)  # it holds exactly the disturbance
     big = PID(PIDGains(deadband=0.0), 1e-3, 5.0)
     u = big.step(Desired(1.0), Measurement(0.0, 0.0))
     assert u == 5.0 and big.integral.value == 0.0                       # saturated: no windup
@@ -107,7 +115,11 @@ def test_friction_feedforward_is_the_model_at_the_desired_motion():
     for _ in range(200):                                          # into the cruise at 50 mm/s
         out = c.step(Measurement(c.trajectory.current.position, c.trajectory.current.velocity))
     f = cfg.friction
-    expected = f.coulomb + (f.static - f.coulomb) * math.exp(-(0.05 / f.stribeck_velocity) ** 2) + f.viscous * 0.05
+    expected = (
+        f.coulomb
+        + (f.static - f.coulomb) * math.exp(-((0.05 / f.stribeck_velocity) ** 2))
+        + f.viscous * 0.05
+    )
     assert out.friction_compensation == pytest.approx(expected, rel=1e-9)
 
 
@@ -123,12 +135,25 @@ def test_feedforward_cuts_the_tracking_error_on_a_friction_rig():
 
 
 def test_adaptive_ff_learns_the_feedforward_of_a_frictionless_mass():
-    rig = RigConfig().with_changes({**FREE, **IDEAL, 'friction.model': 'coulomb', 'friction.coulomb': 0.0,
-                                    'friction.static': 0.0, 'friction.viscous': 0.0})
+    rig = RigConfig().with_changes(
+        {
+            **FREE,
+            **IDEAL,
+            'friction.model': 'coulomb',
+            'friction.coulomb': 0.0,
+            'friction.static': 0.0,
+            'friction.viscous': 0.0,
+        }
+    )
     refs = [(0.6 * i, 0.01 * (i % 2 == 0)) for i in range(12)]
     rms = {}
     for mode in ('pid', 'adaptive_ff'):
-        run = simulate(rig, ControllerConfig().with_changes({'mode': mode, 'belt_compensation': False}), 7.2, refs)
+        run = simulate(
+            rig,
+            ControllerConfig().with_changes({'mode': mode, 'belt_compensation': False}),
+            7.2,
+            refs,
+        )
         e = run.desired - run.true_position
         rms[mode] = [np.sqrt(np.mean(e[(run.t > a) & (run.t < a + 1.2)] ** 2)) for a in (0.0, 6.0)]
     assert rms['adaptive_ff'][1] < 0.5 * rms['adaptive_ff'][0]    # it learns over the repeats
@@ -138,7 +163,9 @@ def test_adaptive_ff_learns_the_feedforward_of_a_frictionless_mass():
 def test_active_damping_gain_is_the_theory_least_gain():
     p, f, b = ActiveDampingParams(margin=0.0), FrictionParams(), BeltParams()
     v = 2e-3
-    expected = theory.least_added_damping(stiction_drop(f), v, b.stiffness, 5.0, b.damping, -f.viscous, 0.0)
+    expected = theory.least_added_damping(
+        stiction_drop(f), v, b.stiffness, 5.0, b.damping, -f.viscous, 0.0
+    )
     assert optimum_gain(p, f, b, 5.0, v) == pytest.approx(expected)
     assert optimum_gain(p, f, b, 5.0, 1.0) == 0.0                 # above v_c: nothing to add
 
@@ -172,13 +199,15 @@ def test_batch_of_machines_equals_each_machine_alone():
     batch = simulate(with_changes(rig, {'carriage.mass': masses}), ctrl, 0.3, [(0.0, 1e-3)])
     for i, m in enumerate(masses):
         alone = simulate(rig.with_changes({'carriage.mass': float(m)}), ctrl, 0.3, [(0.0, 1e-3)])
-        np.testing.assert_allclose(batch.true_position[:, i], alone.true_position, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            batch.true_position[:, i], alone.true_position, rtol=0, atol=1e-9
+        )
 
 
 def test_pid_integral_resets_when_the_error_changes_sign():
     pid = PID(PIDGains(deadband=0.0), 1e-3, 50.0)
     for _ in range(50):
-        pid.step(Desired(2 * COUNT), Measurement(0.0, 0.0))      # stuck short of the target: winds up
+        pid.step(Desired(2 * COUNT), Measurement(0.0, 0.0))  # stuck short of the target: winds up
     assert pid.integral.value > 0.1
     pid.step(Desired(2 * COUNT), Measurement(3 * COUNT, 0.0))    # broke away and passed it
     assert pid.integral.value == 0.0
@@ -190,8 +219,12 @@ def test_pid_integral_resets_when_the_error_changes_sign():
 
 
 def test_two_mass_holds_the_true_position_within_one_and_a_half_counts_through_the_belt():
-    """20 moves, 10 um to 20 mm both ways, on the paper's rig (motor -> belt -> carriage): every reading of each
-    last second within 1 count, and the true carriage within 1.5 counts of the target."""
+    """
+    20 moves, 10 um to 20 mm both ways, on the paper's rig (motor -> belt -> carriage).
+
+    Every reading of each last second within 1 count, and the true carriage within 1.5 counts of
+    the target.
+    """
     from stickslip_ros.tools import control_study as study
     rig = RigConfig().with_changes(study.RIGS['belt drive'])
     ctrl = ControllerConfig().with_changes({**study.SETTINGS['belt drive'], 'mode': 'two_mass'})
@@ -200,14 +233,20 @@ def test_two_mass_holds_the_true_position_within_one_and_a_half_counts_through_t
     run = simulate(rig, ctrl, ends[-1] + 1e-9, refs)
     res = study.judge(run.t, run.position, steps, [r[0] for r in refs], [r[1] for r in refs], ends)
     assert all(r.ok for r in res), [round(r.worst, 1) for r in res]
-    true = study.judge(run.t, run.true_position, steps, [r[0] for r in refs], [r[1] for r in refs], ends)
+    true = study.judge(
+        run.t, run.true_position, steps, [r[0] for r in refs], [r[1] for r in refs], ends
+    )
     assert max(r.worst for r in true) < 1.5
     assert np.abs(run.effort).max() <= ctrl.effort_limit
 
 
 def test_two_mass_corrects_only_with_every_reading():
-    """A carriage stuck 2 counts short: with every reading the endgame winds the belt toward break-away; with a
-    reading missing (Measurement.complete false) it starts no correction and holds zero tension."""
+    """
+    A carriage stuck 2 counts short.
+
+    With every reading the endgame winds the belt toward break-away; with a reading missing
+    (Measurement.complete false) it starts no correction and holds zero tension.
+    """
     from stickslip_ros.control.two_mass import MOVE
     from stickslip_ros.tools import control_study as study
     cfg = ControllerConfig().with_changes({**study.SETTINGS['belt drive'], 'mode': 'two_mass'})
@@ -222,5 +261,6 @@ def test_two_mass_corrects_only_with_every_reading():
             if int(c.two_mass.state) != MOVE:
                 tensions.append(float(c.two_mass.tension))
         peak[complete] = max(tensions)
-    assert peak[True] >= cfg.two_mass.wind_start * cfg.friction.static   # wound toward the target (+)
+    # wound toward the target (+)
+    assert peak[True] >= cfg.two_mass.wind_start * cfg.friction.static
     assert peak[False] == 0.0

@@ -1,5 +1,9 @@
-"""Faults injected one at a time, each with the outcome it must have (issue 17): start-up errors, a
-reference outside the travel, a fault that lasts, late answers in real time."""
+"""
+Faults injected one at a time, each with the outcome it must have (issue 17).
+
+start-up errors, a reference outside the travel, a fault that lasts, late answers in real time.
+"""
+
 import queue
 import signal
 import threading
@@ -34,7 +38,11 @@ def test_a_bad_params_file_is_one_line_and_exit_2(tmp_path, content, reason):
     proc = node_process('rig_node', path)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2, err
-    assert err.strip().count('\n') == 0 and err.startswith('rig_node: --params-file') and reason in err, err
+    assert (
+        err.strip().count('\n') == 0
+        and err.startswith('rig_node: --params-file')
+        and reason in err
+    ), err
 
 
 def test_unknown_names_in_a_params_file_are_named(tmp_path):
@@ -62,8 +70,14 @@ def test_a_reference_outside_the_travel_is_refused_and_the_target_stays():
         rec = h.record()
     assert h.controller.reference == 1e-3
     assert abs(rec.position[-1] - 1e-3) <= 5e-6 and np.max(np.abs(rec.effort)) < 50.0
-    warned = [s for d in rec.diagnostics for s in d.status
-              if s.name == 'controller' and s.level == bytes([WARN]) and 'outside the travel' in s.message]
+    warned = [
+        s
+        for d in rec.diagnostics
+        for s in d.status
+        if s.name == 'controller'
+        and s.level == bytes([WARN])
+        and 'outside the travel' in s.message
+    ]
     assert warned, [s.message for d in rec.diagnostics for s in d.status]
 
 
@@ -110,14 +124,22 @@ def test_loop_statistics_are_percentiles_to_five_percent_from_a_fixed_histogram(
     assert hist.counts.size == 351                          # fixed, whatever the run's length
 
 
-def test_loop_health_warns_at_one_late_sample_in_a_thousand_or_a_missed_cycle_and_errs_above_five_percent():
-    """1 kHz ticks answered by a controller: 1 late answer in a second is healthy, 2 a WARN (over 0.1 %), 60
-    an ERROR (over 5 %); one missed cycle is a WARN; one quiet second later the loop is healthy again. A
-    node that commands at its own lower rate makes no late answers."""
+def test_loop_health_warns_at_one_late_in_a_thousand_or_a_missed_cycle_errs_above_5_percent():
+    """
+    1 kHz ticks answered by a controller.
+
+    1 late answer in a second is healthy, 2 a WARN (over 0.1 %), 60 an ERROR (over 5 %); one missed
+    cycle is a WARN; one quiet second later the loop is healthy again. A node that commands at its
+    own lower rate makes no late answers.
+    """
     timing, t = LoopTiming(1e-3), 0.0
 
     def second(late=0, gap=0.0):
-        """One second of samples; ``late`` answers come after the next tick; one tick ``gap`` s late."""
+        """
+        One second of samples; ``late`` answers come after the next tick.
+
+        One tick ``gap`` s late.
+        """
         nonlocal t
         pending = False
         for k in range(1000):
@@ -131,9 +153,12 @@ def test_loop_health_warns_at_one_late_sample_in_a_thousand_or_a_missed_cycle_an
                 timing.command(t + 5e-4)
     second()
     assert timing.health(t) is None
-    for late, gap, level, text in ((1, 0.0, None, ''), (2, 0.0, WARN, '2 of 1000 samples answered late'),
-                                   (60, 0.0, ERROR, '60 of 1000 samples answered late'),
-                                   (0, 2.2e-3, WARN, '2 cycles missed')):
+    for late, gap, level, text in (
+        (1, 0.0, None, ''),
+        (2, 0.0, WARN, '2 of 1000 samples answered late'),
+        (60, 0.0, ERROR, '60 of 1000 samples answered late'),
+        (0, 2.2e-3, WARN, '2 cycles missed'),
+    ):
         second()                               # a quiet second clears the window
         second(late, gap)
         health = timing.health(t)
@@ -141,12 +166,12 @@ def test_loop_health_warns_at_one_late_sample_in_a_thousand_or_a_missed_cycle_an
         assert text in (health[1] if health else ''), health
     second()
     assert timing.health(t) is None and timing.missed == 2 and timing.late == 63
-    for _ in range(100):                       # the controller stopped: unanswered samples are no late answers
+    for _ in range(100):  # the controller stopped: unanswered samples are no late answers
         t += 1e-3
         timing.tick(t)
         timing.published(t)
-    assert timing.late == 63 + ANSWERING - 1       # late until ANSWERING periods after the last command
-    for k in range(1000):                      # a node commanding at 200 Hz answers no sample: no late ones
+    assert timing.late == 63 + ANSWERING - 1  # late until ANSWERING periods after the last command
+    for k in range(1000):  # a node commanding at 200 Hz answers no sample: no late ones
         t += 1e-3
         timing.tick(t)
         timing.published(t)
@@ -169,9 +194,12 @@ def test_a_second_clock_publisher_is_named_by_the_lockstep_rig():
 
 
 def test_a_stalled_controller_comes_back_without_overshoot():
-    """SIGSTOP the controller for 1 s at its target, SIGCONT: it ignores the samples that went stale and
-    starts a new profile from where the carriage is, with no integral from before (issue 17: 515-760 um
-    against a 500 um target)."""
+    """
+    SIGSTOP the controller for 1 s at its target, SIGCONT.
+
+    It ignores the samples that went stale and starts a new profile from where the carriage is,
+    with no integral from before (issue 17: 515-760 um against a 500 um target).
+    """
     target, count = 500e-6, 5e-6
     rig = node_process('rig_node', CONFIG / 'rig.yaml', 'drive.mode:=force')
     ctrl = node_process('controller_node', CONFIG / 'controller.yaml')
@@ -193,7 +221,8 @@ def test_a_stalled_controller_comes_back_without_overshoot():
             assert until(), (rig.poll(), ctrl.poll())
         spin(lambda: ref.get_subscription_count() > 0 and len(xs) > 100)
         ref.publish(Float64(data=target))
-        spin(lambda: len(xs) > 1500 and all(abs(x - target) <= count for _, x in xs[-300:]))   # settled
+        # settled
+        spin(lambda: len(xs) > 1500 and all(abs(x - target) <= count for _, x in xs[-300:]))
         ctrl.send_signal(signal.SIGSTOP)
         stopped = time.monotonic()
         spin(lambda: time.monotonic() > stopped + 1.0)

@@ -18,11 +18,15 @@ def test_coulomb_viscous_and_smooth_sign():
     p = FrictionParams(model='coulomb', viscous=10.0)
     assert fr.steady_state(p, 0.1) == pytest.approx(p.coulomb + 1.0)
     assert fr.steady_state(p, 0.0, smooth_velocity=1e-4) == 0.0
-    assert fr.steady_state(p, 1e-3, smooth_velocity=1e-4) == pytest.approx(p.coulomb * np.tanh(10) + 1e-2)
+    assert fr.steady_state(p, 1e-3, smooth_velocity=1e-4) == pytest.approx(
+        p.coulomb * np.tanh(10) + 1e-2
+    )
 
 
 def test_position_ripple_and_normal_load_scale_friction():
-    p = FrictionParams(ripple_amplitude=0.2, ripple_period=0.01, normal_force=100.0, normal_force_nominal=50.0)
+    p = FrictionParams(
+        ripple_amplitude=0.2, ripple_period=0.01, normal_force=100.0, normal_force_nominal=50.0
+    )
     assert fr.breakaway(p, 0.0025) == pytest.approx(2 * 1.2 * p.static)
     assert fr.breakaway(p, 0.0075) == pytest.approx(2 * 0.8 * p.static)
 

@@ -3,7 +3,12 @@ import numpy as np
 import pytest
 
 from stickslip_ros.identification.detection import identify
-from stickslip_ros.identification.estimators import breakaway_force, estimate_mass, fit_friction_map, steady_segments
+from stickslip_ros.identification.estimators import (
+    breakaway_force,
+    estimate_mass,
+    fit_friction_map,
+    steady_segments,
+)
 from stickslip_ros.identification.experiments import ExperimentParams, simulate_suite
 from stickslip_ros.model import friction as fr
 from stickslip_ros.model.plant import Plant
@@ -17,10 +22,17 @@ def test_friction_map_recovers_its_parameters_with_honest_errors():
     v = np.concatenate([s * np.geomspace(2e-5, 0.05, 25) for s in (1, -1)])
     f = fr.steady_state(truth, v) + rng.normal(0, 0.05, v.size)
     fit = fit_friction_map(v, f)
-    for name, true in (('coulomb', 8.0), ('static', 10.0), ('stribeck_velocity', 2e-4), ('viscous', 3.0)):
+    for name, true in (
+        ('coulomb', 8.0),
+        ('static', 10.0),
+        ('stribeck_velocity', 2e-4),
+        ('viscous', 3.0),
+    ):
         got, err = getattr(fit, name), fit.stderr[name]
         assert abs(got - true) < 4 * err + 1e-9, (name, got, err)      # within 4 standard errors
-    assert fit.coulomb == pytest.approx(8.0, rel=0.03) and fit.static == pytest.approx(10.0, rel=0.03)
+    assert fit.coulomb == pytest.approx(8.0, rel=0.03) and fit.static == pytest.approx(
+        10.0, rel=0.03
+    )
     assert fit.rms == pytest.approx(0.05, rel=0.3)
 
 
@@ -31,7 +43,9 @@ def test_friction_map_refuses_too_little_excitation():
 
 def test_steady_segments_split_a_staircase_of_speeds():
     t = np.arange(0, 3, 1e-3)
-    v = np.where(t < 1, 0.002, np.where(t < 2, 0.01, 0.03)) + np.random.default_rng(0).normal(0, 5e-5, t.size)
+    v = np.where(t < 1, 0.002, np.where(t < 2, 0.01, 0.03)) + np.random.default_rng(0).normal(
+        0, 5e-5, t.size
+    )
     segs = steady_segments(t, v, min_duration=0.5)
     assert len(segs) == 3
     assert [round(float(np.median(v[i:j])), 3) for i, j in segs] == [0.002, 0.01, 0.03]
@@ -42,12 +56,16 @@ def test_mass_from_force_and_acceleration():
     a = np.sin(np.linspace(0, 20, 2000)) * 0.5
     u = 5.0 * a + 8.0 + rng.normal(0, 0.1, a.size)
     fit = estimate_mass(u, a)
-    assert fit.mass == pytest.approx(5.0, abs=4 * fit.stderr) and fit.offset == pytest.approx(8.0, abs=0.05)
+    assert fit.mass == pytest.approx(5.0, abs=4 * fit.stderr) and fit.offset == pytest.approx(
+        8.0, abs=0.05
+    )
 
 
 def test_breakaway_of_the_simulated_rig_is_its_static_friction():
     # a carriage on a slack belt, its force ramped at 2 N/s, read through the 5 um transducer
-    rig = RigConfig().with_changes({'drive.mode': 'force', 'belt.stiffness': 1.0, 'belt.damping': 0.0})
+    rig = RigConfig().with_changes(
+        {'drive.mode': 'force', 'belt.stiffness': 1.0, 'belt.damping': 0.0}
+    )
     plant, sensors = Plant(rig.mechanics(), rig.dt), Sensors(rig.sensor, rig.dt, 0)
     xs, us = [], []
     for k in range(6000):
@@ -61,8 +79,12 @@ def test_breakaway_of_the_simulated_rig_is_its_static_friction():
 def test_the_suite_on_a_rig_with_friction_ripple_finds_its_amplitude_and_period():
     # 5 % ripple with a 4 mm period along the guide: found in what the speed staircase leaves over;
     # the default soft tracking lets the ripple shake the carriage by counts, a stiff one holds it
-    rig = RigConfig().with_changes({'friction.ripple_amplitude': 0.05, 'friction.ripple_period': 0.004})
-    data, end = simulate_suite(rig, ExperimentParams(tracking_kp=1.5e5, tracking_ki=1.5e6, tracking_kd=1500.0))
+    rig = RigConfig().with_changes(
+        {'friction.ripple_amplitude': 0.05, 'friction.ripple_period': 0.004}
+    )
+    data, end = simulate_suite(
+        rig, ExperimentParams(tracking_kp=1.5e5, tracking_ki=1.5e6, tracking_kd=1500.0)
+    )
     assert end == 'done'
     got = identify(data).parameters()
     assert got['friction.ripple_amplitude'] == pytest.approx(0.05, rel=0.15)
@@ -71,26 +93,40 @@ def test_the_suite_on_a_rig_with_friction_ripple_finds_its_amplitude_and_period(
 
 
 def test_late_commands_on_a_breakaway_ramp_do_not_hide_the_breakaway():
-    """In real time a late command holds the force for some samples, then it catches up in one step, or
-    the answers run some samples behind for a while and catch up later."""
+    """
+    In real time a late command holds the force for some samples, then it catches up.
+
+    It catches up in one step, or the answers run some samples behind for a while and catch up
+    later.
+    """
     data, end = simulate_suite(RigConfig())
     clean = identify(data)
     rng = np.random.default_rng(1)
-    ramp = np.flatnonzero((np.abs(data.drive_velocity) == 0) & (np.abs(np.diff(data.effort, prepend=0.0)) > 0)
-                          & (np.abs(data.effort) > 0.5) & (np.abs(data.effort) < 9.5))
-    for i in rng.choice(ramp, 40, replace=False):   # 40 stalls of 8 to 15 samples (catch-up steps to 0.06 N)
+    ramp = np.flatnonzero(
+        (np.abs(data.drive_velocity) == 0)
+        & (np.abs(np.diff(data.effort, prepend=0.0)) > 0)
+        & (np.abs(data.effort) > 0.5)
+        & (np.abs(data.effort) < 9.5)
+    )
+    # 40 stalls of 8 to 15 samples (catch-up steps to 0.06 N)
+    for i in rng.choice(ramp, 40, replace=False):
         data.effort[i + 1:i + 1 + rng.integers(8, 16)] = data.effort[i]
-    for i in rng.choice(ramp, 20, replace=False):   # 20 lags of 5 to 20 samples, for 20 to 100 samples each
+    # 20 lags of 5 to 20 samples, for 20 to 100 samples each
+    for i in rng.choice(ramp, 20, replace=False):
         lag, length = rng.integers(5, 21), rng.integers(20, 101)
         data.effort[i:i + length] = data.effort[i - lag:i + length - lag].copy()
     late = identify(data)
     assert end == 'done'
     for got, want in zip(late.breakaway, clean.breakaway):
-        assert got == pytest.approx(want, abs=0.05)                 # the same break-away, within 5 ramp samples
+        assert got == pytest.approx(want, abs=0.05)  # the same break-away, within 5 ramp samples
 
 
 def test_the_suite_identifies_the_rig_with_every_command_20_ms_late():
-    """In real time the tracking loop closes through two processes; on a busy machine answers come late."""
+    """
+    In real time the tracking loop closes through two processes.
+
+    On a busy machine answers come late.
+    """
     data, end = simulate_suite(RigConfig(), delay=20)
     assert end == 'done'
     result = identify(data)

@@ -1,5 +1,10 @@
-"""identification_node on the lockstep rig: the experiments through the topics, the parameter file,
-the bag of the run identified offline to the same values, and the controller it hands over to."""
+"""
+identification_node on the lockstep rig.
+
+The experiments through the topics, the parameter file, the bag of the run identified offline to
+the same values, and the controller it hands over to.
+"""
+
 import math
 
 import numpy as np
@@ -35,8 +40,11 @@ def identified(tmp_path_factory):
     out, bag = tmp / 'identified.yaml', tmp / 'run'
 
     def ident(context, parameter_overrides):
-        return IdentificationNode(context=context, parameter_overrides=parameter_overrides + overrides(
-            {'autostart': True, 'output': str(out)}))
+        return IdentificationNode(
+            context=context,
+            parameter_overrides=parameter_overrides
+            + overrides({'autostart': True, 'output': str(out)}),
+        )
 
     def recorder(context, parameter_overrides):
         return BagRecorder(context=context, parameter_overrides=parameter_overrides + overrides(
@@ -50,7 +58,8 @@ def identified(tmp_path_factory):
 
         def reports():
             return [s for a in h.probe.diagnostics for s in a.status if s.name == 'identification']
-        h.spin_until(lambda: reports() and reports()[-1].message.startswith('identified'))   # the outcome
+        # the outcome
+        h.spin_until(lambda: reports() and reports()[-1].message.startswith('identified'))
         diag = reports()
     return node.result, out, bag, tmp, diag
 
@@ -64,7 +73,10 @@ def test_identified_parameters_are_the_rigs_within_tolerance(identified):
         assert got[name] == pytest.approx(true, rel=0.03), name
     assert got['friction.sigma0'] == pytest.approx(TRUTH.friction.sigma0, rel=0.25)
     # vs: the data hold no steady sliding where the curve falls, so only a bound, and it is one
-    assert result.stribeck_bound and got['friction.stribeck_velocity'] > TRUTH.friction.stribeck_velocity
+    assert (
+        result.stribeck_bound
+        and got['friction.stribeck_velocity'] > TRUTH.friction.stribeck_velocity
+    )
     # progress and outcome were on diagnostics
     phases = {kv.value for s in diag for kv in s.values if kv.key == 'phase'}
     assert {'breakaway', 'presliding', 'staircase', 'mass'} <= phases
@@ -105,26 +117,45 @@ def test_stickslip_identify_exit_codes(identified, tmp_path, capsys):
         w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
         w.add_topic('/acceleration', 'std_msgs/msg/Float64')
         for k in np.flatnonzero(c.t < c.t[0] + 3.0):
-            msg = JointState(name=['carriage', 'drive'], position=[c.position[k], d.position[k]],
-                             velocity=[c.velocity[k], d.velocity[k]], effort=[c.effort[k], d.effort[k]])
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(round(c.stamp[k] * 1e9)), 10**9)
-            w.write('/acceleration', int(c.t[k] * 1e9) - 1, serialize_message(Float64(data=float(acc.at(c.t[k])))))
+            msg = JointState(
+                name=['carriage', 'drive'],
+                position=[c.position[k], d.position[k]],
+                velocity=[c.velocity[k], d.velocity[k]],
+                effort=[c.effort[k], d.effort[k]],
+            )
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
+                int(round(c.stamp[k] * 1e9)), 10**9
+            )
+            w.write(
+                '/acceleration',
+                int(c.t[k] * 1e9) - 1,
+                serialize_message(Float64(data=float(acc.at(c.t[k])))),
+            )
             w.write('/joint_states', int(c.t[k] * 1e9), serialize_message(msg))
     finally:
         w.close()
-    assert cli.main([str(short), '-q', '-o', str(tmp_path / 'y.yaml'), '--plot', '']) == cli.EXIT_EXCITATION
+    assert (
+        cli.main([str(short), '-q', '-o', str(tmp_path / 'y.yaml'), '--plot', ''])
+        == cli.EXIT_EXCITATION
+    )
     assert 'inertia' in capsys.readouterr().err
     corrupt = tmp_path / 'corrupt'
     corrupt.mkdir()
     (corrupt / 'metadata.yaml').write_text('rosbag2_bagfile_information: [not, a, bag')
-    assert cli.main([str(corrupt), '-q', '-o', str(tmp_path / 'z.yaml'), '--plot', '']) == cli.EXIT_CORRUPT
+    assert (
+        cli.main([str(corrupt), '-q', '-o', str(tmp_path / 'z.yaml'), '--plot', ''])
+        == cli.EXIT_CORRUPT
+    )
 
 
 def test_pid_ff_with_the_identified_parameters_meets_the_spec_the_true_ones_meet(identified):
     result, _, _, _, _ = identified
     moves = study.moves(10)
-    ok_true, worst_true = study.monte_carlo({'mode': 'pid_ff'}, machines=1, spread=0.0, steps=moves)
-    ok_id, worst_id = study.monte_carlo({'mode': 'pid_ff', **result.parameters()}, machines=1, spread=0.0,
-                                        steps=moves)
+    ok_true, worst_true = study.monte_carlo(
+        {'mode': 'pid_ff'}, machines=1, spread=0.0, steps=moves
+    )
+    ok_id, worst_id = study.monte_carlo(
+        {'mode': 'pid_ff', **result.parameters()}, machines=1, spread=0.0, steps=moves
+    )
     assert ok_true.all(), worst_true          # every move ends and stays within 1 count
     assert ok_id.all(), worst_id

@@ -1,12 +1,22 @@
-"""The launch files, read by ros2/launch itself where it is installed (there is no launch wheel on PyPI:
-CI skips this; doc/usage.md says how it was tried with colcon)."""
+"""
+The launch files, read by ros2/launch itself where it is installed.
+
+There is no launch wheel on PyPI: CI skips this; doc/usage.md says how it was tried with colcon.
+"""
+
 import pathlib
 
 import pytest
 
-launch = pytest.importorskip('launch', reason='ros2/launch is not installed (no PyPI wheel): launch files untested')
-launch_ros = pytest.importorskip('launch_ros', reason='ros2/launch_ros is not installed: launch files untested')
-from launch.launch_description_sources import get_launch_description_from_python_launch_file  # noqa: E402
+launch = pytest.importorskip(
+    'launch', reason='ros2/launch is not installed (no PyPI wheel): launch files untested'
+)
+launch_ros = pytest.importorskip(
+    'launch_ros', reason='ros2/launch_ros is not installed: launch files untested'
+)
+from launch.launch_description_sources import (  # noqa: E402
+    get_launch_description_from_python_launch_file,
+)
 
 LAUNCH = pathlib.Path(__file__).resolve().parents[1] / 'launch'
 
@@ -21,5 +31,7 @@ def test_launch_file_starts_the_packages_executables(file, executables):
     nodes = [e for e in description.entities if isinstance(e, launch_ros.actions.Node)]
     assert [n.node_executable for n in nodes] == executables
     assert all(n.node_package == 'stickslip_ros' for n in nodes)
-    arguments = {e.name for e in description.entities if isinstance(e, launch.actions.DeclareLaunchArgument)}
+    arguments = {
+        e.name for e in description.entities if isinstance(e, launch.actions.DeclareLaunchArgument)
+    }
     assert 'namespace' in arguments

@@ -1,4 +1,9 @@
-"""The package as a colcon or pip user meets it: every third-party import declared where each looks."""
+"""
+The package as a colcon or pip user meets it.
+
+Every third-party import declared where each looks.
+"""
+
 import ast
 import importlib
 import pathlib
@@ -12,11 +17,16 @@ from rclpy.context import Context
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 # import name -> (package.xml key, pip distribution); ROS packages are their own keys
-PYTHON = {'numpy': ('python3-numpy', 'numpy'), 'scipy': ('python3-scipy', 'scipy'),
-          'yaml': ('python3-yaml', 'PyYAML'), 'serial': ('python3-serial', 'pyserial'),
-          'matplotlib': ('python3-matplotlib', 'matplotlib'), 'rosbags': ('python3-rosbags-pip', 'rosbags'),
-          'numba': ('python3-numba', 'numba')}
-OPTIONAL = {'nidaqmx'}   # the NI-DAQmx backend: an extra, imported only when that backend is chosen
+PYTHON = {
+    'numpy': ('python3-numpy', 'numpy'),
+    'scipy': ('python3-scipy', 'scipy'),
+    'yaml': ('python3-yaml', 'PyYAML'),
+    'serial': ('python3-serial', 'pyserial'),
+    'matplotlib': ('python3-matplotlib', 'matplotlib'),
+    'rosbags': ('python3-rosbags-pip', 'rosbags'),
+    'numba': ('python3-numba', 'numba'),
+}
+OPTIONAL = {'nidaqmx'}  # the NI-DAQmx backend: an extra, imported only when that backend is chosen
 
 
 def third_party_imports() -> dict[str, str]:
@@ -37,8 +47,12 @@ def test_every_import_is_declared_in_package_xml_and_setup_py():
     xml = set(re.findall(r'<(?:exec_)?depend>([^<]+)</', (ROOT / 'package.xml').read_text()))
     setup = (ROOT / 'setup.py').read_text()
     extras = re.search(r'extras_require=\{(.*?)\}', setup, re.S).group(1)
-    requires = set(re.findall(r"'([A-Za-z0-9_.-]+)[<>=!~]", re.search(r'install_requires=\[(.*?)\]', setup,
-                                                                        re.S).group(1)))
+    requires = set(
+        re.findall(
+            r"'([A-Za-z0-9_.-]+)[<>=!~]",
+            re.search(r'install_requires=\[(.*?)\]', setup, re.S).group(1),
+        )
+    )
     imports = third_party_imports()
     assert {'rclpy', 'numpy', 'rosbags'} <= set(imports)   # the walk sees the package
     for module, where in imports.items():
@@ -47,9 +61,13 @@ def test_every_import_is_declared_in_package_xml_and_setup_py():
         elif module in PYTHON:
             key, dist = PYTHON[module]
             assert key in xml, f'{module} (imported in {where}) is not in package.xml as {key}'
-            assert dist in requires, f'{module} (imported in {where}) is not in setup.py install_requires'
+            assert (
+                dist in requires
+            ), f'{module} (imported in {where}) is not in setup.py install_requires'
         else:   # a ROS package: rosdep resolves it by its own name
-            assert module in xml, f'{module} (imported in {where}) is not an exec_depend of package.xml'
+            assert (
+                module in xml
+            ), f'{module} (imported in {where}) is not an exec_depend of package.xml'
 
 
 @pytest.mark.parametrize('node_class, file, name, value', [
@@ -65,7 +83,9 @@ def test_the_shipped_configs_apply_under_a_namespace(tmp_path, node_class, file,
     path.write_text(yaml.safe_dump({key: section}))
     module, cls = node_class.split(':')
     ctx = Context()
-    rclpy.init(context=ctx, args=['test', '--ros-args', '--params-file', str(path), '-r', '__ns:=/left'])
+    rclpy.init(
+        context=ctx, args=['test', '--ros-args', '--params-file', str(path), '-r', '__ns:=/left']
+    )
     try:
         node = getattr(importlib.import_module(module), cls)(context=ctx)
         assert node.get_fully_qualified_name() == f'/left/{file.removesuffix(".yaml")}'
@@ -78,7 +98,9 @@ def test_the_shipped_configs_apply_under_a_namespace(tmp_path, node_class, file,
 def test_doc_interface_lists_the_parameters_the_nodes_declare():
     from stickslip_ros.tools import interface
     text = interface.DOC.read_text()
-    assert interface.current(text) == text, 'doc/interface.md is stale: python -m stickslip_ros.tools.interface'
+    assert (
+        interface.current(text) == text
+    ), 'doc/interface.md is stale: python -m stickslip_ros.tools.interface'
     assert '`friction.coulomb`' in text and '`experiment.tracking_kd`' in text
 
 

@@ -31,8 +31,17 @@ def test_lugre_stick_slip_converges_to_radau():
     mech = Mechanics()
     v = 0.5 * operating_point(RigConfig(), 1e-3).critical_velocity
     t_end = 1.2
-    ref = solve_ivp(Plant(mech).rhs, (0, t_end), [0, 0, 0, 0, 0], method='Radau', rtol=1e-10,
-                    atol=[1e-13, 1e-12, 1e-16, 1e-13, 1e-13], args=(0.0, v), dense_output=True, max_step=2e-4)
+    ref = solve_ivp(
+        Plant(mech).rhs,
+        (0, t_end),
+        [0, 0, 0, 0, 0],
+        method='Radau',
+        rtol=1e-10,
+        atol=[1e-13, 1e-12, 1e-16, 1e-13, 1e-13],
+        args=(0.0, v),
+        dense_output=True,
+        max_step=2e-4,
+    )
     tt = np.arange(0, t_end, 1e-6)
     vr = ref.sol(tt)[1]
     period_ref = np.diff(crossings(tt, vr, 0.5 * v))[1:].mean()
@@ -72,8 +81,13 @@ def test_two_mass_servo_oscillates_at_its_mode():
     """Force mode, no friction: a motor force step rings at sqrt(k (1/m + 1/md))."""
     base = Mechanics()
     fr0 = dc.replace(base.friction, model='coulomb', coulomb=0.0, static=0.0, viscous=0.0)
-    mech = dc.replace(base, friction=fr0, actuator='drive', drive=dc.replace(base.drive, mode='force', damping=0.0),
-                      belt=dc.replace(base.belt, damping=0.0))
+    mech = dc.replace(
+        base,
+        friction=fr0,
+        actuator='drive',
+        drive=dc.replace(base.drive, mode='force', damping=0.0),
+        belt=dc.replace(base.belt, damping=0.0),
+    )
     p = Plant(mech, 1e-4, 1e-5)
     stretch = []
     for _ in range(5000):
@@ -108,14 +122,17 @@ from stickslip_ros.rig.config import RigConfig
 from stickslip_ros.rig.operating_point import operating_point
 rig = RigConfig()
 v = 0.5 * operating_point(rig, 1e-3).critical_velocity
-stick_slip = simulate(rig, None, 1.5, drive_velocity=v).velocity                       # LuGre autovibration
-move = simulate(rig.with_changes({'friction.model': 'stribeck'}), ControllerConfig().with_changes({'mode': 'smc'}),
-                1.5, [(0.01, 2e-3)]).true_position                                       # Moreau update, closed loop
+stick_slip = simulate(rig, None, 1.5, drive_velocity=v).velocity   # LuGre autovibration
+stribeck = rig.with_changes({'friction.model': 'stribeck'})
+smc = ControllerConfig().with_changes({'mode': 'smc'})
+move = simulate(stribeck, smc, 1.5, [(0.01, 2e-3)]).true_position   # Moreau update, closed loop
 np.savez(sys.argv[1], compiled=jit.COMPILED, stick_slip=stick_slip, move=move)
 '''
 
 
-@pytest.mark.skipif(not __import__('stickslip_ros.model.jit', fromlist=['jit']).COMPILED, reason='numba not here')
+@pytest.mark.skipif(
+    not __import__('stickslip_ros.model.jit', fromlist=['jit']).COMPILED, reason='numba not here'
+)
 def test_compiled_and_uncompiled_kernels_give_the_same_trajectory(tmp_path):
     import os
     import subprocess
@@ -128,7 +145,9 @@ def test_compiled_and_uncompiled_kernels_give_the_same_trajectory(tmp_path):
         runs[name] = np.load(out)
     assert runs['compiled']['compiled'] and not runs['python']['compiled']
     a, b = runs['compiled'], runs['python']
-    assert np.ptp(a['stick_slip']) > 1e-3 and np.abs(a['move'][-1] - 2e-3) < 1e-5   # the cases do what they say
-    # to rounding: the same operations in the same order, compiled or not (libm may differ in the last bit)
+    # the cases do what they say
+    assert np.ptp(a['stick_slip']) > 1e-3 and np.abs(a['move'][-1] - 2e-3) < 1e-5
+    # to rounding: the same operations in the same order, compiled or not (libm may differ in the
+    # last bit)
     assert np.abs(a['stick_slip'] - b['stick_slip']).max() <= 1e-9 * np.abs(a['stick_slip']).max()
     assert np.abs(a['move'] - b['move']).max() <= 1e-12

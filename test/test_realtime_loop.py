@@ -1,5 +1,10 @@
-"""The rig's real-time sampling thread (issue 14): absolute deadlines, a stall counted and the grid kept, and
-the state it shares with the executor's callbacks (commands, parameters) handed over whole."""
+"""
+The rig's real-time sampling thread (issue 14).
+
+Absolute deadlines, a stall counted and the grid kept, and the state it shares with the executor's
+callbacks (commands, parameters) handed over whole.
+"""
+
 import time
 
 import numpy as np
@@ -50,12 +55,14 @@ def test_a_stall_skips_the_deadlines_it_passed_counts_them_and_keeps_the_grid():
     loop.run(lambda: len(ticks) >= 8)
     at = np.array([t for t, _ in ticks]) - t0
     missed = [m for _, m in ticks]
-    # deadlines 1, 2, 3; the stall ends at 6.4 T: 4 and 5 are skipped, 6 runs late, then 7, 8, ... on time
+    # deadlines 1, 2, 3; the stall ends at 6.4 T: 4 and 5 are skipped, 6 runs late, then 7, 8, ...
+    # on time
     assert missed == [0, 0, 0, 2, 0, 0, 0, 0] and loop.missed == 2 and loop.ticks == 8
     on_time = [0, 1, 2, 4, 5, 6, 7]
     assert np.allclose(at[on_time], (np.array(on_time) + 1 + [0, 0, 0, 2, 2, 2, 2]) * T, atol=3e-6)
     assert at[3] >= 6.4 * T                   # no catch-up burst: the late tick is one tick
-    assert all(d <= T - SPIN + 1e-9 for d in clock.sleeps)   # each sleep ends a spin before its deadline
+    # each sleep ends a spin before its deadline
+    assert all(d <= T - SPIN + 1e-9 for d in clock.sleeps)
 
 
 def test_an_exception_in_the_work_ends_the_loop_and_is_kept():
@@ -68,11 +75,15 @@ def test_an_exception_in_the_work_ends_the_loop_and_is_kept():
 
 
 def test_commands_and_parameter_changes_from_the_executor_land_whole_between_samples():
-    """The sampling thread runs while the executor sends 2000 saturated commands (+-100 N) and 1000 changes
-    of limits.max_effort (20 N <-> 30 N) through the parameter service: every sample carries exactly one of
-    the allowed forces, the stamps keep the 1 ms grid, and the last change holds. Each change is made slow
-    (0.3 ms with the interpreter lock released in the middle): no sample may be taken inside one (without
-    the rig's lock, hundreds are)."""
+    """
+    The sampling thread runs while the executor sends commands and parameter changes.
+
+    2000 saturated commands (+-100 N) and 1000 changes of limits.max_effort (20 N <-> 30 N) through
+    the parameter service: every sample carries exactly one of the allowed forces, the stamps keep
+    the 1 ms grid, and the last change holds. Each change is made slow (0.3 ms with the interpreter
+    lock released in the middle): no sample may be taken inside one (without the rig's lock,
+    hundreds are).
+    """
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -93,8 +104,11 @@ def test_commands_and_parameter_changes_from_the_executor_land_whole_between_sam
         user = Node('user', context=ctx)
         samples = []
         user.create_subscription(JointState, 'joint_states', samples.append, SAMPLES)
-        commands = user.create_publisher(Float64, 'effort_command',
-                                         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        commands = user.create_publisher(
+            Float64,
+            'effort_command',
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+        )
         client = AsyncParameterClient(user, 'rig')
         ex = make_executor('events', ctx)
         ex.add_node(rig)
@@ -110,7 +124,8 @@ def test_commands_and_parameter_changes_from_the_executor_land_whole_between_sam
         for change in range(1000):
             limit = 20.0 if change % 2 else 30.0
             future = client.set_parameters([Parameter('limits.max_effort', value=limit)])
-            for _ in range(2):   # the sign turns every second change: the carriage stays near the middle
+            # the sign turns every second change: the carriage stays near the middle
+            for _ in range(2):
                 commands.publish(Float64(data=100.0 if change // 2 % 2 else -100.0))
             spin_until(future.done)
             assert future.result().results[0].successful
@@ -124,11 +139,13 @@ def test_commands_and_parameter_changes_from_the_executor_land_whole_between_sam
         efforts = np.array([m.effort[0] for m in samples])
         assert set(np.round(np.abs(efforts), 9)) <= {0.0, 20.0, 30.0}
         assert np.count_nonzero(efforts) > 1000
-        held = efforts[efforts != 0.0]   # (a zero is the command timeout after a stall of this busy test)
+        # (a zero is the command timeout after a stall of this busy test)
+        held = efforts[efforts != 0.0]
         assert np.all(held[-50:] == 20.0)               # the last change (999 is odd: 20 N) holds
         ns = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in samples])
         steps = np.diff(ns) / (T * 1e9)
-        assert np.allclose(steps, np.round(steps), atol=1e-6) and steps.min() >= 1   # whole periods, in ns
+        # whole periods, in ns
+        assert np.allclose(steps, np.round(steps), atol=1e-6) and steps.min() >= 1
         assert rig.samples >= len(samples)
         ex.shutdown()
         for node in (user, rig):

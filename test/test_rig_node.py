@@ -57,7 +57,10 @@ def test_parameters_valid_change_applies_invalid_refused_unchanged():
     with Harness() as h:
         ok = set_params(h, **{'friction.coulomb': 6.0, 'friction.static': 9.0})
         assert all(r.successful for r in ok)
-        assert h.lockstep.sim.cfg.friction.coulomb == 6.0 and h.lockstep.sim.plant.mech.friction.static == 9.0
+        assert (
+            h.lockstep.sim.cfg.friction.coulomb == 6.0
+            and h.lockstep.sim.plant.mech.friction.static == 9.0
+        )
         bad = set_params(h, **{'friction.static': 5.0})        # below coulomb
         assert not bad[0].successful and 'friction.static' in bad[0].reason
         bad = set_params(h, **{'belt.stiffness': -1.0})       # out of its descriptor range
@@ -66,7 +69,10 @@ def test_parameters_valid_change_applies_invalid_refused_unchanged():
         assert not bad[0].successful
         ro = set_params(h, backend='sim')                      # read-only while running
         assert not ro[0].successful
-        assert h.lockstep.sim.cfg.friction.static == 9.0 and h.lockstep.sim.cfg.belt.stiffness == 2.0e4
+        assert (
+            h.lockstep.sim.cfg.friction.static == 9.0
+            and h.lockstep.sim.cfg.belt.stiffness == 2.0e4
+        )
         assert h.rig.get_parameter('friction.static').value == 9.0
 
 

@@ -1,9 +1,13 @@
-"""The serial backend: the protocol alone, then rig_node against the board emulator over a pty, real time.
-
-End to end: the loop closed with controller_node gives the sim backend's result within sensor noise.
-Faults (corrupt frames, a stalled board, the port vanishing): ERROR on diagnostics and zero force while
-they last, and the link recovers when the board is back.
 """
+The serial backend.
+
+The protocol alone, then rig_node against the board emulator over a pty, real time.
+
+End to end: the loop closed with controller_node gives the sim backend's result within sensor
+noise. Faults (corrupt frames, a stalled board, the port vanishing): ERROR on diagnostics and zero
+force while they last, and the link recovers when the board is back.
+"""
+
 import subprocess
 import sys
 import time
@@ -34,23 +38,37 @@ def test_crc_is_ccitt_false():
 
 def test_frames_round_trip_through_garbage_and_count_what_was_lost():
     p = proto.Parser()
-    frames = [proto.Frame(proto.SAMPLE, seq, (1000 * seq, seq, -seq, 0.5, 2.0, 0.01, proto.ENABLED))
-              for seq in (1, 2, 5)]
+    frames = [
+        proto.Frame(proto.SAMPLE, seq, (1000 * seq, seq, -seq, 0.5, 2.0, 0.01, proto.ENABLED))
+        for seq in (1, 2, 5)
+    ]
     spoiled = bytearray(frames[1].encode())
     spoiled[10] ^= 0x40
     stream = b'\x00\xa5junk' + frames[0].encode() + bytes(spoiled) + frames[2].encode()
     got = p.feed(stream[:7]) + p.feed(stream[7:])           # split anywhere: the parser buffers
     assert [m.carriage_counts for m in got] == [1, 5]
-    assert p.bad == 1 and p.lost == 3                        # the spoiled frame, and seq 2..4 missing
+    assert p.bad == 1 and p.lost == 3  # the spoiled frame, and seq 2..4 missing
     cmd = proto.Parser().feed(proto.Frame(proto.COMMAND, 9, (1.5, -0.002, 1)).encode())[0]
     assert cmd == proto.Command(1.5, pytest.approx(-0.002), True)
 
 
 # --- processes --------------------------------------------------------------------------------
 def emulator(link, *args):
-    return subprocess.Popen([sys.executable, '-m', 'stickslip_ros.backends.serial.emulator', '--link', str(link),
-                             '--params-file', str(CONFIG / 'rig.yaml'), *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'stickslip_ros.backends.serial.emulator',
+            '--link',
+            str(link),
+            '--params-file',
+            str(CONFIG / 'rig.yaml'),
+            *args,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def wait_for(path, limit=10.0):
@@ -99,7 +117,11 @@ class User:
 
 
 def hold_half_a_millimetre(rig_params) -> np.ndarray:
-    """Carriage readings of the last second of an smc move to 0.5 mm, rig_node with these parameters."""
+    """
+    Carriage readings of the last second of an smc move to 0.5 mm.
+
+    From rig_node with these parameters.
+    """
     procs = [node_process('rig_node', CONFIG / 'rig.yaml', *rig_params),
              node_process('controller_node', CONFIG / 'controller.yaml', 'mode:=smc')]
     user = User()
@@ -125,9 +147,9 @@ def test_serial_backend_closes_the_loop_as_the_sim_backend_does(tmp_path):
         stop([board])
     sim = hold_half_a_millimetre([])
     for last in (serial, sim):
-        assert last.size > 500                                          # the loop ran at about 1 kHz
-        assert np.abs(last - 5e-4).max() <= COUNT * (1 + 1e-6)          # within 1 count, as the spec asks
-    assert abs(serial.mean() - sim.mean()) <= COUNT                     # same result within sensor noise
+        assert last.size > 500  # the loop ran at about 1 kHz
+        assert np.abs(last - 5e-4).max() <= COUNT * (1 + 1e-6)  # within 1 count, as the spec asks
+    assert abs(serial.mean() - sim.mean()) <= COUNT  # same result within sensor noise
 
 
 # the faults start 6 s into the board's run: rig_node is up and commanding by then
@@ -140,8 +162,15 @@ def test_link_faults_zero_the_force_raise_error_and_recover(tmp_path, fault, arg
     link = tmp_path / 'board'
     procs = [emulator(link, *args)]
     wait_for(link)
-    procs.append(node_process('rig_node', CONFIG / 'rig.yaml', 'backend:=serial', f'serial.port:={link}',
-                      'serial.reconnect_period:=0.1'))
+    procs.append(
+        node_process(
+            'rig_node',
+            CONFIG / 'rig.yaml',
+            'backend:=serial',
+            f'serial.port:={link}',
+            'serial.reconnect_period:=0.1',
+        )
+    )
     user = User()
     push = user.node.create_publisher(Float64, 'effort_command', RELIABLE)
 
@@ -149,38 +178,70 @@ def test_link_faults_zero_the_force_raise_error_and_recover(tmp_path, fault, arg
         push.publish(Float64(data=3.0))
 
     def applied():
-        return [float(dict((kv.key, kv.value) for kv in s.values)['applied_effort_N']) for _, s in user.diag[-3:]]
+        return [
+            float(dict((kv.key, kv.value) for kv in s.values)['applied_effort_N'])
+            for _, s in user.diag[-3:]
+        ]
     try:
-        user.spin_until(lambda: any(abs(e - 3.0) < 1e-9 for _, _, e in user.samples[-5:]), every=command)
-        user.spin_until(lambda: any(s.level == b'\x02' and fault in s.message for _, s in user.diag[-3:]),
-                        limit=10.0, every=command)
+        user.spin_until(
+            lambda: any(abs(e - 3.0) < 1e-9 for _, _, e in user.samples[-5:]), every=command
+        )
+        user.spin_until(
+            lambda: any(s.level == b'\x02' and fault in s.message for _, s in user.diag[-3:]),
+            limit=10.0,
+            every=command,
+        )
         error = [s for _, s in user.diag if s.level == b'\x02' and fault in s.message][-1]
         assert 'zero force' in error.message
-        # nothing reaches the actuator: the next check of the link (10 ms) writes zero (a sample taken just
-        # before the fault may still report the force written at it)
-        user.spin_until(lambda: user.diag[-1][1].level == b'\x02' and applied()[-1] == 0.0, limit=2.0,
-                        every=command)
-        if fault == 'link':                                            # the board comes back on its port
+        # nothing reaches the actuator: the next check of the link (10 ms) writes zero (a sample
+        # taken just before the fault may still report the force written at it)
+        user.spin_until(
+            lambda: user.diag[-1][1].level == b'\x02' and applied()[-1] == 0.0,
+            limit=2.0,
+            every=command,
+        )
+        if fault == 'link':  # the board comes back on its port
             procs.append(emulator(link))
-        user.spin_until(lambda: user.diag and user.diag[-1][1].level == b'\x00', limit=15.0, every=command)
-        user.spin_until(lambda: any(abs(e - 3.0) < 1e-9 for _, _, e in user.samples[-5:]), every=command)
+        user.spin_until(
+            lambda: user.diag and user.diag[-1][1].level == b'\x00', limit=15.0, every=command
+        )
+        user.spin_until(
+            lambda: any(abs(e - 3.0) < 1e-9 for _, _, e in user.samples[-5:]), every=command
+        )
     finally:
         user.close()
         stop(procs)
 
 
 def test_nidaqmx_backend_without_the_library_or_device_says_so_and_exits_non_zero():
-    p = subprocess.run([sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args', '-p', 'backend:=nidaqmx'],
-                       capture_output=True, text=True, timeout=30)
+    p = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'stickslip_ros.ros.rig_node',
+            '--ros-args',
+            '-p',
+            'backend:=nidaqmx',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert p.returncode != 0
-    assert 'nidaqmx' in p.stderr and ('pip install nidaqmx' in p.stderr or 'no NI-DAQmx device' in p.stderr)
+    assert 'nidaqmx' in p.stderr and (
+        'pip install nidaqmx' in p.stderr or 'no NI-DAQmx device' in p.stderr
+    )
     assert 'Traceback' not in p.stderr
 
 
 def test_rig_node_survives_the_board_killed_while_commands_stream_at_2_khz():
-    """The board SIGKILLed 5 times (bench/serial_stress.py does 100): the node lives, the force goes to zero
-    and comes back on each new board."""
+    """
+    The board SIGKILLed 5 times (bench/serial_stress.py does 100).
+
+    The node lives, the force goes to zero and comes back on each new board.
+    """
     result = stress(5, CONFIG / 'rig.yaml', rate_hz=2000.0)
     assert result.rig_exit is None and not result.failure, result.summary(0.05)
     assert result.cycles == len(result.to_zero) == len(result.to_back) == 5
-    assert max(result.to_zero) < 0.25, result.summary(0.05)   # seen through diagnostics: delivery included
+    # seen through diagnostics: delivery included
+    assert max(result.to_zero) < 0.25, result.summary(0.05)

@@ -49,7 +49,8 @@ def test_jump_tends_to_eq7_limit_at_low_speed():
     slow = theory.jump(DF, K, M, al, 1e-7)
     limit = DF / K * (1 + math.exp(-math.pi * al / math.sqrt(1 - al * al)))
     assert slow == pytest.approx(limit, rel=1e-4)
-    assert theory.jump_published(DF, K, al) == pytest.approx(limit, rel=0.01)   # eq. (7) linearises it
+    # eq. (7) linearises it
+    assert theory.jump_published(DF, K, al) == pytest.approx(limit, rel=0.01)
     assert theory.worst_position_error(DF, K) == pytest.approx(2 * DF / K)
 
 
@@ -70,7 +71,8 @@ def test_least_added_damping_is_the_threshold_in_simulation():
     slides = reference.first_minimum_speed(reference.Eq1(M, K, c1 + 1.02 * dc, 10.0, 8.0), v)
     sticks = reference.first_minimum_speed(reference.Eq1(M, K, c1 + 0.98 * dc, 10.0, 8.0), v)
     assert slides > 0 > sticks
-    assert theory.least_added_damping(DF, 2 * v / 0.5, K, M, c1) == 0.0   # above v_c: nothing needed
+    # above v_c: nothing needed
+    assert theory.least_added_damping(DF, 2 * v / 0.5, K, M, c1) == 0.0
 
 
 def test_bad_alpha_is_refused_with_reason():

@@ -1,16 +1,21 @@
-"""rig_node and controller_node as separate processes with their default config files, real time; the two
-nodes in one process (stickslip_bringup) with the same files, in lockstep; and the paper's own rig (config/*_belt.yaml:
-the motor the only actuator, mode two_mass) as two processes in lockstep, the controller started after the
-rig has run free for a while (a controller joining a free-running lockstep rig once went unheard: the
-rig's executor, never idle, starved its discovery; the rig now rests 1 ms every 10 ms while free-running).
+"""
+rig_node and controller_node as separate processes with their default config files, real time.
 
-The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_belt), not a test: its
-loop holds one count only while the answers come within about two samples, and on a loaded 2-core VM a
-Python controller cannot promise that (it failed 2 to 6 runs in 8 here, the code unchanged, as the
-machine's scheduling noise varied). In lockstep the same processes are judged deterministically. So is
-the bringup: in real time its one process (the rig's sampling thread beside the controller, one
-interpreter lock) failed about 1 run in 8 here, the same at the start of this work and after it; its
-real-time figures are ``bench/run.py``'s part realtime."""
+The two nodes in one process (stickslip_bringup) with the same files, in lockstep; and the paper's
+own rig (config/*_belt.yaml: the motor the only actuator, mode two_mass) as two processes in
+lockstep, the controller started after the rig has run free for a while (a controller joining a
+free-running lockstep rig once went unheard: the rig's executor, never idle, starved its discovery;
+the rig now rests 1 ms every 10 ms while free-running).
+
+The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_belt), not a
+test: its loop holds one count only while the answers come within about two samples, and on a
+loaded 2-core VM a Python controller cannot promise that (it failed 2 to 6 runs in 8 here, the code
+unchanged, as the machine's scheduling noise varied). In lockstep the same processes are judged
+deterministically. So is the bringup: in real time its one process (the rig's sampling thread
+beside the controller, one interpreter lock) failed about 1 run in 8 here, the same at the start of
+this work and after it; its real-time figures are ``bench/run.py``'s part realtime.
+"""
+
 import time
 
 import numpy as np
@@ -32,18 +37,30 @@ CARRIAGE_MOVES = (('smc', 5e-4), ('pid_ff', 0.0))   # (mode, target m) in turn
 BELT_MOVES = (('two_mass', 5e-4), ('two_mass', 3.5e-3))
 
 
-@pytest.mark.parametrize('setup', ['two processes', 'stickslip_bringup', 'belt drive, two processes, lockstep'])
+@pytest.mark.parametrize(
+    'setup', ['two processes', 'stickslip_bringup', 'belt drive, two processes, lockstep']
+)
 def test_reference_steps_end_within_one_count(setup):
-    """Each move is judged on the last second of 2.5 s of rig time after the reference (sample stamps: wall
-    time in real time, sim time in lockstep)."""
+    """
+    Each move is judged on the last second of 2.5 s of rig time after the reference.
+
+    Rig time is the samples' stamps: wall time in real time, sim time in lockstep.
+    """
     moves = CARRIAGE_MOVES
     late_controller = setup.endswith('lockstep')   # started once the lockstep rig runs free
     if setup == 'two processes':
         procs = [node_process('rig_node', CONFIG / 'rig.yaml'),
                  node_process('controller_node', CONFIG / 'controller.yaml')]
     elif setup == 'stickslip_bringup':
-        procs = [node_process('bringup', CONFIG / 'rig.yaml', CONFIG / 'controller.yaml', 'lockstep:=true',
-                              'use_sim_time:=true')]
+        procs = [
+            node_process(
+                'bringup',
+                CONFIG / 'rig.yaml',
+                CONFIG / 'controller.yaml',
+                'lockstep:=true',
+                'use_sim_time:=true',
+            )
+        ]
     else:   # the controller comes once the rig runs free (below)
         procs = [node_process('rig_node', CONFIG / 'rig_belt.yaml', 'lockstep:=true')]
         moves = BELT_MOVES
@@ -52,10 +69,20 @@ def test_reference_steps_end_within_one_count(setup):
     try:
         user = Node('user', context=ctx)
         samples, commands = [], []
-        user.create_subscription(JointState, 'joint_states', lambda m: samples.append(
-            (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.position[0])), qos_profile_sensor_data)
-        user.create_subscription(Float64, 'effort_command', commands.append, qos_profile_sensor_data)
-        ref = user.create_publisher(Float64, 'reference', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        user.create_subscription(
+            JointState,
+            'joint_states',
+            lambda m: samples.append(
+                (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.position[0])
+            ),
+            qos_profile_sensor_data,
+        )
+        user.create_subscription(
+            Float64, 'effort_command', commands.append, qos_profile_sensor_data
+        )
+        ref = user.create_publisher(
+            Float64, 'reference', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        )
         ex = make_executor('events', ctx)
         ex.add_node(user)
 
@@ -65,11 +92,18 @@ def test_reference_steps_end_within_one_count(setup):
                 ex.spin_once(timeout_sec=0.01)
             assert cond(), [p.poll() for p in procs]
 
-        if late_controller:   # a lockstep rig free-running while nobody commands it; then the controller
+        # a lockstep rig free-running while nobody commands it; then the controller
+        if late_controller:
             spin_until(lambda: len(samples) > 3000)
-            procs.append(node_process('controller_node', CONFIG / 'controller_belt.yaml', 'use_sim_time:=true'))
+            procs.append(
+                node_process(
+                    'controller_node', CONFIG / 'controller_belt.yaml', 'use_sim_time:=true'
+                )
+            )
         # the loop is closed once the controller answers the rig's samples
-        spin_until(lambda: len(commands) > 100 and len(samples) > 100 and ref.get_subscription_count() > 0)
+        spin_until(
+            lambda: len(commands) > 100 and len(samples) > 100 and ref.get_subscription_count() > 0
+        )
         client = AsyncParameterClient(user, 'controller')
         spin_until(client.services_are_ready)
         for mode, target in moves:

@@ -1,4 +1,5 @@
-"""The interface of a hardware backend: a device that samples on its own clock.
+"""
+The interface of a hardware backend: a device that samples on its own clock.
 
 ``rig_node`` hands the backend a callback with :meth:`HardwareBackend.start`;
 the backend calls it from its own thread with each new
@@ -8,6 +9,7 @@ transducer and the accelerometer), and the node answers with :meth:`write`
 node's :class:`~stickslip_ros.model.safety.ActuatorGuard` limits every command
 before it is written; :meth:`faults` reports the link's own conditions.
 """
+
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
@@ -18,11 +20,16 @@ from ..rig.sample import Sample
 
 
 class BackendError(RuntimeError):
-    """A backend that cannot start (library, device or port missing); the message says what to do."""
+    """
+    A backend that cannot start (library, device or port missing).
+
+    The message says what to do.
+    """
 
 
 class HardwareBackend(ABC):
-    """A real rig: opened once, started with a sample callback, written to, closed.
+    """
+    A real rig: opened once, started with a sample callback, written to, closed.
 
     ``PREFIX`` and ``PARAMS`` name the backend's own parameter group (a
     dataclass of :func:`~stickslip_ros.params.param` fields), declared by
@@ -47,7 +54,11 @@ class HardwareBackend(ABC):
 
     @abstractmethod
     def write(self, effort: float, drive_velocity: float, enable: bool = True) -> None:
-        """The force (N) and drive speed (m/s) for the device's next sample; enable False: zero force."""
+        """
+        Write the force (N) and drive speed (m/s) for the device's next sample.
+
+        ``enable`` False is zero force.
+        """
 
     @abstractmethod
     def faults(self) -> dict[str, tuple[int, str]]:
@@ -58,7 +69,7 @@ class HardwareBackend(ABC):
         """Zero force, stop sampling, release the device."""
 
     def configure(self, cfg: RigConfig, params=None) -> None:
-        """New runtime parameters (the read-only ones stay)."""
+        """Take new runtime parameters (the read-only ones stay)."""
         self.cfg = cfg
         if params is not None:
             self.params = params

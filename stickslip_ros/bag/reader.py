@@ -1,4 +1,5 @@
-"""Reading bags into numpy: per-topic time series, fast CDR decoding, recovery of unfinished bags.
+"""
+Reading bags into numpy: per-topic time series, fast CDR decoding, recovery of unfinished bags.
 
 :func:`read_bag` takes one or more rosbag2 folders (mcap or sqlite3, from
 ``bag_recorder`` or ``ros2 bag record``; a split recording's folder stands for its parts) and
@@ -15,6 +16,7 @@ chunk, and :attr:`BagData.note` says how much was recovered. Anything that is
 not a readable bag raises :class:`~stickslip_ros.bag.writer.BagError` with the
 reason, never a traceback from inside the storage layer.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -53,14 +55,22 @@ class JointSeries:
 
 @dataclass
 class StampedSeries:
-    """A stamped scalar (``imu``'s linear_acceleration.x): receive time t and header stamp in s, values."""
+    """
+    A stamped scalar (``imu``'s linear_acceleration.x).
+
+    Receive time t and header stamp in s, values.
+    """
 
     t: np.ndarray
     stamp: np.ndarray
     value: np.ndarray
 
     def at_stamps(self, stamps) -> np.ndarray:
-        """The value stamped with each of ``stamps`` (s, within 0.1 us); NaN where none is."""
+        """
+        Return the value stamped with each of ``stamps`` (s, within 0.1 us).
+
+        NaN where none is.
+        """
         stamps = np.asarray(stamps, float)
         if not self.stamp.size:
             return np.full(stamps.size, np.nan)
@@ -68,7 +78,9 @@ class StampedSeries:
         sorted_stamps, values = self.stamp[order], self.value[order]
         k = np.clip(np.searchsorted(sorted_stamps, stamps), 0, sorted_stamps.size - 1)
         near = np.clip(k - 1, 0, None)   # the neighbour below may be the closer one
-        k = np.where(np.abs(sorted_stamps[near] - stamps) < np.abs(sorted_stamps[k] - stamps), near, k)
+        k = np.where(
+            np.abs(sorted_stamps[near] - stamps) < np.abs(sorted_stamps[k] - stamps), near, k
+        )
         hit = np.abs(sorted_stamps[k] - stamps) < 1e-7
         return np.where(hit, values[k], np.nan)
 
@@ -81,13 +93,20 @@ class ScalarSeries:
     value: np.ndarray
 
     def at(self, times) -> np.ndarray:
-        """The value held at each of ``times`` (s): the last one received before (nan before the first)."""
+        """
+        Return the value held at each of ``times`` (s).
+
+        The last one received before (nan before the first).
+        """
         i = np.searchsorted(self.t, np.asarray(times), side='right') - 1
         out = np.where(i >= 0, self.value[np.maximum(i, 0)], np.nan)
         return out
 
     def paired(self, times, window: int = 101) -> np.ndarray:
-        """Values of a once-per-sample topic matched to the samples received at ``times`` (s), by order.
+        """
+        Values of a once-per-sample topic matched by order to the samples received at ``times``.
+
+        ``times`` in s.
 
         A publisher that sends one of these with each sample makes the k-th of
         each belong together, up to a shift: a subscriber may have joined one
@@ -104,8 +123,11 @@ class ScalarSeries:
         if not m or not n:
             return np.full(n, np.nan)
         j = np.clip(np.searchsorted(self.t, times), 1, max(1, m - 1))
-        near = np.where(np.abs(times - self.t[j - 1]) <= np.abs(self.t[np.minimum(j, m - 1)] - times),
-                        j - 1, np.minimum(j, m - 1))
+        near = np.where(
+            np.abs(times - self.t[j - 1]) <= np.abs(self.t[np.minimum(j, m - 1)] - times),
+            j - 1,
+            np.minimum(j, m - 1),
+        )
         k = np.arange(n)
         shift = median_filter(k - near, size=min(window, n), mode='nearest')
         pair = k - shift
@@ -114,13 +136,15 @@ class ScalarSeries:
         out[ok] = self.value[pair[ok]]
         return out
 
+
 @dataclass
 class BagData:
     """The numeric topics of a bag."""
 
-    joints: dict[str, dict[str, JointSeries]] = field(default_factory=dict)   # topic -> joint -> series
+    # topic -> joint -> series
+    joints: dict[str, dict[str, JointSeries]] = field(default_factory=dict)
     scalars: dict[str, ScalarSeries] = field(default_factory=dict)            # topic -> series
-    stamped: dict[str, StampedSeries] = field(default_factory=dict)           # Imu topic -> acceleration x
+    stamped: dict[str, StampedSeries] = field(default_factory=dict)  # Imu topic -> acceleration x
     counts: dict[str, int] = field(default_factory=dict)                      # messages per topic
     types: dict[str, str] = field(default_factory=dict)                       # topic -> ROS type
     recovered: bool = False      # read from an unfinished bag (no metadata.yaml)
@@ -192,7 +216,15 @@ def _finished(path: Path) -> Iterator[tuple[str, str, int, bytes]]:
         with Reader(path) as reader:
             for conn, t, data in reader.messages():
                 yield conn.topic, conn.msgtype, t, data
-    except (ReaderError, sqlite3.Error, OSError, KeyError, ValueError, struct.error, EOFError) as e:
+    except (
+        ReaderError,
+        sqlite3.Error,
+        OSError,
+        KeyError,
+        ValueError,
+        struct.error,
+        EOFError,
+    ) as e:
         raise BagError(f'{path}: corrupt or truncated bag ({type(e).__name__}: {e})') from None
 
 
@@ -241,7 +273,9 @@ def _recovered(path: Path, stats: dict) -> Iterator[tuple[str, str, int, bytes]]
             size = struct.unpack_from('<Q', rec, o)[0]
             crc = _U32.unpack_from(rec, 24)[0]
             if crc and zlib.crc32(rec[o + 8:o + 8 + size]) != crc:
-                raise BagError(f'{path}: chunk {stats["chunks"] + 1} fails its CRC: corrupt message data')
+                raise BagError(
+                    f'{path}: chunk {stats["chunks"] + 1} fails its CRC: corrupt message data'
+                )
             stats['chunks'] += 1
             for iop, irec in _mcap_records(rec, o + 8, o + 8 + size, stats):
                 msg = handle(iop, irec)
@@ -256,7 +290,7 @@ def _recovered(path: Path, stats: dict) -> Iterator[tuple[str, str, int, bytes]]
 
 
 def _parts(path: Path) -> list[Path]:
-    """The bags of a split recording (``part_000``, ...) in order, or the path itself."""
+    """Return the bags of a split recording (``part_000``, ...) in order, or the path itself."""
     if path.is_dir() and not (path / 'metadata.yaml').exists():
         parts = sorted(p for p in path.glob('part_*') if p.is_dir())
         if parts:
@@ -269,8 +303,14 @@ def _sources(path: Path, stats: dict) -> Iterable[tuple[str, str, int, bytes]]:
         raise BagError(f'{path}: no such bag')
     if path.is_dir() and (path / 'metadata.yaml').exists():
         return _finished(path)
-    mcaps = sorted(path.glob('*.mcap')) if path.is_dir() else ([path] if path.suffix == '.mcap' else [])
-    dbs = sorted(path.glob('*.db3')) if path.is_dir() else ([path] if path.suffix == '.db3' else [])
+    mcaps = (
+        sorted(path.glob('*.mcap'))
+        if path.is_dir()
+        else ([path] if path.suffix == '.mcap' else [])
+    )
+    dbs = (
+        sorted(path.glob('*.db3')) if path.is_dir() else ([path] if path.suffix == '.db3' else [])
+    )
     if not mcaps and not dbs:
         raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml, no .mcap or .db3 file)')
     stats['recovered'] = True
@@ -279,7 +319,8 @@ def _sources(path: Path, stats: dict) -> Iterable[tuple[str, str, int, bytes]]:
 
 
 def _recovered_db3(path: Path, stats: dict) -> Iterator[tuple[str, str, int, bytes]]:
-    """Messages of an sqlite3 bag without metadata, up to its last committed flush.
+    """
+    Messages of an sqlite3 bag without metadata, up to its last committed flush.
 
     Read from a copy, so SQLite's rollback of the killed writer's open
     transaction (its ``-journal``) leaves the original as it was found.
@@ -292,7 +333,10 @@ def _recovered_db3(path: Path, stats: dict) -> Iterator[tuple[str, str, int, byt
         try:
             con = sqlite3.connect(copy)
             try:
-                topics = {i: (name, msgtype) for i, name, msgtype in con.execute('SELECT id, name, type FROM topics')}
+                topics = {
+                    i: (name, msgtype)
+                    for i, name, msgtype in con.execute('SELECT id, name, type FROM topics')
+                }
                 rows = con.execute('SELECT topic_id, timestamp, data FROM messages ORDER BY id')
                 for topic_id, t, data in rows:
                     yield (*topics[topic_id], t, bytes(data))
@@ -307,7 +351,9 @@ def message_total(paths: Iterable[Path]) -> int | None:
     total = 0
     for path in paths:
         try:
-            info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+            info = yaml.safe_load((path / 'metadata.yaml').read_text())[
+                'rosbag2_bagfile_information'
+            ]
             total += int(info['message_count'])
         except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
             return None
@@ -316,7 +362,8 @@ def message_total(paths: Iterable[Path]) -> int | None:
 
 def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | None = None,
              progress: Callable[[int, int | None], None] | None = None) -> BagData:
-    """Read the JointState, Float64 and Imu topics of one or more bags into numpy series.
+    """
+    Read the JointState, Float64 and Imu topics of one or more bags into numpy series.
 
     ``progress(done, total)`` is called every 50000 messages and at the end
     (total None for an unfinished bag).
@@ -327,8 +374,9 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
     seen = 0
     wanted = set(topics) if topics is not None else None
     # compact typed buffers (8 bytes a value), not lists of Python floats
-    joints: dict = defaultdict(lambda: defaultdict(lambda: (array('q'), array('d'), array('d'), array('d'),
-                                                            array('d'))))
+    joints: dict = defaultdict(
+        lambda: defaultdict(lambda: (array('q'), array('d'), array('d'), array('d'), array('d')))
+    )
     scalars: dict = defaultdict(lambda: (array('q'), array('d')))
     stamped: dict = defaultdict(lambda: (array('q'), array('d'), array('d')))
     counts: dict[str, int] = defaultdict(int)
@@ -370,15 +418,28 @@ def read_bag(paths: str | Path | Iterable[str | Path], topics: Iterable[str] | N
         progress(seen, total)
     out = BagData(counts=dict(counts), types=types, recovered=stats['recovered'])
     for topic, (t, v) in scalars.items():
-        out.scalars[topic] = ScalarSeries(np.frombuffer(t, np.int64) * 1e-9, np.frombuffer(v).copy())
+        out.scalars[topic] = ScalarSeries(
+            np.frombuffer(t, np.int64) * 1e-9, np.frombuffer(v).copy()
+        )
     for topic, (t, st, v) in stamped.items():
-        out.stamped[topic] = StampedSeries(np.frombuffer(t, np.int64) * 1e-9, np.frombuffer(st).copy(),
-                                           np.frombuffer(v).copy())
+        out.stamped[topic] = StampedSeries(
+            np.frombuffer(t, np.int64) * 1e-9, np.frombuffer(st).copy(), np.frombuffer(v).copy()
+        )
     for topic, per in joints.items():
-        out.joints[topic] = {name: JointSeries(np.frombuffer(c[0], np.int64) * 1e-9,
-                                               *(np.frombuffer(a).copy() for a in c[1:])) for name, c in per.items()}
+        out.joints[topic] = {
+            name: JointSeries(
+                np.frombuffer(c[0], np.int64) * 1e-9, *(np.frombuffer(a).copy() for a in c[1:])
+            )
+            for name, c in per.items()
+        }
     if out.recovered:
-        out.note = (f'unfinished bag (no metadata.yaml): recovered {sum(counts.values())} messages'
-                    + (f' from {stats["chunks"]} complete chunks' if stats['chunks'] else ' (to the last flush)')
-                    + ('; the rest of the file was cut off' if stats['truncated'] else ''))
+        out.note = (
+            f'unfinished bag (no metadata.yaml): recovered {sum(counts.values())} messages'
+            + (
+                f' from {stats["chunks"]} complete chunks'
+                if stats['chunks']
+                else ' (to the last flush)'
+            )
+            + ('; the rest of the file was cut off' if stats['truncated'] else '')
+        )
     return out

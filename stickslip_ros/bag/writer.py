@@ -1,4 +1,5 @@
-"""A rosbag2 being written: raw CDR messages by topic, with the Jazzy definitions and type hashes.
+"""
+A rosbag2 being written: raw CDR messages by topic, with the Jazzy definitions and type hashes.
 
 The bag is rosbag2 version 9 (what Jazzy's ``ros2 bag`` writes), mcap or
 sqlite3. Messages go in as the bytes they arrived as, so nothing is decoded
@@ -7,6 +8,7 @@ was written so far on disk (an mcap chunk, an sqlite3 commit), so a killed
 recorder leaves a file that :func:`stickslip_ros.bag.reader.read_bag` reads up
 to that point.
 """
+
 from __future__ import annotations
 
 import os
@@ -28,7 +30,8 @@ class BagError(RuntimeError):
 
 
 def _checksum_chunks(storage) -> None:
-    """Make an mcap storage write each chunk's CRC-32 of its records (rosbags writes 0, "none").
+    """
+    Make an mcap storage write each chunk's CRC-32 of its records (rosbags writes 0, "none").
 
     Readers (rosbags, and the recovery of an unfinished bag here) check it,
     so a flipped byte in message data is reported, not returned as data.
@@ -47,7 +50,11 @@ def _checksum_chunks(storage) -> None:
 
 
 class BagWriter:
-    """One bag folder being written; ``write()`` raw CDR bytes, ``close()`` writes metadata.yaml."""
+    """
+    One bag folder being written.
+
+    ``write()`` raw CDR bytes, ``close()`` writes metadata.yaml.
+    """
 
     def __init__(self, path: str | Path, storage: str = 'mcap'):
         self.path = Path(path)
@@ -69,7 +76,9 @@ class BagWriter:
     def add_topic(self, topic: str, msgtype: str) -> None:
         """Declare a topic (absolute name) of a ROS type such as ``sensor_msgs/msg/JointState``."""
         if topic not in self.connections:
-            self.connections[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            self.connections[topic] = self.writer.add_connection(
+                topic, msgtype, typestore=TYPESTORE
+            )
 
     def write(self, topic: str, stamp_ns: int, data: bytes) -> None:
         """Append one message: receive time in ns, the CDR bytes as received."""
@@ -78,7 +87,11 @@ class BagWriter:
         self.bytes += len(data)
 
     def flush(self) -> None:
-        """Put everything written so far on disk (mcap: close the pending chunk; sqlite3: commit)."""
+        """
+        Put everything written so far on disk.
+
+        mcap: close the pending chunk; sqlite3: commit.
+        """
         storage = getattr(self.writer, 'storage', None)
         conn = getattr(storage, 'conn', None)
         if conn is not None:   # sqlite3: one transaction per flush, durable at its commit

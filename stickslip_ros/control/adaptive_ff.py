@@ -1,4 +1,5 @@
-"""Adaptive feed-forward: an FIR control filter on the reference, tuned by filtered-reference NLMS.
+"""
+Adaptive feed-forward: an FIR control filter on the reference, tuned by filtered-reference NLMS.
 
 The paper's eqs. (9)-(10): the output error e(n) = d(n) - g^T u(n) and the
 cost J = E[e^2]. Here u(n) is the tap-delay vector of the reference signals
@@ -15,6 +16,7 @@ the coefficients move along the normalised filtered reference::
 (step size mu, leakage rho, regulariser delta), then clipped to +- the
 coefficient limit.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -37,28 +39,47 @@ class AdaptiveParams:
     step_size: float = param(0.02, '', 'NLMS step size mu (0 < mu < 2)', 0.0, 2.0)
     leakage: float = param(1e-5, '', 'coefficient leakage rho per sample', 0.0, 0.1)
     coefficient_limit: float = param(50.0, 'N', 'bound on each FIR coefficient', 0.0, 1e5)
-    regularization: float = param(1e-11, 'm^2/N^2', 'delta: bounds the NLMS step when the filtered reference '
-                                  'fades (slow or steady motion, which the loop integral rejects anyway)', 1e-30, 1.0)
+    regularization: float = param(
+        1e-11,
+        'm^2/N^2',
+        'delta: bounds the NLMS step when the filtered reference '
+        'fades (slow or steady motion, which the loop integral rejects anyway)',
+        1e-30,
+        1.0,
+    )
 
 
 def secondary_path(gains: PIDGains, mass: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Discrete model (b, a) of feed-forward force (N) to position (m) with the PID loop closed."""
-    b, a, _ = signal.cont2discrete(([1.0, 0.0], [mass, gains.kd, gains.kp, gains.ki]), dt, method='zoh')
+    b, a, _ = signal.cont2discrete(
+        ([1.0, 0.0], [mass, gains.kd, gains.kp, gains.ki]), dt, method='zoh'
+    )
     return np.ravel(b), np.ravel(a)
 
 
 class AdaptiveFeedforward:
     """FIR feed-forward on the reference signals; ``step(des, error)`` returns its force in N."""
 
-    def __init__(self, params: AdaptiveParams, gains: PIDGains, limits: TrajectoryLimits, smooth_velocity: float,
-                 mass: float, dt: float):
+    def __init__(
+        self,
+        params: AdaptiveParams,
+        gains: PIDGains,
+        limits: TrajectoryLimits,
+        smooth_velocity: float,
+        mass: float,
+        dt: float,
+    ):
         self.dt = dt
         self.configure(params, gains, limits, smooth_velocity, mass)
         self.reset()
 
     def configure(self, params: AdaptiveParams, gains: PIDGains, limits: TrajectoryLimits,
                   smooth_velocity: float, mass: float) -> None:
-        """New settings; the coefficients carry over (resized if the tap count changed)."""
+        """
+        Take new settings.
+
+        The coefficients carry over (resized if the tap count changed).
+        """
         self.p, self.limits, self.smooth = params, limits, smooth_velocity
         self.b, self.a = secondary_path(gains, mass, self.dt)
         if hasattr(self, 'weights') and self.weights.shape[0] != params.taps:
@@ -77,7 +98,11 @@ class AdaptiveFeedforward:
                          np.tanh(des.velocity / self.smooth)])
 
     def step(self, des: Desired, error):
-        """Adapt on the position error (m, one per machine for a batch) and return the force (N)."""
+        """
+        Adapt on the position error and return the force (N).
+
+        The error in m, one per machine for a batch.
+        """
         u = self.channels(des)
         uf, self.zi = signal.lfilter(self.b, self.a, u[None, :], axis=0, zi=self.zi)
         self.history = np.roll(self.history, 1, axis=0)

@@ -1,10 +1,12 @@
-"""The closed loop without ROS: rig plant, sensors and controller, sample by sample, batch-capable.
+"""
+The closed loop without ROS: rig plant, sensors and controller, sample by sample, batch-capable.
 
 The same timing as ``rig_node`` in lockstep: the controller answers sample k
 and its force acts, held, over the period that follows. With numpy arrays in
 the rig's parameters (one element per machine) a whole population of machines
 runs under one controller setting at once: the Monte-Carlo studies.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -36,7 +38,8 @@ def simulate(rig: RigConfig, ctrl: ControllerConfig | None, duration: float,
              references: list[tuple[float, float]] = (), drive_velocity: float = 0.0,
              on_step: Callable[[int, Controller], None] | None = None, delay: int = 0,
              accelerometer: bool = True) -> Run:
-    """Run ``duration`` s; ``references`` are (time s, target m) steps of the ``reference`` topic.
+    """
+    Run ``duration`` s; ``references`` are (time s, target m) steps of the ``reference`` topic.
 
     ``ctrl`` None runs the rig without control (zero force). Each command
     passes the rig's actuator guard, as in ``rig_node``. ``delay``: samples by
@@ -48,7 +51,10 @@ def simulate(rig: RigConfig, ctrl: ControllerConfig | None, duration: float,
     controller = Controller(ctrl or ControllerConfig().with_changes({'effort_limit': 0.0}))
     n = int(round(duration / rig.dt))
     shape = (n,) + np.shape(sim.plant.state.x)
-    rec = {k: np.empty(shape) for k in ('position', 'true_position', 'velocity', 'effort', 'desired', 'friction')}
+    rec = {
+        k: np.empty(shape)
+        for k in ('position', 'true_position', 'velocity', 'effort', 'desired', 'friction')
+    }
     t = np.arange(1, n + 1) * rig.dt
     pending = sorted(references)
     sim.command(0.0, 0.0)
@@ -67,6 +73,14 @@ def simulate(rig: RigConfig, ctrl: ControllerConfig | None, duration: float,
         late.append(out.effort)
         sim.command(late.popleft(), s.t)
         u = sim.decide(drive_velocity, s.t)
-        rec['position'][i], rec['true_position'][i], rec['velocity'][i] = s.position, s.true_position, s.true_velocity
-        rec['effort'][i], rec['desired'][i], rec['friction'][i] = u, out.desired.position, s.friction
+        rec['position'][i], rec['true_position'][i], rec['velocity'][i] = (
+            s.position,
+            s.true_position,
+            s.true_velocity,
+        )
+        rec['effort'][i], rec['desired'][i], rec['friction'][i] = (
+            u,
+            out.desired.position,
+            s.friction,
+        )
     return Run(t, **rec)

@@ -1,4 +1,5 @@
-"""The controller as ``controller_node`` runs it: parameter set, trajectory, the mode in use.
+"""
+The controller as ``controller_node`` runs it: parameter set, trajectory, the mode in use.
 
 :class:`ControllerConfig` is the whole parameter set (dotted names, as the
 ROS parameters). :class:`Controller` turns one measurement into one force per
@@ -19,6 +20,7 @@ A mode switch is bumpless: the force difference between the old and the new
 law at the switch is faded out over ``bumpless_time``. Measurements may be
 arrays (a batch of machines): every law is elementwise.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,7 +34,12 @@ from ..model.plant import BeltParams
 from ..params import NodeParameters, check, nested, param
 from .active_damping import ActiveDamping, ActiveDampingParams
 from .adaptive_ff import AdaptiveFeedforward, AdaptiveParams
-from .feedforward import FeedforwardParams, belt_compensation, friction_feedforward, inertia_feedforward
+from .feedforward import (
+    FeedforwardParams,
+    belt_compensation,
+    friction_feedforward,
+    inertia_feedforward,
+)
 from .pid import PID, PIDGains
 from .sliding_mode import SlidingMode, SlidingModeParams
 from .trajectory import Desired, TrajectoryLimits, Trapezoid
@@ -46,19 +53,40 @@ class ControllerConfig(NodeParameters):
     """All parameters of the controller node."""
 
     mode: str = param('smc', '', 'control law', choices=MODES)
-    enabled: bool = param(True, '', 'false: publish no effort_command and hold (another node, e.g. '
-                          'identification, owns the actuator)')
-    rate_hz: float = param(1000.0, 'Hz', 'sample rate the discrete laws are designed for (the rig rate)',
-                           1.0, 20000.0, read_only=True)
+    enabled: bool = param(
+        True,
+        '',
+        'false: publish no effort_command and hold (another node, e.g. '
+        'identification, owns the actuator)',
+    )
+    rate_hz: float = param(
+        1000.0,
+        'Hz',
+        'sample rate the discrete laws are designed for (the rig rate)',
+        1.0,
+        20000.0,
+        read_only=True,
+    )
     effort_limit: float = param(50.0, 'N', 'largest force commanded', 0.0, 1e5)
-    mass: float = param(5.0, 'kg', 'moved mass m of the model (inertia feed-forward, smc, active damping)',
-                        1e-3, 1e4)
-    measurement_timeout: float = param(0.1, 's', 'zero force when no joint_states came for this long',
-                                       1e-3, 60.0)
-    belt_compensation: bool = param(True, '', 'cancel the measured belt pull on the carriage in pid_ff and smc '
-                                    '(actuator on the carriage; off when the actuator drives the belt)')
-    bumpless_time: float = param(0.05, 's', 'time constant that fades out the force step of a mode switch',
-                                 1e-4, 10.0)
+    mass: float = param(
+        5.0,
+        'kg',
+        'moved mass m of the model (inertia feed-forward, smc, active damping)',
+        1e-3,
+        1e4,
+    )
+    measurement_timeout: float = param(
+        0.1, 's', 'zero force when no joint_states came for this long', 1e-3, 60.0
+    )
+    belt_compensation: bool = param(
+        True,
+        '',
+        'cancel the measured belt pull on the carriage in pid_ff and smc '
+        '(actuator on the carriage; off when the actuator drives the belt)',
+    )
+    bumpless_time: float = param(
+        0.05, 's', 'time constant that fades out the force step of a mode switch', 1e-4, 10.0
+    )
     gains: PIDGains = nested(PIDGains)
     feedforward: FeedforwardParams = nested(FeedforwardParams)
     trajectory: TrajectoryLimits = nested(TrajectoryLimits)
@@ -98,8 +126,16 @@ class Controller:
         self.adaptive = AdaptiveFeedforward(cfg.adaptive, cfg.gains, cfg.trajectory,
                                             cfg.feedforward.smooth_velocity, cfg.mass, dt)
         self.damping = ActiveDamping(cfg.active_damping, cfg.friction, cfg.belt, cfg.mass, dt, lim)
-        self.two_mass = TwoMass(cfg.two_mass, cfg.friction, cfg.belt, cfg.gains, cfg.feedforward.smooth_velocity,
-                                cfg.mass, dt, lim)
+        self.two_mass = TwoMass(
+            cfg.two_mass,
+            cfg.friction,
+            cfg.belt,
+            cfg.gains,
+            cfg.feedforward.smooth_velocity,
+            cfg.mass,
+            dt,
+            lim,
+        )
         self.mode = cfg.mode
         self.last_effort = 0.0
         self.offset = 0.0
@@ -112,14 +148,27 @@ class Controller:
         self.trajectory.set_limits(cfg.trajectory)
         self.pid.configure(cfg.gains, lim)
         self.smc.configure(cfg.smc, cfg.gains, cfg.mass, lim)
-        self.adaptive.configure(cfg.adaptive, cfg.gains, cfg.trajectory, cfg.feedforward.smooth_velocity, cfg.mass)
+        self.adaptive.configure(
+            cfg.adaptive, cfg.gains, cfg.trajectory, cfg.feedforward.smooth_velocity, cfg.mass
+        )
         self.damping.configure(cfg.active_damping, cfg.friction, cfg.belt, cfg.mass, lim)
-        self.two_mass.configure(cfg.two_mass, cfg.friction, cfg.belt, cfg.gains, cfg.feedforward.smooth_velocity,
-                                cfg.mass, lim)
+        self.two_mass.configure(
+            cfg.two_mass,
+            cfg.friction,
+            cfg.belt,
+            cfg.gains,
+            cfg.feedforward.smooth_velocity,
+            cfg.mass,
+            lim,
+        )
         if cfg.mode != self.mode:
-            if self.mode == 'active_damping':   # the old target is stale: position control starts in place
-                self.trajectory.reset(self.trajectory.current.position if self.last_position is None
-                                      else float(np.mean(self.last_position)))
+            # the old target is stale: position control starts in place
+            if self.mode == 'active_damping':
+                self.trajectory.reset(
+                    self.trajectory.current.position
+                    if self.last_position is None
+                    else float(np.mean(self.last_position))
+                )
             self.mode = cfg.mode
             self.fresh = True
         self.cfg = cfg
@@ -135,12 +184,16 @@ class Controller:
         self.suspend()
 
     def suspend(self) -> None:
-        """The force was held at zero outside the law: the next step takes over from zero."""
+        """
+        Note that the force was held at zero outside the law.
+
+        The next step takes over from zero.
+        """
         self.fresh = True
         self.last_effort = 0.0
 
     def _belt(self, meas: Measurement):
-        """The belt-pull compensation (N), when it is on."""
+        """Return the belt-pull compensation (N), when it is on."""
         return belt_compensation(self.cfg.belt, meas) if self.cfg.belt_compensation else 0.0
 
     def _law(self, des: Desired, meas: Measurement, error):

@@ -1,4 +1,5 @@
-"""Discrete PID position control with the habits of a good servo PID.
+"""
+Discrete PID position control with the habits of a good servo PID.
 
 The derivative acts on the measured speed (low-pass filtered), never on a
 differentiated setpoint: the rate error is desired speed of the generated
@@ -15,6 +16,7 @@ creep, and the integral is zeroed when the error changes sign (a Clegg
 reset), so the force wound up while stuck does not carry the carriage on past
 the target after break-away.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,18 +36,36 @@ class PIDGains:
     kp: float = param(1.5e5, 'N/m', 'proportional gain', 0.0, 1e9)
     ki: float = param(1.5e6, 'N/(m s)', 'integral gain', 0.0, 1e12)
     kd: float = param(1500.0, 'N s/m', 'derivative gain, on the measured speed', 0.0, 1e7)
-    derivative_cutoff: float = param(150.0, 'Hz', 'cutoff of the first-order filter on the measured speed',
-                                     0.1, 1e5)
-    deadband: float = param(2.5e-6, 'm', 'position errors up to this are not integrated (half a count: only a '
-                            'zero reading of the 5 um transducer is in position); 0 turns it off', 0.0, 1e-2)
-    reset_on_crossing: bool = param(True, '', 'zero the integral when the error changes sign (Clegg reset): '
-                                    'the force stored while stuck does not push the carriage on past the target')
-    deadband_release: float = param(0.1, 's', 'time constant at which the integral decays inside the deadband '
-                                     '(its stored force only makes the carriage creep); 0 keeps it', 0.0, 100.0)
+    derivative_cutoff: float = param(
+        150.0, 'Hz', 'cutoff of the first-order filter on the measured speed', 0.1, 1e5
+    )
+    deadband: float = param(
+        2.5e-6,
+        'm',
+        'position errors up to this are not integrated (half a count: only a '
+        'zero reading of the 5 um transducer is in position); 0 turns it off',
+        0.0,
+        1e-2,
+    )
+    reset_on_crossing: bool = param(
+        True,
+        '',
+        'zero the integral when the error changes sign (Clegg reset): '
+        'the force stored while stuck does not push the carriage on past the target',
+    )
+    deadband_release: float = param(
+        0.1,
+        's',
+        'time constant at which the integral decays inside the deadband '
+        '(its stored force only makes the carriage creep); 0 keeps it',
+        0.0,
+        100.0,
+    )
 
 
 def in_band(error, deadband: float):
-    """Error with values inside the deadband (m) set to zero.
+    """
+    Error with values inside the deadband (m) set to zero.
 
     A quantised reading lands on whole counts only up to float rounding, so the
     band is widened by one part in a million.
@@ -59,7 +79,8 @@ def low_pass_coefficient(cutoff_hz: float, dt: float) -> float:
 
 
 class StictionIntegral:
-    """Integral action (a force, N) with the anti-hunting habits of :class:`PIDGains`.
+    """
+    Integral action (a force, N) with the anti-hunting habits of :class:`PIDGains`.
 
     ``ki`` in N/(m s); ``update()`` after the output is known, for the
     conditional anti-windup. Shared by the PID and the sliding-mode law.
@@ -72,14 +93,17 @@ class StictionIntegral:
 
     def configure(self, gains: PIDGains, ki: float) -> None:
         self.gains, self.ki = gains, ki
-        self.release = math.exp(-self.dt / gains.deadband_release) if gains.deadband_release > 0 else 1.0
+        self.release = (
+            math.exp(-self.dt / gains.deadband_release) if gains.deadband_release > 0 else 1.0
+        )
 
     def reset(self) -> None:
         self.value = 0.0   # N
         self.side = 0.0    # sign of the last non-zero error
 
     def update(self, error, raw, output, at_rest: bool = True) -> None:
-        """Integrate the position error (m) given the unclamped and clamped force (N).
+        """
+        Integrate the position error (m) given the unclamped and clamped force (N).
 
         Release and reset act only ``at_rest`` (the trajectory standing still):
         while tracking, the integral carries the friction the move needs.
@@ -111,7 +135,7 @@ class PID:
         self.reset()
 
     def configure(self, gains: PIDGains, effort_limit: float) -> None:
-        """New gains between samples; the integral (a force, N) carries over."""
+        """Take new gains between samples; the integral (a force, N) carries over."""
         self.gains, self.limit = gains, effort_limit
         self.beta = low_pass_coefficient(gains.derivative_cutoff, self.dt)
         self.integral.configure(gains, gains.ki)

@@ -1,4 +1,5 @@
-"""Reference steps as motion profiles: desired position, velocity and acceleration per sample.
+"""
+Reference steps as motion profiles: desired position, velocity and acceleration per sample.
 
 A step of the ``reference`` topic becomes a time-optimal trapezoidal profile
 under a velocity limit (m/s) and an acceleration limit (m/s^2): accelerate,
@@ -7,6 +8,7 @@ planned from the current desired position and velocity, so the profile stays
 continuous in position and velocity. The profile is evaluated in closed form,
 so the final desired position is the target exactly (no accumulated rounding).
 """
+
 from __future__ import annotations
 
 import math
@@ -20,9 +22,15 @@ class TrajectoryLimits:
     """Limits of the generated motion; the names are the ROS parameters under ``trajectory.``."""
 
     max_velocity: float = param(0.05, 'm/s', 'largest desired speed of a move', 1e-7, 10.0)
-    max_acceleration: float = param(0.5, 'm/s^2', 'largest desired acceleration of a move', 1e-6, 1e3)
-    position_min: float = param(-0.2, 'm', 'lowest reference accepted (the rig\'s soft travel limit)', -1e3, 1e3)
-    position_max: float = param(0.2, 'm', 'highest reference accepted (the rig\'s soft travel limit)', -1e3, 1e3)
+    max_acceleration: float = param(
+        0.5, 'm/s^2', 'largest desired acceleration of a move', 1e-6, 1e3
+    )
+    position_min: float = param(
+        -0.2, 'm', 'lowest reference accepted (the rig\'s soft travel limit)', -1e3, 1e3
+    )
+    position_max: float = param(
+        0.2, 'm', 'highest reference accepted (the rig\'s soft travel limit)', -1e3, 1e3
+    )
 
     def validate(self) -> 'TrajectoryLimits':
         check(self, 'trajectory.')
@@ -34,8 +42,11 @@ class TrajectoryLimits:
         if not math.isfinite(target):
             return f'non-finite reference {target}'
         if not self.position_min <= target <= self.position_max:
-            return (f'reference {target:.6g} m outside the travel [{self.position_min:g}, {self.position_max:g}] m '
-                    f'(trajectory.position_min/max)')
+            return (
+                f'reference {target:.6g} m outside the travel [{self.position_min:g}, '
+                f'{self.position_max:g}] m '
+                f'(trajectory.position_min/max)'
+            )
         return ''
 
 
@@ -66,7 +77,7 @@ class Trapezoid:
         self.current = Desired(self.target)
 
     def set_limits(self, limits: TrajectoryLimits) -> None:
-        """New limits; a move in progress is replanned from where the profile is now."""
+        """Take new limits; a move in progress is replanned from where the profile is now."""
         self.limits = limits
         if self.t < self.end:
             self.plan(self.target)

@@ -1,4 +1,7 @@
-"""Positioning through the belt, acting only on the motor: the two-mass servo of the paper's own rig (Fig. 5).
+"""
+Positioning through the belt, acting only on the motor.
+
+The two-mass servo of the paper's own rig (Fig. 5).
 
 Eq. (8) says a carriage that breaks away slips by 2 dF/k when the belt end
 stands still; a drive that reacts within milliseconds changes that. The law
@@ -28,6 +31,7 @@ is a cascade with an endgame for the last microns:
 
 Every quantity is elementwise: a batch of machines runs one state machine each.
 """
+
 from __future__ import annotations
 
 import math
@@ -51,53 +55,121 @@ MOVE, HOLD, WIND, COAST, RELEASE = range(5)   # the endgame's states, per machin
 class TwoMassParams:
     """The two-mass law; the names are the ROS parameters under ``two_mass.``."""
 
-    drive_mass: float = param(1.0, 'kg', 'drive mass md of the model (motor and pulley reflected to the belt); '
-                              'the carriage is mass minus this', 1e-4, 1e4)
+    drive_mass: float = param(
+        1.0,
+        'kg',
+        'drive mass md of the model (motor and pulley reflected to the belt); '
+        'the carriage is mass minus this',
+        1e-4,
+        1e4,
+    )
     drive_damping: float = param(5.0, 'N s/m', 'drive viscous damping bd of the model', 0.0, 1e6)
-    inner_bandwidth: float = param(60.0, 'Hz', 'bandwidth of the belt-tension loop on the drive mass', 1.0, 1e3)
+    inner_bandwidth: float = param(
+        60.0, 'Hz', 'bandwidth of the belt-tension loop on the drive mass', 1.0, 1e3
+    )
     inner_damping: float = param(1.0, '', 'damping ratio of the belt-tension loop', 0.1, 5.0)
-    drive_observer_bandwidth: float = param(150.0, 'Hz', 'bandwidth of the drive speed observer', 1.0, 1e4)
-    outer_bandwidth: float = param(10.0, 'Hz', 'bandwidth of the carriage loop during a move', 0.1, 100.0)
+    drive_observer_bandwidth: float = param(
+        150.0, 'Hz', 'bandwidth of the drive speed observer', 1.0, 1e4
+    )
+    outer_bandwidth: float = param(
+        10.0, 'Hz', 'bandwidth of the carriage loop during a move', 0.1, 100.0
+    )
     outer_damping: float = param(0.8, '', 'damping ratio of the carriage loop', 0.1, 5.0)
-    breakaway_acceleration: float = param(0.08, 'm/s^2', 'carriage acceleration toward the target that, two '
-                                          'samples in a row, is a break-away (well above the accelerometer '
-                                          'noise)', 1e-4, 100.0)
-    window: float = param(0.015, 's', 'time over which the reading error is averaged before a correction', 1e-3, 1.0)
-    settle_time: float = param(0.007, 's', 'quiet accelerometer time after which the carriage stands', 1e-3, 1.0)
-    tolerance: float = param(2.5e-6, 'm', 'mean error beyond which the endgame corrects (half a count)',
-                             0.0, 1e-3)
-    wind_start: float = param(0.5, '', 'tension a correction starts from, as a share of the break-away force',
-                              0.0, 1.0)
-    wind_rate: float = param(400.0, 'N/s', 'rate at which the belt is wound up toward break-away', 1.0, 1e5)
-    wind_max: float = param(1.6, '', 'tension (share of the break-away force) at which a correction gives up',
-                            1.0, 10.0)
-    coast_time: float = param(0.05, 's', 'longest the tension is held after a break-away before the release '
-                              '(a break-away the carriage did not follow)', 1e-3, 1.0)
-    stop_time: float = param(0.015, 's', 'initial stopping time after the release (learned per machine)',
-                             1e-4, 0.05)
-    learning_rate: float = param(0.5, '', 'share of each step\'s measured stopping time and break-away force '
-                                 'taken into the estimates', 0.0, 1.0)
+    breakaway_acceleration: float = param(
+        0.08,
+        'm/s^2',
+        'carriage acceleration toward the target that, two '
+        'samples in a row, is a break-away (well above the accelerometer '
+        'noise)',
+        1e-4,
+        100.0,
+    )
+    window: float = param(
+        0.015, 's', 'time over which the reading error is averaged before a correction', 1e-3, 1.0
+    )
+    settle_time: float = param(
+        0.007, 's', 'quiet accelerometer time after which the carriage stands', 1e-3, 1.0
+    )
+    tolerance: float = param(
+        2.5e-6, 'm', 'mean error beyond which the endgame corrects (half a count)', 0.0, 1e-3
+    )
+    wind_start: float = param(
+        0.5, '', 'tension a correction starts from, as a share of the break-away force', 0.0, 1.0
+    )
+    wind_rate: float = param(
+        400.0, 'N/s', 'rate at which the belt is wound up toward break-away', 1.0, 1e5
+    )
+    wind_max: float = param(
+        1.6,
+        '',
+        'tension (share of the break-away force) at which a correction gives up',
+        1.0,
+        10.0,
+    )
+    coast_time: float = param(
+        0.05,
+        's',
+        'longest the tension is held after a break-away before the release '
+        '(a break-away the carriage did not follow)',
+        1e-3,
+        1.0,
+    )
+    stop_time: float = param(
+        0.015, 's', 'initial stopping time after the release (learned per machine)', 1e-4, 0.05
+    )
+    learning_rate: float = param(
+        0.5,
+        '',
+        'share of each step\'s measured stopping time and break-away force '
+        'taken into the estimates',
+        0.0,
+        1.0,
+    )
 
 
 class TwoMass:
-    """One ``step()`` per sample: the motor force (N) that puts the carriage on target through the belt."""
+    """
+    One ``step()`` per sample.
 
-    def __init__(self, p: TwoMassParams, friction: FrictionParams, belt: BeltParams, gains: PIDGains,
-                 smooth_velocity: float, mass: float, dt: float, effort_limit: float):
+    The motor force (N) that puts the carriage on target through the belt.
+    """
+
+    def __init__(
+        self,
+        p: TwoMassParams,
+        friction: FrictionParams,
+        belt: BeltParams,
+        gains: PIDGains,
+        smooth_velocity: float,
+        mass: float,
+        dt: float,
+        effort_limit: float,
+    ):
         self.dt = dt
         self.observer = SpeedObserver(dt, p.drive_observer_bandwidth)
         self.outer = PID(gains, dt, effort_limit)
         self.configure(p, friction, belt, gains, smooth_velocity, mass, effort_limit)
         self.reset()
 
-    def configure(self, p: TwoMassParams, friction: FrictionParams, belt: BeltParams, gains: PIDGains,
-                  smooth_velocity: float, mass: float, effort_limit: float) -> None:
-        """New parameters between samples; the learned estimates carry over."""
+    def configure(
+        self,
+        p: TwoMassParams,
+        friction: FrictionParams,
+        belt: BeltParams,
+        gains: PIDGains,
+        smooth_velocity: float,
+        mass: float,
+        effort_limit: float,
+    ) -> None:
+        """Take new parameters between samples; the learned estimates carry over."""
         self.p, self.friction, self.belt, self.limit = p, friction, belt, effort_limit
         self.smooth_velocity = smooth_velocity
         self.carriage_mass = max(mass - p.drive_mass, 1e-3)
         w_in, w_out = 2.0 * math.pi * p.inner_bandwidth, 2.0 * math.pi * p.outer_bandwidth
-        self.kp_in, self.kd_in = p.drive_mass * w_in ** 2, 2.0 * p.inner_damping * w_in * p.drive_mass
+        self.kp_in, self.kd_in = (
+            p.drive_mass * w_in**2,
+            2.0 * p.inner_damping * w_in * p.drive_mass,
+        )
         self.outer.configure(PIDGains(kp=self.carriage_mass * w_out ** 2, ki=0.0,
                                       kd=2.0 * p.outer_damping * w_out * self.carriage_mass,
                                       derivative_cutoff=gains.derivative_cutoff), effort_limit)
@@ -107,7 +179,11 @@ class TwoMass:
         self.coast = max(1, round(p.coast_time / self.dt))
 
     def reset(self) -> None:
-        """Start afresh (a new law takes over); the learned stopping time and break-away force stay."""
+        """
+        Start afresh (a new law takes over).
+
+        The learned stopping time and break-away force stay.
+        """
         self.outer.reset()
         self.observer.reset()
         self.u = 0.0                    # motor force of the last sample, N
@@ -121,27 +197,43 @@ class TwoMass:
             self.stop_time, self.breakaway = self.p.stop_time, self.friction.static
 
     def set_reference(self) -> None:
-        """A new move: every machine back to the move state."""
+        """Start a new move: every machine back to the move state."""
         self.state = np.zeros_like(self.state)
 
     def _tension_loop(self, meas: Measurement, tension, drive_speed, acceleration, velocity):
-        """Motor force (N) that holds the belt stretch at tension / k, the drive moving as asked."""
+        """
+        Motor force (N) that holds the belt stretch at tension / k.
+
+        The drive moves as asked.
+        """
         b = self.belt
-        pull = b.stiffness * (meas.drive_position - meas.position) + b.damping * (drive_speed - meas.velocity)
+        pull = b.stiffness * (meas.drive_position - meas.position) + b.damping * (
+            drive_speed - meas.velocity
+        )
         stretch = meas.position + tension / b.stiffness - meas.drive_position
         return (pull + self.p.drive_damping * drive_speed + self.p.drive_mass * acceleration
                 + self.kp_in * stretch + self.kd_in * (velocity - drive_speed))
 
     def _drive_speed(self, meas: Measurement):
-        """Drive speed (m/s): the encoder observer, driven by the drive's acceleration from the known force."""
+        """
+        Drive speed (m/s).
+
+        The encoder observer, driven by the drive's acceleration from the known force.
+        """
         obs, b, p = self.observer, self.belt, self.p
         if obs.x is None:
             obs.reset(meas.drive_position)
         pull = b.stiffness * (obs.x - meas.position) + b.damping * (obs.v - meas.velocity)
-        return obs.update(meas.drive_position, (self.u - pull - p.drive_damping * obs.v) / p.drive_mass)
+        return obs.update(
+            meas.drive_position, (self.u - pull - p.drive_damping * obs.v) / p.drive_mass
+        )
 
     def step(self, des: Desired, target, meas: Measurement):
-        """Motor force (N) for this sample, toward ``target`` (m) along the desired motion ``des``."""
+        """
+        Motor force (N) for this sample, toward ``target`` (m).
+
+        Along the desired motion ``des``.
+        """
         p, dt = self.p, self.dt
         vd = self._drive_speed(meas)
         ff = (friction_feedforward(self.friction, des, self.smooth_velocity)
@@ -153,7 +245,10 @@ class TwoMass:
         at_rest = ((np.abs(des.velocity) < 1e-12) & (np.abs(des.acceleration) < 1e-12)
                    & (np.abs(des.position - target) < 1e-12))
         s = np.broadcast_to(self.state, np.shape(e)).copy()
-        T, quiet = np.broadcast_to(self.tension, s.shape).copy(), np.broadcast_to(self.quiet, s.shape).copy()
+        T, quiet = (
+            np.broadcast_to(self.tension, s.shape).copy(),
+            np.broadcast_to(self.quiet, s.shape).copy(),
+        )
 
         # move: the outer loop owns the tension until the profile has ended and the carriage stands
         m = s == MOVE
@@ -185,12 +280,15 @@ class TwoMass:
         # wind: raise the tension until the accelerometer says the carriage broke away
         w = s == WIND
         T = np.where(w, T + direction * p.wind_rate * dt, T)
-        count = np.where(w, np.where(direction * a > p.breakaway_acceleration, count + 1, 0), count)
+        count = np.where(
+            w, np.where(direction * a > p.breakaway_acceleration, count + 1, 0), count
+        )
         speed = np.where(w, np.where(count > 0, speed + a * dt, 0.0), speed)
         travel = np.where(w, np.where(count > 0, travel + speed * dt, 0.0), travel)
         broke = w & (count >= 2)
-        breakaway = np.where(broke, self.breakaway + p.learning_rate * (np.abs(T) - self.breakaway),
-                             self.breakaway)
+        breakaway = np.where(
+            broke, self.breakaway + p.learning_rate * (np.abs(T) - self.breakaway), self.breakaway
+        )
         aim = np.where(broke, mean, self.aim)
         s = np.where(broke, COAST, s)
         give_up = w & ~broke & (np.abs(T) > p.wind_max * self.breakaway)
@@ -202,32 +300,74 @@ class TwoMass:
         speed = np.where(c, speed + a * dt, speed)
         travel = np.where(c, travel + speed * dt, travel)
         count = np.where(c, count + 1, count)   # samples since the break-away
-        let_go = c & ((direction * (travel + speed * self.stop_time) >= direction * aim) | (direction * speed < 0)
-                      | (count > self.coast))
-        s, T, quiet = np.where(let_go, RELEASE, s), np.where(let_go, 0.0, T), np.where(let_go, 0, quiet)
+        let_go = c & (
+            (direction * (travel + speed * self.stop_time) >= direction * aim)
+            | (direction * speed < 0)
+            | (count > self.coast)
+        )
+        s, T, quiet = (
+            np.where(let_go, RELEASE, s),
+            np.where(let_go, 0.0, T),
+            np.where(let_go, 0, quiet),
+        )
         release_speed = np.where(let_go, speed, self.release_speed)
         release_travel = np.where(let_go, travel, self.release_travel)
 
-        # release: zero tension until the carriage stands; learn the stopping time from the travel since
+        # release: zero tension until the carriage stands; learn the stopping time from the travel
+        # since
         r = s == RELEASE
         speed = np.where(r, speed + a * dt, speed)
         travel = np.where(r, travel + speed * dt, travel)
         quiet = np.where(r, np.where(calm, quiet + 1, 0), quiet)
         T = np.where(r, 0.0, T)
         stood = r & (quiet > self.settle)
-        measured = (travel - release_travel) / np.where(np.abs(release_speed) > 1e-5, release_speed, 1.0)
+        measured = (travel - release_travel) / np.where(
+            np.abs(release_speed) > 1e-5, release_speed, 1.0
+        )
         learn = stood & (np.abs(release_speed) > 1e-5)
-        stop_time = np.where(learn, self.stop_time + p.learning_rate * (np.clip(measured, 0.0, 0.05)
-                                                                        - self.stop_time), self.stop_time)
+        stop_time = np.where(
+            learn,
+            self.stop_time + p.learning_rate * (np.clip(measured, 0.0, 0.05) - self.stop_time),
+            self.stop_time,
+        )
         s, esum, n = np.where(stood, HOLD, s), np.where(stood, 0.0, esum), np.where(stood, 0, n)
 
         moving = s == MOVE
         u = self._tension_loop(meas, T, vd, np.where(moving, des.acceleration, 0.0),
                                np.where(moving, des.velocity, 0.0))
         u = np.clip(u, -self.limit, self.limit)
-        (self.state, self.tension, self.quiet, self.n, self.error_sum, self.mean, self.direction, self.count,
-         self.speed, self.travel, self.aim, self.breakaway, self.release_speed, self.release_travel,
-         self.stop_time) = (s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, breakaway,
-                            release_speed, release_travel, stop_time)
+        (
+            self.state,
+            self.tension,
+            self.quiet,
+            self.n,
+            self.error_sum,
+            self.mean,
+            self.direction,
+            self.count,
+            self.speed,
+            self.travel,
+            self.aim,
+            self.breakaway,
+            self.release_speed,
+            self.release_travel,
+            self.stop_time,
+        ) = (
+            s,
+            T,
+            quiet,
+            n,
+            esum,
+            mean,
+            direction,
+            count,
+            speed,
+            travel,
+            aim,
+            breakaway,
+            release_speed,
+            release_travel,
+            stop_time,
+        )
         self.u = u if np.ndim(u) else float(u)
         return self.u

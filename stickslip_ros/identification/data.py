@@ -1,4 +1,9 @@
-"""What identification takes in: the sampled run, the knowns, and the error for missing experiments."""
+"""
+What identification takes in.
+
+The sampled run, the knowns, and the error for missing experiments.
+"""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -8,13 +13,22 @@ import numpy as np
 from ..model.sensors import COUNT
 from ..rig.sample import Sample
 
-COLUMNS = ('t', 'position', 'velocity', 'drive_position', 'drive_velocity', 'effort', 'acceleration',
-           'desired_acceleration')
+COLUMNS = (
+    't',
+    'position',
+    'velocity',
+    'drive_position',
+    'drive_velocity',
+    'effort',
+    'acceleration',
+    'desired_acceleration',
+)
 
 
 @dataclass
 class ExperimentData:
-    """Samples of an experiment run as the topics carry them (SI), one row per ``joint_states``.
+    """
+    Samples of an experiment run as the topics carry them (SI), one row per ``joint_states``.
 
     ``desired_acceleration`` is NaN where no trajectory was published.
     """
@@ -45,9 +59,11 @@ class Knowns:
     resolution: float = COUNT              # transducer count, m
     stribeck_exponent: float = 2.0         # delta, fixed; 0 fits it
     settle: float = 0.25                   # s dropped at the start of each steady speed
-    max_jitter: float = 0.25               # speed std over mean above which a speed step is not steady sliding
+    max_jitter: float = 0.25  # speed std over mean above which a speed step is not steady sliding
     breakaway_distance: float = 1.5e-5     # a slip this far (m) ...
-    breakaway_window: float = 0.02         # ... within this time (s) ends a break-away ramp (as the suite's)
+    breakaway_window: float = (
+        0.02  # ... within this time (s) ends a break-away ramp (as the suite's)
+    )
 
 
 class TooLittleExcitation(ValueError):
@@ -71,9 +87,23 @@ class ExperimentRecorder:
         return len(self.rows)
 
     def add(self, s: Sample, desired_acceleration: float) -> None:
-        """One sample as ``joint_states`` and ``acceleration`` carry it, and the desired acceleration m/s^2."""
-        self.rows.append((s.t, s.position, s.velocity, s.drive_position, s.drive_velocity, s.carriage_effort,
-                          s.acceleration, desired_acceleration))
+        """
+        One sample as ``joint_states`` and ``acceleration`` carry it.
+
+        With the desired acceleration in m/s^2.
+        """
+        self.rows.append(
+            (
+                s.t,
+                s.position,
+                s.velocity,
+                s.drive_position,
+                s.drive_velocity,
+                s.carriage_effort,
+                s.acceleration,
+                desired_acceleration,
+            )
+        )
 
     def data(self) -> ExperimentData:
         if not self.rows:

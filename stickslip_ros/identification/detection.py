@@ -1,4 +1,5 @@
-"""Finding the experiments of the suite in a run's samples, and fitting each: :func:`identify`.
+"""
+Finding the experiments of the suite in a run's samples, and fitting each: :func:`identify`.
 
 No labels are needed: break-away ramps, the pre-sliding square wave, steady
 speeds and the inertia run are recognised from the drive speed, the force
@@ -6,6 +7,7 @@ and the carriage motion, so a bag of a run gives the result the run gave
 online. Each step below finds one experiment and fits it; the thresholds are
 named here with their units, or come from :class:`~.data.Knowns`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -14,8 +16,16 @@ import math
 import numpy as np
 
 from .data import ExperimentData, Knowns, TooLittleExcitation
-from .estimators import (FrictionFit, MassFit, PreslidingFit, estimate_mass, fit_friction_map, fit_presliding,
-                         position_dependence, steady_segments)
+from .estimators import (
+    FrictionFit,
+    MassFit,
+    PreslidingFit,
+    estimate_mass,
+    fit_friction_map,
+    fit_presliding,
+    position_dependence,
+    steady_segments,
+)
 from .result import Identification
 
 MIN_SAMPLES = 10               # a run shorter than this holds no experiment
@@ -24,12 +34,16 @@ STEADY_EXTRA = 0.2             # s: a steady speed must last this long beyond Kn
 STEADY_TOLERANCE = 1e-3        # relative band of a commanded speed step
 STEADY_PERSIST = 3             # samples outside the band that end a step
 MIN_STEADY_SAMPLES = 20        # samples of a steady step left after settling
-MAX_SPEED_MISMATCH = 0.05      # relative: carriage mean speed against the drive's in steady sliding
+MAX_SPEED_MISMATCH = 0.05  # relative: carriage mean speed against the drive's in steady sliding
 MAX_WOBBLE_COUNTS = 2          # counts: position scatter about the straight line of steady sliding
 MIN_INERTIA_SAMPLES = 100      # samples of one-way sliding in the inertia run
-MIN_INERTIA_ACCEL = 0.02       # m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
+MIN_INERTIA_ACCEL = (
+    0.02  # m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
+)
 RAMP_MAX_STEP = 0.02           # N per sample, on average over the ramp: faster is no slow ramp
-RAMP_CATCH_UP = 250            # samples of a ramp one catch-up step may bring at once (a 0.25 s stall of the loop)
+RAMP_CATCH_UP = (
+    250  # samples of a ramp one catch-up step may bring at once (a 0.25 s stall of the loop)
+)
 MIN_RAMP_SAMPLES = 50          # samples of a break-away ramp
 MIN_RAMP_RISING = 0.5          # share of the ramp's samples that rise
 MIN_RAMP_RISE = 0.5            # N the ramp rises in all
@@ -40,7 +54,9 @@ SQUARE_MIN_STEPS = 6           # steps of a wave
 SQUARE_ALTERNATING = 0.8       # share of steps that change sign from the one before
 SQUARE_REGULARITY = 0.2        # std over mean of the step sizes and of the gaps
 PRESLIDING_MAX_COUNTS = 2      # counts the carriage may move during the pre-sliding wave
-STRIBECK_SIGNIFICANCE = 3.0    # the Stribeck rise at the slowest speed over the residual RMS to count as seen
+STRIBECK_SIGNIFICANCE = (
+    3.0  # the Stribeck rise at the slowest speed over the residual RMS to count as seen
+)
 STRIBECK_MAX_REL_ERROR = 0.5   # relative standard error of vs above which it is only a bound
 MIN_RESIDUAL = 1e-6            # N: residual RMS floor in the bound on vs
 
@@ -62,10 +78,16 @@ def steady_steps(d: ExperimentData, kn: Knowns, dt: float) -> list[tuple[int, in
     return out
 
 
-def inertia(d: ExperimentData, pull: np.ndarray, steady: list[tuple[int, int]]) -> dict[str, MassFit]:
-    """The mass from the longest stretch of one-way sliding with a varying speed outside the steady steps.
+def inertia(
+    d: ExperimentData, pull: np.ndarray, steady: list[tuple[int, int]]
+) -> dict[str, MassFit]:
+    """
+    Return the mass from the longest stretch of one-way sliding with a varying speed.
 
-    ``'measured'`` from the accelerometer, ``'desired'`` from the desired acceleration where it is known.
+    The stretch lies outside the steady steps.
+
+    ``'measured'`` from the accelerometer, ``'desired'`` from the desired acceleration where it is
+    known.
     """
     in_steady = np.zeros(len(d), bool)
     for i, j in steady:
@@ -77,17 +99,26 @@ def inertia(d: ExperimentData, pull: np.ndarray, steady: list[tuple[int, int]]) 
     fits = {}
     if runs:
         i, j = max(runs, key=lambda r: r[1] - r[0])
-        for name, acc in (('measured', d.acceleration[i:j]), ('desired', d.desired_acceleration[i:j])):
+        for name, acc in (
+            ('measured', d.acceleration[i:j]),
+            ('desired', d.desired_acceleration[i:j]),
+        ):
             if np.all(np.isfinite(acc)):
                 fits[name] = estimate_mass(pull[i:j], acc, d.velocity[i:j])
     if 'measured' not in fits:
-        raise TooLittleExcitation('the inertia experiment', 'no stretch of one-way sliding with a varying speed '
-                                  'and the accelerometer (experiment "mass")')
+        raise TooLittleExcitation(
+            'the inertia experiment',
+            'no stretch of one-way sliding with a varying speed '
+            'and the accelerometer (experiment "mass")',
+        )
     return fits
 
 
-def breakaway(d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, dt: float) -> tuple[float, float]:
-    """Fs in + and - direction (N): the largest pull of each slow force ramp with the drive at rest.
+def breakaway(
+    d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, dt: float
+) -> tuple[float, float]:
+    """
+    Fs in + and - direction (N): the largest pull of each slow force ramp with the drive at rest.
 
     A ramp ends with a slip of ``kn.breakaway_distance`` its way within
     ``kn.breakaway_window``: creep and a flickering count are no slip. Late
@@ -104,8 +135,12 @@ def breakaway(d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, d
     for i, j in _runs(ramping):
         sign = float(np.sign(d.effort[i]))
         rise = sign * du[i + 1:j]
-        if (j - i < MIN_RAMP_SAMPLES or np.mean(rise > 0) < MIN_RAMP_RISING or np.sum(rise) < MIN_RAMP_RISE
-                or np.sum(rise) > RAMP_MAX_STEP * (j - i)):
+        if (
+            j - i < MIN_RAMP_SAMPLES
+            or np.mean(rise > 0) < MIN_RAMP_RISING
+            or np.sum(rise) < MIN_RAMP_RISE
+            or np.sum(rise) > RAMP_MAX_STEP * (j - i)
+        ):
             continue
         x = d.position[i:min(len(d), j + RAMP_TAIL)]
         moved = sign * (x[lag:] - x[:-lag]) >= kn.breakaway_distance * (1 - 1e-6)
@@ -114,14 +149,19 @@ def breakaway(d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, d
             found[sign].append(float(np.max(sign * pull[i:k + 1])))
     if not found[1.0] or not found[-1.0]:
         missing = ' and '.join(n for s, n in ((1.0, '+'), (-1.0, '-')) if not found[s])
-        raise TooLittleExcitation('break-away', f'no slow force ramp that broke the carriage away in the '
-                                  f'{missing} direction (experiment "breakaway")')
+        raise TooLittleExcitation(
+            'break-away',
+            f'no slow force ramp that broke the carriage away in the '
+            f'{missing} direction (experiment "breakaway")',
+        )
     return float(np.mean(found[1.0])), float(np.mean(found[-1.0]))
 
 
-def friction_points(d: ExperimentData, pull: np.ndarray, steady: list[tuple[int, int]], mass: float,
-                    kn: Knowns):
-    """Mean friction at each steady speed where the carriage slid steadily along.
+def friction_points(
+    d: ExperimentData, pull: np.ndarray, steady: list[tuple[int, int]], mass: float, kn: Knowns
+):
+    """
+    Mean friction at each steady speed where the carriage slid steadily along.
 
     Returns (speeds m/s, mean forces N, rejected speeds m/s, positions and
     forces of each accepted step for the ripple).
@@ -133,8 +173,11 @@ def friction_points(d: ExperimentData, pull: np.ndarray, steady: list[tuple[int,
         slope, icpt = np.polyfit(tt, d.position[i:j], 1)
         wobble = np.std(d.position[i:j] - (slope * tt + icpt))
         jitter = np.std(d.velocity[i:j]) / abs(vd)
-        if (abs(slope / vd - 1.0) > MAX_SPEED_MISMATCH or wobble > MAX_WOBBLE_COUNTS * kn.resolution
-                or jitter > kn.max_jitter):
+        if (
+            abs(slope / vd - 1.0) > MAX_SPEED_MISMATCH
+            or wobble > MAX_WOBBLE_COUNTS * kn.resolution
+            or jitter > kn.max_jitter
+        ):
             rejected.append(vd)
             continue
         friction = pull[i:j] - mass * d.acceleration[i:j]
@@ -145,8 +188,13 @@ def friction_points(d: ExperimentData, pull: np.ndarray, steady: list[tuple[int,
     return np.array(speeds), np.array(forces), rejected, xs, fs
 
 
-def friction_map(speeds, forces, static: float, rejected: list, kn: Knowns) -> tuple[FrictionFit, bool]:
-    """The symmetric map with Fs fixed at ``static`` (N); True with it when vs is only an upper bound.
+def friction_map(
+    speeds, forces, static: float, rejected: list, kn: Knowns
+) -> tuple[FrictionFit, bool]:
+    """
+    Return the symmetric map with Fs fixed at ``static`` (N).
+
+    True with it when vs is only an upper bound.
 
     Where the fitted Stribeck rise is under the noise at every measured speed
     there is no vs in the data: Fc and sigma2 then come from the straight
@@ -157,22 +205,37 @@ def friction_map(speeds, forces, static: float, rejected: list, kn: Knowns) -> t
     try:
         fit = fit_friction_map(speeds, forces, delta, static=static, offset=both)
     except ValueError as e:
-        raise TooLittleExcitation('the friction-velocity map', f'{e} with steady sliding (experiment '
-                                  f'"staircase"; no steady sliding at {len(rejected)} speeds)') from None
+        raise TooLittleExcitation(
+            'the friction-velocity map',
+            f'{e} with steady sliding (experiment '
+            f'"staircase"; no steady sliding at {len(rejected)} speeds)',
+        ) from None
     slowest = float(np.min(np.abs(speeds)))
-    rise = (static - fit.coulomb) * math.exp(-(slowest / fit.stribeck_velocity) ** fit.stribeck_exponent)
-    bounded = not (rise > STRIBECK_SIGNIFICANCE * fit.rms
-                   and fit.stderr['stribeck_velocity'] < STRIBECK_MAX_REL_ERROR * fit.stribeck_velocity)
+    rise = (static - fit.coulomb) * math.exp(
+        -((slowest / fit.stribeck_velocity) ** fit.stribeck_exponent)
+    )
+    bounded = not (
+        rise > STRIBECK_SIGNIFICANCE * fit.rms
+        and fit.stderr['stribeck_velocity'] < STRIBECK_MAX_REL_ERROR * fit.stribeck_velocity
+    )
     if bounded:
-        line = fit_friction_map(speeds, forces, delta, static=static, offset=both, stribeck_velocity=1e-9)
+        line = fit_friction_map(
+            speeds, forces, delta, static=static, offset=both, stribeck_velocity=1e-9
+        )
         excess = STRIBECK_SIGNIFICANCE * max(line.rms, MIN_RESIDUAL)
-        vs = slowest / (math.log(max(static - line.coulomb, 2 * excess) / excess)) ** (1.0 / line.stribeck_exponent)
-        fit = dataclasses.replace(line, stribeck_velocity=vs, stderr={**line.stderr, 'stribeck_velocity': math.nan})
+        vs = slowest / (math.log(max(static - line.coulomb, 2 * excess) / excess)) ** (
+            1.0 / line.stribeck_exponent
+        )
+        fit = dataclasses.replace(
+            line, stribeck_velocity=vs, stderr={**line.stderr, 'stribeck_velocity': math.nan}
+        )
     return fit, bounded
 
 
-def one_way_maps(speeds, forces, fit: FrictionFit, static: float, kn: Knowns) -> list[FrictionFit | None]:
-    """The map of each direction (+, -) on its own; None where it has too few speeds."""
+def one_way_maps(
+    speeds, forces, fit: FrictionFit, static: float, kn: Knowns
+) -> list[FrictionFit | None]:
+    """Return the map of each direction (+, -) on its own; None where it has too few speeds."""
     sides = []
     for sign in (1.0, -1.0):
         sel = np.sign(speeds) == sign
@@ -186,7 +249,10 @@ def one_way_maps(speeds, forces, fit: FrictionFit, static: float, kn: Knowns) ->
 
 def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, kn: Knowns,
                dt: float) -> PreslidingFit:
-    """sigma0, sigma1 from the longest force square wave, drive at rest, that never moved the carriage.
+    """
+    Identify sigma0, sigma1 from the longest force square wave that never moved the carriage.
+
+    The drive is at rest.
 
     Alternating steps of one size at a steady rate: not a controller's force.
     """
@@ -207,15 +273,20 @@ def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, k
             if still and (wave is None or j - i > wave[1] - wave[0]):
                 wave = (i, j)
     if wave is None:
-        raise TooLittleExcitation('pre-sliding', 'no force square wave below break-away with the drive at rest '
-                                  '(experiment "presliding")')
+        raise TooLittleExcitation(
+            'pre-sliding',
+            'no force square wave below break-away with the drive at rest '
+            '(experiment "presliding")',
+        )
     i, j = wave
-    return fit_presliding(d.effort[i:j], d.acceleration[i:j], mass, dt, kn.belt_stiffness, kn.belt_damping,
-                          viscous)
+    return fit_presliding(
+        d.effort[i:j], d.acceleration[i:j], mass, dt, kn.belt_stiffness, kn.belt_damping, viscous
+    )
 
 
 def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
-    """Find the experiments of :class:`~.experiments.ExperimentSuite` in ``data`` and fit each.
+    """
+    Find the experiments of :class:`~.experiments.ExperimentSuite` in ``data`` and fit each.
 
     Raises :class:`TooLittleExcitation` naming the experiment that is missing.
     """
@@ -223,8 +294,10 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
         raise TooLittleExcitation('any experiment', f'only {len(data)} samples')
     d, kn = data, knowns
     dt = float(np.median(np.diff(d.t)))
-    belt = kn.belt_stiffness * (d.drive_position - d.position) + kn.belt_damping * (d.drive_velocity - d.velocity)
-    pull = d.effort + belt                       # every force on the carriage but friction and inertia, N
+    belt = kn.belt_stiffness * (d.drive_position - d.position) + kn.belt_damping * (
+        d.drive_velocity - d.velocity
+    )
+    pull = d.effort + belt  # every force on the carriage but friction and inertia, N
     du = np.diff(d.effort, prepend=d.effort[0])  # force step of each sample, N
     steady = steady_steps(d, kn, dt)
     masses = inertia(d, pull, steady)
@@ -239,6 +312,21 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     rel = [f_ / fit.force(v) - 1.0 for f_, v in zip(fs, speeds)]
     ripple = position_dependence(np.concatenate(xs), np.concatenate([r - np.mean(r) for r in rel]))
     # the belt force of one count, spread uniformly over the count, bounds how well Fs is known
-    static_stderr = max(abs(fs_plus - fs_minus) / 2.0, kn.belt_stiffness * kn.resolution / np.sqrt(12.0))
-    return Identification(masses['measured'], masses.get('desired'), fit, plus, minus, (fs_plus, fs_minus),
-                          float(static_stderr), pre, ripple, speeds, forces, rejected, bounded)
+    static_stderr = max(
+        abs(fs_plus - fs_minus) / 2.0, kn.belt_stiffness * kn.resolution / np.sqrt(12.0)
+    )
+    return Identification(
+        masses['measured'],
+        masses.get('desired'),
+        fit,
+        plus,
+        minus,
+        (fs_plus, fs_minus),
+        float(static_stderr),
+        pre,
+        ripple,
+        speeds,
+        forces,
+        rejected,
+        bounded,
+    )

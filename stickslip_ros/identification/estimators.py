@@ -1,4 +1,5 @@
-"""Friction and inertia estimators on sampled data (numpy, scipy; no ROS).
+"""
+Friction and inertia estimators on sampled data (numpy, scipy; no ROS).
 
 - :func:`steady_segments`: the stretches of a constant-velocity run where the
   speed has settled;
@@ -16,6 +17,7 @@
 Each fit comes with standard errors (:func:`covariance`). Forces in N, speeds
 in m/s, accelerations in m/s^2, positions in m.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,7 +32,8 @@ from ..model.sensors import COUNT
 
 
 def covariance(jacobian, residual) -> np.ndarray:
-    """Parameter covariance of a least-squares fit: (J^T J)^-1 times the residual variance.
+    """
+    Parameter covariance of a least-squares fit: (J^T J)^-1 times the residual variance.
 
     ``jacobian`` (points x parameters) of the residual ``residual`` (points);
     the variance is the residuals' sum of squares over the degrees of freedom.
@@ -46,7 +49,8 @@ def covariance(jacobian, residual) -> np.ndarray:
 
 def steady_segments(t, v, min_duration: float = 0.2, tolerance: float = 0.05, floor: float = 1e-4,
                     persist: int = 20) -> list[tuple[int, int]]:
-    """Index ranges [i, j) where the speed stays near its median for at least ``min_duration`` s.
+    """
+    Index ranges [i, j) where the speed stays near its median for at least ``min_duration`` s.
 
     Near: within ``tolerance`` times |median|, or ``floor`` m/s (the noise of a
     speed estimate from a 5 um transducer). A segment ends when ``persist``
@@ -88,15 +92,25 @@ class FrictionFit:
     offset: float = 0.0          # constant force fitted with the map, N
 
     def force(self, v):
-        """The fitted map at speeds v (m/s), N (offset included)."""
-        return _model((self.coulomb, self.static, self.stribeck_velocity, self.viscous), np.asarray(v, float),
-                      self.stribeck_exponent) + self.offset
+        """Return the fitted map at speeds v (m/s), N (offset included)."""
+        return (
+            _model(
+                (self.coulomb, self.static, self.stribeck_velocity, self.viscous),
+                np.asarray(v, float),
+                self.stribeck_exponent,
+            )
+            + self.offset
+        )
 
     def as_params(self) -> dict:
-        """The ``friction.*`` parameter values (ROS names)."""
-        return {'friction.coulomb': self.coulomb, 'friction.static': self.static,
-                'friction.stribeck_velocity': self.stribeck_velocity, 'friction.viscous': self.viscous,
-                'friction.stribeck_exponent': self.stribeck_exponent}
+        """Return the ``friction.*`` parameter values (ROS names)."""
+        return {
+            'friction.coulomb': self.coulomb,
+            'friction.static': self.static,
+            'friction.stribeck_velocity': self.stribeck_velocity,
+            'friction.viscous': self.viscous,
+            'friction.stribeck_exponent': self.stribeck_exponent,
+        }
 
 
 def _model(p, v, delta):
@@ -106,7 +120,10 @@ def _model(p, v, delta):
 
 def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float | None = None,
                      offset: bool = False, stribeck_velocity: float | None = None) -> FrictionFit:
-    """Fit F(v) = sign(v) (Fc + (Fs - Fc) exp(-|v/vs|^delta)) + sigma2 v (+ c0) to speeds v and forces f.
+    """
+    Fit the steady friction map to speeds v and forces f.
+
+    The map is F(v) = sign(v) (Fc + (Fs - Fc) exp(-|v/vs|^delta)) + sigma2 v (+ c0).
 
     Use the points of one direction for an asymmetric map, or both for a
     symmetric one. ``stribeck_exponent`` None fits delta as well; ``static``
@@ -120,10 +137,17 @@ def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float 
     v, f = np.asarray(v, float), np.asarray(f, float)
     distinct = np.unique(np.round(np.abs(v), 12)).size
     if v.size < 5 or distinct < 4:
-        raise ValueError(f'too little excitation: {v.size} points at {distinct} distinct speeds (need 4 or more)')
+        raise ValueError(
+            f'too little excitation: {v.size} points at {distinct} distinct speeds (need 4 or '
+            'more)'
+        )
     slow = np.abs(v) <= np.percentile(np.abs(v), 25)
     fast = np.abs(v) >= np.percentile(np.abs(v), 75)
-    s2 = max(0.0, np.polyfit(np.abs(v[fast]), np.abs(f[fast]), 1)[0]) if np.ptp(np.abs(v[fast])) > 0 else 0.0
+    s2 = (
+        max(0.0, np.polyfit(np.abs(v[fast]), np.abs(f[fast]), 1)[0])
+        if np.ptp(np.abs(v[fast])) > 0
+        else 0.0
+    )
     fc0 = max(1e-3, np.median(np.abs(f[fast]) - s2 * np.abs(v[fast])))
     # name, start, lower, upper bound, fixed value (None: fitted)
     table = [('coulomb', fc0, 0.0, np.inf, None),
@@ -149,9 +173,17 @@ def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float 
     sol = least_squares(residual, x0, bounds=(lo, hi), x_scale='jac')
     err = np.sqrt(np.abs(np.diag(covariance(sol.jac, sol.fun))))
     q = unpack(sol.x)
-    return FrictionFit(float(q['coulomb']), float(q['static']), float(q['stribeck_velocity']), float(q['viscous']),
-                       float(q['stribeck_exponent']), dict(zip(names, map(float, err))),
-                       float(np.sqrt(np.mean(sol.fun ** 2))), int(v.size), float(q['offset']))
+    return FrictionFit(
+        float(q['coulomb']),
+        float(q['static']),
+        float(q['stribeck_velocity']),
+        float(q['viscous']),
+        float(q['stribeck_exponent']),
+        dict(zip(names, map(float, err))),
+        float(np.sqrt(np.mean(sol.fun**2))),
+        int(v.size),
+        float(q['offset']),
+    )
 
 
 @dataclass(frozen=True)
@@ -162,7 +194,8 @@ class MassFit:
 
 
 def estimate_mass(force, acceleration, velocity=None) -> MassFit:
-    """Least-squares m and the friction in force = m a + c (+ sigma2 v) (N, m/s^2, m/s).
+    """
+    Least-squares m and the friction in force = m a + c (+ sigma2 v) (N, m/s^2, m/s).
 
     Pass the desired acceleration when the accelerometer is missing, the
     measured one when it is there. The window must slide one way, so the
@@ -179,7 +212,10 @@ def estimate_mass(force, acceleration, velocity=None) -> MassFit:
 
 
 def breakaway_force(force, position, counts: int = 2, resolution: float = COUNT) -> float:
-    """Force (N) at the first sample where the position has moved ``counts`` transducer counts from its start.
+    """
+    Force (N) at the first sample where the position has moved ``counts`` counts.
+
+    Transducer counts from its start.
 
     For a slowly ramped force (slow against the mechanics, so inertia does not
     count): the static friction Fs, less what the break-away detection lags.
@@ -203,7 +239,8 @@ class PreslidingFit:
 
 
 def _ring_filter(stiffness: float, damping: float, mass: float, dt: float):
-    """(b, a) of the sampled force-to-acceleration response of a mass on a spring and damper.
+    """
+    (b, a) of the sampled force-to-acceleration response of a mass on a spring and damper.
 
     m x'' + c x' + K x = u with u held over each period (ZOH); the force
     sample k acts over the period ending at sample k, as ``joint_states``
@@ -222,7 +259,8 @@ def _ring_filter(stiffness: float, damping: float, mass: float, dt: float):
 
 def fit_presliding(force, acceleration, mass: float, dt: float, belt_stiffness: float = 0.0,
                    belt_damping: float = 0.0, viscous: float = 0.0) -> PreslidingFit:
-    """sigma0, sigma1 of the LuGre bristles from a force square wave that never breaks the contact.
+    """
+    sigma0, sigma1 of the LuGre bristles from a force square wave that never breaks the contact.
 
     The stuck carriage is a mass ``mass`` (kg) on the bristle spring and the
     belt in parallel: the sampled response from the force steps (N) to the
@@ -242,19 +280,32 @@ def fit_presliding(force, acceleration, mass: float, dt: float, belt_stiffness: 
     def residual(p):
         return predict(p) - acc
     nyquist_k = mass * (np.pi / dt) ** 2
-    grid = [(np.log(k), np.log(2 * z * np.sqrt(k * mass))) for k in np.geomspace(nyquist_k / 1e3, nyquist_k, 40)
-            for z in (0.02, 0.05, 0.1, 0.2, 0.4)]
+    grid = [
+        (np.log(k), np.log(2 * z * np.sqrt(k * mass)))
+        for k in np.geomspace(nyquist_k / 1e3, nyquist_k, 40)
+        for z in (0.02, 0.05, 0.1, 0.2, 0.4)
+    ]
     start = min(grid, key=lambda p: float(np.sum(residual(p) ** 2)))
     sol = least_squares(residual, start, x_scale=1.0)
     cov = covariance(sol.jac, sol.fun)
     K, c = np.exp(sol.x)
-    return PreslidingFit(float(K - belt_stiffness), float(c - belt_damping - viscous),
-                         {'sigma0': float(K * np.sqrt(abs(cov[0, 0]))), 'sigma1': float(c * np.sqrt(abs(cov[1, 1])))},
-                         float(np.sqrt(K / mass) / (2 * np.pi)), float(np.sqrt(np.mean(sol.fun ** 2))))
+    return PreslidingFit(
+        float(K - belt_stiffness),
+        float(c - belt_damping - viscous),
+        {
+            'sigma0': float(K * np.sqrt(abs(cov[0, 0]))),
+            'sigma1': float(c * np.sqrt(abs(cov[1, 1]))),
+        },
+        float(np.sqrt(K / mass) / (2 * np.pi)),
+        float(np.sqrt(np.mean(sol.fun**2))),
+    )
 
 
 def position_dependence(x, relative, min_period: float = 5e-4, max_period: float = 0.05):
-    """Friction ripple along the travel: (amplitude, period m, amplitude stderr) of the strongest sine.
+    """
+    Friction ripple along the travel.
+
+    (amplitude, period m, amplitude stderr) of the strongest sine.
 
     ``relative`` is the measured friction over the fitted map, less one, at
     carriage positions ``x`` (m), from steady sliding. A Lomb-Scargle

@@ -1,4 +1,5 @@
-"""The identification experiment suite as one discrete-time schedule (no ROS).
+"""
+The identification experiment suite as one discrete-time schedule (no ROS).
 
 :class:`ExperimentSuite` decides, one sample at a time, the carriage actuator
 force and the drive speed of the paper's "sets of simple experiments", on a
@@ -20,6 +21,7 @@ and its pull ``k (xd - x) + c1 (vd - v)`` stays small and known. The
 estimators in :mod:`.detection` need none of these labels: they find the
 experiments in the data, so a bag of this run gives the same result.
 """
+
 from __future__ import annotations
 
 import math
@@ -41,74 +43,135 @@ from .data import ExperimentData, ExperimentRecorder
 class ExperimentParams:
     """The suite's settings; the names are the ROS parameters under ``experiment.``."""
 
-    max_effort: float = param(30.0, 'N', 'largest actuator force an experiment may command', 0.1, 1e4)
-    max_speed: float = param(0.1, 'm/s', 'abort when the carriage moves faster than this', 1e-5, 10.0)
-    travel: float = param(0.15, 'm', 'abort when the carriage leaves its start position by more than this',
-                          1e-4, 10.0)
+    max_effort: float = param(
+        30.0, 'N', 'largest actuator force an experiment may command', 0.1, 1e4
+    )
+    max_speed: float = param(
+        0.1, 'm/s', 'abort when the carriage moves faster than this', 1e-5, 10.0
+    )
+    travel: float = param(
+        0.15,
+        'm',
+        'abort when the carriage leaves its start position by more than this',
+        1e-4,
+        10.0,
+    )
     settle: float = param(0.3, 's', 'rest between experiments', 0.0, 10.0)
     ramp_rate: float = param(4.0, 'N/s', 'rise of the break-away force ramp', 1e-3, 1e3)
-    breakaway_distance: float = param(1.5e-5, 'm', 'a move this far (3 counts) within breakaway_window '
-                                      'is break-away', 1e-9, 1e-2)
-    breakaway_window: float = param(0.02, 's', 'time in which the break-away move must happen', 1e-3, 1.0)
-    presliding_amplitude: float = param(1.0, 'N', 'half the peak-to-peak of the pre-sliding square wave '
-                                        '(keep it well below the break-away force)', 1e-3, 1e3)
-    presliding_period: float = param(0.05, 's', 'period of the pre-sliding square wave', 1e-3, 10.0)
+    breakaway_distance: float = param(
+        1.5e-5,
+        'm',
+        'a move this far (3 counts) within breakaway_window ' 'is break-away',
+        1e-9,
+        1e-2,
+    )
+    breakaway_window: float = param(
+        0.02, 's', 'time in which the break-away move must happen', 1e-3, 1.0
+    )
+    presliding_amplitude: float = param(
+        1.0,
+        'N',
+        'half the peak-to-peak of the pre-sliding square wave '
+        '(keep it well below the break-away force)',
+        1e-3,
+        1e3,
+    )
+    presliding_period: float = param(
+        0.05, 's', 'period of the pre-sliding square wave', 1e-3, 10.0
+    )
     presliding_duration: float = param(1.0, 's', 'length of the pre-sliding experiment', 0.0, 60.0)
     speed_min: float = param(7e-4, 'm/s', 'slowest speed of the staircase', 1e-7, 10.0)
     # not 0.08: at 1 kHz that is 16 whole counts of 5 um a sample, the quantisation error of
     # every sample alike, and a 1.4 um bias in the belt stretch that no averaging removes
-    speed_max: float = param(0.0777, 'm/s', 'fastest speed of the staircase (keep it off whole counts per '
-                             'sample)', 1e-6, 10.0)
+    speed_max: float = param(
+        0.0777,
+        'm/s',
+        'fastest speed of the staircase (keep it off whole counts per ' 'sample)',
+        1e-6,
+        10.0,
+    )
     speed_steps: int = param(10, '', 'speeds of the staircase per direction (log-spaced)', 0, 100)
-    step_distance: float = param(0.01, 'm', 'travel per staircase step, within step_min_time..step_max_time',
-                                 1e-5, 1.0)
+    step_distance: float = param(
+        0.01, 'm', 'travel per staircase step, within step_min_time..step_max_time', 1e-5, 1.0
+    )
     step_min_time: float = param(0.45, 's', 'shortest staircase step', 0.05, 60.0)
     step_max_time: float = param(2.0, 's', 'longest staircase step', 0.05, 600.0)
-    # The tracking of the staircase and the inertia experiment closes through the topics, two processes,
-    # so on a busy machine its commands come some ms late. The default is a velocity loop: kd damps the
-    # belt mode (omega0 = sqrt(k/m) = 63 rad/s on the default rig) and a slow integral keeps the carriage
-    # on the profile. Delayed velocity feedback damps that mode until the delay nears a quarter of its
-    # period (25 ms): with every command 20 ms late the suite still slides steadily at 12 of its 20
-    # speeds (16 in lockstep). A stiff loop (1.5e5 N/m, 1.5e6 N/(m s), 1500 N s/m) holds 18 in
-    # lockstep and rejects friction ripple, but loses its phase margin at 3 ms: 5 ms left no speed.
-    tracking_kp: float = param(0.0, 'N/m', 'position gain of the tracking loop (stiff loops need a prompt '
-                               'loop: lockstep or a quiet machine)', 0.0, 1e9)
+    # The tracking of the staircase and the inertia experiment closes through the topics, two
+    # processes, so on a busy machine its commands come some ms late. The default is a velocity
+    # loop: kd damps the belt mode (omega0 = sqrt(k/m) = 63 rad/s on the default rig) and a slow
+    # integral keeps the carriage on the profile. Delayed velocity feedback damps that mode until
+    # the delay nears a quarter of its period (25 ms): with every command 20 ms late the suite
+    # still slides steadily at 12 of its 20 speeds (16 in lockstep). A stiff loop (1.5e5 N/m, 1.5e6
+    # N/(m s), 1500 N s/m) holds 18 in lockstep and rejects friction ripple, but loses its phase
+    # margin at 3 ms: 5 ms left no speed.
+    tracking_kp: float = param(
+        0.0,
+        'N/m',
+        'position gain of the tracking loop (stiff loops need a prompt '
+        'loop: lockstep or a quiet machine)',
+        0.0,
+        1e9,
+    )
     tracking_ki: float = param(3e4, 'N/(m s)', 'integral gain of the tracking loop', 0.0, 1e12)
-    tracking_kd: float = param(150.0, 'N s/m', 'speed gain of the tracking loop (damping added to the belt)',
-                               0.0, 1e7)
+    tracking_kd: float = param(
+        150.0, 'N s/m', 'speed gain of the tracking loop (damping added to the belt)', 0.0, 1e7
+    )
     mass_speed: float = param(0.025, 'm/s', 'mean speed of the inertia experiment', 0.0, 10.0)
-    mass_amplitude: float = param(0.015, 'm/s', 'speed amplitude of the inertia experiment (below mass_speed)',
-                                  0.0, 10.0)
+    mass_amplitude: float = param(
+        0.015, 'm/s', 'speed amplitude of the inertia experiment (below mass_speed)', 0.0, 10.0
+    )
     mass_frequency: float = param(3.0, 'Hz', 'frequency of the inertia experiment', 0.01, 100.0)
     mass_duration: float = param(2.0, 's', 'length of the inertia experiment', 0.0, 60.0)
 
     def validate(self) -> 'ExperimentParams':
         check(self, 'experiment.')
         if self.speed_min > self.speed_max:
-            raise ValueError(f'experiment.speed_min ({self.speed_min}) must not exceed experiment.speed_max '
-                             f'({self.speed_max})')
+            raise ValueError(
+                f'experiment.speed_min ({self.speed_min}) must not exceed experiment.speed_max '
+                f'({self.speed_max})'
+            )
         if self.mass_amplitude >= self.mass_speed > 0:
-            raise ValueError('experiment.mass_amplitude must stay below experiment.mass_speed, so the carriage '
-                             'slides one way throughout the inertia experiment')
+            raise ValueError(
+                'experiment.mass_amplitude must stay below experiment.mass_speed, so the carriage '
+                'slides one way throughout the inertia experiment'
+            )
         if max(self.speed_max, self.mass_speed + self.mass_amplitude) > self.max_speed:
-            raise ValueError('the staircase or the inertia experiment exceeds experiment.max_speed')
+            raise ValueError(
+                'the staircase or the inertia experiment exceeds experiment.max_speed'
+            )
         if self.step_min_time > self.step_max_time:
             raise ValueError('experiment.step_min_time must not exceed experiment.step_max_time')
         return self
 
     def speeds(self) -> np.ndarray:
-        """The staircase speeds of one direction, m/s (log-spaced, slowest first)."""
-        return np.geomspace(self.speed_min, self.speed_max, self.speed_steps) if self.speed_steps else np.zeros(0)
+        """Return the staircase speeds of one direction, m/s (log-spaced, slowest first)."""
+        return (
+            np.geomspace(self.speed_min, self.speed_max, self.speed_steps)
+            if self.speed_steps
+            else np.zeros(0)
+        )
 
     def step_time(self, speed: float) -> float:
         """Length of the staircase step at ``speed`` (m/s), s."""
         return float(np.clip(self.step_distance / speed, self.step_min_time, self.step_max_time))
 
     def duration(self, dt: float) -> float:
-        """An upper bound of the suite's length in s (the break-away ramps end when the carriage moves)."""
+        """
+        Return an upper bound of the suite's length in s.
+
+        The break-away ramps end when the carriage moves.
+        """
         ramps = 2 * (self.max_effort / self.ramp_rate + self.settle)
         stairs = 2 * sum(self.step_time(v) + 0.1 for v in self.speeds())
-        return 5 * self.settle + ramps + self.presliding_duration + self.mass_duration + 0.4 + stairs + 10 * dt
+        return (
+            5 * self.settle
+            + ramps
+            + self.presliding_duration
+            + self.mass_duration
+            + 0.4
+            + stairs
+            + 10 * dt
+        )
 
 
 @dataclass
@@ -126,7 +189,8 @@ class ExperimentAborted(RuntimeError):
 
 
 class ExperimentSuite:
-    """The experiments, stepped once per sample: ``step(measurement)`` returns the :class:`Command`.
+    """
+    The experiments, stepped once per sample: ``step(measurement)`` returns the :class:`Command`.
 
     ``done`` turns True at the end; ``aborted`` holds the reason when a safety
     limit stopped it (force and drive speed zero from then on).
@@ -135,8 +199,14 @@ class ExperimentSuite:
     def __init__(self, params: ExperimentParams, dt: float):
         self.params = params.validate()
         self.dt = dt
-        gains = PIDGains(kp=params.tracking_kp, ki=params.tracking_ki, kd=params.tracking_kd, deadband=0.0,
-                         reset_on_crossing=False, deadband_release=0.0)
+        gains = PIDGains(
+            kp=params.tracking_kp,
+            ki=params.tracking_ki,
+            kd=params.tracking_kd,
+            deadband=0.0,
+            reset_on_crossing=False,
+            deadband_release=0.0,
+        )
         self.pid = PID(gains, dt, params.max_effort)
         self.done = False
         self.aborted: str | None = None
@@ -153,9 +223,13 @@ class ExperimentSuite:
             return Command(phase=self.phase)
         p = self.params
         if abs(meas.position - self.start) > p.travel:
-            return self._abort(f'the carriage left its start by more than experiment.travel = {p.travel:g} m')
+            return self._abort(
+                f'the carriage left its start by more than experiment.travel = {p.travel:g} m'
+            )
         if abs(meas.velocity) > p.max_speed:
-            return self._abort(f'the carriage ran faster than experiment.max_speed = {p.max_speed:g} m/s')
+            return self._abort(
+                f'the carriage ran faster than experiment.max_speed = {p.max_speed:g} m/s'
+            )
         try:
             cmd = next(self._plan)
         except StopIteration:
@@ -194,7 +268,10 @@ class ExperimentSuite:
             yield Command(phase='rest')
 
     def _breakaway(self, sign: float):
-        """Ramp the force until the carriage slips: ``breakaway_distance`` its way within ``breakaway_window``.
+        """
+        Ramp the force until the carriage slips.
+
+        ``breakaway_distance`` its way within ``breakaway_window``.
 
         A fast move, not a distance from the start: under a force below
         break-away a LuGre contact creeps, and a reading on a count boundary
@@ -207,7 +284,9 @@ class ExperimentSuite:
         while sign * (self._meas.position - recent[0]) < p.breakaway_distance * (1 - 1e-6):
             u += sign * p.ramp_rate * self.dt
             if abs(u) > p.max_effort:
-                raise ExperimentAborted(f'no break-away below experiment.max_effort = {p.max_effort:g} N')
+                raise ExperimentAborted(
+                    f'no break-away below experiment.max_effort = {p.max_effort:g} N'
+                )
             yield Command(effort=u, phase='breakaway')
             recent = (recent + [self._meas.position])[-window:]
 
@@ -219,7 +298,11 @@ class ExperimentSuite:
                           phase='presliding')
 
     def _track(self, speeds, phase: str):
-        """Carriage on the integrated speed profile ``speeds`` (m/s per sample), the drive along with it."""
+        """
+        Carriage on the integrated speed profile ``speeds`` (m/s per sample).
+
+        The drive moves along with it.
+        """
         self.pid.reset()
         x = self._meas.position
         previous = 0.0
@@ -227,8 +310,12 @@ class ExperimentSuite:
             x += v * self.dt
             des = Desired(x, v, (v - previous) / self.dt)
             previous = v
-            yield Command(effort=float(self.pid.step(des, self._meas)), drive_velocity=v, desired=des,
-                          phase=phase)
+            yield Command(
+                effort=float(self.pid.step(des, self._meas)),
+                drive_velocity=v,
+                desired=des,
+                phase=phase,
+            )
 
     def _ramp(self, v0: float, v1: float, duration: float) -> np.ndarray:
         """Speeds from v0 to v1 (m/s) along a half cosine: no step in the desired acceleration."""
@@ -250,14 +337,19 @@ class ExperimentSuite:
         if p.mass_duration <= 0:
             return
         t = np.arange(1, int(round(p.mass_duration / self.dt)) + 1) * self.dt
-        wave = sign * (p.mass_speed + p.mass_amplitude * np.sin(2 * math.pi * p.mass_frequency * t))
-        speeds = np.concatenate([self._ramp(0.0, wave[0], 0.2), wave, self._ramp(wave[-1], 0.0, 0.2)])
+        wave = sign * (
+            p.mass_speed + p.mass_amplitude * np.sin(2 * math.pi * p.mass_frequency * t)
+        )
+        speeds = np.concatenate(
+            [self._ramp(0.0, wave[0], 0.2), wave, self._ramp(wave[-1], 0.0, 0.2)]
+        )
         yield from self._track(speeds, 'mass')
 
 
 def simulate_suite(rig: RigConfig, params: ExperimentParams = ExperimentParams(),
                    delay: int = 0) -> tuple[ExperimentData, str]:
-    """Run the suite on the simulated rig without ROS, timed as ``rig_node`` in lockstep.
+    """
+    Run the suite on the simulated rig without ROS, timed as ``rig_node`` in lockstep.
 
     ``delay``: samples by which each command comes later than in lockstep (a
     loop through the topics on a busy machine; 0: the answer to a sample acts
@@ -267,7 +359,8 @@ def simulate_suite(rig: RigConfig, params: ExperimentParams = ExperimentParams()
     sim = SimRig(rig)
     suite = ExperimentSuite(params, rig.dt)
     rows = ExperimentRecorder()
-    pending = deque([Command()] * (delay + 1), maxlen=delay + 1)   # commands on their way, oldest first
+    # commands on their way, oldest first
+    pending = deque([Command()] * (delay + 1), maxlen=delay + 1)
     k = 0
     while not suite.done:
         now = k * rig.dt

@@ -1,4 +1,9 @@
-"""What identification gives: the identified parameters with their standard errors, and the YAML for them."""
+"""
+What identification gives.
+
+The identified parameters with their standard errors, and the YAML for them.
+"""
+
 from __future__ import annotations
 
 import math
@@ -17,30 +22,41 @@ class Identification:
     """Everything identified from one experiment run, with standard errors."""
 
     mass: MassFit                          # from the accelerometer
-    mass_desired: MassFit | None           # from the desired acceleration (None without a trajectory)
+    mass_desired: MassFit | None  # from the desired acceleration (None without a trajectory)
     friction: FrictionFit                  # symmetric map, Fs from break-away
-    plus: FrictionFit | None               # the map of each direction on its own (None: too few speeds)
+    plus: FrictionFit | None  # the map of each direction on its own (None: too few speeds)
     minus: FrictionFit | None
     breakaway: tuple[float, float]         # Fs measured in + and - direction, N (magnitudes)
-    static_stderr: float                   # half their spread, at least the belt force of a count, N
+    static_stderr: float  # half their spread, at least the belt force of a count, N
     presliding: PreslidingFit
     ripple: tuple[float, float, float]     # amplitude, period m, amplitude stderr
     speeds: np.ndarray                     # steady speeds of the map points, m/s
     forces: np.ndarray                     # their mean friction, N
     rejected: list[float]                  # speed steps left out (no steady sliding there), m/s
-    stribeck_bound: bool = False           # vs is only an upper bound: no steady sliding where the curve falls
+    stribeck_bound: bool = (
+        False  # vs is only an upper bound: no steady sliding where the curve falls
+    )
 
     def parameters(self) -> dict:
-        """The controller's parameters (ROS names): ``mass`` and ``friction.*``."""
+        """Return the controller's parameters by their ROS names: ``mass`` and ``friction.*``."""
         amp, period, err = self.ripple
         significant = amp > max(4 * err, RIPPLE_FLOOR)
-        return {'mass': self.mass.mass, 'friction.model': 'lugre', **self.friction.as_params(),
-                'friction.sigma0': self.presliding.sigma0, 'friction.sigma1': max(0.0, self.presliding.sigma1),
-                'friction.ripple_amplitude': amp if significant else 0.0,
-                'friction.ripple_period': period if significant else 0.01}
+        return {
+            'mass': self.mass.mass,
+            'friction.model': 'lugre',
+            **self.friction.as_params(),
+            'friction.sigma0': self.presliding.sigma0,
+            'friction.sigma1': max(0.0, self.presliding.sigma1),
+            'friction.ripple_amplitude': amp if significant else 0.0,
+            'friction.ripple_period': period if significant else 0.01,
+        }
 
     def uncertainties(self) -> dict:
-        """Standard errors of :meth:`parameters`, same names (a fixed or given value has none)."""
+        """
+        Return the standard errors of :meth:`parameters`, by the same names.
+
+        A fixed or given value has none.
+        """
         f = self.friction.stderr
         out = {'mass': self.mass.stderr, 'friction.sigma0': self.presliding.stderr['sigma0'],
                'friction.sigma1': self.presliding.stderr['sigma1'],
@@ -52,7 +68,10 @@ class Identification:
 
 
 def parameter_file(result: Identification, node: str = 'controller', source: str = '') -> str:
-    """The controller's parameter file (``--params-file``) with the identified ``mass`` and ``friction.*``.
+    """
+    Return the controller's parameter file (``--params-file``) with the identified values.
+
+    They are ``mass`` and ``friction.*``.
 
     Each line's comment gives the standard error, or says the value was
     taken as known or is a bound.

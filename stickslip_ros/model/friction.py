@@ -1,4 +1,5 @@
-"""Friction models: Coulomb + viscous + stiction, Stribeck, LuGre; position and load dependence.
+"""
+Friction models: Coulomb + viscous + stiction, Stribeck, LuGre; position and load dependence.
 
 One parameter set, :class:`FrictionParams`, and plain functions on it serve the
 plant (the simulated truth), the controller's feed-forward and the
@@ -17,6 +18,7 @@ The friction level scales with a position- and load-dependent factor::
 the travel with period lambda), the model of a preload that varies along the
 guide.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,7 +46,9 @@ class FrictionParams:
     sigma1: float = param(2.5e3, 'N s/m', 'LuGre bristle damping sigma1', 0.0, 1e7)
     ripple_amplitude: float = param(
         0.0, '', 'relative friction variation along the travel (0.1 = +-10%)', 0.0, 0.9)
-    ripple_period: float = param(0.01, 'm', 'period of the friction ripple along the travel', 1e-6, 10.0)
+    ripple_period: float = param(
+        0.01, 'm', 'period of the friction ripple along the travel', 1e-6, 10.0
+    )
     normal_force: float = param(50.0, 'N', 'normal load on the contact N', 0.0, 1e6)
     normal_force_nominal: float = param(
         50.0, 'N', 'normal load N0 at which coulomb and static are given', 1e-6, 1e6)
@@ -53,7 +57,9 @@ class FrictionParams:
         """Raise ValueError with a reason if the set is not physical; return self."""
         check(self, 'friction.')
         if np.any(np.asarray(self.static) < np.asarray(self.coulomb)):
-            raise ValueError(f'friction.static ({self.static}) must be >= friction.coulomb ({self.coulomb})')
+            raise ValueError(
+                f'friction.static ({self.static}) must be >= friction.coulomb ({self.coulomb})'
+            )
         return self
 
     def replace(self, **changes) -> 'FrictionParams':
@@ -61,40 +67,64 @@ class FrictionParams:
 
 
 def stiction_drop(p: FrictionParams):
-    """The paper's dF = Fo - F in N: static minus kinetic level at the normal load."""
+    """Return the paper's dF = Fo - F in N: static minus kinetic level at the normal load."""
     return p.normal_force / p.normal_force_nominal * (p.static - p.coulomb)
 
 
 @kernel
 def level_factor(x, ripple_amplitude, ripple_period, normal_force, normal_force_nominal):
-    """s(x): the dimensionless friction level at carriage position x (m), from the load and the ripple."""
-    return normal_force / normal_force_nominal * (1.0 + ripple_amplitude * np.sin(2.0 * np.pi * x / ripple_period))
+    """
+    Return s(x), the dimensionless friction level at carriage position x (m).
+
+    It comes from the load and the ripple.
+    """
+    return (
+        normal_force
+        / normal_force_nominal
+        * (1.0 + ripple_amplitude * np.sin(2.0 * np.pi * x / ripple_period))
+    )
 
 
 @kernel
 def stribeck_curve(v, s, coulomb, static, stribeck_velocity, stribeck_exponent, kinetic_only):
-    """The Stribeck curve g(v) in N at speed v (m/s) and level factor s.
+    """
+    Return the Stribeck curve g(v) in N at speed v (m/s) and level factor s.
 
     s Fc if ``kinetic_only`` (the Coulomb model), else s (Fc + (Fs - Fc) exp(-|v/vs|^delta)).
     """
     if kinetic_only:
         return s * coulomb + 0.0 * v
-    return s * (coulomb + (static - coulomb) * np.exp(-np.abs(v / stribeck_velocity) ** stribeck_exponent))
+    return s * (
+        coulomb + (static - coulomb) * np.exp(-np.abs(v / stribeck_velocity) ** stribeck_exponent)
+    )
 
 
 def scale(p: FrictionParams, x=0.0):
     """Dimensionless friction level factor s(x) at carriage position x (m)."""
-    return level_factor.py_func(np.asarray(x, dtype=float), p.ripple_amplitude, p.ripple_period, p.normal_force,
-                                p.normal_force_nominal)
+    return level_factor.py_func(
+        np.asarray(x, dtype=float),
+        p.ripple_amplitude,
+        p.ripple_period,
+        p.normal_force,
+        p.normal_force_nominal,
+    )
 
 
 def level(p: FrictionParams, v, x=0.0):
-    """Kinetic friction level g(v) > 0 in N at speed v (m/s): the Stribeck curve.
+    """
+    Kinetic friction level g(v) > 0 in N at speed v (m/s): the Stribeck curve.
 
     Coulomb model: s Fc. Stribeck and LuGre: s (Fc + (Fs - Fc) exp(-|v/vs|^delta)).
     """
-    return stribeck_curve.py_func(np.asarray(v, dtype=float), scale(p, x), p.coulomb, p.static, p.stribeck_velocity,
-                                  p.stribeck_exponent, p.model == 'coulomb')
+    return stribeck_curve.py_func(
+        np.asarray(v, dtype=float),
+        scale(p, x),
+        p.coulomb,
+        p.static,
+        p.stribeck_velocity,
+        p.stribeck_exponent,
+        p.model == 'coulomb',
+    )
 
 
 def breakaway(p: FrictionParams, x=0.0):
@@ -103,7 +133,8 @@ def breakaway(p: FrictionParams, x=0.0):
 
 
 def steady_state(p: FrictionParams, v, x=0.0, smooth_velocity: float = 0.0):
-    """Friction-velocity map: steady sliding friction in N at speed v (m/s), position x (m).
+    """
+    Friction-velocity map: steady sliding friction in N at speed v (m/s), position x (m).
 
     ``g(v) sign(v) + sigma2 v``; with ``smooth_velocity`` > 0 the sign is
     replaced by tanh(v / smooth_velocity), the form a feed-forward uses to
@@ -116,5 +147,5 @@ def steady_state(p: FrictionParams, v, x=0.0, smooth_velocity: float = 0.0):
 
 
 def lugre_rate(p: FrictionParams, v, z, x=0.0):
-    """LuGre bristle rate dz/dt in m/s: v - sigma0 |v| z / g(v) (deflection z in m)."""
+    """Return the LuGre bristle rate dz/dt in m/s: v - sigma0 |v| z / g(v) (deflection z in m)."""
     return v - p.sigma0 * np.abs(v) * z / level(p, v, x)

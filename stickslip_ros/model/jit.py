@@ -1,4 +1,5 @@
-"""Compiled kernels: numba when it is installed, the same Python functions when it is not.
+"""
+Compiled kernels: numba when it is installed, the same Python functions when it is not.
 
 A kernel is written once, on plain floats (``math`` and comparisons), and is
 the implementation: :func:`kernel` compiles it with numba (``njit``, cached
@@ -8,6 +9,7 @@ uses only numpy-compatible operations (the friction curves, vectorised over
 samples). Without numba the kernels run uncompiled (slowly) and
 :data:`STATUS` says so; ``NUMBA_DISABLE_JIT=1`` does the same on purpose.
 """
+
 from __future__ import annotations
 
 import logging
@@ -19,9 +21,15 @@ except ImportError:   # the package still runs, uncompiled
     numba = None
 
 COMPILED = numba is not None and os.environ.get('NUMBA_DISABLE_JIT', '0') in ('', '0')
-STATUS = (f'kernels compiled with numba {numba.__version__}' if COMPILED
-          else 'numba disabled (NUMBA_DISABLE_JIT)' if numba is not None
-          else 'numba not installed: the plant runs uncompiled, about 50x slower (pip install numba)')
+STATUS = (
+    f'kernels compiled with numba {numba.__version__}'
+    if COMPILED
+    else (
+        'numba disabled (NUMBA_DISABLE_JIT)'
+        if numba is not None
+        else 'numba not installed: the plant runs uncompiled, about 50x slower (pip install numba)'
+    )
+)
 if numba is None:
     logging.getLogger('stickslip_ros').warning(STATUS)
 

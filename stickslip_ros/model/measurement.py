@@ -1,8 +1,10 @@
-"""What a controller sees at one sample: the rig's readings, in SI units.
+"""
+What a controller sees at one sample: the rig's readings, in SI units.
 
 Fields are floats for one machine or numpy arrays (one element per machine)
 for a batch; the controllers in :mod:`stickslip_ros.core` accept both.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -17,4 +19,4 @@ class Measurement:
     acceleration: object = 0.0      # carriage accelerometer, m/s^2
     drive_velocity: object = 0.0    # drive (belt end) speed, m/s
     drive_position: object = 0.0    # drive (belt end) position, m
-    complete: bool = True           # False: a reading was missing or non-finite and stands replaced
+    complete: bool = True  # False: a reading was missing or non-finite and stands replaced

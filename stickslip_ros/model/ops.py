@@ -1,4 +1,5 @@
-"""Two array backends with one vocabulary: numpy for batches, ``math`` for one machine.
+"""
+Two array backends with one vocabulary: numpy for batches, ``math`` for one machine.
 
 The actuator guard decides every sample's force, for one machine in a node
 or for a batch in a study. For a single machine numpy's per-call overhead
@@ -6,6 +7,7 @@ or for a batch in a study. For a single machine numpy's per-call overhead
 :data:`SCALAR`, and on arrays (one element per machine) through :data:`ARRAY`.
 (The plant's integrator is a compiled kernel instead, :mod:`.jit`.)
 """
+
 from __future__ import annotations
 
 import math
@@ -22,14 +24,42 @@ def _where(cond, a, b):
     return a if cond else b
 
 
-SCALAR = SimpleNamespace(exp=math.exp, sin=math.sin, cos=math.cos, sqrt=math.sqrt, tanh=math.tanh, sign=_sign,
-                         where=_where, minimum=min, maximum=max, asarray=float, isfinite=math.isfinite,
-                         any=bool, all=bool)
-ARRAY = SimpleNamespace(exp=np.exp, sin=np.sin, cos=np.cos, sqrt=np.sqrt, tanh=np.tanh, sign=np.sign,
-                        where=np.where, minimum=np.minimum, maximum=np.maximum,
-                        asarray=lambda v: np.asarray(v, dtype=float), isfinite=np.isfinite, any=np.any, all=np.all)
+SCALAR = SimpleNamespace(
+    exp=math.exp,
+    sin=math.sin,
+    cos=math.cos,
+    sqrt=math.sqrt,
+    tanh=math.tanh,
+    sign=_sign,
+    where=_where,
+    minimum=min,
+    maximum=max,
+    asarray=float,
+    isfinite=math.isfinite,
+    any=bool,
+    all=bool,
+)
+ARRAY = SimpleNamespace(
+    exp=np.exp,
+    sin=np.sin,
+    cos=np.cos,
+    sqrt=np.sqrt,
+    tanh=np.tanh,
+    sign=np.sign,
+    where=np.where,
+    minimum=np.minimum,
+    maximum=np.maximum,
+    asarray=lambda v: np.asarray(v, dtype=float),
+    isfinite=np.isfinite,
+    any=np.any,
+    all=np.all,
+)
 
 
 def backend_for(*values) -> SimpleNamespace:
     """ARRAY if any value is a numpy array (a batch of machines or samples), else SCALAR."""
-    return ARRAY if any(isinstance(v, np.ndarray) or isinstance(v, (list, tuple)) for v in values) else SCALAR
+    return (
+        ARRAY
+        if any(isinstance(v, np.ndarray) or isinstance(v, (list, tuple)) for v in values)
+        else SCALAR
+    )

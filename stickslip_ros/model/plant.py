@@ -1,4 +1,5 @@
-"""The rig plant: carriage on a linear bearing, pulled through a compliant belt by a drive.
+"""
+The rig plant: carriage on a linear bearing, pulled through a compliant belt by a drive.
 
 States (SI): carriage position x and speed v, LuGre bristle deflection z,
 drive position xd and speed xd'. Forces on the carriage::
@@ -29,6 +30,7 @@ tests and ``bench/``).
 Every parameter may be a numpy array of per-machine values: the plant then
 advances a whole batch of machines at once.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -50,8 +52,12 @@ class CarriageParams:
     """The moving element on the linear bearing."""
 
     mass: float = param(5.0, 'kg', 'carriage mass m', 1e-3, 1e4)
-    travel_min: float = param(-0.25, 'm', 'rigid end stop at the low end of the travel', -100.0, 100.0)
-    travel_max: float = param(0.25, 'm', 'rigid end stop at the high end of the travel', -100.0, 100.0)
+    travel_min: float = param(
+        -0.25, 'm', 'rigid end stop at the low end of the travel', -100.0, 100.0
+    )
+    travel_max: float = param(
+        0.25, 'm', 'rigid end stop at the high end of the travel', -100.0, 100.0
+    )
 
 
 @dataclass(frozen=True)
@@ -66,9 +72,15 @@ class BeltParams:
 class DriveParams:
     """The DC-motor drive, seen as a translating mass at the belt."""
 
-    mode: str = param('velocity', '', 'velocity: ideal speed source; force: motor force on the drive mass',
-                      choices=DRIVE_MODES)
-    mass: float = param(1.0, 'kg', 'drive mass md (motor and pulley inertia reflected to the belt)', 1e-4, 1e4)
+    mode: str = param(
+        'velocity',
+        '',
+        'velocity: ideal speed source; force: motor force on the drive mass',
+        choices=DRIVE_MODES,
+    )
+    mass: float = param(
+        1.0, 'kg', 'drive mass md (motor and pulley inertia reflected to the belt)', 1e-4, 1e4
+    )
     damping: float = param(5.0, 'N s/m', 'drive viscous damping bd (bearings, back-EMF)', 0.0, 1e6)
 
 
@@ -106,18 +118,34 @@ class PlantState:
 
 
 # the kernel's view of the parameters and the state: one row per machine
-KERNEL_PARAMS = (('carriage', 'mass'), ('belt', 'stiffness'), ('belt', 'damping'), ('drive', 'mass'),
-                 ('drive', 'damping'), ('carriage', 'travel_min'), ('carriage', 'travel_max'),
-                 ('friction', 'coulomb'), ('friction', 'static'), ('friction', 'stribeck_velocity'),
-                 ('friction', 'stribeck_exponent'), ('friction', 'viscous'), ('friction', 'sigma0'),
-                 ('friction', 'sigma1'), ('friction', 'ripple_amplitude'), ('friction', 'ripple_period'),
-                 ('friction', 'normal_force'), ('friction', 'normal_force_nominal'))
-STATE_COLUMNS = ('x', 'v', 'z', 'xd', 'vd', 'accel', 'friction', 'drive_force')   # PlantState's fields after t
+KERNEL_PARAMS = (
+    ('carriage', 'mass'),
+    ('belt', 'stiffness'),
+    ('belt', 'damping'),
+    ('drive', 'mass'),
+    ('drive', 'damping'),
+    ('carriage', 'travel_min'),
+    ('carriage', 'travel_max'),
+    ('friction', 'coulomb'),
+    ('friction', 'static'),
+    ('friction', 'stribeck_velocity'),
+    ('friction', 'stribeck_exponent'),
+    ('friction', 'viscous'),
+    ('friction', 'sigma0'),
+    ('friction', 'sigma1'),
+    ('friction', 'ripple_amplitude'),
+    ('friction', 'ripple_period'),
+    ('friction', 'normal_force'),
+    ('friction', 'normal_force_nominal'),
+)
+# PlantState's fields after t
+STATE_COLUMNS = ('x', 'v', 'z', 'xd', 'vd', 'accel', 'friction', 'drive_force')
 MODEL_CODES = {'coulomb': 0, 'stribeck': 1, 'lugre': 2}
 
 
 class Plant:
-    """Fixed-step simulation of one rig or of a batch of rigs.
+    """
+    Fixed-step simulation of one rig or of a batch of rigs.
 
     ``dt`` is the sample period in s (the rig's 1/rate_hz); each :meth:`step`
     advances one sample with the effort (N) and drive speed (m/s) held. The
@@ -145,7 +173,11 @@ class Plant:
         self.h = self.dt / self.n_sub
 
     def set_mechanics(self, mech: Mechanics) -> None:
-        """Swap in new parameters between samples; the state carries over (a batch keeps its size)."""
+        """
+        Swap in new parameters between samples.
+
+        The state carries over (a batch keeps its size).
+        """
         self.mech = mech.validate()
         values = [getattr(getattr(mech, group), name) for group, name in KERNEL_PARAMS]
         shape = np.broadcast_shapes(*(np.shape(v) for v in values))
@@ -153,14 +185,23 @@ class Plant:
             raise ValueError(f'the batch of machines changed shape: {self.shape} -> {shape}')
         self.shape = shape
         n = math.prod(shape)
-        self._p = np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape).reshape(n)
-                                                 for v in values], axis=1))
-        self._flags = (MODEL_CODES[mech.friction.model], mech.drive.mode == 'velocity', mech.actuator == 'carriage')
+        self._p = np.ascontiguousarray(
+            np.stack(
+                [np.broadcast_to(np.asarray(v, dtype=float), shape).reshape(n) for v in values],
+                axis=1,
+            )
+        )
+        self._flags = (
+            MODEL_CODES[mech.friction.model],
+            mech.drive.mode == 'velocity',
+            mech.actuator == 'carriage',
+        )
         self._advance = advance_parallel if n >= self.PARALLEL_FROM else advance
         if not hasattr(self, '_y'):
             self._y = np.zeros((n, len(STATE_COLUMNS)))
             self._u, self._w = np.zeros(n), np.zeros(n)
-            # load (or compile) the kernel now, not in the first sample: a rig that streams must not stall once
+            # load (or compile) the kernel now, not in the first sample: a rig that streams must
+            # not stall once
             self._advance(self._y.copy(), self._p, self._u, self._w, 0, self.h, *self._flags)
 
     def reset(self, x=0.0) -> None:
@@ -180,7 +221,8 @@ class Plant:
         """Advance one sample with actuator force ``effort`` (N) and drive speed (m/s) held."""
         s, y = self.state, self._y
         if self.batch:
-            for j, value in enumerate((s.x, s.v, s.z, s.xd, s.vd)):   # the state as the caller may have set it
+            # the state as the caller may have set it
+            for j, value in enumerate((s.x, s.v, s.z, s.xd, s.vd)):
                 y[:, j] = _flat(value)
             self._u[:], self._w[:] = _flat(effort), _flat(drive_velocity)
         else:
@@ -191,16 +233,23 @@ class Plant:
         return self.state
 
     def rhs(self, t: float, y, effort: float = 0.0, drive_velocity: float = 0.0):
-        """Continuous right-hand side dy/dt of y = [x, v, z, xd, vd] (LuGre only), for solve_ivp."""
+        """
+        Continuous right-hand side dy/dt of y = [x, v, z, xd, vd], for solve_ivp.
+
+        LuGre only.
+        """
         m = self.mech
         f = m.friction
         if f.model != 'lugre':
-            raise ValueError('rhs() is for the smooth LuGre model; static maps need event handling')
+            raise ValueError(
+                'rhs() is for the smooth LuGre model; static maps need event handling'
+            )
         x, v, z, xd, vd = y
         u_c = effort if m.actuator == 'carriage' else 0.0
         u_d = effort if m.actuator == 'drive' else 0.0
         fb = m.belt.stiffness * (xd - x) + m.belt.damping * (vd - v)
-        # the compiled friction curve on floats: the baseline solvers get the plant's own speed of evaluation
+        # the compiled friction curve on floats: the baseline solvers get the plant's own speed of
+        # evaluation
         g = stribeck_curve(v, level_factor(x, f.ripple_amplitude, f.ripple_period, f.normal_force,
                                            f.normal_force_nominal),
                            f.coulomb, f.static, f.stribeck_velocity, f.stribeck_exponent, False)
@@ -214,13 +263,20 @@ class Plant:
 
 
 def _flat(value):
-    """A per-machine value (scalar, or array of the batch's shape) as one entry per kernel row."""
+    """
+    Return a per-machine value as one entry per kernel row.
+
+    The value is a scalar, or an array of the batch's shape.
+    """
     return np.reshape(value, -1) if np.ndim(value) > 1 else value
 
 
 @kernel
 def expm2(m11, m12, m21, m22, h):
-    """exp(M h) of the 2x2 matrix M = [[m11, m12], [m21, m22]] (Cayley-Hamilton form), as (e11, e12, e21, e22).
+    """
+    exp(M h) of the 2x2 matrix M = [[m11, m12], [m21, m22]], as (e11, e12, e21, e22).
+
+    In the Cayley-Hamilton form.
 
     With tau = tr(M)/2 and mu^2 = tau^2 - det(M): exp(M h) = C I + S (M - tau I),
     C = e^{tau h} cosh(mu h), S = e^{tau h} sinh(mu h)/mu (cos, sin for mu^2 < 0).
@@ -230,7 +286,8 @@ def expm2(m11, m12, m21, m22, h):
     mu2 = half * half + m12 * m21
     w = math.sqrt(abs(mu2)) + 1e-300
     et = math.exp(tau * h)
-    if mu2 >= 0.0:   # real eigenvalues: combine the exponentials so that a stiff mode cannot overflow
+    # real eigenvalues: combine the exponentials so that a stiff mode cannot overflow
+    if mu2 >= 0.0:
         ep, em = math.exp((tau + w) * h), math.exp((tau - w) * h)
         c = 0.5 * (ep + em)
         s = et * h if w * h < 1e-6 else 0.5 * (ep - em) / w
@@ -242,8 +299,12 @@ def expm2(m11, m12, m21, m22, h):
 
 @kernel
 def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_source, on_carriage):
-    """One machine through one sample: ``n_sub`` sub-steps of ``h`` s with the effort (N) and drive speed (m/s)
-    held. ``y`` is its state row (STATE_COLUMNS, SI, updated in place), ``p`` its KERNEL_PARAMS row."""
+    """
+    One machine through one sample.
+
+    ``n_sub`` sub-steps of ``h`` s with the effort (N) and drive speed (m/s) held. ``y`` is its
+    state row (STATE_COLUMNS, SI, updated in place), ``p`` its KERNEL_PARAMS row.
+    """
     mass, k, c1, md, bd, lo, hi = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
     fc, fs, vs, delta, viscous, sigma0, sigma1 = p[7], p[8], p[9], p[10], p[11], p[12], p[13]
     ripple, period, normal, nominal = p[14], p[15], p[16], p[17]
@@ -257,8 +318,9 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
         if model == 2:   # LuGre
             # (z, v) as a linear system with the bristle rate a frozen and the
             # belt input held over the sub-step, solved exactly (2x2 exponential)
-            pull = k * (xd - x + 0.5 * h * (vd - v)) + c1 * vd   # belt force at mid-step, less its -c1 v part
-            d = sigma1 + viscous + c1                            # all damping on the carriage, N s/m
+            # belt force at mid-step, less its -c1 v part
+            pull = k * (xd - x + 0.5 * h * (vd - v)) + c1 * vd
+            d = sigma1 + viscous + c1  # all damping on the carriage, N s/m
             s = level_factor(x, ripple, period, normal, nominal)
             vm = v                                               # speed at which a is frozen
             a, zs, dz, dv, vn = 0.0, 0.0, 0.0, 0.0, v
@@ -275,7 +337,7 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
             fb = pull - c1 * vn                                  # belt force on the carriage, N
         else:            # a static map with stiction: the set-valued (Moreau) update
             fb = k * (xd - x) + c1 * (vd - v)                    # belt force on the carriage, N
-            stop = mass * v / h + fb + u_c                       # friction that would stop it in this sub-step
+            stop = mass * v / h + fb + u_c  # friction that would stop it in this sub-step
             s = level_factor(x, ripple, period, normal, nominal)
             if abs(stop) <= s * fs:
                 vn, ff = 0.0, stop
@@ -299,13 +361,21 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
 
 @kernel
 def advance(y, p, effort, drive_velocity, n_sub, h, model, velocity_source, on_carriage):
-    """Every machine (row of ``y``, ``p``, ``effort``, ``drive_velocity``) through one sample, one after another."""
+    """
+    Every machine through one sample, one after another.
+
+    A machine is a row of ``y``, ``p``, ``effort``, ``drive_velocity``.
+    """
     for i in range(y.shape[0]):
-        advance_machine(y[i], p[i], effort[i], drive_velocity[i], n_sub, h, model, velocity_source, on_carriage)
+        advance_machine(
+            y[i], p[i], effort[i], drive_velocity[i], n_sub, h, model, velocity_source, on_carriage
+        )
 
 
 @parallel_kernel
 def advance_parallel(y, p, effort, drive_velocity, n_sub, h, model, velocity_source, on_carriage):
     """:func:`advance` with the machines shared among the cores."""
     for i in prange(y.shape[0]):
-        advance_machine(y[i], p[i], effort[i], drive_velocity[i], n_sub, h, model, velocity_source, on_carriage)
+        advance_machine(
+            y[i], p[i], effort[i], drive_velocity[i], n_sub, h, model, velocity_source, on_carriage
+        )

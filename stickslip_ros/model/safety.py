@@ -1,9 +1,11 @@
-"""The actuator guard: what stands between a command and the plant, on any backend.
+"""
+The actuator guard: what stands between a command and the plant, on any backend.
 
 Non-finite commands never pass, forces saturate at the limit, a stale command
 times out to zero force, the travel limits refuse force that pushes further
 out, and an emergency stop latches zero force and a stopped drive until reset.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,10 +21,18 @@ OK, WARN, ERROR = 0, 1, 2
 class LimitParams:
     """Safety limits; the names are the ROS parameters under ``limits.``."""
 
-    max_effort: float = param(50.0, 'N', 'largest actuator force magnitude passed to the plant', 0.0, 1e5)
-    position_min: float = param(-0.2, 'm', 'low travel limit: no force further out below it', -100.0, 100.0)
-    position_max: float = param(0.2, 'm', 'high travel limit: no force further out above it', -100.0, 100.0)
-    max_drive_velocity: float = param(0.2, 'm/s', 'largest drive speed of the velocity source', 0.0, 100.0)
+    max_effort: float = param(
+        50.0, 'N', 'largest actuator force magnitude passed to the plant', 0.0, 1e5
+    )
+    position_min: float = param(
+        -0.2, 'm', 'low travel limit: no force further out below it', -100.0, 100.0
+    )
+    position_max: float = param(
+        0.2, 'm', 'high travel limit: no force further out above it', -100.0, 100.0
+    )
+    max_drive_velocity: float = param(
+        0.2, 'm/s', 'largest drive speed of the velocity source', 0.0, 100.0
+    )
 
     def validate(self) -> 'LimitParams':
         check(self, 'limits.')
@@ -31,7 +41,8 @@ class LimitParams:
 
 
 class ActuatorGuard:
-    """Conditions each command; ``conditions`` says what it is doing and how serious it is.
+    """
+    Conditions each command; ``conditions`` says what it is doing and how serious it is.
 
     Commands and positions are floats for one rig or numpy arrays for a batch
     of simulated machines (one element each); the rules are the same.
@@ -48,7 +59,9 @@ class ActuatorGuard:
     def reset(self) -> None:
         """Clear the e-stop latch and all faults; forget the last command."""
         self.estop = False
-        self.latest: tuple[object, float] | None = None   # (command N, time s), replaced in one assignment
+        self.latest: tuple[object, float] | None = (
+            None  # (command N, time s), replaced in one assignment
+        )
         self.rejected = 0
         self.last_rejected = False
         self.conditions: dict[str, tuple[int, str]] = {}
@@ -62,7 +75,11 @@ class ActuatorGuard:
         self.estop = True
 
     def accept(self, command, now: float) -> bool:
-        """Take a new effort command (N) at time ``now`` (s); a non-finite one is refused (zero force held)."""
+        """
+        Take a new effort command (N) at time ``now`` (s).
+
+        A non-finite one is refused (zero force held).
+        """
         xp = backend_for(command)
         finite = xp.isfinite(command)
         bad = not xp.all(finite)
@@ -74,7 +91,7 @@ class ActuatorGuard:
         return not bad
 
     def effort(self, x, now: float):
-        """The force (N) the actuator may apply now, carriage at x (m)."""
+        """Return the force (N) the actuator may apply now, carriage at x (m)."""
         c: dict[str, tuple[int, str]] = {}
         lim = self.limits
         latest = self.latest
@@ -84,11 +101,17 @@ class ActuatorGuard:
         elif latest is not None:
             command, stamp = latest
             if now - stamp > self.timeout:
-                c['timeout'] = (ERROR, f'no effort_command for more than {self.timeout} s: zero force')
+                c['timeout'] = (
+                    ERROR,
+                    f'no effort_command for more than {self.timeout} s: zero force',
+                )
             else:
                 u = command
         if self.last_rejected:
-            c['nonfinite'] = (ERROR, f'non-finite effort_command refused ({self.rejected} so far): zero force')
+            c['nonfinite'] = (
+                ERROR,
+                f'non-finite effort_command refused ({self.rejected} so far): zero force',
+            )
         xp = backend_for(u, x)
         over = abs(u) > lim.max_effort
         if xp.any(over):
@@ -102,15 +125,21 @@ class ActuatorGuard:
         return u
 
     def drive_velocity(self, v: float, x):
-        """The drive speed (m/s) the velocity source may run at now, carriage at x (m)."""
+        """Return the drive speed (m/s) the velocity source may run at now, carriage at x (m)."""
         lim = self.limits
         if self.estop:
             return 0.0
         if not math.isfinite(v):
-            self.conditions['nonfinite_drive'] = (ERROR, 'non-finite drive_velocity refused: drive stopped')
+            self.conditions['nonfinite_drive'] = (
+                ERROR,
+                'non-finite drive_velocity refused: drive stopped',
+            )
             return 0.0
         if abs(v) > lim.max_drive_velocity:
-            self.conditions['drive_saturation'] = (WARN, f'drive speed {v:.3g} m/s limited to {lim.max_drive_velocity}')
+            self.conditions['drive_saturation'] = (
+                WARN,
+                f'drive speed {v:.3g} m/s limited to {lim.max_drive_velocity}',
+            )
             v = math.copysign(lim.max_drive_velocity, v)
         xp = backend_for(x)
         outward = ((x >= lim.position_max) & (v > 0)) | ((x <= lim.position_min) & (v < 0))

@@ -1,8 +1,10 @@
-"""Rig sensors: a quantised linear transducer, an accelerometer, and the speed a rig would estimate.
+"""
+Rig sensors: a quantised linear transducer, an accelerometer, and the speed a rig would estimate.
 
 The true state stays with the plant; these functions turn it into what the
 DAQ reads. Noise comes from a seeded numpy Generator, so a run is repeatable.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,13 +21,25 @@ COUNT = 5e-6   # m, one count of the paper's linear transducer: the default reso
 class SensorParams:
     """Sensor chain; the names are the ROS parameters under ``sensor.``."""
 
-    position_resolution: float = param(COUNT, 'm', 'linear transducer resolution (one count)', 0.0, 1e-2)
-    drive_resolution: float = param(COUNT, 'm', 'drive position encoder resolution (the motor encoder, '
-                                    'one count at the belt)', 0.0, 1e-2)
+    position_resolution: float = param(
+        COUNT, 'm', 'linear transducer resolution (one count)', 0.0, 1e-2
+    )
+    drive_resolution: float = param(
+        COUNT,
+        'm',
+        'drive position encoder resolution (the motor encoder, ' 'one count at the belt)',
+        0.0,
+        1e-2,
+    )
     position_noise: float = param(1e-6, 'm', 'position noise std before quantisation', 0.0, 1e-2)
     acceleration_noise: float = param(0.01, 'm/s^2', 'accelerometer noise std', 0.0, 100.0)
     velocity_bandwidth: float = param(
-        50.0, 'Hz', 'bandwidth of the speed observer that fuses position and acceleration', 0.1, 1e4)
+        50.0,
+        'Hz',
+        'bandwidth of the speed observer that fuses position and acceleration',
+        0.1,
+        1e4,
+    )
 
 
 def quantise(x, resolution: float):
@@ -36,7 +50,8 @@ def quantise(x, resolution: float):
 
 
 class SpeedObserver:
-    """Speed estimate from quantised position and measured acceleration.
+    """
+    Speed estimate from quantised position and measured acceleration.
 
     A two-state observer (position, speed) driven by the accelerometer and
     corrected by the transducer, poles critically damped at
@@ -97,10 +112,14 @@ class Sensors:
     def _noise(self, std, like):
         if std <= 0:
             return 0.0 * like
-        return self.rng.normal(0.0, std, np.shape(like)) if np.ndim(like) else float(self.rng.normal(0.0, std))
+        return (
+            self.rng.normal(0.0, std, np.shape(like))
+            if np.ndim(like)
+            else float(self.rng.normal(0.0, std))
+        )
 
     def read(self, x, accel, xd):
-        """Measured (carriage position, carriage speed, acceleration, drive position, drive speed)."""
+        """Measured carriage position, speed and acceleration, drive position and speed."""
         p = self.params
         xm = quantise(x + self._noise(p.position_noise, x), p.position_resolution)
         am = accel + self._noise(p.acceleration_noise, accel)

@@ -1,9 +1,11 @@
-"""The rig driver's parameter set: mechanics, friction, sensors, limits, and how the rig is clocked.
+"""
+The rig driver's parameter set: mechanics, friction, sensors, limits, and how the rig is clocked.
 
 :class:`RigConfig` holds every parameter of ``rig_node`` that does not depend
 on the backend (dotted names as the ROS parameters); a hardware backend
 declares its own group beside it (:mod:`stickslip_ros.backends`).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -21,7 +23,9 @@ LOOPS = ('thread', 'timer')   # how the real-time simulated rig is sampled
 class SimParams:
     """Settings of the simulated backend."""
 
-    max_substep: float = param(5e-5, 's', 'longest integrator sub-step inside one sample', 1e-7, 1e-2)
+    max_substep: float = param(
+        5e-5, 's', 'longest integrator sub-step inside one sample', 1e-7, 1e-2
+    )
     seed: int = param(0, '', 'seed of the sensor noise', 0, 2**31 - 1)
 
 
@@ -29,18 +33,38 @@ class SimParams:
 class RigConfig(NodeParameters):
     """All parameters of the rig driver."""
 
-    backend: str = param('sim', '', 'rig backend: sim (the simulated plant), serial, nidaqmx, or one installed '
-                         'under the entry-point group stickslip_ros.backends', read_only=True)
+    backend: str = param(
+        'sim',
+        '',
+        'rig backend: sim (the simulated plant), serial, nidaqmx, or one installed '
+        'under the entry-point group stickslip_ros.backends',
+        read_only=True,
+    )
     rate_hz: float = param(1000.0, 'Hz', 'sample rate of the rig', 1.0, 20000.0, read_only=True)
-    lockstep: bool = param(False, '', 'sim only: publish /clock and wait for each command', read_only=True)
-    loop: str = param('thread', '', 'real-time sim: sample on a thread of its own at absolute deadlines (thread) '
-                      'or on an executor timer that catches up late ticks (timer, the baseline)',
-                      choices=LOOPS, read_only=True)
-    loop_priority: int = param(50, '', 'SCHED_FIFO priority asked for the sampling thread (real-time sim and '
-                               'hardware backends) where the OS permits it; 0 keeps normal priority', 0, 99,
-                               read_only=True)
+    lockstep: bool = param(
+        False, '', 'sim only: publish /clock and wait for each command', read_only=True
+    )
+    loop: str = param(
+        'thread',
+        '',
+        'real-time sim: sample on a thread of its own at absolute deadlines (thread) '
+        'or on an executor timer that catches up late ticks (timer, the baseline)',
+        choices=LOOPS,
+        read_only=True,
+    )
+    loop_priority: int = param(
+        50,
+        '',
+        'SCHED_FIFO priority asked for the sampling thread (real-time sim and '
+        'hardware backends) where the OS permits it; 0 keeps normal priority',
+        0,
+        99,
+        read_only=True,
+    )
     actuator: str = param('carriage', '', 'where the actuator force acts', choices=ACTUATORS)
-    command_timeout: float = param(0.1, 's', 'zero force when no effort_command came for this long', 1e-3, 60.0)
+    command_timeout: float = param(
+        0.1, 's', 'zero force when no effort_command came for this long', 1e-3, 60.0
+    )
     carriage: CarriageParams = nested(CarriageParams)
     belt: BeltParams = nested(BeltParams)
     drive: DriveParams = nested(DriveParams)
@@ -57,5 +81,8 @@ class RigConfig(NodeParameters):
         self.mechanics().validate()
         self.limits.validate()
         if self.lockstep and self.backend != 'sim':
-            raise ValueError(f'lockstep needs the sim backend, not {self.backend!r}: hardware keeps its own time')
+            raise ValueError(
+                f'lockstep needs the sim backend, not {self.backend!r}: hardware keeps its own '
+                'time'
+            )
         return self

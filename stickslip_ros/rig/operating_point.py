@@ -25,7 +25,8 @@ class OperatingPoint:
 
 
 def operating_point(cfg: RigConfig, velocity: float) -> OperatingPoint:
-    """Map the rig's parameters to eq. (1) at drive speed ``velocity`` (m/s).
+    """
+    Map the rig's parameters to eq. (1) at drive speed ``velocity`` (m/s).
 
     The paper's stiction model: Fo is the static friction Fs, F the kinetic
     level Fc (both scaled by the normal load), and the kinetic friction
@@ -37,9 +38,14 @@ def operating_point(cfg: RigConfig, velocity: float) -> OperatingPoint:
     return operating_point_of(cfg.friction, cfg.belt, cfg.carriage.mass, velocity)
 
 
-def operating_point_of(friction: FrictionParams, belt: BeltParams, mass: float, velocity: float) -> OperatingPoint:
-    """:func:`operating_point` from the friction, the belt and the carriage mass (kg) alone (a controller's
-    model has these and no rig configuration)."""
+def operating_point_of(
+    friction: FrictionParams, belt: BeltParams, mass: float, velocity: float
+) -> OperatingPoint:
+    """
+    :func:`operating_point` from the friction, the belt and the carriage mass (kg) alone.
+
+    A controller's model has these and no rig configuration.
+    """
     k, m = belt.stiffness, mass
     delta_f = stiction_drop(friction)
     c2 = -friction.viscous
@@ -52,9 +58,12 @@ def operating_point_of(friction: FrictionParams, belt: BeltParams, mass: float, 
 
 def monitor_for(friction: FrictionParams, belt: BeltParams, mass: float,
                 velocity: float) -> tuple[StickSlipMonitor, Prediction]:
-    """A stick-slip monitor with the speed levels for the rig (its friction, belt and carriage mass in kg, as
-    a rig's configuration or a controller's model has them) at drive speed ``velocity`` (m/s), and the
-    theory's prediction for it."""
+    """
+    Return a stick-slip monitor with the speed levels for the rig, and the theory's prediction.
+
+    The rig is given by its friction, belt and carriage mass in kg (as a rig's configuration or a
+    controller's model has them), the drive speed ``velocity`` in m/s.
+    """
     op = operating_point_of(friction, belt, mass, velocity)
     k, m = belt.stiffness, mass
     return (StickSlipMonitor(*monitor.levels(op.delta_f, k, m, velocity)),

@@ -24,6 +24,6 @@ class Sample:
     friction: float = math.nan   # true friction force, N (sim only)
 
     def measurement(self) -> Measurement:
-        """What a controller sees of this sample."""
+        """Return what a controller sees of this sample."""
         return Measurement(self.position, self.velocity, self.acceleration, self.drive_velocity,
                            self.drive_position)

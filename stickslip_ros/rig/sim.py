@@ -1,9 +1,11 @@
-"""The simulated rig: plant, sensors and the actuator guard behind one sample step.
+"""
+The simulated rig: plant, sensors and the actuator guard behind one sample step.
 
 Every simulated path runs through :meth:`SimRig.step`: ``rig_node``'s sim
 backend, the closed loop without ROS (:mod:`stickslip_ros.control.closed_loop`),
 the identification suite's simulation and the serial board emulator.
 """
+
 from __future__ import annotations
 
 from ..model.plant import Plant
@@ -14,7 +16,8 @@ from .sample import Sample
 
 
 class SimRig:
-    """The simulated rig, one sample period per :meth:`step`; one rig or a batch of machines.
+    """
+    The simulated rig, one sample period per :meth:`step`; one rig or a batch of machines.
 
     ``command()`` hands the guard a new effort command whenever it arrives;
     ``step()`` lets the guard decide the force from the latest one, advances
@@ -43,7 +46,7 @@ class SimRig:
 
     @property
     def time(self) -> float:
-        """Simulated time of the last sample, s."""
+        """Return the simulated time of the last sample, s."""
         return self.plant.state.t
 
     @property
@@ -62,16 +65,28 @@ class SimRig:
         self.drive_speed = 0.0
 
     def command(self, effort, now: float) -> bool:
-        """A new effort command (N) at rig time ``now`` (s); False if the guard refused it as non-finite."""
+        """
+        Take a new effort (N) at rig time ``now`` (s).
+
+        Return False if the guard refused it as non-finite.
+        """
         return self.guard.accept(effort, now)
 
     def step(self, drive_velocity: float, now: float) -> Sample:
-        """The one sample step: decide the force at ``now`` (s), integrate one period, read the sensors."""
+        """
+        Take the one sample step.
+
+        Decide the force at ``now`` (s), integrate one period, read the sensors.
+        """
         self.decide(drive_velocity, now)
         return self.advance()
 
     def advance(self) -> Sample:
-        """Integrate one sample period with the force and drive speed decided for it; the new sample."""
+        """
+        Integrate one sample period with the force and drive speed decided for it.
+
+        The new sample.
+        """
         self.plant.step(self.applied, self.drive_speed)
         return self.read()
 
@@ -85,7 +100,7 @@ class SimRig:
         return self.applied
 
     def read(self) -> Sample:
-        """The sensors' reading of the plant's state now."""
+        """Return the sensors' reading of the plant's state now."""
         s = self.plant.state
         xm, vm, am, xdm, vdm = self.sensors.read(s.x, s.accel, s.xd)
         on_carriage = self.cfg.actuator == 'carriage'

@@ -1,2 +1,6 @@
-"""The rclpy glue: one module per executable, and what the nodes share (QoS, stamps, diagnostics,
-parameters, the one ``main()``)."""
+"""
+The rclpy glue.
+
+One module per executable, and what the nodes share (QoS, stamps, diagnostics, parameters, the one
+``main()``).
+"""

@@ -1,4 +1,5 @@
-"""bag_recorder: record topics into a rosbag2 (mcap or sqlite3) through ``rosbags``.
+"""
+bag_recorder: record topics into a rosbag2 (mcap or sqlite3) through ``rosbags``.
 
 Subscribes raw (the CDR bytes as they arrive) to every topic of ``topics``:
 the package's own topics at once (their types are known), any other as soon
@@ -11,6 +12,7 @@ with its metadata. It never overwrites a bag; with ``split_duration`` or
 ``split_size`` the output folder holds consecutive complete bags
 ``part_000``, ``part_001``, ...
 """
+
 from __future__ import annotations
 
 import importlib
@@ -30,13 +32,20 @@ from .parameters import ConfigError, ParameterBinding
 from .runner import run
 
 # everything the rig, the controller and the identification publish (all reliably), with its type
-TOPIC_TYPES = {'joint_states': 'sensor_msgs/msg/JointState', 'acceleration': 'std_msgs/msg/Float64',
-               'imu': 'sensor_msgs/msg/Imu',
-               'friction_force': 'std_msgs/msg/Float64', 'effort_command': 'std_msgs/msg/Float64',
-               'drive_velocity': 'std_msgs/msg/Float64', 'reference': 'std_msgs/msg/Float64',
-               'reference_state': 'sensor_msgs/msg/JointState', 'tracking_error': 'std_msgs/msg/Float64',
-               'friction_compensation': 'std_msgs/msg/Float64', 'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-               'stick_slip': 'std_msgs/msg/Float64MultiArray'}
+TOPIC_TYPES = {
+    'joint_states': 'sensor_msgs/msg/JointState',
+    'acceleration': 'std_msgs/msg/Float64',
+    'imu': 'sensor_msgs/msg/Imu',
+    'friction_force': 'std_msgs/msg/Float64',
+    'effort_command': 'std_msgs/msg/Float64',
+    'drive_velocity': 'std_msgs/msg/Float64',
+    'reference': 'std_msgs/msg/Float64',
+    'reference_state': 'sensor_msgs/msg/JointState',
+    'tracking_error': 'std_msgs/msg/Float64',
+    'friction_compensation': 'std_msgs/msg/Float64',
+    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    'stick_slip': 'std_msgs/msg/Float64MultiArray',
+}
 DEFAULT_TOPICS = tuple(TOPIC_TYPES)
 
 
@@ -44,17 +53,38 @@ DEFAULT_TOPICS = tuple(TOPIC_TYPES)
 class RecorderConfig(NodeParameters):
     """Parameters of the recorder; all fixed once it runs."""
 
-    output: str = param('', '', 'bag folder; empty: bag_<date>_<time> in the working directory', read_only=True)
+    output: str = param(
+        '', '', 'bag folder; empty: bag_<date>_<time> in the working directory', read_only=True
+    )
     storage: str = param('mcap', '', 'rosbag2 storage', choices=tuple(STORAGES), read_only=True)
-    topics: tuple = param(DEFAULT_TOPICS, '', 'topics to record (relative names resolve in the namespace)',
-                          read_only=True)
-    flush_period: float = param(1.0, 's', 'received messages reach the disk at least this often', 0.01, 3600.0,
-                                read_only=True)
-    discovery_period: float = param(0.5, 's', 'how often topics that appeared are picked up', 0.01, 60.0,
-                                    read_only=True)
-    split_duration: float = param(0.0, 's', 'start a new bag after this long; 0: never', 0.0, 1e7, read_only=True)
-    split_size: float = param(0.0, 'MB', 'start a new bag after this much message data; 0: never', 0.0, 1e7,
-                              read_only=True)
+    topics: tuple = param(
+        DEFAULT_TOPICS,
+        '',
+        'topics to record (relative names resolve in the namespace)',
+        read_only=True,
+    )
+    flush_period: float = param(
+        1.0,
+        's',
+        'received messages reach the disk at least this often',
+        0.01,
+        3600.0,
+        read_only=True,
+    )
+    discovery_period: float = param(
+        0.5, 's', 'how often topics that appeared are picked up', 0.01, 60.0, read_only=True
+    )
+    split_duration: float = param(
+        0.0, 's', 'start a new bag after this long; 0: never', 0.0, 1e7, read_only=True
+    )
+    split_size: float = param(
+        0.0,
+        'MB',
+        'start a new bag after this much message data; 0: never',
+        0.0,
+        1e7,
+        read_only=True,
+    )
 
     def validate(self) -> 'RecorderConfig':
         check(self)
@@ -93,8 +123,10 @@ class BagRecorder(Node):
                 self._subscribe(topic, msgtype, reliable=True)
         self._discover()
         waiting = [t for t in self.wanted if t not in self.types]
-        self.get_logger().info(f'recording {len(self.types)} topics into {self.base} ({cfg.storage})'
-                               + (f'; waiting for a publisher of {", ".join(waiting)}' if waiting else ''))
+        self.get_logger().info(
+            f'recording {len(self.types)} topics into {self.base} ({cfg.storage})'
+            + (f'; waiting for a publisher of {", ".join(waiting)}' if waiting else '')
+        )
 
     def _open(self) -> BagWriter:
         path = self.base / f'part_{len(self.parts):03d}' if self.split else self.base
@@ -111,8 +143,13 @@ class BagRecorder(Node):
             if topic in self.types or topic not in known:
                 continue
             infos = self.get_publishers_info_by_topic(topic)
-            self._subscribe(topic, known[topic][0],
-                            reliable=all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos))
+            self._subscribe(
+                topic,
+                known[topic][0],
+                reliable=all(
+                    i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos
+                ),
+            )
             self.get_logger().info(f'recording {topic} ({known[topic][0]})')
 
     def _subscribe(self, topic: str, msgtype: str, reliable: bool) -> None:
@@ -138,7 +175,10 @@ class BagRecorder(Node):
             self.writer = self._open()
 
     def _take_queued(self, until: int) -> None:
-        """Write what the middleware had received by ``until`` (ns, system time) but not yet handed over.
+        """
+        Write what the middleware had received by ``until`` but not yet handed over.
+
+        ``until`` in ns of system time.
 
         Straight from each subscription's queue, without spinning: it ends at the
         first message received later, or when the queue is empty.
@@ -155,7 +195,10 @@ class BagRecorder(Node):
     def destroy_node(self):
         if getattr(self, 'writer', None) is not None:
             self._take_queued(time.time_ns())
-            for _, sub in self.recording_subs:   # stop means stop: nothing after the signal comes in
+            for (
+                _,
+                sub,
+            ) in self.recording_subs:  # stop means stop: nothing after the signal comes in
                 self.destroy_subscription(sub)
             self.recording_subs = []
             self.writer.close()

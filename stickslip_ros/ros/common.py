@@ -1,4 +1,5 @@
-"""What the nodes share: QoS profiles, time and stamps, diagnostics, and the messages of a sample.
+"""
+What the nodes share: QoS profiles, time and stamps, diagnostics, and the messages of a sample.
 
 Every publisher is reliable. Those of one message per sample (the rig's
 readings, the commands, the desired state) keep a second of history
@@ -6,6 +7,7 @@ readings, the commands, the desired state) keep a second of history
 :data:`RELIABLE`. Consumers that only need the newest sample subscribe with
 sensor-data QoS, those that record every sample with :data:`SAMPLES`.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,25 +37,32 @@ def stamp_ns(ns: int) -> TimeMsg:
 
 
 def seconds(t: TimeMsg) -> float:
-    """A ROS time in s."""
+    """Return a ROS time in s."""
     return t.sec + t.nanosec * 1e-9
 
 
 def ros_time(node: Node) -> float:
-    """The node's ROS time in s (sim time under ``use_sim_time``)."""
+    """Return the node's ROS time in s (sim time under ``use_sim_time``)."""
     return node.get_clock().now().nanoseconds * 1e-9
 
 
 def joint_states(s: Sample, t: TimeMsg) -> JointState:
-    """The ``joint_states`` message of a rig sample: joints ``carriage`` and ``drive``."""
-    js = JointState(name=['carriage', 'drive'], position=[s.position, s.drive_position],
-                    velocity=[s.velocity, s.drive_velocity], effort=[s.carriage_effort, s.drive_effort])
+    """Return the ``joint_states`` message of a rig sample: joints ``carriage`` and ``drive``."""
+    js = JointState(
+        name=['carriage', 'drive'],
+        position=[s.position, s.drive_position],
+        velocity=[s.velocity, s.drive_velocity],
+        effort=[s.carriage_effort, s.drive_effort],
+    )
     js.header.stamp = t
     return js
 
 
 def imu(s: Sample, t: TimeMsg, noise: float) -> Imu:
-    """The accelerometer reading as ``imu``: ``linear_acceleration.x`` m/s^2 (along the travel), stamped ``t``.
+    """
+    Return the accelerometer reading as ``imu``.
+
+    ``linear_acceleration.x`` m/s^2 (along the travel), stamped ``t``.
 
     Frame ``carriage``; no orientation or rate (covariance -1, as REP-145
     has it for a quantity not measured); ``noise`` (m/s^2, one sigma) gives the
@@ -68,27 +77,47 @@ def imu(s: Sample, t: TimeMsg, noise: float) -> Imu:
 
 
 def sample_of(msg: JointState, acceleration: float) -> Sample:
-    """The rig sample a ``joint_states`` message carries (and the accelerometer reading that came with it).
+    """
+    Return the rig sample a ``joint_states`` message carries.
+
+    With the accelerometer reading that came with it.
 
     ValueError or IndexError when the carriage or drive joint is not complete.
     """
     i, j = msg.name.index('carriage'), msg.name.index('drive')
-    return Sample(t=seconds(msg.header.stamp), position=msg.position[i], velocity=msg.velocity[i],
-                  acceleration=acceleration, drive_position=msg.position[j], drive_velocity=msg.velocity[j],
-                  carriage_effort=msg.effort[i], drive_effort=msg.effort[j])
+    return Sample(
+        t=seconds(msg.header.stamp),
+        position=msg.position[i],
+        velocity=msg.velocity[i],
+        acceleration=acceleration,
+        drive_position=msg.position[j],
+        drive_velocity=msg.velocity[j],
+        carriage_effort=msg.effort[i],
+        drive_effort=msg.effort[j],
+    )
 
 
 def desired_state(desired, t: TimeMsg) -> JointState:
-    """``reference_state``: desired position m, velocity m/s, and acceleration m/s^2 in the effort field."""
-    js = JointState(name=['carriage'], position=[float(desired.position)], velocity=[float(desired.velocity)],
-                    effort=[float(desired.acceleration)])
+    """
+    Return the ``reference_state`` message of a desired state.
+
+    Desired position m, velocity m/s, and acceleration m/s^2 in the effort field.
+    """
+    js = JointState(
+        name=['carriage'],
+        position=[float(desired.position)],
+        velocity=[float(desired.velocity)],
+        effort=[float(desired.acceleration)],
+    )
     js.header.stamp = t
     return js
 
 
 class Diagnostics:
-    """One node's ``diagnostics`` status: published when a condition comes, goes or changes its level,
-    and every period otherwise.
+    """
+    One node's ``diagnostics`` status.
+
+    Published when a condition comes, goes or changes its level, and every period otherwise.
 
     ``conditions`` maps a key to (level, message); the status's level is the
     worst of them and its message joins theirs. A message whose text alone
@@ -96,7 +125,9 @@ class Diagnostics:
     comparison per sample, not a message.
     """
 
-    def __init__(self, node: Node, name: str, period: float = DIAGNOSTICS_PERIOD, hardware_id: str = ''):
+    def __init__(
+        self, node: Node, name: str, period: float = DIAGNOSTICS_PERIOD, hardware_id: str = ''
+    ):
         self.pub = node.create_publisher(DiagnosticArray, 'diagnostics', RELIABLE)
         self.name, self.period, self.hardware_id = name, period, hardware_id
         self.next = -math.inf
@@ -104,12 +135,20 @@ class Diagnostics:
 
     def due(self, t: float, conditions: dict) -> bool:
         """Whether a status is due at time ``t`` (s) with these conditions."""
-        return t >= self.next or self.published is None or len(conditions) != len(self.published) or any(
-            self.published.get(k, -1) != level for k, (level, _) in conditions.items())
+        return (
+            t >= self.next
+            or self.published is None
+            or len(conditions) != len(self.published)
+            or any(self.published.get(k, -1) != level for k, (level, _) in conditions.items())
+        )
 
     def publish(self, t: float, header: TimeMsg, conditions: dict, values: dict[str, str],
                 message: str | None = None, level: int | None = None) -> None:
-        """Publish the status now; ``message`` and ``level`` override the ones the conditions give."""
+        """
+        Publish the status now.
+
+        ``message`` and ``level`` override the ones the conditions give.
+        """
         self.next = t + self.period
         self.published = {k: level for k, (level, _) in conditions.items()}
         if level is None:

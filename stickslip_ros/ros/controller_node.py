@@ -1,4 +1,5 @@
-"""controller_node: position and autovibration control of the rig, one step per ``joint_states``.
+"""
+controller_node: position and autovibration control of the rig, one step per ``joint_states``.
 
 Subscribes ``joint_states`` (joint ``carriage``; ``drive`` for its speed) and
 ``acceleration`` with sensor-data QoS, and ``reference`` (target carriage
@@ -19,6 +20,7 @@ acceleration is replaced (position difference, zero) and reported; no
 and an ERROR; when samples return, a new profile starts from where the
 carriage is found to the last reference.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,22 +58,27 @@ class ControllerNode(Node):
         self.error_pub = self.create_publisher(Float64, 'tracking_error', SAMPLES)
         self.comp_pub = self.create_publisher(Float64, 'friction_compensation', SAMPLES)
         self.diagnostics = Diagnostics(self, 'controller')
-        self.stick_slip = StickSlipWatch(self, 'controller', topic=False)   # the rig publishes stick_slip
+        # the rig publishes stick_slip
+        self.stick_slip = StickSlipWatch(self, 'controller', topic=False)
         self.drive_speed = 0.0       # m/s, the last drive_velocity command
         self.auto_from: str | None = None   # the mode active_damping.auto switched away from
-        self.create_subscription(Float64, 'acceleration', self._on_acceleration, qos_profile_sensor_data)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data)
+        self.create_subscription(
+            Float64, 'acceleration', self._on_acceleration, qos_profile_sensor_data
+        )
+        self.create_subscription(
+            JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data
+        )
         self.create_subscription(Float64, 'reference', self._on_reference, RELIABLE)
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.acceleration = 0.0
         self.acceleration_new = False        # an acceleration reading came since the last sample
-        self.acceleration_same = 0           # samples in a row with no new or a bit-identical acceleration
+        self.acceleration_same = 0  # samples in a row with no new or a bit-identical acceleration
         self.last_position: float | None = None
         self.last_stamp: float | None = None
         self.last_seen: float | None = None   # ROS time of the last joint_states, s
         self.sample_stamp: float | None = None   # its stamp, s
-        self.holding = True                  # the next valid sample starts the trajectory where it is
+        self.holding = True  # the next valid sample starts the trajectory where it is
         self.timed_out = False
         self.reference: float | None = None
         self.steps = 0
@@ -85,11 +92,16 @@ class ControllerNode(Node):
     def _apply(self, cfg: ControllerConfig) -> None:
         self.controller.configure(cfg)
         self._watch(cfg)
-        if self.auto_from is not None and cfg.mode != 'active_damping':   # the user chose a mode meanwhile
+        # the user chose a mode meanwhile
+        if self.auto_from is not None and cfg.mode != 'active_damping':
             self.auto_from = None
 
     def _watch(self, cfg: ControllerConfig) -> None:
-        """The stick-slip monitor on the controller's model; drive_velocity means a velocity source."""
+        """
+        Return the stick-slip monitor on the controller's model.
+
+        drive_velocity means a velocity source.
+        """
         self.stick_slip.configure(cfg.friction, cfg.belt, cfg.mass, True, self.drive_speed)
 
     def _on_drive_velocity(self, msg: Float64) -> None:
@@ -100,25 +112,44 @@ class ControllerNode(Node):
             self.auto_from = None
 
     def _auto(self, t: float) -> None:
-        """``active_damping.auto``: the optimum damping while the rig stick-slips (actuator on the carriage)."""
+        """
+        Apply ``active_damping.auto``: the optimum damping while the rig stick-slips.
+
+        The actuator is on the carriage.
+        """
         cfg = self.params.config
-        if (cfg.active_damping.auto and self.auto_from is None and cfg.mode != 'active_damping'
-                and cfg.belt_compensation and self.drive_speed != 0.0 and self.stick_slip.stick_slipping(t)):
+        if (
+            cfg.active_damping.auto
+            and self.auto_from is None
+            and cfg.mode != 'active_damping'
+            and cfg.belt_compensation
+            and self.drive_speed != 0.0
+            and self.stick_slip.stick_slipping(t)
+        ):
             m = self.stick_slip.monitor
             mode = cfg.mode
-            self._switch('active_damping', f'stick-slip at {self.drive_speed * 1e3:.3f} mm/s (jump '
-                                           f'{m.jump * 1e3:.3f} mm every {m.period * 1e3:.0f} ms)')
+            self._switch(
+                'active_damping',
+                f'stick-slip at {self.drive_speed * 1e3:.3f} mm/s (jump '
+                f'{m.jump * 1e3:.3f} mm every {m.period * 1e3:.0f} ms)',
+            )
             self.auto_from = mode
 
     def _switch(self, mode: str, why: str) -> None:
-        """Change ``mode`` through the parameter (``ros2 param get`` sees it; the switch is bumpless)."""
+        """
+        Change ``mode`` through the parameter, so that ``ros2 param get`` sees it.
+
+        The switch is bumpless.
+        """
         old = self.params.config.mode
         result = self.set_parameters([Parameter('mode', Parameter.Type.STRING, mode)])[0]
         if result.successful:
             self.get_logger().info(f'active_damping.auto: {why}: mode {old} -> {mode}')
             self._publish_diagnostics(force=True)   # a switch is news at once
         else:
-            self.get_logger().error(f'active_damping.auto: {why}: mode {mode} refused: {result.reason}')
+            self.get_logger().error(
+                f'active_damping.auto: {why}: mode {mode} refused: {result.reason}'
+            )
 
     def _on_acceleration(self, msg: Float64) -> None:
         self.acceleration_new = self.acceleration_new or msg.data != self.acceleration
@@ -128,7 +159,9 @@ class ControllerNode(Node):
         why = self.params.config.trajectory.refuses(msg.data)
         if why:
             self._flag('reference', WARN, f'{why}: ignored, the target stays')
-            self.get_logger().warning(f'{why}: ignored, the target stays', throttle_duration_sec=1.0)
+            self.get_logger().warning(
+                f'{why}: ignored, the target stays', throttle_duration_sec=1.0
+            )
             return
         self.conditions.pop('reference', None)
         self.reference = msg.data
@@ -139,7 +172,11 @@ class ControllerNode(Node):
 
     # --- the control step ---------------------------------------------------------------
     def _measurement(self, msg: JointState) -> Measurement | None:
-        """The carriage sample, with non-finite parts replaced or None when the position is unusable."""
+        """
+        Return the carriage sample, with non-finite parts replaced.
+
+        None when the position is unusable.
+        """
         try:
             i = msg.name.index('carriage')
             x = msg.position[i]
@@ -162,14 +199,25 @@ class ControllerNode(Node):
         if not math.isfinite(a):
             a = 0.0
             problems.append('acceleration taken as zero')
-        elif self.acceleration_same >= FROZEN_SAMPLES:   # a real accelerometer's noise never repeats a value
-            problems.append(f'acceleration frozen at {a:g} m/s^2 (or not coming) for {self.acceleration_same} '
-                            f'samples')
+        # a real accelerometer's noise never repeats a value
+        elif self.acceleration_same >= FROZEN_SAMPLES:
+            problems.append(
+                f'acceleration frozen at {a:g} m/s^2 (or not coming) for {self.acceleration_same} '
+                f'samples'
+            )
         vd, xd = 0.0, x   # without a drive joint: no belt pull
         if 'drive' in msg.name:
             j = msg.name.index('drive')
-            vd = msg.velocity[j] if j < len(msg.velocity) and math.isfinite(msg.velocity[j]) else 0.0
-            xd = msg.position[j] if j < len(msg.position) and math.isfinite(msg.position[j]) else math.nan
+            vd = (
+                msg.velocity[j]
+                if j < len(msg.velocity) and math.isfinite(msg.velocity[j])
+                else 0.0
+            )
+            xd = (
+                msg.position[j]
+                if j < len(msg.position) and math.isfinite(msg.position[j])
+                else math.nan
+            )
             if not math.isfinite(xd):
                 xd = x
                 problems.append('drive position missing')
@@ -182,7 +230,8 @@ class ControllerNode(Node):
 
     def _on_joint_states(self, msg: JointState) -> None:
         self.last_seen = ros_time(self)
-        if not self.params.config.enabled:   # another node owns the actuator: silent, ready to restart
+        # another node owns the actuator: silent, ready to restart
+        if not self.params.config.enabled:
             self.holding = True
             self._flag('disabled', OK, 'disabled: publishing no effort_command')
             self._publish_diagnostics()
@@ -236,7 +285,8 @@ class ControllerNode(Node):
         self._publish_diagnostics()
 
     def _stale(self, msg: JointState) -> str:
-        """Why the sample is too old to act on ('' when it is not); notes a hole before it.
+        """
+        Why the sample is too old to act on ('' when it is not); notes a hole before it.
 
         Old: its stamp is more than ``measurement_timeout`` behind the node's
         clock (the controller stalled, the link lags, or the machines' clocks
@@ -248,8 +298,11 @@ class ControllerNode(Node):
         timeout = self.params.config.measurement_timeout
         age = ros_time(self) - stamp
         if age > timeout:
-            return (f'joint_states {age * 1e3:.0f} ms old (the controller stalled, the link lags or the clocks '
-                    f'differ): ignored, a new profile from where the carriage is')
+            return (
+                f'joint_states {age * 1e3:.0f} ms old (the controller stalled, the link lags or '
+                'the clocks '
+                f'differ): ignored, a new profile from where the carriage is'
+            )
         if previous is not None and stamp - previous > timeout:
             self.holding = True
         return ''
@@ -280,9 +333,13 @@ class ControllerNode(Node):
         if not force and not self.diagnostics.due(t, self.conditions):
             return
         cfg = self.params.config
-        values = {'mode': cfg.mode, 'effort_N': f'{self.effort:.6g}', 'tracking_error_m': f'{self.error:.3e}',
-                  'reference_m': 'none' if self.reference is None else f'{self.reference:.9g}',
-                  'steps': str(self.steps)}
+        values = {
+            'mode': cfg.mode,
+            'effort_N': f'{self.effort:.6g}',
+            'tracking_error_m': f'{self.error:.3e}',
+            'reference_m': 'none' if self.reference is None else f'{self.reference:.9g}',
+            'steps': str(self.steps),
+        }
         if cfg.mode == 'active_damping':
             values['added_damping_Ns_per_m'] = f'{float(self.controller.damping.gain):.6g}'
         self.diagnostics.publish(t, self.get_clock().now().to_msg(), self.conditions, values)

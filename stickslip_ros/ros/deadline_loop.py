@@ -1,4 +1,7 @@
-"""A sampling thread on absolute deadlines ``t_k = t_0 + k T`` of the monotonic clock (ros2_control's loop).
+"""
+A sampling thread on absolute deadlines ``t_k = t_0 + k T`` of the monotonic clock.
+
+This is ros2_control's loop.
 
 The thread sleeps until :data:`SPIN` before each deadline, spins to it, and
 calls ``work(missed)``. A tick that starts a whole period or more after its
@@ -12,6 +15,7 @@ interpreter lock: a thread that wakes waits for it up to the switch interval
 :data:`SWITCH_INTERVAL` (measured here: a busy main thread let 853 of 5000
 deadlines through at 5 ms, 4982 at 0.1 ms).
 """
+
 from __future__ import annotations
 
 import os
@@ -20,12 +24,20 @@ import threading
 import time
 from typing import Callable
 
-SPIN = 1e-4              # s before a deadline the thread stops sleeping and spins (a sleep wakes 50-100 us late)
-SWITCH_INTERVAL = 1e-4   # s, the longest the loop waits for the interpreter lock held by another thread
+SPIN = (
+    1e-4  # s before a deadline the thread stops sleeping and spins (a sleep wakes 50-100 us late)
+)
+SWITCH_INTERVAL = (
+    1e-4  # s, the longest the loop waits for the interpreter lock held by another thread
+)
 
 
 def raise_priority(priority: int) -> str:
-    """Ask for SCHED_FIFO ``priority`` (1-99; 0: do not ask) for the calling thread; what it got, in words."""
+    """
+    Ask for SCHED_FIFO ``priority`` (1-99; 0: do not ask) for the calling thread.
+
+    What it got, in words.
+    """
     if priority <= 0:
         return 'normal (loop_priority 0)'
     try:
@@ -36,7 +48,8 @@ def raise_priority(priority: int) -> str:
 
 
 class DeadlineLoop:
-    """Calls ``work(missed)`` once per period ``T`` (s) on its own thread, at absolute deadlines.
+    """
+    Calls ``work(missed)`` once per period ``T`` (s) on its own thread, at absolute deadlines.
 
     ``missed`` is the number of deadlines skipped just before this one (0
     when on time). ``clock`` (s) and ``sleep`` are injectable so that
@@ -44,8 +57,15 @@ class DeadlineLoop:
     ends the loop and is kept in :attr:`failure`.
     """
 
-    def __init__(self, period: float, work: Callable[[int], None], priority: int = 0, name: str = 'sampling',
-                 clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep):
+    def __init__(
+        self,
+        period: float,
+        work: Callable[[int], None],
+        priority: int = 0,
+        name: str = 'sampling',
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ):
         self.period, self.work, self.priority, self.name = period, work, priority, name
         self.clock, self.sleep = clock, sleep
         self.scheduling = 'not started'
@@ -74,7 +94,9 @@ class DeadlineLoop:
         self.scheduling = raise_priority(self.priority)
         try:
             self.run(self._stop.is_set)
-        except Exception as e:   # reported by the owner (diagnostics), not a dead thread's traceback
+        except (
+            Exception
+        ) as e:  # reported by the owner (diagnostics), not a dead thread's traceback
             self.failure = f'{type(e).__name__}: {e}'
 
     def run(self, stopped: Callable[[], bool]) -> None:

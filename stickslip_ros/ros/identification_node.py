@@ -1,4 +1,5 @@
-"""identification_node: runs the identification experiments on the rig and hands the result on.
+"""
+identification_node: runs the identification experiments on the rig and hands the result on.
 
 On ``identification/run`` (std_srvs/Trigger), or at start with ``autostart``,
 it drives the rig through its topics (``effort_command`` N on the carriage,
@@ -17,6 +18,7 @@ end); without it, it refuses to start while another node publishes
 ``diagnostics``. A non-finite or missing sample aborts the experiments with
 zero force.
 """
+
 from __future__ import annotations
 
 import math
@@ -48,27 +50,48 @@ from .parameters import ParameterBinding
 from .runner import run
 
 WATCHDOG_PERIOD = 0.05    # s (ROS time) between checks for missing samples
-RIG_SILENCE = 1.0         # s (ROS time) without joint_states: the rig is gone, the experiments abort
+RIG_SILENCE = 1.0  # s (ROS time) without joint_states: the rig is gone, the experiments abort
 SAMPLE_GAP = 0.1          # s between the stamps of two samples that is a hole in the data: abort
 LATE_ANSWER = 0.01        # s: an answer this old is late (the suite's tracking holds up to 20 ms)
-LATE_SHARE = 0.01         # share of late answers at which a failure names the loop as its likely cause
+LATE_SHARE = 0.01  # share of late answers at which a failure names the loop as its likely cause
 
 
 @dataclass(frozen=True)
 class IdentificationConfig(NodeParameters):
     """All parameters of the identification node."""
 
-    rate_hz: float = param(1000.0, 'Hz', 'sample rate of the rig the experiments are timed for', 1.0, 20000.0,
-                           read_only=True)
-    autostart: bool = param(False, '', 'start the experiments as soon as joint_states arrive', read_only=True)
-    exit_when_done: bool = param(False, '', 'end the node after one run (exit code 0 on success, 1 on failure)',
-                                 read_only=True)
-    output: str = param('identified.yaml', '', 'parameter file written with the result; empty: none')
+    rate_hz: float = param(
+        1000.0,
+        'Hz',
+        'sample rate of the rig the experiments are timed for',
+        1.0,
+        20000.0,
+        read_only=True,
+    )
+    autostart: bool = param(
+        False, '', 'start the experiments as soon as joint_states arrive', read_only=True
+    )
+    exit_when_done: bool = param(
+        False,
+        '',
+        'end the node after one run (exit code 0 on success, 1 on failure)',
+        read_only=True,
+    )
+    output: str = param(
+        'identified.yaml', '', 'parameter file written with the result; empty: none'
+    )
     controller_name: str = param('controller', '', 'node name the parameter file is written for')
-    target_node: str = param('', '', 'running controller to disable during the run and push the result into; '
-                             'empty: none')
-    stribeck_exponent: float = param(2.0, '', 'Stribeck exponent delta taken as known; 0 fits it', 0.0, 10.0)
-    position_resolution: float = param(COUNT, 'm', 'transducer count (break-away detection)', 1e-9, 1e-2)
+    target_node: str = param(
+        '',
+        '',
+        'running controller to disable during the run and push the result into; ' 'empty: none',
+    )
+    stribeck_exponent: float = param(
+        2.0, '', 'Stribeck exponent delta taken as known; 0 fits it', 0.0, 10.0
+    )
+    position_resolution: float = param(
+        COUNT, 'm', 'transducer count (break-away detection)', 1e-9, 1e-2
+    )
     belt: BeltParams = nested(BeltParams)
     experiment: ExperimentParams = nested(ExperimentParams)
 
@@ -78,9 +101,14 @@ class IdentificationConfig(NodeParameters):
         return self
 
     def knowns(self) -> Knowns:
-        return Knowns(self.belt.stiffness, self.belt.damping, self.position_resolution, self.stribeck_exponent,
-                      breakaway_distance=self.experiment.breakaway_distance,
-                      breakaway_window=self.experiment.breakaway_window)
+        return Knowns(
+            self.belt.stiffness,
+            self.belt.damping,
+            self.position_resolution,
+            self.stribeck_exponent,
+            breakaway_distance=self.experiment.breakaway_distance,
+            breakaway_window=self.experiment.breakaway_window,
+        )
 
 
 class IdentificationNode(Node):
@@ -105,11 +133,15 @@ class IdentificationNode(Node):
         self.recorder = ExperimentRecorder()
         self.received: list[float] = []               # receive time of each sample, s (monotonic)
         self.accel_log: list[tuple[float, float]] = []  # (receive time s, acceleration m/s^2)
-        self.imu_log: dict[tuple[int, int], float] = {}  # imu stamp (sec, nanosec) -> acceleration m/s^2
+        # imu stamp (sec, nanosec) -> acceleration m/s^2
+        self.imu_log: dict[tuple[int, int], float] = {}
         self.stamps: list[tuple[int, int]] = []          # each sample's stamp
-        self.ages: dict[str, list[float]] = {}        # per experiment: age of each sample when answered, s
+        # per experiment: age of each sample when answered, s
+        self.ages: dict[str, list[float]] = {}
         self.late = 0                                 # answers older than LATE_ANSWER
-        self.state = 'idle'          # idle, waiting (for the controller to yield), running, fitting, done, failed
+        self.state = (
+            'idle'  # idle, waiting (for the controller to yield), running, fitting, done, failed
+        )
         self.message = 'idle: call identification/run'
         self.level = OK
         self.result: Identification | None = None
@@ -136,20 +168,32 @@ class IdentificationNode(Node):
             self.client = AsyncParameterClient(self, cfg.target_node)
             if not self.client.services_are_ready():
                 if not self.client.wait_for_services(timeout_sec=0.0):
-                    return False, f'target_node {cfg.target_node!r} has no parameter services (is it running?)'
+                    return (
+                        False,
+                        f'target_node {cfg.target_node!r} has no parameter services (is it '
+                        'running?)',
+                    )
             self.pending = self.client.set_parameters([Parameter('enabled', value=False)])
             self._set('waiting', OK, f'asking {cfg.target_node} to hand over the actuator')
         else:
             others = self.count_publishers('effort_command') - 1
             if others > 0:
-                return False, (f'{others} other node(s) publish effort_command: stop the controller, or set '
-                               f'target_node so it is disabled during the run')
+                return False, (
+                    f'{others} other node(s) publish effort_command: stop the controller, or set '
+                    f'target_node so it is disabled during the run'
+                )
             self._begin()
         return True, 'identification started'
 
     def _begin(self) -> None:
         self.suite = ExperimentSuite(self.params.config.experiment, self.params.config.dt)
-        self.recorder, self.received, self.accel_log, self.ages, self.late = ExperimentRecorder(), [], [], {}, 0
+        self.recorder, self.received, self.accel_log, self.ages, self.late = (
+            ExperimentRecorder(),
+            [],
+            [],
+            {},
+            0,
+        )
         self.imu_log, self.stamps = {}, []
         self.result = None
         self._set('running', OK, 'experiments running')
@@ -173,7 +217,9 @@ class IdentificationNode(Node):
 
     def _on_imu(self, msg: Imu) -> None:
         if self.state == 'running':
-            self.imu_log[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = msg.linear_acceleration.x
+            self.imu_log[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = (
+                msg.linear_acceleration.x
+            )
 
     def _on_joint_states(self, msg: JointState) -> None:
         self.last_seen = ros_time(self)
@@ -189,13 +235,26 @@ class IdentificationNode(Node):
         try:
             s = sample_of(msg, self.acceleration)
         except (ValueError, IndexError):
-            return self._abort('joint_states lacks the carriage or drive position, speed or effort')
-        if not all(math.isfinite(q) for q in (s.position, s.velocity, s.carriage_effort, s.drive_position,
-                                              s.drive_velocity, s.acceleration)):
+            return self._abort(
+                'joint_states lacks the carriage or drive position, speed or effort'
+            )
+        if not all(
+            math.isfinite(q)
+            for q in (
+                s.position,
+                s.velocity,
+                s.carriage_effort,
+                s.drive_position,
+                s.drive_velocity,
+                s.acceleration,
+            )
+        ):
             return self._abort('non-finite sample from the rig')
         if stamp is not None and self.last_stamp - stamp > SAMPLE_GAP:
-            return self._abort(f'a hole of {self.last_stamp - stamp:.3g} s in the samples from the rig '
-                               f'(in experiment "{self.suite.phase}")')
+            return self._abort(
+                f'a hole of {self.last_stamp - stamp:.3g} s in the samples from the rig '
+                f'(in experiment "{self.suite.phase}")'
+            )
         cmd = self.suite.step(s.measurement())
         age = ros_time(self) - self.last_stamp
         self.ages.setdefault(cmd.phase, []).append(age)
@@ -225,9 +284,9 @@ class IdentificationNode(Node):
     def _fit(self) -> None:
         self._command(Command(), self.get_clock().now().to_msg())
         self._set('fitting', OK, f'experiments done ({len(self.recorder)} samples): fitting')
-        # each sample's accelerometer reading: the imu message with its stamp; from a rig without imu,
-        # the acceleration reading paired by order, as stickslip-identify pairs an old bag's (the latest
-        # reading at a joint_states callback is now and then the one before)
+        # each sample's accelerometer reading: the imu message with its stamp; from a rig without
+        # imu, the acceleration reading paired by order, as stickslip-identify pairs an old bag's
+        # (the latest reading at a joint_states callback is now and then the one before)
         data = self.recorder.data()
         if self.imu_log:
             paired = np.array([self.imu_log.get(k, np.nan) for k in self.stamps])
@@ -256,24 +315,38 @@ class IdentificationNode(Node):
         values = self.result.parameters()
         if cfg.output:
             try:
-                Path(cfg.output).write_text(parameter_file(self.result, cfg.controller_name, 'identification_node'))
+                Path(cfg.output).write_text(
+                    parameter_file(self.result, cfg.controller_name, 'identification_node')
+                )
             except OSError as e:
                 return self._finish(False, f'cannot write {cfg.output}: {e}')
         if self.client is not None:
             self.pending = self.client.set_parameters(
-                [Parameter(k, value=v) for k, v in values.items()] + [Parameter('enabled', value=True)])
+                [Parameter(k, value=v) for k, v in values.items()]
+                + [Parameter('enabled', value=True)]
+            )
             self._set('pushing', OK, f'pushing the result into {cfg.target_node}')
         else:
             self._done()
 
     def _done(self) -> None:
         p = self.result.parameters()
-        self._finish(True, 'identified: ' + ', '.join(f'{k.removeprefix("friction.")} {v:.4g}' for k, v in p.items()
-                                                        if isinstance(v, float))
-                     + (f'; written to {self.params.config.output}' if self.params.config.output else ''))
+        self._finish(
+            True,
+            'identified: '
+            + ', '.join(
+                f'{k.removeprefix("friction.")} {v:.4g}'
+                for k, v in p.items()
+                if isinstance(v, float)
+            )
+            + (f'; written to {self.params.config.output}' if self.params.config.output else ''),
+        )
 
     def late_answers(self) -> str:
-        """The experiments whose commands often came late (in real time, a busy machine), as a clause; or ''.
+        """
+        Return the experiments whose commands often came late, as a clause, or ''.
+
+        In real time, on a busy machine.
 
         Each answer's age is the node's clock at the answer less the sample's
         stamp: the command reaches the rig that much after the sample (0 in lockstep).
@@ -285,14 +358,21 @@ class IdentificationNode(Node):
             if share >= LATE_SHARE:
                 late.append(f'"{phase}" {share:.0%} of {a.size} over {LATE_ANSWER * 1e3:g} ms, '
                             f'worst {a.max() * 1e3:.0f} ms')
-        return ('; the commands came late (the machine is too busy for the loop through the topics): '
-                + ', '.join(late)) if late else ''
+        return (
+            (
+                '; the commands came late (the machine is too busy for the loop through the '
+                'topics): ' + ', '.join(late)
+            )
+            if late
+            else ''
+        )
 
     def _finish(self, ok: bool, message: str) -> None:
         if not ok:
             message += self.late_answers()
         if not ok and self.client is not None and self.state in ('running', 'fitting', 'waiting'):
-            self.client.set_parameters([Parameter('enabled', value=True)])   # give the actuator back
+            # give the actuator back
+            self.client.set_parameters([Parameter('enabled', value=True)])
         self.suite = None
         self._set('done' if ok else 'failed', OK if ok else ERROR, message)
         if self.params.config.exit_when_done:
@@ -306,8 +386,11 @@ class IdentificationNode(Node):
         refused = [r.reason for r in results if not r.successful]
         if self.state == 'waiting':
             if refused or not results:
-                return self._finish(False, f'{self.params.config.target_node} refused to hand over the actuator: '
-                                    f'{"; ".join(refused) or "no answer"}')
+                return self._finish(
+                    False,
+                    f'{self.params.config.target_node} refused to hand over the actuator: '
+                    f'{"; ".join(refused) or "no answer"}',
+                )
             self._begin()
         elif self.state == 'pushing':
             if refused:
@@ -316,12 +399,22 @@ class IdentificationNode(Node):
             self._done()
 
     def _watchdog(self) -> None:
-        if self.state == 'fitting' and self.fit_thread is not None and not self.fit_thread.is_alive():
+        if (
+            self.state == 'fitting'
+            and self.fit_thread is not None
+            and not self.fit_thread.is_alive()
+        ):
             self._after_fit()
         if self.state in ('waiting', 'pushing'):
             self._poll_handover()
-        if self.state == 'running' and self.last_seen is not None and ros_time(self) - self.last_seen > RIG_SILENCE:
-            self._abort(f'no joint_states for {RIG_SILENCE:g} s (in experiment "{self.suite.phase}")')
+        if (
+            self.state == 'running'
+            and self.last_seen is not None
+            and ros_time(self) - self.last_seen > RIG_SILENCE
+        ):
+            self._abort(
+                f'no joint_states for {RIG_SILENCE:g} s (in experiment "{self.suite.phase}")'
+            )
         self._publish_diagnostics()
 
     def _publish_diagnostics(self, force: bool = False) -> None:
@@ -331,14 +424,24 @@ class IdentificationNode(Node):
         values = {'state': self.state}
         if self.suite is not None:
             total = self.params.config.experiment.duration(self.params.config.dt)
-            values.update(phase=self.suite.phase, samples=str(len(self.recorder)), late_answers=str(self.late),
-                          progress=f'{min(1.0, len(self.recorder) * self.params.config.dt / total):.0%}')
+            values.update(
+                phase=self.suite.phase,
+                samples=str(len(self.recorder)),
+                late_answers=str(self.late),
+                progress=f'{min(1.0, len(self.recorder) * self.params.config.dt / total):.0%}',
+            )
         if self.result is not None:
             err = self.result.uncertainties()
             for k, v in self.result.parameters().items():
-                values[k] = f'{v:.6g}' + (f' +- {err[k]:.2g}' if k in err and math.isfinite(err[k]) else '') \
-                    if isinstance(v, float) else str(v)
-        self.diagnostics.publish(t, self.get_clock().now().to_msg(), {}, values, self.message, self.level)
+                values[k] = (
+                    f'{v:.6g}'
+                    + (f' +- {err[k]:.2g}' if k in err and math.isfinite(err[k]) else '')
+                    if isinstance(v, float)
+                    else str(v)
+                )
+        self.diagnostics.publish(
+            t, self.get_clock().now().to_msg(), {}, values, self.message, self.level
+        )
 
 
 def main(args=None) -> int:

@@ -1,4 +1,7 @@
-"""Timing of a real-time sample loop as the rig sees it: command latency, period jitter, late commands.
+"""
+Timing of a real-time sample loop as the rig sees it.
+
+Command latency, period jitter, late commands.
 
 The rig calls :meth:`LoopTiming.tick` at each sample (before it applies the
 latest command), :meth:`published` when the sample is out and
@@ -20,6 +23,7 @@ Every figure is kept in O(1) per sample: percentiles come from a fixed
 histogram of log-spaced bins (:class:`LogHistogram`), so reporting costs
 the same after an hour as after a second.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,14 +35,20 @@ import numpy as np
 from ..model.safety import ERROR, WARN
 
 HEALTH_WINDOW = 1.0   # s over which the loop's health is judged
-WARN_SHARE = 0.001    # share of that window's samples answered late that makes a WARN (as does any missed cycle)
+# share of that window's samples answered late that makes a WARN (as does any missed cycle)
+WARN_SHARE = 0.001
 ERROR_SHARE = 0.05    # share of that window's samples late or missed that makes an ERROR
-ANSWERING = 10        # periods after the last command during which an unanswered sample counts as late
-PER_SAMPLE = 0.5      # commands per sample in the window above which the commander is a per-sample controller
+ANSWERING = 10  # periods after the last command during which an unanswered sample counts as late
+PER_SAMPLE = (
+    0.5  # commands per sample in the window above which the commander is a per-sample controller
+)
 
 
 class LogHistogram:
-    """Counts of durations (s) in log-spaced bins from ``low`` to ``high``; percentiles to one bin's width.
+    """
+    Counts of durations (s) in log-spaced bins from ``low`` to ``high``.
+
+    Percentiles to one bin's width.
 
     ``per_decade`` bins per factor of ten: 50 gives percentiles within 5 %.
     Durations below ``low`` count in the first bin, above ``high`` in the last.
@@ -46,7 +56,9 @@ class LogHistogram:
 
     def __init__(self, low: float = 1e-6, high: float = 10.0, per_decade: int = 50):
         self.low, self.per_decade = low, per_decade
-        self.counts = np.zeros(int(math.ceil(math.log10(high / low) * per_decade)) + 1, dtype=np.int64)
+        self.counts = np.zeros(
+            int(math.ceil(math.log10(high / low) * per_decade)) + 1, dtype=np.int64
+        )
         self.n = 0
 
     def add(self, seconds: float) -> None:
@@ -55,7 +67,11 @@ class LogHistogram:
         self.n += 1
 
     def percentile(self, q: float) -> float:
-        """The duration (s, the upper edge of its bin) below which ``q`` percent of the counts lie."""
+        """
+        Return the duration (s) below which ``q`` percent of the counts lie.
+
+        The upper edge of its bin.
+        """
         k = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.n))
         return self.low * 10 ** ((k + 1) / self.per_decade)
 
@@ -74,12 +90,13 @@ class LoopTiming:
         self.worst_latency = 0.0    # s
         self.worst_interval = 0.0   # s
         self.last_command = -math.inf
-        self.events: deque[tuple[float, int, int]] = deque()   # (time s, late, missed) in the health window
+        # (time s, late, missed) in the health window
+        self.events: deque[tuple[float, int, int]] = deque()
         self.window_late = self.window_missed = 0               # their sums
         self.commands: deque[float] = deque()                   # times of the window's commands, s
 
     def tick(self, now: float | None = None) -> None:
-        """A sample is due now (``time.perf_counter()`` s unless given)."""
+        """Count a sample due now (``time.perf_counter()`` s unless given)."""
         now = time.perf_counter() if now is None else now
         missed = late = 0
         if self.last_tick is not None:
@@ -90,7 +107,11 @@ class LoopTiming:
                 missed = max(1, int(round(interval / self.period)) - 1)
         self.last_tick = now
         # answered before, but not the previous sample
-        if self.sent is not None and self.latency.n and now - self.last_command < ANSWERING * self.period:
+        if (
+            self.sent is not None
+            and self.latency.n
+            and now - self.last_command < ANSWERING * self.period
+        ):
             late = 1
         if missed or late:
             self.missed += missed
@@ -100,11 +121,11 @@ class LoopTiming:
             self.window_missed += missed
 
     def published(self, now: float | None = None) -> None:
-        """The sample is out (now, s)."""
+        """Note that the sample is out (now, s)."""
         self.sent = time.perf_counter() if now is None else now
 
     def command(self, now: float | None = None) -> None:
-        """An effort_command arrived (now, s)."""
+        """Note that an effort_command arrived (now, s)."""
         self.last_command = time.perf_counter() if now is None else now
         self.commands.append(self.last_command)
         if self.sent is not None:
@@ -114,7 +135,11 @@ class LoopTiming:
             self.sent = None
 
     def health(self, now: float | None = None) -> tuple[int, str] | None:
-        """(WARN or ERROR, why) by the late and missed samples of the last HEALTH_WINDOW; None when healthy."""
+        """
+        (WARN or ERROR, why) by the late and missed samples of the last HEALTH_WINDOW.
+
+        None when healthy.
+        """
         now = time.perf_counter() if now is None else now
         while self.events and self.events[0][0] < now - HEALTH_WINDOW:
             _, late, missed = self.events.popleft()
@@ -131,8 +156,10 @@ class LoopTiming:
             level, why = WARN, 'the machine is too busy for the rate'
         else:
             return None
-        return level, (f'in the last {HEALTH_WINDOW:g} s, {late} of {expected:.0f} samples answered late and '
-                       f'{missed} cycles missed: {why}')
+        return level, (
+            f'in the last {HEALTH_WINDOW:g} s, {late} of {expected:.0f} samples answered late and '
+            f'{missed} cycles missed: {why}'
+        )
 
     def summary(self) -> dict[str, str]:
         """Diagnostic values: latency p50/p99/max and period jitter in us, late commands."""

@@ -1,15 +1,22 @@
-"""Declare a core parameter dataclass as ROS parameters and keep it in sync.
+"""
+Declare a core parameter dataclass as ROS parameters and keep it in sync.
 
 Each leaf field becomes a parameter with a ``ParameterDescriptor`` built from
 its :class:`~stickslip_ros.params.Spec` (unit, range, choices, read-only).
 Runtime changes are validated on the whole new set and applied atomically
 through ``apply``, or refused with the validation's reason.
 """
+
 from __future__ import annotations
 
 from typing import Any, Callable
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.node import Node
 
 from ..params import Spec, check, iter_specs, with_changes
@@ -28,12 +35,17 @@ def descriptor(name: str, value: Any, spec: Spec) -> ParameterDescriptor:
     elif isinstance(value, int) and spec.lo is not None and spec.hi is not None:
         d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
     elif isinstance(value, float) and spec.lo is not None and spec.hi is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
+        d.floating_point_range = [
+            FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)
+        ]
     return d
 
 
 class ParameterBinding:
-    """Owns one parameter group of a node: declares it, validates changes, hands new sets to ``apply``.
+    """
+    Owns one parameter group of a node.
+
+    Declares it, validates changes, hands new sets to ``apply``.
 
     ``prefix`` puts the group's names under ``prefix.`` (a backend's own
     parameters); a node may hold several bindings, each answering for its
@@ -59,8 +71,10 @@ class ParameterBinding:
         node.add_on_set_parameters_callback(self._on_set)
 
     def _changed(self, base: Any, changes: dict[str, Any]) -> Any:
-        """A validated copy of ``base`` with the (full-named) ``changes``."""
-        new = with_changes(base, {name[len(self.prefix):]: value for name, value in changes.items()})
+        """Return a validated copy of ``base`` with the (full-named) ``changes``."""
+        new = with_changes(
+            base, {name[len(self.prefix):]: value for name, value in changes.items()}
+        )
         if hasattr(new, 'validate'):
             return new.validate()
         check(new, self.prefix)

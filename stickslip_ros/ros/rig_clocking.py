@@ -1,4 +1,7 @@
-"""How ``rig_node`` is clocked: lockstep with the simulated rig, real time with it, or by a hardware backend.
+"""
+How ``rig_node`` is clocked.
+
+Lockstep with the simulated rig, real time with it, or by a hardware backend.
 
 Each class owns what its way of sampling needs (timers, the backend, the loop
 timing) and gives the node the same few things: the rig time ``now()``, the
@@ -21,6 +24,7 @@ sample, so a change lands between two samples, never inside one.
   thread hands each sample over; every sample and every command is answered
   with the guarded force, and zero force while the backend reports an ERROR.
 """
+
 from __future__ import annotations
 
 import threading
@@ -41,7 +45,7 @@ LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its comm
 LOCKSTEP_AUTOSTART = 1.0   # s of wall time for discovery before the first lockstep sample
 FREE_RUN_BURST = 0.01      # s of wall time the rig free-runs between two rests
 FREE_RUN_REST = 1e-3       # s of wall time the executor idles after each burst
-SETTLE_QUIET = 5e-3        # s of wall time without a command before the rig waits on a new commander
+SETTLE_QUIET = 5e-3  # s of wall time without a command before the rig waits on a new commander
 SETTLE_MAX = 0.1           # s of wall time the rig waits at most for that quiet
 HEALTH_PERIOD = 0.01       # s between checks of a hardware backend's faults
 
@@ -56,7 +60,7 @@ class RosTime:
         return ros_time(self.node)
 
     def header(self):
-        """The stamp of a sample taken now."""
+        """Return the stamp of a sample taken now."""
         return self.node.get_clock().now().to_msg()
 
 
@@ -74,7 +78,7 @@ class Simulated:
 
     @property
     def applied(self) -> float:
-        """The force (N) acting over the current period."""
+        """Return the force (N) acting over the current period."""
         return self.sim.applied
 
     @property
@@ -89,7 +93,11 @@ class Simulated:
         return {}
 
     def begin(self) -> None:
-        """The node is complete: nothing to start, the node's timers step the simulated rig."""
+        """
+        Start once the node is complete.
+
+        Nothing to start, the node's timers step the simulated rig.
+        """
 
     def sample(self) -> Sample:
         """One sample period of the simulated rig with the latest command and drive speed."""
@@ -97,13 +105,13 @@ class Simulated:
         return self.sim.step(self.node.drive_speed, self.now())
 
     def command(self) -> None:
-        """A new effort_command is in the guard."""
+        """Take note that a new effort_command is in the guard."""
 
     def drive_changed(self) -> None:
-        """A new drive speed was asked for; the next sample takes it."""
+        """Take note of a new drive speed; the next sample takes it."""
 
     def estop(self) -> None:
-        """The guard latched: the next sample applies zero force."""
+        """Take note that the guard latched: the next sample applies zero force."""
 
     def reset(self) -> str:
         self.sim.reset()
@@ -114,7 +122,10 @@ class Simulated:
 
 
 class RealTime(Simulated):
-    """The simulated rig sampled at ``rate_hz`` on the wall clock; every stamp is the sample's plant time.
+    """
+    The simulated rig sampled at ``rate_hz`` on the wall clock.
+
+    Every stamp is the sample's plant time.
 
     The plant does not wait for the computer. With ``loop: thread`` a
     :class:`~.deadline_loop.DeadlineLoop` samples at absolute deadlines of its
@@ -126,35 +137,51 @@ class RealTime(Simulated):
     the loop timing counts the late and missed cycles.
     """
 
-    MAX_CATCH_UP = 1.0   # s of periods a late tick simulates at most (and no more than SAMPLES.depth periods)
+    MAX_CATCH_UP = (
+        1.0  # s of periods a late tick simulates at most (and no more than SAMPLES.depth periods)
+    )
 
     def __init__(self, node, cfg: RigConfig):
         super().__init__(node, cfg)
         self.timing = LoopTiming(cfg.dt)
         self.dt = cfg.dt
         self._anchor()
-        # at most what the sample publishers' history holds, so that a lagging reliable reader loses none
+        # at most what the sample publishers' history holds, so that a lagging reliable reader
+        # loses none
         self.max_due = max(1, min(int(round(self.MAX_CATCH_UP / cfg.dt)), SAMPLES.depth))
         self.loop: DeadlineLoop | None = None
         if cfg.loop == 'thread':
-            self.loop = DeadlineLoop(cfg.dt, self._on_deadline, cfg.loop_priority, name='rig-sampling')
+            self.loop = DeadlineLoop(
+                cfg.dt, self._on_deadline, cfg.loop_priority, name='rig-sampling'
+            )
         else:
             node.create_timer(cfg.dt, self._tick, clock=self.steady)
 
     def _anchor(self) -> None:
-        """The next tick is the plant's present: its period count and ROS time start there."""
+        """
+        Make the next tick the plant's present.
+
+        Its period count and ROS time start there.
+        """
         self._set_origin()
         self.started: float | None = None                   # monotonic time of that tick, s
         self.taken = 0                                       # periods simulated since then
 
     def _set_origin(self) -> None:
-        """Plant time 0 on the ROS time line is now minus the plant's time (in ns: a float of ROS time in s
-        resolves only 0.24 us)."""
+        """
+        Put plant time 0 on the ROS time line at now minus the plant's time, in ns.
+
+        A float of ROS time in s resolves only 0.24 us.
+        """
         self.origin_ns = self.node.get_clock().now().nanoseconds - int(round(self.sim.time * 1e9))
 
     def begin(self) -> None:
-        """Start the sampling thread once the executor spins: while the rest of the process is built, the
-        thread would wait for the interpreter lock (tens of ms, missed cycles before the first sample)."""
+        """
+        Start the sampling thread once the executor spins.
+
+        While the rest of the process is built, the thread would wait for the interpreter lock
+        (tens of ms, missed cycles before the first sample).
+        """
         if self.loop is not None:
             self.start_timer = self.node.create_timer(1e-3, self._start_loop, clock=self.steady)
 
@@ -183,8 +210,12 @@ class RealTime(Simulated):
         self.timing.command()
 
     def faults(self) -> dict:
-        """The loop's health (the rig owns the loop here; a hardware backend's device keeps its own clock and
-        reports its own conditions), and a sampling thread that stopped."""
+        """
+        Return the loop's health, and a sampling thread that stopped.
+
+        The rig owns the loop here: a hardware backend's device keeps its own clock and reports its
+        own conditions.
+        """
         health = self.timing.health()
         out = {'loop': health} if health else {}
         if self.loop is not None and self.loop.failure:
@@ -201,21 +232,32 @@ class RealTime(Simulated):
         return message
 
     def _on_deadline(self, missed: int) -> None:
-        """A deadline of the sampling thread: the sample due now, after the ``missed`` ones before it."""
+        """
+        Handle a deadline of the sampling thread.
+
+        The sample due now, after the ``missed`` ones before it.
+        """
         with self.lock:
             if self.started is None:
                 self.node.get_logger().info(f'sampling: {self.scheduling()}')
             self._take(missed + 1)
 
     def _tick(self) -> None:
-        """A tick of the executor timer: the periods the wall clock says are due since the first tick."""
+        """
+        Handle a tick of the executor timer.
+
+        The periods the wall clock says are due since the first tick.
+        """
         with self.lock:
             due = 1 if self.started is None else (
                 int(round((time.monotonic() - self.started) / self.dt)) + 1 - self.taken)
             self._take(due)
 
     def _take(self, due: int) -> None:
-        """Simulate and publish ``due`` periods with the latest command, each stamped with its plant time.
+        """
+        Simulate and publish ``due`` periods with the latest command.
+
+        Each is stamped with its plant time.
 
         The samples of a stall come together, as a buffered DAQ delivers them:
         the controllers are discrete-time laws that need every sample (with
@@ -240,9 +282,15 @@ class RealTime(Simulated):
 
 
 class Lockstep(Simulated):
-    """The simulated rig as the clock: one period per answered sample, ``/clock`` published with each."""
+    """
+    The simulated rig as the clock.
 
-    AUTOSTART: float | None = LOCKSTEP_AUTOSTART   # s before the first sample; None: start() does it
+    One period per answered sample, ``/clock`` published with each.
+    """
+
+    AUTOSTART: float | None = (
+        LOCKSTEP_AUTOSTART  # s before the first sample; None: start() does it
+    )
     REST: float | None = FREE_RUN_REST   # s of rest between free-running bursts; None: no rests
 
     def __init__(self, node, cfg: RigConfig):
@@ -255,19 +303,24 @@ class Lockstep(Simulated):
         self.burst_end = 0.0   # monotonic s at which the current free-running burst ends
         self.last_command = -float('inf')   # monotonic s of the newest effort_command
         self.settling_since: float | None = None
-        # free-running steps come from a short steady timer (EventsExecutor has no guard conditions), in
-        # bursts with a rest between: while its EventsExecutor was never idle, a controller that joined
-        # was not matched for 10 s and more (5 of 6 runs), and the lockstep never closed
-        # (each timer cancels only itself: cancelling idle timers every step slowed the EventsExecutor down
-        # more with every second of run)
+        # free-running steps come from a short steady timer (EventsExecutor has no guard
+        # conditions), in bursts with a rest between: while its EventsExecutor was never idle, a
+        # controller that joined was not matched for 10 s and more (5 of 6 runs), and the lockstep
+        # never closed (each timer cancels only itself: cancelling idle timers every step slowed
+        # the EventsExecutor down more with every second of run)
         self.kick = node.create_timer(1e-5, lambda: self._free_step(self.kick), clock=self.steady,
                                       autostart=False)
-        self.rest = node.create_timer(self.REST or FREE_RUN_REST, self._rested, clock=self.steady, autostart=False)
-        self.settle = node.create_timer(SETTLE_QUIET, lambda: self._free_step(self.settle), clock=self.steady,
-                                        autostart=False)
+        self.rest = node.create_timer(
+            self.REST or FREE_RUN_REST, self._rested, clock=self.steady, autostart=False
+        )
+        self.settle = node.create_timer(
+            SETTLE_QUIET, lambda: self._free_step(self.settle), clock=self.steady, autostart=False
+        )
         node.create_timer(0.1, self._watchdog, clock=self.steady)
         if self.AUTOSTART is not None:   # give discovery a moment before the first sample
-            self.start_timer = node.create_timer(self.AUTOSTART, self._autostart, clock=self.steady)
+            self.start_timer = node.create_timer(
+                self.AUTOSTART, self._autostart, clock=self.steady
+            )
 
     def now(self) -> float:
         return self.sim.time
@@ -299,12 +352,15 @@ class Lockstep(Simulated):
         self.start()
 
     def _rested(self) -> None:
-        """A rest is over: the next burst of free-running steps begins."""
+        """End a rest: the next burst of free-running steps begins."""
         self.burst_end = time.monotonic() + FREE_RUN_BURST
         self._free_step(self.rest)
 
     def _free_step(self, timer) -> None:
-        """A step of a rig that waits on nobody; once a commander is there, first let its answers run out.
+        """
+        Take a step of a rig that waits on nobody.
+
+        Once a commander is there, first let its answers run out.
 
         A commander that heard free-running samples still has some of them
         queued; if each of its answers stepped the rig, it would answer
@@ -324,7 +380,11 @@ class Lockstep(Simulated):
         self.step()
 
     def step(self) -> None:
-        """Advance one period, publish ``/clock`` and the sample, then wait for the command that answers it."""
+        """
+        Advance one period, publish ``/clock`` and the sample.
+
+        Then wait for the command that answers it.
+        """
         if not self.may_step():
             return
         s = self.sample()
@@ -340,25 +400,36 @@ class Lockstep(Simulated):
 
     def _watchdog(self) -> None:
         me = (self.node.get_name(), self.node.get_namespace())
-        others = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in
-                        self.node.get_publishers_info_by_topic('/clock') if (i.node_name, i.node_namespace) != me)
+        others = sorted(
+            f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+            for i in self.node.get_publishers_info_by_topic('/clock')
+            if (i.node_name, i.node_namespace) != me
+        )
         if others and not self.clock_fault:
-            why = (f'another node publishes /clock ({", ".join(others)}): sim time jumps between two clocks; '
-                   f'run each lockstep rig on its own ROS_DOMAIN_ID')
+            why = (
+                f'another node publishes /clock ({", ".join(others)}): sim time jumps between two '
+                'clocks; '
+                f'run each lockstep rig on its own ROS_DOMAIN_ID'
+            )
             self.node.get_logger().warning(why)
             self.clock_fault = {'clock': (WARN, why)}
         elif not others:
             self.clock_fault = {}
         if self.awaiting and time.monotonic() - self.waited_since > LOCKSTEP_WAIT:
-            self.node.get_logger().warn(f'no effort_command answered sample {self.node.samples} within '
-                                        f'{LOCKSTEP_WAIT} s: running on without waiting until one arrives')
+            self.node.get_logger().warn(
+                f'no effort_command answered sample {self.node.samples} within '
+                f'{LOCKSTEP_WAIT} s: running on without waiting until one arrives'
+            )
             self.awaiting = False
             self.free_run = True
             self.kick.reset()
 
 
 class Hardware(RosTime):
-    """A hardware backend that samples on its own clock; the node answers each sample and each command.
+    """
+    A hardware backend that samples on its own clock.
+
+    The node answers each sample and each command.
 
     The backend's thread (samples) and the executor (commands, e-stop, the
     health check) both write to the device: each write decides the force and
@@ -372,7 +443,7 @@ class Hardware(RosTime):
         self.backend = backend
         self.lock = threading.RLock()
         self.priority = cfg.loop_priority
-        self.thread_scheduling = ''        # what the backend's sampling thread got, once it sampled
+        self.thread_scheduling = ''  # what the backend's sampling thread got, once it sampled
         self.failure = ''                  # the last exception from the backend, if any
         self.guard = ActuatorGuard(cfg.limits, cfg.command_timeout)
         self.timing = LoopTiming(cfg.dt)
@@ -384,7 +455,11 @@ class Hardware(RosTime):
         node.create_timer(HEALTH_PERIOD, self._health, clock=steady)
 
     def begin(self) -> None:
-        """The node is complete: the backend's thread may hand over samples from now on."""
+        """
+        Start the backend once the node is complete.
+
+        Its thread hands over samples from now on.
+        """
         self.backend.start(self._on_sample)
 
     @property
@@ -420,7 +495,7 @@ class Hardware(RosTime):
         self.backend.close()
 
     def _on_sample(self, s: Sample) -> None:
-        """A new sample from the device (the backend's thread): answer it, publish it."""
+        """Answer and publish a new sample from the device (on the backend's thread)."""
         if not self.thread_scheduling:   # the first sample: the thread that samples is known now
             self.thread_scheduling = raise_priority(self.priority)
         with self.lock:
@@ -430,7 +505,9 @@ class Hardware(RosTime):
             self._write()
             try:
                 self.node.publish_sample(s, self.header())
-            except Exception as e:   # at shutdown the context may go first: the sample is lost, not the thread
+            except (
+                Exception
+            ) as e:  # at shutdown the context may go first: the sample is lost, not the thread
                 self._failed('publishing a sample', e)
             self.timing.published()
 
@@ -441,7 +518,9 @@ class Hardware(RosTime):
                 self.current = self.backend.faults() if faults is None else faults
                 x = self.last.position if self.last is not None else 0.0
                 now = self.now()
-                u, vd = self.guard.effort(x, now), self.guard.drive_velocity(self.node.drive_speed, x)
+                u, vd = self.guard.effort(x, now), self.guard.drive_velocity(
+                    self.node.drive_speed, x
+                )
                 if self.failure or any(level >= ERROR for level, _ in self.current.values()):
                     u = vd = 0.0
                 self.applied = u

@@ -1,4 +1,5 @@
-"""rig_node: the rig driver, on the backend ``backend`` names (:mod:`stickslip_ros.backends`).
+"""
+rig_node: the rig driver, on the backend ``backend`` names (:mod:`stickslip_ros.backends`).
 
 Publishes ``joint_states`` (joints ``carriage`` and ``drive``), ``acceleration``,
 ``friction_force`` (sim truth, ``sim`` only), ``diagnostics`` and ``stick_slip`` (the live
@@ -9,6 +10,7 @@ reach the actuator. How the rig is sampled (lockstep, real time, a hardware
 backend's clock) is :mod:`.rig_clocking`. A backend that cannot start
 (library, device or port missing) ends the node with exit code 2 and the reason.
 """
+
 from __future__ import annotations
 
 import sys
@@ -31,7 +33,11 @@ from .stick_slip_watch import StickSlipWatch
 
 
 class RigNode(Node):
-    """The rig driver node ``rig``; ``lockstep`` is the class that clocks it when the ``lockstep`` parameter is set."""
+    """
+    The rig driver node ``rig``.
+
+    ``lockstep`` is the class that clocks it when the ``lockstep`` parameter is set.
+    """
 
     def __init__(self, lockstep: type[Lockstep] = Lockstep, **kwargs):
         super().__init__('rig', **kwargs)
@@ -41,7 +47,9 @@ class RigNode(Node):
         try:
             cls = backend_class(cfg.backend)
             if cls is not None and cls.PARAMS is not None:
-                self.backend_params = ParameterBinding(self, cls.PARAMS(), self._apply_backend, cls.PREFIX)
+                self.backend_params = ParameterBinding(
+                    self, cls.PARAMS(), self._apply_backend, cls.PREFIX
+                )
             backend = None
             if cls is not None:
                 backend = cls(cfg, self.backend_params.config) if self.backend_params else cls(cfg)
@@ -51,8 +59,9 @@ class RigNode(Node):
         self.hardware = cls is not None
         self.drive_speed = 0.0
         self.samples = 0
-        # a history of a second of samples: a late timer tick publishes the periods it caught up in one
-        # burst (up to RealTime.MAX_CATCH_UP), and a reliable reader that lags must not lose them
+        # a history of a second of samples: a late timer tick publishes the periods it caught up in
+        # one burst (up to RealTime.MAX_CATCH_UP), and a reliable reader that lags must not lose
+        # them
         self.joint_pub = self.create_publisher(JointState, 'joint_states', SAMPLES)
         self.accel_pub = self.create_publisher(Float64, 'acceleration', SAMPLES)
         self.imu_pub = self.create_publisher(Imu, 'imu', SAMPLES)
@@ -72,15 +81,26 @@ class RigNode(Node):
         self.create_service(Trigger, '~/emergency_stop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.clocking.begin()   # last: a sampling thread calls back into the whole node
-        timing = 'lockstep' if cfg.lockstep else 'real time' if self.hardware else f'real time ({cfg.loop} loop)'
-        self.get_logger().info(f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, {timing}, actuator on '
-                               f'{cfg.actuator}, drive {cfg.drive.mode}'
-                               + (f'; plant: {jit.STATUS}' if cfg.backend == 'sim' else ''))
+        timing = (
+            'lockstep'
+            if cfg.lockstep
+            else 'real time' if self.hardware else f'real time ({cfg.loop} loop)'
+        )
+        self.get_logger().info(
+            f'rig ready: backend {cfg.backend}, {cfg.rate_hz:g} Hz, {timing}, actuator on '
+            f'{cfg.actuator}, drive {cfg.drive.mode}'
+            + (f'; plant: {jit.STATUS}' if cfg.backend == 'sim' else '')
+        )
 
     def _watch(self, cfg: RigConfig, drive_speed: float) -> None:
-        """The stick-slip monitor's prediction for the rig's parameters and the drive speed (m/s)."""
-        self.stick_slip.configure(cfg.friction, cfg.belt, cfg.carriage.mass, cfg.drive.mode == 'velocity',
-                                  drive_speed)
+        """
+        Set the stick-slip monitor's prediction for the rig's parameters.
+
+        And for the drive speed (m/s).
+        """
+        self.stick_slip.configure(
+            cfg.friction, cfg.belt, cfg.carriage.mass, cfg.drive.mode == 'velocity', drive_speed
+        )
 
     # --- parameters, commands, services -------------------------------------------------
     # each holds the clocking's lock: a sampling thread sees a change before a sample or after it
@@ -98,8 +118,10 @@ class RigNode(Node):
             accepted = self.clocking.guard.accept(msg.data, self.clocking.now())
             self.clocking.command()
         if not accepted:
-            self.get_logger().error(f'non-finite effort_command {msg.data} refused; holding zero force',
-                                    throttle_duration_sec=1.0)
+            self.get_logger().error(
+                f'non-finite effort_command {msg.data} refused; holding zero force',
+                throttle_duration_sec=1.0,
+            )
 
     def _on_drive_velocity(self, msg: Float64) -> None:
         with self.clocking.lock:
@@ -111,7 +133,10 @@ class RigNode(Node):
         with self.clocking.lock:
             self.clocking.guard.emergency_stop()
             self.clocking.estop()
-        response.success, response.message = True, 'emergency stop latched: zero force, drive stopped'
+        response.success, response.message = (
+            True,
+            'emergency stop latched: zero force, drive stopped',
+        )
         self.get_logger().warn(response.message)
         self.publish_diagnostics(force=True)
         return response
@@ -130,7 +155,11 @@ class RigNode(Node):
 
     # --- output -------------------------------------------------------------------------
     def idle_parameter(self, name: str) -> bool:
-        """A parameter of a built-in backend other than the one in use (the shipped rig.yaml has them all)."""
+        """
+        Return a parameter of a built-in backend other than the one in use.
+
+        The shipped rig.yaml has them all.
+        """
         return name.split('.')[0] in builtin_prefixes()
 
     def publish_sample(self, s: Sample, t) -> None:

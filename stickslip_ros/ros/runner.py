@@ -1,4 +1,7 @@
-"""The one ``main()`` every executable shares: init, build the node(s), spin, shut down in ``finally``.
+"""
+The one ``main()`` every executable shares.
+
+Init, build the node(s), spin, shut down in ``finally``.
 
 SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
 the loop to stop after the callback that runs (nothing is torn down under a
@@ -17,6 +20,7 @@ here where the SingleThreadedExecutor does not; ``bench/`` compares them), or
 the SingleThreadedExecutor with the environment variable
 ``STICKSLIP_EXECUTOR=single``.
 """
+
 from __future__ import annotations
 
 import gc
@@ -45,7 +49,11 @@ def _interrupt(signum, frame):
 
 
 def check_params_files(argv: list[str]) -> None:
-    """Each ``--params-file`` of ``argv`` exists and is a YAML mapping; ConfigError (one line) if not."""
+    """
+    Each ``--params-file`` of ``argv`` exists and is a YAML mapping.
+
+    ConfigError (one line) if not.
+    """
     for flag, path in zip(argv, argv[1:]):
         if flag != '--params-file':
             continue
@@ -55,15 +63,23 @@ def check_params_files(argv: list[str]) -> None:
             raise ConfigError(f'--params-file {path}: {e.strerror}') from None
         except yaml.YAMLError as e:
             where = getattr(e, 'problem_mark', None)
-            raise ConfigError(f'--params-file {path}: not valid YAML'
-                              + (f' (line {where.line + 1}, column {where.column + 1})' if where else '')
-                              + f': {getattr(e, "problem", None) or e}') from None
-        if not isinstance(doc, dict) or not all(isinstance(v, dict) and 'ros__parameters' in v for v in doc.values()):
-            raise ConfigError(f'--params-file {path}: not a ROS parameter file (expected "<node>: ros__parameters:")')
+            raise ConfigError(
+                f'--params-file {path}: not valid YAML'
+                + (f' (line {where.line + 1}, column {where.column + 1})' if where else '')
+                + f': {getattr(e, "problem", None) or e}'
+            ) from None
+        if not isinstance(doc, dict) or not all(
+            isinstance(v, dict) and 'ros__parameters' in v for v in doc.values()
+        ):
+            raise ConfigError(
+                f'--params-file {path}: not a ROS parameter file (expected "<node>: '
+                'ros__parameters:")'
+            )
 
 
 def warn_unknown_overrides(node: Node) -> None:
-    """Log the parameters given to ``node`` (file or ``-p``) that it does not have.
+    """
+    Log the parameters given to ``node`` (file or ``-p``) that it does not have.
 
     A warning, not a refusal: ROS parameter files may hold parameters for
     several nodes under ``/**``, and a node ignores what is not its own. A
@@ -71,19 +87,28 @@ def warn_unknown_overrides(node: Node) -> None:
     knows but does not use now (the rig's other backends).
     """
     idle = getattr(node, 'idle_parameter', lambda name: False)
-    unknown = sorted(n for n in set(node._parameter_overrides) - set(node._parameters) if not idle(n))
+    unknown = sorted(
+        n for n in set(node._parameter_overrides) - set(node._parameters) if not idle(n)
+    )
     if unknown:
-        node.get_logger().warning(f'not parameters of this node (ignored; a typo?): {", ".join(unknown)}')
+        node.get_logger().warning(
+            f'not parameters of this node (ignored; a typo?): {", ".join(unknown)}'
+        )
 
 
 def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> int:
-    """Run one node (or the nodes ``make_node`` returns, on one executor) until Ctrl-C or SIGTERM, or until one
-    sets ``exit_code``; a bad configuration exits 2."""
+    """
+    Run one node until Ctrl-C or SIGTERM, or until one sets ``exit_code``.
+
+    Or the nodes ``make_node`` returns, on one executor; a bad configuration exits 2.
+    """
     try:
         check_params_files(sys.argv if args is None else args)
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except (ConfigError, RuntimeError) as e:   # rclpy's RCLError is a RuntimeError
-        print(f'{program}: {str(e).splitlines()[0] if str(e) else type(e).__name__}', file=sys.stderr)
+        print(
+            f'{program}: {str(e).splitlines()[0] if str(e) else type(e).__name__}', file=sys.stderr
+        )
         return 2
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -99,10 +124,11 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
         gc.collect()
         gc.freeze()
         _stop['spinning'] = True
-        while nodes[0].context.ok() and not _stop['requested']:   # a signal lands between callbacks
+        while nodes[0].context.ok() and not _stop['requested']:  # a signal lands between callbacks
             executor.spin_once(timeout_sec=0.1)
             for node in nodes:
-                if getattr(node, 'exit_code', None) is not None:   # a node that has finished its job
+                # a node that has finished its job
+                if getattr(node, 'exit_code', None) is not None:
                     return node.exit_code
     except ConfigError as e:
         print(f'{program}: {e}', file=sys.stderr)
@@ -111,9 +137,10 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
         pass
     finally:
         if executor is not None:
-            # detach every callback and timer first: the EventsExecutor only drops a removed node's callbacks on its
-            # next spin, so a node destroyed after remove_node() alone still had DDS listeners and the timer
-            # thread pointing at it (the likely cause of a rig that once hung on SIGTERM in CI)
+            # detach every callback and timer first: the EventsExecutor only drops a removed node's
+            # callbacks on its next spin, so a node destroyed after remove_node() alone still had
+            # DDS listeners and the timer thread pointing at it (the likely cause of a rig that
+            # once hung on SIGTERM in CI)
             executor.shutdown()
         for node in reversed(nodes):
             node.destroy_node()

@@ -1,5 +1,7 @@
-"""A node's live stick-slip monitor (:mod:`stickslip_ros.theory.monitor`): fed every sample, published at the
-diagnostics rate.
+"""
+A node's live stick-slip monitor (:mod:`stickslip_ros.theory.monitor`).
+
+Fed every sample, published at the diagnostics rate.
 
 Two outputs, neither per sample: a ``diagnostics`` status ``<node>: stick_slip``
 (OK sliding, WARN within 10 % of the boundary, ERROR stick-slipping, the
@@ -9,6 +11,7 @@ and any bag tool read; its one dimension's label names the fields in order).
 The prediction needs the drive as a velocity source at a speed other than
 zero; otherwise the status says why nothing is predicted.
 """
+
 from __future__ import annotations
 
 import math
@@ -28,22 +31,37 @@ class StickSlipWatch:
     """The monitor of one node, with the prediction for its rig parameters and drive speed."""
 
     def __init__(self, node, name: str, topic: bool = True):
-        self.pub = node.create_publisher(Float64MultiArray, 'stick_slip', RELIABLE) if topic else None
+        self.pub = (
+            node.create_publisher(Float64MultiArray, 'stick_slip', RELIABLE) if topic else None
+        )
         self.diagnostics = Diagnostics(node, f'{name}: stick_slip')
         self.monitor: StickSlipMonitor | None = None
         self.predicted = None
         self.why = 'drive at rest: nothing to predict'
         self.key: tuple | None = None
 
-    def configure(self, friction: FrictionParams, belt: BeltParams, mass: float, velocity_source: bool,
-                  drive_speed: float) -> None:
-        """The parameters (mass in kg) or the drive speed (m/s) changed: a new prediction, the cycles afresh."""
+    def configure(
+        self,
+        friction: FrictionParams,
+        belt: BeltParams,
+        mass: float,
+        velocity_source: bool,
+        drive_speed: float,
+    ) -> None:
+        """
+        Take changed parameters (mass in kg) or drive speed (m/s).
+
+        A new prediction, the cycles afresh.
+        """
         key = (friction, belt, mass, velocity_source, drive_speed)
         if key == self.key:
             return
         self.key = key
         if not velocity_source:
-            self.monitor, self.why = None, 'the drive is no velocity source: the theory does not apply'
+            self.monitor, self.why = (
+                None,
+                'the drive is no velocity source: the theory does not apply',
+            )
             return
         if not math.isfinite(drive_speed) or drive_speed == 0.0:
             self.monitor, self.why = None, 'drive at rest: nothing to predict'
@@ -60,9 +78,10 @@ class StickSlipWatch:
             self.monitor.update(t, x, v)
 
     def publish(self, t: float, header) -> None:
-        """The status and the topic, when a level changes and every diagnostics period."""
+        """Publish the status and the topic when a level changes and every diagnostics period."""
         lv = level(self.monitor, self.predicted, t) if self.monitor is not None else OK
-        if not self.diagnostics.due(t, {'stick_slip': (lv, '')}):   # levels decide; texts wait for a status
+        # levels decide; texts wait for a status
+        if not self.diagnostics.due(t, {'stick_slip': (lv, '')}):
             return
         if self.monitor is None:
             message, values = self.why, {}
@@ -73,7 +92,13 @@ class StickSlipWatch:
         if self.pub is None:
             return
         m = self.monitor
-        data = [m.jump, m.period, self.predicted.margin, m.slip_peak, m.stuck_fraction] if m else [math.nan] * 5
+        data = (
+            [m.jump, m.period, self.predicted.margin, m.slip_peak, m.stuck_fraction]
+            if m
+            else [math.nan] * 5
+        )
         msg = Float64MultiArray(data=[float(x) for x in data] + [float(lv)])
-        msg.layout.dim = [MultiArrayDimension(label=','.join(FIELDS), size=len(FIELDS), stride=len(FIELDS))]
+        msg.layout.dim = [
+            MultiArrayDimension(label=','.join(FIELDS), size=len(FIELDS), stride=len(FIELDS))
+        ]
         self.pub.publish(msg)

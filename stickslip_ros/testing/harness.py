@@ -1,4 +1,5 @@
-"""The launch-free harness: the nodes in one process, on one executor, in lockstep sim time.
+"""
+The launch-free harness: the nodes in one process, on one executor, in lockstep sim time.
 
     with Harness(rig={'friction.model': 'coulomb'}) as h:
         h.drive_velocity(0.002)
@@ -10,10 +11,11 @@
         h.run(1.0)
         h.set_parameters('controller', {'mode': 'pid_ff'})   # as ``ros2 param set`` would
 
-The rig runs with ``lockstep: true`` and publishes ``/clock``; every other
-node gets ``use_sim_time``. A probe node subscribes to the rig's and the
-controller's topics and publishes the user's inputs. Used by the tests, the demo and the benchmarks.
+The rig runs with ``lockstep: true`` and publishes ``/clock``; every other node gets
+``use_sim_time``. A probe node subscribes to the rig's and the controller's topics and publishes
+the user's inputs. Used by the tests, the demo and the benchmarks.
 """
+
 from __future__ import annotations
 
 import time
@@ -80,16 +82,30 @@ class Probe(Node):
         self.compensation: list[float] = []
         self.stick_slip: list[Float64MultiArray] = []   # the rig's live stick-slip monitor
         self.create_subscription(JointState, 'joint_states', self.joints.append, PROBE_QOS)
-        self.create_subscription(Float64, 'acceleration', lambda m: self.accel.append(m.data), PROBE_QOS)
-        self.create_subscription(Float64, 'friction_force', lambda m: self.friction.append(m.data), PROBE_QOS)
-        self.create_subscription(DiagnosticArray, 'diagnostics', self.diagnostics.append, PROBE_QOS)
-        self.create_subscription(Float64, 'effort_command', lambda m: self.commands.append(m.data), PROBE_QOS)
-        self.create_subscription(Float64, 'tracking_error', lambda m: self.errors.append(m.data), PROBE_QOS)
-        self.create_subscription(JointState, 'reference_state', lambda m: self.desired.append(m.position[0]),
-                                 PROBE_QOS)
-        self.create_subscription(Float64, 'friction_compensation', lambda m: self.compensation.append(m.data),
-                                 PROBE_QOS)
-        self.create_subscription(Float64MultiArray, 'stick_slip', self.stick_slip.append, PROBE_QOS)
+        self.create_subscription(
+            Float64, 'acceleration', lambda m: self.accel.append(m.data), PROBE_QOS
+        )
+        self.create_subscription(
+            Float64, 'friction_force', lambda m: self.friction.append(m.data), PROBE_QOS
+        )
+        self.create_subscription(
+            DiagnosticArray, 'diagnostics', self.diagnostics.append, PROBE_QOS
+        )
+        self.create_subscription(
+            Float64, 'effort_command', lambda m: self.commands.append(m.data), PROBE_QOS
+        )
+        self.create_subscription(
+            Float64, 'tracking_error', lambda m: self.errors.append(m.data), PROBE_QOS
+        )
+        self.create_subscription(
+            JointState, 'reference_state', lambda m: self.desired.append(m.position[0]), PROBE_QOS
+        )
+        self.create_subscription(
+            Float64, 'friction_compensation', lambda m: self.compensation.append(m.data), PROBE_QOS
+        )
+        self.create_subscription(
+            Float64MultiArray, 'stick_slip', self.stick_slip.append, PROBE_QOS
+        )
         self.drive_pub = self.create_publisher(Float64, 'drive_velocity', PROBE_QOS)
         self.reference_pub = self.create_publisher(Float64, 'reference', PROBE_QOS)
         self._effort_pub = None
@@ -102,11 +118,12 @@ class Probe(Node):
 
 
 class PausingLockstep(Lockstep):
-    """Lockstep that starts when the harness says and pauses once the rig time reaches ``run_until``.
+    """
+    Lockstep that starts when the harness says and pauses once the rig time reaches ``run_until``.
 
     No rests while free-running: the harness's nodes share one process and one participant, with no
-    discovery to keep up with (and with rests, the EventsExecutor here grew slower with every second of
-    run: 1 s of rig time took 13 s after 20 s of runs, against 0.5 s without them).
+    discovery to keep up with (and with rests, the EventsExecutor here grew slower with every
+    second of run: 1 s of rig time took 13 s after 20 s of runs, against 0.5 s without them).
     """
 
     AUTOSTART = None
@@ -134,11 +151,16 @@ class Harness:
                  nodes: list[Callable[..., Node]] | None = None,
                  executor: str = 'events', timeout: float = 60.0,
                  controller: dict[str, Any] | None = None):
-        """``rig``: rig_node parameters; ``controller``: start a controller_node with these
-        parameters (``{}`` for its defaults); ``nodes``: further node factories, called with
-        ``context`` and ``parameter_overrides``."""
+        """
+        ``rig``: rig_node parameters; ``controller``.
+
+        Start a controller_node with these parameters (``{}`` for its defaults); ``nodes``: further
+        node factories, called with ``context`` and ``parameter_overrides``.
+        """
         self.context = Context()
-        rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        rclpy.init(
+            context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO
+        )
         self.timeout = timeout
         self.rig = RigNode(lockstep=PausingLockstep, context=self.context,
                            parameter_overrides=overrides({**(rig or {}), 'lockstep': True}))
@@ -169,7 +191,11 @@ class Harness:
         self.probe.effort_pub().publish(Float64(data=float(u)))
 
     def reference(self, x: float) -> None:
-        """Publish a target position (m) on ``reference``; with a controller, wait until it has it."""
+        """
+        Publish a target position (m) on ``reference``.
+
+        With a controller, wait until it has it.
+        """
         self.probe.reference_pub.publish(Float64(data=float(x)))
         if self.controller is not None:
             if not self.started:
@@ -178,7 +204,8 @@ class Harness:
             self.spin_until(lambda: self.controller.reference == float(x) or not np.isfinite(x))
 
     def set_parameters(self, node: str, values: dict[str, Any]) -> list:
-        """Set parameters of ``node`` through its parameter services, as ``ros2 param set`` does.
+        """
+        Set parameters of ``node`` through its parameter services, as ``ros2 param set`` does.
 
         Returns the SetParametersResult of each (``successful``, ``reason``).
         """
@@ -195,10 +222,12 @@ class Harness:
         return self.lockstep.now()
 
     def run(self, seconds: float) -> None:
-        """Advance the closed loop by ``seconds`` of simulated time and deliver every message.
+        """
+        Advance the closed loop by ``seconds`` of simulated time and deliver every message.
 
-        Long runs go in pieces of at most ``RUN_PIECE`` with every message delivered in between: in one
-        piece, 16 s of rig time took 45 s (against 3.5 s in pieces), the executor slowing as it went.
+        Long runs go in pieces of at most ``RUN_PIECE`` with every message delivered in between: in
+        one piece, 16 s of rig time took 45 s (against 3.5 s in pieces), the executor slowing as it
+        went.
         """
         end = self.time + seconds
         while self.time < end - 0.5 * self.lockstep.sim.cfg.dt:
@@ -218,11 +247,19 @@ class Harness:
                 raise TimeoutError(f'harness: sim time stuck at {self.time:.4f} s')
         n = self.rig.samples
         answered = self.controller.steps if self.controller is not None else 0
-        self.spin_until(lambda: len(self.probe.joints) >= n and len(self.probe.accel) >= n
-                     and len(self.probe.friction) >= n and len(self.probe.errors) >= answered)
+        self.spin_until(
+            lambda: len(self.probe.joints) >= n
+            and len(self.probe.accel) >= n
+            and len(self.probe.friction) >= n
+            and len(self.probe.errors) >= answered
+        )
 
     def spin_until(self, done: Callable[[], bool]) -> None:
-        """Spin the executor (no sim time passes) until ``done()``; TimeoutError after ``timeout`` s."""
+        """
+        Spin the executor (no sim time passes) until ``done()``.
+
+        TimeoutError after ``timeout`` s.
+        """
         deadline = time.monotonic() + self.timeout
         while not done():
             self.executor.spin_once(timeout_sec=0.01)
@@ -231,14 +268,21 @@ class Harness:
 
     def _wait_for_graph(self) -> None:
         pubs = [self.rig.joint_pub]
-        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in pubs)
-                     and self.probe.drive_pub.get_subscription_count() > 0)
+        self.spin_until(
+            lambda: all(p.get_subscription_count() > 0 for p in pubs)
+            and self.probe.drive_pub.get_subscription_count() > 0
+        )
         for n in self.nodes:   # every node's subscriptions matched with the rig's publishers
             for sub in n.subscriptions:
                 topic = sub.topic_name
-                self.spin_until(lambda t=topic: self.rig.count_publishers(t) + self.probe.count_publishers(t) == 0
-                             or n.count_publishers(t) > 0)
-            for pub in n.publishers:   # and the rig's subscriptions matched with the node's commands
+                self.spin_until(
+                    lambda t=topic: self.rig.count_publishers(t) + self.probe.count_publishers(t)
+                    == 0
+                    or n.count_publishers(t) > 0
+                )
+            for (
+                pub
+            ) in n.publishers:  # and the rig's subscriptions matched with the node's commands
                 if self.rig.count_subscribers(pub.topic_name) > 0:
                     self.spin_until(lambda p=pub: p.get_subscription_count() > 0)
 
@@ -253,10 +297,22 @@ class Harness:
             arr[i, :2] = m.position
             arr[i, 2:4] = m.velocity
             arr[i, 4:6] = m.effort
-        return Record(t, arr[:, 0], arr[:, 2], arr[:, 4], arr[:, 1], arr[:, 3], arr[:, 5],
-                      np.array(self.probe.accel), np.array(self.probe.friction), list(self.probe.diagnostics),
-                      np.array(self.probe.commands), np.array(self.probe.errors), np.array(self.probe.desired),
-                      np.array(self.probe.compensation))
+        return Record(
+            t,
+            arr[:, 0],
+            arr[:, 2],
+            arr[:, 4],
+            arr[:, 1],
+            arr[:, 3],
+            arr[:, 5],
+            np.array(self.probe.accel),
+            np.array(self.probe.friction),
+            list(self.probe.diagnostics),
+            np.array(self.probe.commands),
+            np.array(self.probe.errors),
+            np.array(self.probe.desired),
+            np.array(self.probe.compensation),
+        )
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -1,4 +1,5 @@
-"""Stick-slip theory of the paper (Dragan & Hagiu, BALKANTRIB'05), eqs. (1)-(8).
+"""
+Stick-slip theory of the paper (Dragan & Hagiu, BALKANTRIB'05), eqs. (1)-(8).
 
 The model is eq. (1): a mass ``m`` pulled at drive speed ``v`` through a
 spring ``k`` with damping ``c1``; kinetic friction ``F - c2 x'`` while it slides,
@@ -20,6 +21,7 @@ with damped frequency ``omega0 sqrt(1 - alpha^2)``.  Continuous sliding needs
 
 All functions are plain numerics on floats; units are SI.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,7 +40,8 @@ _ALPHA_MAX = 0.95   # largest damping ratio the inverse searches (exact A_c(0.95
 
 
 def alpha(c1: float, c2: float, stiffness: float, mass: float) -> float:
-    """Damping ratio of the sliding motion, (c1 - c2) / (2 sqrt(k m)), dimensionless.
+    """
+    Damping ratio of the sliding motion, (c1 - c2) / (2 sqrt(k m)), dimensionless.
 
     c1: belt (spring) damping in N s/m; c2: slope of the falling kinetic
     friction curve in N s/m (positive when friction falls with speed);
@@ -53,7 +56,7 @@ def omega0(stiffness: float, mass: float) -> float:
 
 
 def a_number(delta_f: float, velocity: float, stiffness: float, mass: float) -> float:
-    """The paper's A = dF / (v sqrt(k m)), dimensionless (dF in N, v in m/s)."""
+    """Return the paper's A = dF / (v sqrt(k m)), dimensionless (dF in N, v in m/s)."""
     return delta_f / (velocity * math.sqrt(stiffness * mass))
 
 
@@ -64,7 +67,8 @@ def _beta(a: float) -> float:
 
 
 def _theta_min(a_c: float, al: float, beta: float) -> float:
-    """Phase omega0*t of the first velocity minimum after break-away.
+    """
+    Phase omega0*t of the first velocity minimum after break-away.
 
     The stationary points of x'(t) satisfy tan(beta theta) = A beta / (A alpha - 1);
     atan2 picks the first one (the velocity maximum, in (0, pi)); the minimum
@@ -94,7 +98,8 @@ def critical_a_published(alpha_: float) -> float:
 
 
 def critical_a(alpha_: float, exact: bool = False) -> float:
-    """Critical stick-slip number A_c of eq. (4), dimensionless.
+    """
+    Critical stick-slip number A_c of eq. (4), dimensionless.
 
     ``exact=False`` solves eq. (4) as published; ``exact=True`` solves the exact
     condition (the first velocity minimum of the sliding solution touches zero,
@@ -108,7 +113,8 @@ def critical_a(alpha_: float, exact: bool = False) -> float:
 
 def critical_velocity(delta_f: float, alpha: float, stiffness: float, mass: float,
                       exact: bool = False) -> float:
-    """Critical drive speed v_c = dF / (A_c sqrt(k m)) of eq. (5), in m/s.
+    """
+    Critical drive speed v_c = dF / (A_c sqrt(k m)) of eq. (5), in m/s.
 
     Below v_c the carriage stick-slips. delta_f = Fo - F in N, stiffness in
     N/m, mass in kg; ``exact`` selects the exact A_c instead of eq. (4).
@@ -118,7 +124,8 @@ def critical_velocity(delta_f: float, alpha: float, stiffness: float, mass: floa
 
 def slip_velocity(t, velocity: float, alpha_: float, a: float, omega: float,
                   exact: bool = True):
-    """Carriage speed x'(t) in m/s during a slip that starts from rest at t=0 (eq. 3).
+    """
+    Carriage speed x'(t) in m/s during a slip that starts from rest at t=0 (eq. 3).
 
     t in s (scalar or numpy array), velocity = drive speed v in m/s, a = A,
     omega = omega0 in rad/s. ``exact=False`` is eq. (3) as printed.
@@ -149,7 +156,8 @@ def slip_displacement(t, velocity: float, alpha_: float, a: float, omega: float,
 
 
 def slip_duration(alpha_: float, a: float, omega: float) -> float:
-    """Duration in s of one slip (break-away to re-stick) of the exact solution.
+    """
+    Duration in s of one slip (break-away to re-stick) of the exact solution.
 
     Raises ValueError when A < A_c (the carriage never sticks again).
     """
@@ -158,11 +166,15 @@ def slip_duration(alpha_: float, a: float, omega: float) -> float:
     th_min = th_max + math.pi / beta
 
     def w(th):
-        return 1.0 - math.exp(-alpha_ * th) * (math.cos(beta * th) + (alpha_ - a) / beta * math.sin(beta * th))
+        return 1.0 - math.exp(-alpha_ * th) * (
+            math.cos(beta * th) + (alpha_ - a) / beta * math.sin(beta * th)
+        )
 
     if w(th_min) > 0.0:
-        raise ValueError(f'A = {a:.4g} is below A_c({alpha_:.4g}) = {critical_a(alpha_, True):.4g}: '
-                         'continuous sliding, no stick-slip')
+        raise ValueError(
+            f'A = {a:.4g} is below A_c({alpha_:.4g}) = {critical_a(alpha_, True):.4g}: '
+            'continuous sliding, no stick-slip'
+        )
     return brentq(w, th_max, th_min, xtol=1e-14) / omega
 
 
@@ -172,7 +184,8 @@ def jump_published(delta_f: float, stiffness: float, alpha_: float) -> float:
 
 
 def jump(delta_f: float, stiffness: float, mass: float, alpha_: float, velocity: float) -> float:
-    """Exact carriage travel in m during one slip at drive speed ``velocity`` (m/s).
+    """
+    Exact carriage travel in m during one slip at drive speed ``velocity`` (m/s).
 
     Counterpart of eq. (7) without its approximations; tends to
     dF/k (1 + exp(-pi alpha / sqrt(1 - alpha^2))) as v -> 0.
@@ -185,7 +198,11 @@ def jump(delta_f: float, stiffness: float, mass: float, alpha_: float, velocity:
 
 def stick_slip_period(delta_f: float, stiffness: float, mass: float, alpha_: float,
                       velocity: float) -> float:
-    """Period in s of the stick-slip cycle: jump / drive speed (the carriage keeps up on average)."""
+    """
+    Period in s of the stick-slip cycle.
+
+    Jump / drive speed (the carriage keeps up on average).
+    """
     return jump(delta_f, stiffness, mass, alpha_, velocity) / velocity
 
 
@@ -208,7 +225,8 @@ def alpha_for_critical_a(a: float, exact: bool = True) -> float:
 def least_added_damping(delta_f: float, velocity: float, stiffness: float, mass: float,
                         c1: float, c2: float = 0.0, margin: float = 0.0,
                         exact: bool = True) -> float:
-    """Least extra damping in N s/m that keeps drive speed ``velocity`` free of stick-slip.
+    """
+    Least extra damping in N s/m that keeps drive speed ``velocity`` free of stick-slip.
 
     The "optimum active control": the smallest added c such that
     A_c((c1 + c - c2) / (2 sqrt(k m))) >= (1 + margin) A at this speed.

@@ -1,7 +1,9 @@
-"""Measures of a motion record: stick phases, stick-slip cycles, jumps, periods.
+"""
+Measures of a motion record: stick phases, stick-slip cycles, jumps, periods.
 
 Work on sampled arrays (times s, positions m, speeds m/s), measured or true.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,19 +30,26 @@ class StickSlipStats:
     stick_fraction: float    # share of the time spent sticking
 
 
-def stick_slip_stats(t, x, v, drive_speed: float, stick_ratio: float = 0.1, slip_ratio: float = 1.0,
-                     min_samples: int = 3, slip_speed: float | None = None,
-                     stick_speed: float | None = None) -> StickSlipStats:
-    """Cycle statistics of a record at drive speed ``drive_speed`` (m/s).
+def stick_slip_stats(
+    t,
+    x,
+    v,
+    drive_speed: float,
+    stick_ratio: float = 0.1,
+    slip_ratio: float = 1.0,
+    min_samples: int = 3,
+    slip_speed: float | None = None,
+    stick_speed: float | None = None,
+) -> StickSlipStats:
+    """
+    Cycle statistics of a record at drive speed ``drive_speed`` (m/s).
 
-    A stick is a stretch with |v| < stick_ratio * drive_speed (at least
-    min_samples long); a break-away is the first rise above slip_ratio *
-    drive_speed after a stick (the hysteresis keeps speed-estimate noise from
-    counting as cycles); ``slip_speed`` and ``stick_speed`` (m/s) set the two
-    levels directly, for
-    measured speeds whose noise exceeds a slow drive speed. A cycle runs from one break-away to the next; its
-    jump is the carriage travel over it, so the mean is immune to transducer
-    quantisation.
+    A stick is a stretch with |v| < stick_ratio * drive_speed (at least min_samples long); a
+    break-away is the first rise above slip_ratio * drive_speed after a stick (the hysteresis keeps
+    speed-estimate noise from counting as cycles); ``slip_speed`` and ``stick_speed`` (m/s) set the
+    two levels directly, for measured speeds whose noise exceeds a slow drive speed. A cycle runs
+    from one break-away to the next; its jump is the carriage travel over it, so the mean is immune
+    to transducer quantisation.
     """
     t, x, v = (np.asarray(a, dtype=float) for a in (t, x, v))
     vd = abs(drive_speed)
@@ -59,5 +68,12 @@ def stick_slip_stats(t, x, v, drive_speed: float, stick_ratio: float = 0.1, slip
         period, jump, jstd = float(periods.mean()), float(jumps.mean()), float(jumps.std())
     else:
         period = jump = jstd = float('nan')
-    return StickSlipStats(max(0, breaks.size - 1), period, jump, jstd,
-                          float(np.max(np.abs(v))) if v.size else 0.0, len(phases), stuck / max(1, len(t)))
+    return StickSlipStats(
+        max(0, breaks.size - 1),
+        period,
+        jump,
+        jstd,
+        float(np.max(np.abs(v))) if v.size else 0.0,
+        len(phases),
+        stuck / max(1, len(t)),
+    )

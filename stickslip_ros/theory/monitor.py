@@ -1,5 +1,8 @@
-"""A live stick-slip monitor: the cycles of :func:`~.metrics.stick_slip_stats` found sample by sample, and the
-theory's prediction for the same operating point beside them.
+"""
+A live stick-slip monitor.
+
+The cycles of :func:`~.metrics.stick_slip_stats` found sample by sample, and the theory's
+prediction for the same operating point beside them.
 
 :class:`StickSlipMonitor` takes one sample at a time (time s, position m,
 speed m/s) with O(1) work and no allocation: a stick is a run of at least
@@ -17,6 +20,7 @@ two side by side as a diagnostics level: ERROR while the rig stick-slips,
 WARN while it slides within ``NEAR`` of the boundary or beyond it (where the
 undamped theory predicts stick-slip: active damping holds it), OK sliding.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,23 +30,33 @@ import numpy as np
 
 from . import equations as theory
 
-NEAR = 0.10          # a margin A_c / A below 1 + NEAR is a WARN: within 10 % of the stability boundary
+NEAR = 0.10  # a margin A_c / A below 1 + NEAR is a WARN: within 10 % of the stability boundary
 SLIP_SCALE = 0.3     # slip level as a share of the theory's slip speed dF / sqrt(k m)
 OK, WARN, ERROR = 0, 1, 2   # diagnostic levels (as diagnostic_msgs/DiagnosticStatus)
 
 
 def levels(delta_f: float, stiffness: float, mass: float, velocity: float) -> tuple[float, float]:
-    """(stick, slip) speed levels in m/s for drive speed ``velocity``: a slip is faster than the drive and than
-    0.3 of dF / sqrt(k m) (the scale of the slip speed), a stick slower than a tenth of that (and than half the
-    drive speed), so that a speed estimate's noise at a slow drive counts no cycles."""
+    """
+    (stick, slip) speed levels in m/s for drive speed ``velocity``.
+
+    A slip is faster than the drive and than 0.3 of dF / sqrt(k m) (the scale of the slip speed), a
+    stick slower than a tenth of that (and than half the drive speed), so that a speed estimate's
+    noise at a slow drive counts no cycles.
+    """
     slip = max(abs(velocity), SLIP_SCALE * delta_f / math.sqrt(stiffness * mass))
     return min(0.1 * slip, 0.5 * abs(velocity)) if velocity else 0.1 * slip, slip
 
 
 class StickSlipMonitor:
-    """Stick-slip cycles found sample by sample; the last ``window`` of them, and totals over the run."""
+    """
+    Stick-slip cycles found sample by sample.
 
-    def __init__(self, stick_speed: float, slip_speed: float, min_samples: int = 3, window: int = 4):
+    The last ``window`` of them, and totals over the run.
+    """
+
+    def __init__(
+        self, stick_speed: float, slip_speed: float, min_samples: int = 3, window: int = 4
+    ):
         self.window = window
         self.min_samples = min_samples
         self.jumps = np.zeros(window)      # m, the last cycles' carriage travel
@@ -60,7 +74,7 @@ class StickSlipMonitor:
         self.cycles = 0                 # complete cycles since the reset
         self.samples = 0
         self.run = 0                    # samples in the current slow run
-        self.stuck_samples = 0          # samples in stick phases (runs of min_samples or more), whole run
+        self.stuck_samples = 0  # samples in stick phases (runs of min_samples or more), whole run
         self.armed = False              # a stick phase since the last break-away
         self.t_break = self.x_break = math.nan   # the last break-away, s and m
         self.first_break = self.first_x = math.nan
@@ -142,8 +156,11 @@ class StickSlipMonitor:
         return (self.t_break - self.first_break) / self.cycles if self.cycles else math.nan
 
     def stick_slipping(self, t: float) -> bool:
-        """Whether the rig stick-slips at time t (s): a cycle has completed, and the last break-away is no
-        more than two mean periods old."""
+        """
+        Whether the rig stick-slips at time t (s).
+
+        A cycle has completed, and the last break-away is no more than two mean periods old.
+        """
         return self.cycles > 0 and t - self.t_break <= 2.0 * self.period
 
 
@@ -160,8 +177,14 @@ class Prediction:
     period: float          # exact period, s (nan while sliding)
 
 
-def prediction(delta_f: float, stiffness: float, mass: float, alpha: float, velocity: float) -> Prediction:
-    """The theory for the rig's dF (N), k (N/m), m (kg) and alpha at drive speed ``velocity`` (m/s)."""
+def prediction(
+    delta_f: float, stiffness: float, mass: float, alpha: float, velocity: float
+) -> Prediction:
+    """
+    Return the theory for the rig's dF (N), k (N/m), m (kg) and alpha.
+
+    At drive speed ``velocity`` (m/s).
+    """
     v = abs(velocity)
     a = theory.a_number(delta_f, v, stiffness, mass) if v > 0 else math.inf
     a_c = theory.critical_a(alpha, exact=True)
@@ -173,27 +196,60 @@ def prediction(delta_f: float, stiffness: float, mass: float, alpha: float, velo
 
 
 def level(monitor: StickSlipMonitor, predicted: Prediction, t: float) -> int:
-    """ERROR stick-slipping, WARN sliding within NEAR of the boundary (or beyond it), OK sliding."""
+    """
+    ERROR stick-slipping, WARN sliding within NEAR of the boundary, OK sliding.
+
+    WARN also beyond the boundary.
+    """
     if monitor.stick_slipping(t):
         return ERROR
     return WARN if predicted.margin < 1.0 + NEAR else OK
 
 
-def status(monitor: StickSlipMonitor, predicted: Prediction, t: float) -> tuple[int, str, dict[str, str]]:
-    """(level, message, key-values) for ``diagnostics``: the :func:`level`, and the measured cycles beside
-    the predicted ones."""
+def status(
+    monitor: StickSlipMonitor, predicted: Prediction, t: float
+) -> tuple[int, str, dict[str, str]]:
+    """
+    (level, message, key-values) for ``diagnostics``.
+
+    The :func:`level`, and the measured cycles beside the predicted ones.
+    """
     p = predicted
-    values = {'jump_m': f'{monitor.jump:.6g}', 'period_s': f'{monitor.period:.6g}',
-              'slip_peak_m_s': f'{monitor.slip_peak:.6g}', 'stuck_fraction': f'{monitor.stuck_fraction:.3f}',
-              'cycles': str(monitor.cycles), 'drive_speed_m_s': f'{p.velocity:.6g}', 'A': f'{p.a:.4g}',
-              'A_c': f'{p.a_critical:.4g}', 'A_c_published': f'{p.a_published:.4g}', 'margin': f'{p.margin:.4g}',
-              'predicted_jump_m': f'{p.jump:.6g}', 'predicted_period_s': f'{p.period:.6g}'}
+    values = {
+        'jump_m': f'{monitor.jump:.6g}',
+        'period_s': f'{monitor.period:.6g}',
+        'slip_peak_m_s': f'{monitor.slip_peak:.6g}',
+        'stuck_fraction': f'{monitor.stuck_fraction:.3f}',
+        'cycles': str(monitor.cycles),
+        'drive_speed_m_s': f'{p.velocity:.6g}',
+        'A': f'{p.a:.4g}',
+        'A_c': f'{p.a_critical:.4g}',
+        'A_c_published': f'{p.a_published:.4g}',
+        'margin': f'{p.margin:.4g}',
+        'predicted_jump_m': f'{p.jump:.6g}',
+        'predicted_period_s': f'{p.period:.6g}',
+    }
     lv = level(monitor, predicted, t)
     if lv == ERROR:
-        return ERROR, (f'stick-slip: jump {monitor.jump * 1e3:.3f} mm every {monitor.period * 1e3:.0f} ms '
-                       f'(theory {p.jump * 1e3:.3f} mm, {p.period * 1e3:.0f} ms; A_c/A {p.margin:.2f})'), values
+        return (
+            ERROR,
+            (
+                f'stick-slip: jump {monitor.jump * 1e3:.3f} mm every {monitor.period * 1e3:.0f} '
+                'ms '
+                f'(theory {p.jump * 1e3:.3f} mm, {p.period * 1e3:.0f} ms; A_c/A {p.margin:.2f})'
+            ),
+            values,
+        )
     if p.margin < 1.0:
-        return WARN, f'sliding where the undamped theory predicts stick-slip (A_c/A {p.margin:.2f})', values
+        return (
+            WARN,
+            f'sliding where the undamped theory predicts stick-slip (A_c/A {p.margin:.2f})',
+            values,
+        )
     if lv == WARN:
-        return WARN, f'sliding within {NEAR:.0%} of the stick-slip boundary (A_c/A {p.margin:.2f})', values
+        return (
+            WARN,
+            f'sliding within {NEAR:.0%} of the stick-slip boundary (A_c/A {p.margin:.2f})',
+            values,
+        )
     return OK, f'sliding (A_c/A {p.margin:.2f})', values

@@ -1,4 +1,5 @@
-"""Event-driven reference simulation of the paper's eq. (1), independent of the theory.
+"""
+Event-driven reference simulation of the paper's eq. (1), independent of the theory.
 
 The carriage sticks while the spring and belt damping ask less than the static
 friction Fo; it slides under kinetic friction ``F - c2 x'`` until its speed
@@ -6,6 +7,7 @@ returns to zero. Slips are integrated by scipy's ``solve_ivp`` with a
 terminal event at x' = 0, sticks are exact (the spring loads linearly). This
 is what the closed-form results of :mod:`theory` are checked against.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,7 +31,9 @@ class Eq1:
 
     def accel(self, t, x, w, v):
         """Carriage acceleration while sliding, m/s^2 (drive at x0 + v t, x0 = 0)."""
-        return (self.stiffness * (v * t - x) + self.c1 * (v - w) - (self.kinetic - self.c2 * w)) / self.mass
+        return (
+            self.stiffness * (v * t - x) + self.c1 * (v - w) - (self.kinetic - self.c2 * w)
+        ) / self.mass
 
 
 @dataclass
@@ -40,8 +44,14 @@ class Trajectory:
     slip_starts: np.ndarray   # break-away times, s
 
 
-def simulate(p: Eq1, v: float, t_end: float, dt_out: float = 1e-4, rtol: float = 1e-10) -> Trajectory:
-    """Stick-slip motion at drive speed v (m/s) from rest with the spring relaxed, until t_end (s)."""
+def simulate(
+    p: Eq1, v: float, t_end: float, dt_out: float = 1e-4, rtol: float = 1e-10
+) -> Trajectory:
+    """
+    Stick-slip motion at drive speed v (m/s) until t_end (s).
+
+    From rest, with the spring relaxed.
+    """
     ts, xs, ws, starts = [np.array([0.0])], [np.array([0.0])], [np.array([0.0])], []
     t, x = 0.0, 0.0
     while t < t_end:
@@ -59,9 +69,16 @@ def simulate(p: Eq1, v: float, t_end: float, dt_out: float = 1e-4, rtol: float =
         # start just after break-away so the terminal event does not fire at w = 0
         a0 = (p.static - p.kinetic) / p.mass
         eps = 1e-9
-        sol = solve_ivp(lambda tt, y: [y[1], p.accel(tt, y[0], y[1], v)], (t_break + eps, t_end),
-                        [x + 0.5 * a0 * eps * eps, a0 * eps], events=stop, rtol=rtol, atol=[1e-15, 1e-13],
-                        dense_output=True, method='DOP853')
+        sol = solve_ivp(
+            lambda tt, y: [y[1], p.accel(tt, y[0], y[1], v)],
+            (t_break + eps, t_end),
+            [x + 0.5 * a0 * eps * eps, a0 * eps],
+            events=stop,
+            rtol=rtol,
+            atol=[1e-15, 1e-13],
+            dense_output=True,
+            method='DOP853',
+        )
         t_stop = sol.t[-1]
         grid = np.arange(t_break + eps, t_stop, dt_out)
         y = sol.sol(grid)
@@ -73,7 +90,8 @@ def simulate(p: Eq1, v: float, t_end: float, dt_out: float = 1e-4, rtol: float =
 
 
 def first_minimum_speed(p: Eq1, v: float) -> float:
-    """Carriage speed (m/s) at the first velocity minimum after break-away.
+    """
+    Carriage speed (m/s) at the first velocity minimum after break-away.
 
     Negative or zero means the carriage sticks again: stick-slip. The slip
     equation is integrated through x' = 0 (no stick) to find the minimum.
@@ -94,6 +112,12 @@ def first_minimum_speed(p: Eq1, v: float) -> float:
 
 
 def onset_velocity(p: Eq1) -> float:
-    """Highest drive speed (m/s) at which eq. (1) stick-slips, by root-finding on the simulation."""
+    """
+    Highest drive speed (m/s) at which eq. (1) stick-slips.
+
+    By root-finding on the simulation.
+    """
     scale = (p.static - p.kinetic) / math.sqrt(p.stiffness * p.mass)
-    return brentq(lambda v: first_minimum_speed(p, v), scale * 1e-3, scale * 1e2, xtol=1e-12, rtol=1e-10)
+    return brentq(
+        lambda v: first_minimum_speed(p, v), scale * 1e-3, scale * 1e2, xtol=1e-12, rtol=1e-10
+    )

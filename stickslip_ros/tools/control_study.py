@@ -1,4 +1,5 @@
-"""Closed-loop studies of the controllers on the simulated rig; ``main()`` prints the tables.
+"""
+Closed-loop studies of the controllers on the simulated rig; ``main()`` prints the tables.
 
 - point-to-point moves from 10 um to 20 mm in both directions, through the
   topics in the harness: final error, settling, hunting, per mode;
@@ -11,6 +12,7 @@
 Errors are measured on the 5 um transducer reading (what a lab sees), in
 counts; targets lie on whole counts. ``python -m stickslip_ros.tools.control_study``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,7 +35,8 @@ from ..theory import metrics
 from .tables import markdown_table
 
 HOLD = 1.5            # s after a move's profile ends, of which the last 1 s is judged
-PID_BASELINE = {'mode': 'pid', 'gains.deadband': 0.0, 'gains.reset_on_crossing': False}   # as a ros2_control pid_controller user has it
+# as a ros2_control pid_controller user has it
+PID_BASELINE = {'mode': 'pid', 'gains.deadband': 0.0, 'gains.reset_on_crossing': False}
 
 # The rig configurations of the positioning studies. The drive is a free mass on the belt
 # (force mode) in both, so the carriage can travel 20 mm; the actuator either pushes the
@@ -47,13 +50,26 @@ RIGS = {
 # must stay below the belt resonance (25 Hz).
 SETTINGS = {
     'carriage': {'belt_compensation': False},
-    'belt drive': {'mass': 6.0, 'belt_compensation': False, 'gains.kp': 1.0e4, 'gains.kd': 340.0, 'gains.ki': 5.0e4,
-                   'smc.surface_bandwidth': 10.0, 'smc.reaching_rate': 10.0, 'smc.boundary_layer': 5e-3,
-                   'smc.integral_gain': 5.0e4},
+    'belt drive': {
+        'mass': 6.0,
+        'belt_compensation': False,
+        'gains.kp': 1.0e4,
+        'gains.kd': 340.0,
+        'gains.ki': 5.0e4,
+        'smc.surface_bandwidth': 10.0,
+        'smc.reaching_rate': 10.0,
+        'smc.boundary_layer': 5e-3,
+        'smc.integral_gain': 5.0e4,
+    },
 }
 PARTS = ['p2p', 'machines', 'sensitivity', 'damping', 'tracking']
-MODES = {'pid (baseline)': PID_BASELINE, 'pid + deadband, reset': {'mode': 'pid'}, 'pid_ff': {'mode': 'pid_ff'},
-         'adaptive_ff': {'mode': 'adaptive_ff'}, 'smc': {'mode': 'smc'}}
+MODES = {
+    'pid (baseline)': PID_BASELINE,
+    'pid + deadband, reset': {'mode': 'pid'},
+    'pid_ff': {'mode': 'pid_ff'},
+    'adaptive_ff': {'mode': 'adaptive_ff'},
+    'smc': {'mode': 'smc'},
+}
 # two_mass acts only through the drive: a mode of the belt-drive rig alone
 RIG_MODES = {'carriage': MODES, 'belt drive': {**MODES, 'two_mass': {'mode': 'two_mass'}}}
 
@@ -72,9 +88,15 @@ def move_duration(step: float, ctrl: ControllerConfig) -> float:
     return float(t) + HOLD
 
 
-def move_schedule(steps, ctrl: ControllerConfig, start: float = 0.05) -> tuple[list[tuple[float, float]], list[float]]:
-    """The references of moves of ``steps`` (m) one after another: ((time s, target m) per move, end time s of each
-    move's profile and hold); targets on whole counts."""
+def move_schedule(
+    steps, ctrl: ControllerConfig, start: float = 0.05
+) -> tuple[list[tuple[float, float]], list[float]]:
+    """
+    Return the references of moves of ``steps`` (m) one after another.
+
+    ((time s, target m) per move, end time s of each move's profile and hold); targets on whole
+    counts.
+    """
     refs, ends, t, x = [], [], start, 0.0
     for d in steps:
         x = round((x + d) / COUNT) * COUNT
@@ -90,7 +112,7 @@ class MoveResult:
 
     step: float          # m
     final: float         # error at the end, counts
-    settle: float        # s from the move's start until the reading stays within 1 count (inf: never)
+    settle: float  # s from the move's start until the reading stays within 1 count (inf: never)
     worst: float         # largest |error| over the last 1 s, counts
     hunting: float       # peak-to-peak error over the last 1 s, counts
 
@@ -100,14 +122,20 @@ class MoveResult:
 
 
 def judge(t, position, steps, starts, targets, ends) -> list[MoveResult]:
-    """Results of moves of ``steps`` (m) starting at ``starts`` (s) to ``targets`` (m), judged until ``ends`` (s)."""
+    """
+    Results of moves of ``steps`` (m) starting at ``starts`` (s) to ``targets`` (m).
+
+    Judged until ``ends`` (s).
+    """
     out = []
     for d, t0, x, t1 in zip(steps, starts, targets, ends):
         w = (t > t0) & (t <= t1)
         e = (x - position[w]) / COUNT
         tw = t[w]
         bad = np.flatnonzero(np.abs(e) > 1.0 + 1e-6)
-        settle = 0.0 if not bad.size else (np.inf if bad[-1] == e.size - 1 else tw[bad[-1] + 1] - t0)
+        settle = (
+            0.0 if not bad.size else (np.inf if bad[-1] == e.size - 1 else tw[bad[-1] + 1] - t0)
+        )
         last = e[tw > t1 - 1.0]
         out.append(MoveResult(float(d), float(e[-1]), float(settle), float(np.abs(last).max()),
                               float(last.max() - last.min())))
@@ -115,7 +143,11 @@ def judge(t, position, steps, starts, targets, ends) -> list[MoveResult]:
 
 
 def point_to_point(mode: dict, rig: str = 'carriage', steps=None) -> list[MoveResult]:
-    """The moves through the topics: rig_node (lockstep) and controller_node in the harness."""
+    """
+    Run the moves through the topics.
+
+    rig_node (lockstep) and controller_node in the harness.
+    """
     from ..testing.harness import Harness  # ROS only here: the rest of the module is core
     steps = moves() if steps is None else steps
     params = {**SETTINGS[rig], **mode}
@@ -137,7 +169,8 @@ def point_to_point(mode: dict, rig: str = 'carriage', steps=None) -> list[MoveRe
 
 def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | None = None,
                also: tuple[str, ...] = ()) -> RigConfig:
-    """``n`` machines, each of mass, Fc, Fs, vs, sigma0 and k drawn uniformly within +-spread.
+    """
+    ``n`` machines, each of mass, Fc, Fs, vs, sigma0 and k drawn uniformly within +-spread.
 
     Fs is kept at or above Fc (a contact never breaks away below its kinetic friction). ``also``:
     more parameters (dotted names) drawn the same way, after those six (the six stay as they were).
@@ -149,9 +182,14 @@ def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | Non
         return v * rng.uniform(1.0 - spread, 1.0 + spread, n)
     f = base.friction
     fc, fs = draw(f.coulomb), draw(f.static)
-    changes = {'carriage.mass': draw(base.carriage.mass), 'friction.coulomb': fc,
-               'friction.static': np.maximum(fs, fc), 'friction.stribeck_velocity': draw(f.stribeck_velocity),
-               'friction.sigma0': draw(f.sigma0), 'belt.stiffness': draw(base.belt.stiffness)}
+    changes = {
+        'carriage.mass': draw(base.carriage.mass),
+        'friction.coulomb': fc,
+        'friction.static': np.maximum(fs, fc),
+        'friction.stribeck_velocity': draw(f.stribeck_velocity),
+        'friction.sigma0': draw(f.sigma0),
+        'belt.stiffness': draw(base.belt.stiffness),
+    }
     for name in also:
         group, leaf = name.split('.')
         changes[name] = draw(getattr(getattr(base, group), leaf))
@@ -168,7 +206,8 @@ class Population:
 
     worst: np.ndarray          # largest last-second |reading - target| over the moves, counts
     true_worst: np.ndarray     # the same for the true carriage position, counts
-    force_spread: np.ndarray   # largest peak-to-peak actuator force over a move's last second (the hold), N
+    # largest peak-to-peak actuator force over a move's last second (the hold), N
+    force_spread: np.ndarray
 
     @property
     def ok(self) -> np.ndarray:
@@ -176,18 +215,35 @@ class Population:
         return self.worst <= 1.0 + 1e-6
 
 
-def population_moves(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0,
-                     spread: float = 0.3, rig_changes: dict | None = None, **loop) -> Population:
-    """The moves of ``steps`` (default 8) on ``machines`` machines drawn around ``rig`` with ``mode``.
+def population_moves(
+    mode: dict,
+    rig: str = 'carriage',
+    machines: int = 100,
+    steps=None,
+    seed: int = 0,
+    spread: float = 0.3,
+    rig_changes: dict | None = None,
+    **loop,
+) -> Population:
+    """
+    Return the moves of ``steps`` (default 8) with ``mode``.
 
-    ``spread`` 0 with one machine is the nominal rig alone; ``rig_changes`` alter the rig of ``rig``
-    (its parameter names) before the population is drawn around it; ``loop`` goes to
-    :func:`~stickslip_ros.control.closed_loop.simulate` (``delay``, ``accelerometer``)."""
+    They run on ``machines`` machines drawn around ``rig``.
+
+    ``spread`` 0 with one machine is the nominal rig alone; ``rig_changes`` alter the rig of
+    ``rig`` (its parameter names) before the population is drawn around it; ``loop`` goes to
+    :func:`~stickslip_ros.control.closed_loop.simulate` (``delay``, ``accelerometer``).
+    """
     steps = moves(8) if steps is None else steps
     params = {**SETTINGS[rig], **mode}
     ctrl = ControllerConfig().with_changes(params)
-    cfg = population(machines, spread, seed, RigConfig().with_changes({**RIGS[rig], **(rig_changes or {})}),
-                     SPREAD_ALSO[rig])
+    cfg = population(
+        machines,
+        spread,
+        seed,
+        RigConfig().with_changes({**RIGS[rig], **(rig_changes or {})}),
+        SPREAD_ALSO[rig],
+    )
     refs, ends = move_schedule(steps, ctrl)
     run = simulate(cfg, ctrl, ends[-1] + 1e-9, refs, **loop)
     worst, true_worst, force = np.zeros(machines), np.zeros(machines), np.zeros(machines)
@@ -199,8 +255,14 @@ def population_moves(mode: dict, rig: str = 'carriage', machines: int = 100, ste
     return Population(worst, true_worst, force)
 
 
-def monte_carlo(mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0, **kw):
-    """Per machine: (all moves within 1 count?, largest last-second |error| in counts); see population_moves."""
+def monte_carlo(
+    mode: dict, rig: str = 'carriage', machines: int = 100, steps=None, seed: int = 0, **kw
+):
+    """
+    Per machine: (all moves within 1 count?, largest last-second |error| in counts).
+
+    See population_moves.
+    """
     p = population_moves(mode, rig, machines, steps, seed, **kw)
     return p.ok, p.worst
 
@@ -216,7 +278,9 @@ class DampingResult:
     sticks_after_2s: int       # stick phases after 2 s with the optimum gain
 
 
-def _sticks(cfg: RigConfig, ctrl: ControllerConfig | None, v: float, duration: float) -> tuple[int, object]:
+def _sticks(
+    cfg: RigConfig, ctrl: ControllerConfig | None, v: float, duration: float
+) -> tuple[int, object]:
     """Stick phases of the true carriage speed after 2 s (None: no control), and the run."""
     run = simulate(cfg, ctrl, duration, drive_velocity=v)
     late = run.t > 2.0
@@ -225,9 +289,11 @@ def _sticks(cfg: RigConfig, ctrl: ControllerConfig | None, v: float, duration: f
 
 def active_damping(rig: dict | None = None, fraction: float = 0.5, duration: float = 6.0,
                    tolerance: float = 0.01) -> DampingResult:
-    """Stick-slip at ``fraction`` of v_c without control, with the optimum gain, and the least gain.
+    """
+    Stick-slip at ``fraction`` of v_c without control, with the optimum gain, and the least gain.
 
-    ``rig``: changes to the default rig (whose drive is a velocity source, actuator on the carriage).
+    ``rig``: changes to the default rig (whose drive is a velocity source, actuator on the
+    carriage).
     """
     cfg = RigConfig().with_changes(rig or {})
     op = operating_point(cfg, 1e-3)
@@ -236,7 +302,10 @@ def active_damping(rig: dict | None = None, fraction: float = 0.5, duration: flo
     _, free = _sticks(cfg, None, v, duration)
     late = free.t > 1.0
     st = metrics.stick_slip_stats(free.t[late], free.true_position[late], free.velocity[late], v)
-    base = {'mode': 'active_damping', **{k: v for k, v in (rig or {}).items() if k.startswith('friction.')}}
+    base = {
+        'mode': 'active_damping',
+        **{k: v for k, v in (rig or {}).items() if k.startswith('friction.')},
+    }
     ctrl = ControllerConfig().with_changes(base)
     sticks, _ = _sticks(cfg, ctrl, v, duration)
     k, m = cfg.belt.stiffness, cfg.carriage.mass
@@ -245,7 +314,9 @@ def active_damping(rig: dict | None = None, fraction: float = 0.5, duration: flo
     lo, hi = 0.0, 2.0 * g_theory
     while hi - lo > tolerance * g_theory:   # least gain with no stick phase after 2 s
         mid = 0.5 * (lo + hi)
-        n, _ = _sticks(cfg, ControllerConfig().with_changes({**base, 'active_damping.gain': mid}), v, duration)
+        n, _ = _sticks(
+            cfg, ControllerConfig().with_changes({**base, 'active_damping.gain': mid}), v, duration
+        )
         lo, hi = (mid, hi) if n else (lo, mid)
     gain = optimum_gain(ctrl.active_damping, ctrl.friction, ctrl.belt, ctrl.mass, v)
     return DampingResult(v, op.jump, st.jump, g_theory, hi, gain, sticks)
@@ -275,8 +346,17 @@ def p2p_table(results: dict) -> str:
         settle = np.array([r.settle for r in res])
         hunt = np.array([r.hunting for r in res])
         ok = sum(r.ok for r in res)
-        rows.append([rig, name, f'{ok}/{len(res)}', f'{final.max():.0f}', f'{worst.max():.0f}',
-                     f'{hunt.max():.0f}', f'{np.median(settle):.3f}' if np.isfinite(np.median(settle)) else 'never'])
+        rows.append(
+            [
+                rig,
+                name,
+                f'{ok}/{len(res)}',
+                f'{final.max():.0f}',
+                f'{worst.max():.0f}',
+                f'{hunt.max():.0f}',
+                f'{np.median(settle):.3f}' if np.isfinite(np.median(settle)) else 'never',
+            ]
+        )
     return _table('Point-to-point moves, 10 um to 20 mm both ways (through the topics)',
                   ['rig', 'mode', 'within 1 count', 'max final |e| [counts]', 'max |e| last 1 s',
                    'max hunting p-p [counts]', 'median settle [s]'], rows)
@@ -292,8 +372,11 @@ def main(argv=None) -> int:
     machines = 10 if args.quick else args.machines
     t0 = time.monotonic()
     rig_eq8 = RigConfig()
-    print(f'Default rig: 1 count = {COUNT * 1e6:g} um; eq. (8) worst-case error through the belt '
-          f'2 dF/k = {2 * stiction_drop(rig_eq8.friction) / rig_eq8.belt.stiffness / COUNT:.0f} counts')
+    print(
+        f'Default rig: 1 count = {COUNT * 1e6:g} um; eq. (8) worst-case error through the belt '
+        f'2 dF/k = {2 * stiction_drop(rig_eq8.friction) / rig_eq8.belt.stiffness / COUNT:.0f} '
+        'counts'
+    )
     if 'p2p' in args.only:
         results = {}
         for rig in RIGS:
@@ -306,13 +389,38 @@ def main(argv=None) -> int:
         for rig in RIGS:
             for name, mode in RIG_MODES[rig].items():
                 p = population_moves(mode, rig, machines)
-                rows.append([rig, name, f'{p.ok.mean() * 100:.0f} %', f'{np.median(p.worst):.1f}',
-                             f'{p.worst.max():.0f}', f'{p.true_worst.max():.2f}', f'{np.median(p.force_spread):.2f}'])
-                print(f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
-        print(_table(f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k (through the belt also drive mass '
-                     f'and belt damping); 8 moves each (batched core sim)',
-                     ['rig', 'mode', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]',
-                      'max true |e| [counts]', 'median force p-p at hold [N]'], rows))
+                rows.append(
+                    [
+                        rig,
+                        name,
+                        f'{p.ok.mean() * 100:.0f} %',
+                        f'{np.median(p.worst):.1f}',
+                        f'{p.worst.max():.0f}',
+                        f'{p.true_worst.max():.2f}',
+                        f'{np.median(p.force_spread):.2f}',
+                    ]
+                )
+                print(
+                    f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)',
+                    file=sys.stderr,
+                )
+        print(
+            _table(
+                f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k (through the belt also '
+                'drive mass '
+                f'and belt damping); 8 moves each (batched core sim)',
+                [
+                    'rig',
+                    'mode',
+                    'machines within 1 count',
+                    'median worst |e| [counts]',
+                    'max [counts]',
+                    'max true |e| [counts]',
+                    'median force p-p at hold [N]',
+                ],
+                rows,
+            )
+        )
     if 'sensitivity' in args.only:
         print(sensitivity_table(machines))
     if 'damping' in args.only:
@@ -323,11 +431,18 @@ def main(argv=None) -> int:
     return 0
 
 
-# one change each: rig parameters, or how the loop runs (closed_loop.simulate's delay and accelerometer)
-SENSITIVITY = {'nominal': {}, 'drive encoder 1 um': {'sensor.drive_resolution': 1e-6},
-               'drive encoder 50 um': {'sensor.drive_resolution': 5e-5}, 'belt 10 kN/m': {'belt.stiffness': 1e4},
-               'belt 5 kN/m': {'belt.stiffness': 5e3}, 'motor limit 25 N': {'limits.max_effort': 25.0},
-               'one more sample of delay': {'delay': 1}, 'no accelerometer': {'accelerometer': False}}
+# one change each: rig parameters, or how the loop runs (closed_loop.simulate's delay and
+# accelerometer)
+SENSITIVITY = {
+    'nominal': {},
+    'drive encoder 1 um': {'sensor.drive_resolution': 1e-6},
+    'drive encoder 50 um': {'sensor.drive_resolution': 5e-5},
+    'belt 10 kN/m': {'belt.stiffness': 1e4},
+    'belt 5 kN/m': {'belt.stiffness': 5e3},
+    'motor limit 25 N': {'limits.max_effort': 25.0},
+    'one more sample of delay': {'delay': 1},
+    'no accelerometer': {'accelerometer': False},
+}
 
 
 def sensitivity_table(machines: int) -> str:
@@ -336,30 +451,53 @@ def sensitivity_table(machines: int) -> str:
     for name, changes in SENSITIVITY.items():
         loop = {k: v for k, v in changes.items() if k in ('delay', 'accelerometer')}
         rig_changes = {k: v for k, v in changes.items() if k not in loop}
-        ctrl_changes = {'belt.stiffness': changes['belt.stiffness']} if 'belt.stiffness' in changes else {}
+        ctrl_changes = (
+            {'belt.stiffness': changes['belt.stiffness']} if 'belt.stiffness' in changes else {}
+        )
         if 'limits.max_effort' in changes:
             ctrl_changes['effort_limit'] = changes['limits.max_effort']
         ok, worst = monte_carlo({'mode': 'two_mass', **ctrl_changes}, 'belt drive', machines,
                                 rig_changes=rig_changes, **loop)
-        rows.append([name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}'])
-    return _table(f'two_mass through the belt: {machines} machines, +-30 %, 8 moves each, one change at a time',
-                  ['rig', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'], rows)
+        rows.append(
+            [name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}']
+        )
+    return _table(
+        f'two_mass through the belt: {machines} machines, +-30 %, 8 moves each, one change at a '
+        'time',
+        ['rig', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'],
+        rows,
+    )
 
 
 def damping_table() -> str:
     rows = []
     for model in ('lugre', 'coulomb'):
         d = active_damping({'friction.model': model})
-        rows.append([model, f'{d.velocity * 1e3:.2f}', f'{d.jump_uncontrolled * 1e6:.1f} / {d.jump_exact * 1e6:.1f} '
-                     f'({(d.jump_uncontrolled / d.jump_exact - 1) * 100:+.1f} %)',
-                     f'{d.gain_theory:.1f} ({(d.gain_theory / d.gain_bisection - 1) * 100:+.1f} %)',
-                     f'{d.gain_bisection:.1f}',
-                     f'{d.gain_optimum:.1f} ({(d.gain_optimum / d.gain_bisection - 1) * 100:+.1f} %)',
-                     str(d.sticks_after_2s)])
-    return _table('Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)',
-                  ['friction', 'v [mm/s]', 'jump without control: measured / exact [um]',
-                   'least gain, theory margin 0 [N s/m]', 'least gain, bisection in sim',
-                   'controller gain, margin 20 %', 'stick phases after 2 s'], rows)
+        rows.append(
+            [
+                model,
+                f'{d.velocity * 1e3:.2f}',
+                f'{d.jump_uncontrolled * 1e6:.1f} / {d.jump_exact * 1e6:.1f} '
+                f'({(d.jump_uncontrolled / d.jump_exact - 1) * 100:+.1f} %)',
+                f'{d.gain_theory:.1f} ({(d.gain_theory / d.gain_bisection - 1) * 100:+.1f} %)',
+                f'{d.gain_bisection:.1f}',
+                f'{d.gain_optimum:.1f} ({(d.gain_optimum / d.gain_bisection - 1) * 100:+.1f} %)',
+                str(d.sticks_after_2s),
+            ]
+        )
+    return _table(
+        'Optimum active damping at 0.5 v_c (drive as velocity source, actuator on the carriage)',
+        [
+            'friction',
+            'v [mm/s]',
+            'jump without control: measured / exact [um]',
+            'least gain, theory margin 0 [N s/m]',
+            'least gain, bisection in sim',
+            'controller gain, margin 20 %',
+            'stick phases after 2 s',
+        ],
+        rows,
+    )
 
 
 def tracking_table() -> str:

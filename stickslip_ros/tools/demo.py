@@ -1,4 +1,5 @@
-"""stickslip-demo: the paper's story on the simulated rig, through the real nodes, with a report.
+"""
+stickslip-demo: the paper's story on the simulated rig, through the real nodes, with a report.
 
 1. stick-slip below v_c without control: the measured jump and period against
    eq. (4)/(7) as published and the exact theory;
@@ -17,6 +18,7 @@ Every number in the report is measured in the run. The nodes run in the
 launch-free harness (lockstep sim time), so the result is the same on any
 machine; about 3 minutes on 2 cores.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -63,11 +65,12 @@ class Results:
     ident_seconds: float = math.nan
     controllers: dict = field(default_factory=dict)     # mode -> dict of figures
     monte_carlo: dict = field(default_factory=dict)     # mode -> worst errors per machine, counts
-    belt: dict = field(default_factory=dict)            # mode -> figures of the moves through the belt
-    belt_traces: dict = field(default_factory=dict)     # mode -> (t s, carriage reading m) of a 0.5 mm move
+    belt: dict = field(default_factory=dict)  # mode -> figures of the moves through the belt
+    # mode -> (t s, carriage reading m) of a 0.5 mm move
+    belt_traces: dict = field(default_factory=dict)
     belt_machines: object = None                        # two_mass worst errors per machine, counts
     damping: object = None                              # DampingResult
-    damping_sticks: tuple = ()                          # (without, with) stick phases through the topics
+    damping_sticks: tuple = ()  # (without, with) stick phases through the topics
     damping_gain: float = math.nan                      # the controller's added damping, N s/m
     offline: object = None                              # Identification from the bag
     bag: Path | None = None
@@ -79,7 +82,9 @@ def _harness(**kw):
     return Harness(**kw)
 
 
-def stick_slip(res: Results, say: Progress, fractions=(0.25, 0.5, 0.8, 1.3), seconds: float = 3.0) -> None:
+def stick_slip(
+    res: Results, say: Progress, fractions=(0.25, 0.5, 0.8, 1.3), seconds: float = 3.0
+) -> None:
     """Part 1: the drive at fractions of v_c, no control, through the topics."""
     cfg = res.rig
     vc = operating_point(cfg, 1e-3).critical_velocity
@@ -91,16 +96,34 @@ def stick_slip(res: Results, say: Progress, fractions=(0.25, 0.5, 0.8, 1.3), sec
             h.drive_velocity(v)
             h.run(seconds)
             rec = h.record()
-            live = h.probe.stick_slip[-1]   # the rig's own monitor: [jump, period, margin, peak, stuck, level]
+            # the rig's own monitor: [jump, period, margin, peak, stuck, level]
+            live = h.probe.stick_slip[-1]
         late = rec.t > 1.0
         stick, slip = levels(op.delta_f, cfg.belt.stiffness, cfg.carriage.mass, v)
-        st = metrics.stick_slip_stats(rec.t[late], rec.position[late], rec.velocity[late], v, slip_speed=slip,
-                                      stick_speed=stick)
-        say(f'stick-slip: offline {st.cycles} cycles, jump {st.jump * 1e6:.1f} um, period {st.period * 1e3:.0f} ms; '
+        st = metrics.stick_slip_stats(
+            rec.t[late],
+            rec.position[late],
+            rec.velocity[late],
+            v,
+            slip_speed=slip,
+            stick_speed=stick,
+        )
+        say(
+            f'stick-slip: offline {st.cycles} cycles, jump {st.jump * 1e6:.1f} um, period '
+            f'{st.period * 1e3:.0f} ms; '
             f'live monitor jump {live.data[0] * 1e6:.1f} um, period {live.data[1] * 1e3:.0f} ms, '
-            f'{("OK", "WARN", "ERROR")[int(live.data[-1])]}')
-        res.stickslip.append({'fraction': frac, 'v': v, 'op': op, 'stats': st, 'live': list(live.data),
-                              'published': theory.jump_published(op.delta_f, cfg.belt.stiffness, op.alpha)})
+            f'{("OK", "WARN", "ERROR")[int(live.data[-1])]}'
+        )
+        res.stickslip.append(
+            {
+                'fraction': frac,
+                'v': v,
+                'op': op,
+                'stats': st,
+                'live': list(live.data),
+                'published': theory.jump_published(op.delta_f, cfg.belt.stiffness, op.alpha),
+            }
+        )
         res.chart_points.append((op.alpha, op.a, st.cycles > 0, f'{frac:g} v_c, no control'))
         if frac == 0.5:
             res.traces['no control'] = (rec.t, rec.velocity, v)
@@ -116,13 +139,29 @@ def identification(res: Results, say: Progress, folder: Path) -> None:
         shutil.rmtree(res.bag)
 
     def ident(context, parameter_overrides):
-        return IdentificationNode(context=context, parameter_overrides=parameter_overrides + overrides(
-            {'autostart': True, 'output': str(folder / 'identified.yaml')}))
+        return IdentificationNode(
+            context=context,
+            parameter_overrides=parameter_overrides
+            + overrides({'autostart': True, 'output': str(folder / 'identified.yaml')}),
+        )
 
     def recorder(context, parameter_overrides):
-        return BagRecorder(context=context, parameter_overrides=parameter_overrides + overrides(
-            {'output': str(res.bag), 'topics': ['/joint_states', '/acceleration', '/reference_state',
-                                                '/effort_command', '/drive_velocity']}))
+        return BagRecorder(
+            context=context,
+            parameter_overrides=parameter_overrides
+            + overrides(
+                {
+                    'output': str(res.bag),
+                    'topics': [
+                        '/joint_states',
+                        '/acceleration',
+                        '/reference_state',
+                        '/effort_command',
+                        '/drive_velocity',
+                    ],
+                }
+            ),
+        )
     t0 = time.perf_counter()
     with _harness(rig={'sim.seed': res.seed}, nodes=[recorder, ident]) as h:
         rec_node, node = h.nodes
@@ -152,19 +191,32 @@ def controllers(res: Results, say: Progress, moves: int = 6, machines: int = 40)
         results = study.point_to_point(mode, 'carriage', steps)
         rms, sticks = study.slow_tracking(mode, 18.0 / 60e3)
         settle = [r.settle for r in results]
-        res.controllers[name] = {'ok': sum(r.ok for r in results), 'moves': len(results),
-                                 'final': max(abs(r.final) for r in results),
-                                 'settle': float(np.median(settle)),
-                                 'hunting': max(r.hunting for r in results), 'rms': rms / COUNT, 'sticks': sticks}
+        res.controllers[name] = {
+            'ok': sum(r.ok for r in results),
+            'moves': len(results),
+            'final': max(abs(r.final) for r in results),
+            'settle': float(np.median(settle)),
+            'hunting': max(r.hunting for r in results),
+            'rms': rms / COUNT,
+            'sticks': sticks,
+        }
     for name in ('pid_ff (identified)', 'smc'):
-        say(f'controllers: {name} on {machines} machines with +-30 % spread (batched core simulation)')
-        _, worst = study.monte_carlo(modes[name], 'carriage', machines=machines, steps=study.moves(4),
-                                     seed=res.seed)
+        say(
+            f'controllers: {name} on {machines} machines with +-30 % spread (batched core '
+            'simulation)'
+        )
+        _, worst = study.monte_carlo(
+            modes[name], 'carriage', machines=machines, steps=study.moves(4), seed=res.seed
+        )
         res.monte_carlo[name] = worst
 
 
 def belt(res: Results, say: Progress, moves: int = 6, machines: int = 40) -> None:
-    """Part 4: the paper's own rig (its Fig. 7): positioning through the belt, the motor the only actuator."""
+    """
+    Part 4: the paper's own rig (its Fig. 7).
+
+    Positioning through the belt, the motor the only actuator.
+    """
     from . import control_study as study
     steps = study.moves(moves)
     for name in ('pid_ff', 'two_mass'):
@@ -173,13 +225,17 @@ def belt(res: Results, say: Progress, moves: int = 6, machines: int = 40) -> Non
         res.belt[name] = {'ok': sum(r.ok for r in results), 'moves': len(results),
                           'worst': max(r.worst for r in results),
                           'settle': float(np.median([r.settle for r in results]))}
-        with _harness(rig=study.RIGS['belt drive'], controller={**study.SETTINGS['belt drive'], 'mode': name}) as h:
+        with _harness(
+            rig=study.RIGS['belt drive'], controller={**study.SETTINGS['belt drive'], 'mode': name}
+        ) as h:
             h.run(0.05)
             h.reference(5e-4)
             h.run(0.8)
             r = h.record()
         res.belt_traces[name] = (r.t, r.position)
-    say(f'belt drive: two_mass on {machines} machines with +-30 % spread (batched core simulation)')
+    say(
+        f'belt drive: two_mass on {machines} machines with +-30 % spread (batched core simulation)'
+    )
     _, res.belt_machines = study.monte_carlo({'mode': 'two_mass'}, 'belt drive', machines=machines,
                                              steps=study.moves(4), seed=res.seed)
 
@@ -203,7 +259,9 @@ def damping(res: Results, say: Progress, seconds: float = 3.0) -> None:
     op = operating_point(cfg, v)
     k, m = cfg.belt.stiffness, cfg.carriage.mass
     alpha_with = theory.alpha(cfg.belt.damping + gain, op.c2, k, m)
-    res.chart_points.append((alpha_with, op.a, res.damping_sticks[1] > 0, '0.5 v_c, active damping'))
+    res.chart_points.append(
+        (alpha_with, op.a, res.damping_sticks[1] > 0, '0.5 v_c, active damping')
+    )
     res.damping_gain = gain
 
 
@@ -234,7 +292,9 @@ def main(argv=None) -> int:
                     help='parts to run (default: all); bag needs identification')
     ap.add_argument('-o', '--output', default='report', help='report folder (default ./report)')
     ap.add_argument('--seed', type=int, default=0, help='sensor-noise seed of the simulated rig')
-    ap.add_argument('--machines', type=int, default=40, help='machines in the Monte-Carlo population')
+    ap.add_argument(
+        '--machines', type=int, default=40, help='machines in the Monte-Carlo population'
+    )
     args = ap.parse_args(argv)
     if 'bag' in args.parts and 'identification' not in args.parts:
         ap.error('the bag part identifies the bag of the identification part: add identification')

@@ -1,4 +1,5 @@
-"""Accuracy of the identification on the simulated rig: 3 true parameter sets x 10 noise seeds.
+"""
+Accuracy of the identification on the simulated rig: 3 true parameter sets x 10 noise seeds.
 
 Each run is the full experiment suite of :mod:`stickslip_ros.identification.experiments`
 on the default rig (1 um position noise, 5 um quantisation, accelerometer
@@ -8,6 +9,7 @@ on the samples alone. ``main()`` prints, per parameter and set, the worst
 relative error over the seeds against the tolerance of each parameter (TOLERANCE).
 ``python -m stickslip_ros.tools.identification_study [--seeds N]``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,18 +29,35 @@ from .tables import markdown_table
 # Three machines: the default rig, a heavier carriage with more friction, a light one with less.
 TRUTHS = {
     'default': {},
-    'heavy': {'carriage.mass': 8.0, 'friction.coulomb': 12.0, 'friction.static': 16.0,
-              'friction.stribeck_velocity': 3e-4, 'friction.viscous': 5.0, 'friction.sigma0': 5e7,
-              'friction.sigma1': 4000.0},
-    'light': {'carriage.mass': 3.0, 'friction.coulomb': 5.0, 'friction.static': 6.0,
-              'friction.stribeck_velocity': 1.5e-4, 'friction.viscous': 1.5, 'friction.sigma0': 1.5e7,
-              'friction.sigma1': 1300.0},
+    'heavy': {
+        'carriage.mass': 8.0,
+        'friction.coulomb': 12.0,
+        'friction.static': 16.0,
+        'friction.stribeck_velocity': 3e-4,
+        'friction.viscous': 5.0,
+        'friction.sigma0': 5e7,
+        'friction.sigma1': 4000.0,
+    },
+    'light': {
+        'carriage.mass': 3.0,
+        'friction.coulomb': 5.0,
+        'friction.static': 6.0,
+        'friction.stribeck_velocity': 1.5e-4,
+        'friction.viscous': 1.5,
+        'friction.sigma0': 1.5e7,
+        'friction.sigma1': 1300.0,
+    },
 }
 # name in the result, rig parameter of the truth, tolerance (relative)
-CHECKED = [('mass', 'carriage.mass', 0.03), ('friction.coulomb', 'friction.coulomb', 0.03),
-           ('friction.static', 'friction.static', 0.03), ('friction.viscous', 'friction.viscous', 0.03),
-           ('friction.stribeck_velocity', 'friction.stribeck_velocity', 0.15),
-           ('friction.sigma0', 'friction.sigma0', 0.25), ('friction.sigma1', 'friction.sigma1', None)]
+CHECKED = [
+    ('mass', 'carriage.mass', 0.03),
+    ('friction.coulomb', 'friction.coulomb', 0.03),
+    ('friction.static', 'friction.static', 0.03),
+    ('friction.viscous', 'friction.viscous', 0.03),
+    ('friction.stribeck_velocity', 'friction.stribeck_velocity', 0.15),
+    ('friction.sigma0', 'friction.sigma0', 0.25),
+    ('friction.sigma1', 'friction.sigma1', None),
+]
 
 
 def truth(name: str, seed: int) -> RigConfig:
@@ -80,7 +99,9 @@ def table(errors: dict[str, list[dict]]) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--seeds', type=int, default=10, help='noise seeds per parameter set (default 10)')
+    ap.add_argument(
+        '--seeds', type=int, default=10, help='noise seeds per parameter set (default 10)'
+    )
     ap.add_argument('--jobs', type=int, default=2, help='worker processes (default 2)')
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -93,8 +114,10 @@ def main(argv=None) -> int:
     print(f'Identification accuracy: {len(TRUTHS)} true sets x {args.seeds} seeds, '
           f'relative error of the estimate (worst over the seeds, and the mean)\n')
     print(table(errors))
-    print(f'\n{len(results) - len(failed)} of {len(results)} runs identified' + ''.join(f'\n  failed: {f}'
-                                                                                       for f in failed))
+    print(
+        f'\n{len(results) - len(failed)} of {len(results)} runs identified'
+        + ''.join(f'\n  failed: {f}' for f in failed)
+    )
     print(f'\n({time.perf_counter() - t0:.0f} s)')
     return 0
 

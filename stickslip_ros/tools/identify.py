@@ -1,4 +1,7 @@
-"""stickslip-identify: the identification estimators on one or more bags, out to a parameter file and a plot.
+"""
+stickslip-identify: the identification estimators on one or more bags.
+
+The result goes out to a parameter file and a plot.
 
 The bags (mcap or sqlite3, from ``bag_recorder`` or ``ros2 bag record``, a
 split recording's folder for its parts) must hold ``joint_states`` (joints
@@ -8,6 +11,7 @@ desired acceleration. Exit codes: 0 done, 2 bad arguments, 3 a topic or joint
 is missing, 4 too little excitation (the message names the experiment),
 5 a corrupt or unreadable bag.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,9 +34,15 @@ class MissingTopic(LookupError):
     """A topic or joint the estimators need is not in the bag."""
 
 
-def experiment_data(bag: BagData, joint_states: str = '/joint_states', acceleration: str = '/acceleration',
-                    reference_state: str = '/reference_state', imu: str = '/imu') -> ExperimentData:
-    """The samples the estimators take, from a bag: one row per ``joint_states`` message.
+def experiment_data(
+    bag: BagData,
+    joint_states: str = '/joint_states',
+    acceleration: str = '/acceleration',
+    reference_state: str = '/reference_state',
+    imu: str = '/imu',
+) -> ExperimentData:
+    """
+    Return the samples the estimators take, from a bag: one row per ``joint_states`` message.
 
     The accelerometer reading of each sample is the ``imu`` message with the
     sample's stamp where the bag has that topic; in older bags, the
@@ -52,24 +62,40 @@ def experiment_data(bag: BagData, joint_states: str = '/joint_states', accelerat
             raise MissingTopic(f'{joint_states} has no joint {joint!r} (joints: '
                                f'{", ".join(bag.joints[joint_states])})')
     if imu not in bag.stamped and acceleration not in bag.scalars:
-        raise MissingTopic(f'no Imu topic {imu} nor Float64 topic {acceleration} in the bag (topics: {topics}); '
-                           f'name one with --imu or --acceleration')
+        raise MissingTopic(
+            f'no Imu topic {imu} nor Float64 topic {acceleration} in the bag (topics: {topics}); '
+            f'name one with --imu or --acceleration'
+        )
     c, d = bag.joints[joint_states]['carriage'], bag.joints[joint_states]['drive']
     n = min(c.t.size, d.t.size)
     ref = bag.joints.get(reference_state, {}).get('carriage')
-    desired = (StampedSeries(ref.t, ref.stamp, ref.effort).at_stamps(c.stamp[:n]) if ref is not None
-               else np.full(n, np.nan))
+    desired = (
+        StampedSeries(ref.t, ref.stamp, ref.effort).at_stamps(c.stamp[:n])
+        if ref is not None
+        else np.full(n, np.nan)
+    )
     acc = (bag.stamped[imu].at_stamps(c.stamp[:n]) if imu in bag.stamped else
            bag.scalars[acceleration].paired(c.t[:n]))
-    keep = np.isfinite(acc)   # samples recorded before or after the accelerometer topic are left out
-    return ExperimentData(c.stamp[:n][keep], c.position[:n][keep], c.velocity[:n][keep], d.position[:n][keep],
-                          d.velocity[:n][keep], c.effort[:n][keep], acc[keep], desired[keep])
+    # samples recorded before or after the accelerometer topic are left out
+    keep = np.isfinite(acc)
+    return ExperimentData(
+        c.stamp[:n][keep],
+        c.position[:n][keep],
+        c.velocity[:n][keep],
+        d.position[:n][keep],
+        d.velocity[:n][keep],
+        c.effort[:n][keep],
+        acc[keep],
+        desired[keep],
+    )
 
 
 def _bar(done: int, total: int | None) -> None:
     if total:
         k = int(30 * done / total)
-        sys.stderr.write(f'\rreading {done}/{total} messages [{"#" * k}{"." * (30 - k)}] {done / total:4.0%}')
+        sys.stderr.write(
+            f'\rreading {done}/{total} messages [{"#" * k}{"." * (30 - k)}] {done / total:4.0%}'
+        )
     else:
         sys.stderr.write(f'\rreading {done} messages')
     sys.stderr.flush()
@@ -90,26 +116,50 @@ def summary(result: Identification) -> str:
         lines.append(f'  {"mass (desired acceleration)":28s} {result.mass_desired.mass:.6g} +- '
                      f'{result.mass_desired.stderr:.2g}')
     if result.rejected:
-        lines.append(f'  no steady sliding at {", ".join(f"{v * 1e3:+.3g}" for v in result.rejected)} mm/s '
-                     f'(left out of the map)')
+        lines.append(
+            f'  no steady sliding at {", ".join(f"{v * 1e3:+.3g}" for v in result.rejected)} mm/s '
+            f'(left out of the map)'
+        )
     return '\n'.join(lines)
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='stickslip-identify', description=__doc__.splitlines()[0],
-                                 epilog='Exit codes: 3 missing topic, 4 too little excitation, 5 corrupt bag.')
+    ap = argparse.ArgumentParser(
+        prog='stickslip-identify',
+        description=__doc__.splitlines()[0],
+        epilog='Exit codes: 3 missing topic, 4 too little excitation, 5 corrupt bag.',
+    )
     ap.add_argument('bags', nargs='+', help='rosbag2 folders (or split-recording folders)')
-    ap.add_argument('--joint-states', default='/joint_states', help='JointState topic (default /joint_states)')
-    ap.add_argument('--acceleration', default='/acceleration', help='Float64 accelerometer topic (bags without --imu)')
-    ap.add_argument('--imu', default='/imu', help='sensor_msgs/Imu topic, paired with the samples by stamp')
-    ap.add_argument('--reference-state', default='/reference_state', help='desired motion (optional)')
+    ap.add_argument(
+        '--joint-states', default='/joint_states', help='JointState topic (default /joint_states)'
+    )
+    ap.add_argument(
+        '--acceleration',
+        default='/acceleration',
+        help='Float64 accelerometer topic (bags without --imu)',
+    )
+    ap.add_argument(
+        '--imu', default='/imu', help='sensor_msgs/Imu topic, paired with the samples by stamp'
+    )
+    ap.add_argument(
+        '--reference-state', default='/reference_state', help='desired motion (optional)'
+    )
     ap.add_argument('-o', '--output', default='identified.yaml', help='parameter file to write')
     ap.add_argument('--node', default='controller', help='node name in the parameter file')
     ap.add_argument('--plot', default='identified.png', help="PNG of the fit ('' for none)")
-    ap.add_argument('--truth', help='rig parameter file (rig: ros__parameters) whose friction is drawn as truth')
-    ap.add_argument('--belt-stiffness', type=float, default=Knowns.belt_stiffness, help='belt k, N/m')
-    ap.add_argument('--belt-damping', type=float, default=Knowns.belt_damping, help='belt c1, N s/m')
-    ap.add_argument('--resolution', type=float, default=Knowns.resolution, help='transducer count, m')
+    ap.add_argument(
+        '--truth',
+        help='rig parameter file (rig: ros__parameters) whose friction is drawn as truth',
+    )
+    ap.add_argument(
+        '--belt-stiffness', type=float, default=Knowns.belt_stiffness, help='belt k, N/m'
+    )
+    ap.add_argument(
+        '--belt-damping', type=float, default=Knowns.belt_damping, help='belt c1, N s/m'
+    )
+    ap.add_argument(
+        '--resolution', type=float, default=Knowns.resolution, help='transducer count, m'
+    )
     ap.add_argument('--stribeck-exponent', type=float, default=Knowns.stribeck_exponent,
                     help='delta taken as known; 0 fits it')
     ap.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
@@ -134,7 +184,9 @@ def main(argv=None) -> int:
     if bag.note:
         print(f'stickslip-identify: note: {bag.note}', file=sys.stderr)
     try:
-        data = experiment_data(bag, args.joint_states, args.acceleration, args.reference_state, args.imu)
+        data = experiment_data(
+            bag, args.joint_states, args.acceleration, args.reference_state, args.imu
+        )
         result = identify(data, Knowns(args.belt_stiffness, args.belt_damping, args.resolution,
                                        args.stribeck_exponent))
     except MissingTopic as e:
@@ -143,7 +195,9 @@ def main(argv=None) -> int:
     except TooLittleExcitation as e:
         print(f'stickslip-identify: {e}', file=sys.stderr)
         return EXIT_EXCITATION
-    Path(args.output).write_text(parameter_file(result, args.node, 'stickslip-identify ' + ' '.join(args.bags)))
+    Path(args.output).write_text(
+        parameter_file(result, args.node, 'stickslip-identify ' + ' '.join(args.bags))
+    )
     if args.plot:
         plots.friction_map(result, args.plot, truth)
     print(f'identified from {len(data)} samples:\n{summary(result)}\nwrote {args.output}'

@@ -1,7 +1,11 @@
-"""Plot helpers shared by the demo's report and ``stickslip-identify``: Agg backend, labels, the friction map.
+"""
+Plot helpers shared by the demo's report and ``stickslip-identify``.
+
+Agg backend, labels, the friction map.
 
 Matplotlib on the non-interactive Agg backend; no display needed.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -36,19 +40,33 @@ def save(fig, path, dpi: int = 110) -> None:
 
 
 def friction_map(result: Identification, path: str | Path, truth=None) -> None:
-    """PNG of the friction-velocity points, the fitted map and, given ``truth`` (FrictionParams), the truth."""
+    """
+    PNG of the friction-velocity points and the fitted map.
+
+    Given ``truth`` (FrictionParams), the truth too.
+    """
     fig, ax = pyplot().subplots(figsize=(7, 4.5))
     v = np.abs(result.speeds)
-    ax.semilogx(v[result.speeds > 0], result.forces[result.speeds > 0], 'o', label='measured, + direction')
+    ax.semilogx(
+        v[result.speeds > 0], result.forces[result.speeds > 0], 'o', label='measured, + direction'
+    )
     ax.semilogx(v[result.speeds < 0], -result.forces[result.speeds < 0], 's', mfc='none',
                 label='measured, - direction')
     grid = np.geomspace(min(v.min(), result.friction.stribeck_velocity) / 10, v.max() * 1.5, 300)
     f = result.friction
     fitted = f.force(grid) - f.offset
-    measured = (grid >= v.min()) & (grid <= v.max())   # the fit as a line only where there are points
-    ax.semilogx(grid[measured], fitted[measured], '-', color='C2',
-                label=f'fit: Fc {f.coulomb:.3g} N, Fs {f.static:.3g} N, vs {f.stribeck_velocity * 1e3:.2g} mm/s'
-                      + (' (bound)' if result.stribeck_bound else '') + f', sigma2 {f.viscous:.3g} N s/m')
+    # the fit as a line only where there are points
+    measured = (grid >= v.min()) & (grid <= v.max())
+    ax.semilogx(
+        grid[measured],
+        fitted[measured],
+        '-',
+        color='C2',
+        label=f'fit: Fc {f.coulomb:.3g} N, Fs {f.static:.3g} N, vs '
+        f'{f.stribeck_velocity * 1e3:.2g} mm/s'
+        + (' (bound)' if result.stribeck_bound else '')
+        + f', sigma2 {f.viscous:.3g} N s/m',
+    )
     ax.semilogx(grid[grid <= v.min()], fitted[grid <= v.min()], ':', color='C2',
                 label='fit beyond the measured speeds (no data)')
     ax.semilogx(grid[grid >= v.max()], fitted[grid >= v.max()], ':', color='C2')

@@ -1,4 +1,5 @@
-"""The ``nidaqmx`` backend: a National Instruments DAQ device, as on the paper's rig.
+"""
+The ``nidaqmx`` backend: a National Instruments DAQ device, as on the paper's rig.
 
 Channels and scaling come from the ``daq.*`` parameters: an analog output to
 the actuator amplifier (``volts_per_newton``, clipped at ``max_volts``), an
@@ -14,6 +15,7 @@ Needs the ``nidaqmx`` Python package (``pip install nidaqmx``) and NI's
 NI-DAQmx driver; without either, or without the device, :meth:`open` raises
 :class:`~.base.BackendError` saying which.
 """
+
 from __future__ import annotations
 
 import threading
@@ -39,9 +41,10 @@ class NidaqmxBackend(HardwareBackend):
             import nidaqmx
             from nidaqmx import constants
         except ImportError:
-            raise BackendError('the nidaqmx backend needs the nidaqmx package and the NI-DAQmx driver: '
-                               'pip install nidaqmx, then install NI-DAQmx (python -m nidaqmx installdriver)'
-                               ) from None
+            raise BackendError(
+                'the nidaqmx backend needs the nidaqmx package and the NI-DAQmx driver: '
+                'pip install nidaqmx, then install NI-DAQmx (python -m nidaqmx installdriver)'
+            ) from None
         self.nidaqmx, self.constants = nidaqmx, constants
         self.tasks = []
         self.command = (0.0, 0.0, False)
@@ -57,38 +60,51 @@ class NidaqmxBackend(HardwareBackend):
         try:
             system = self.nidaqmx.system.System.local()
             if name not in [dev.name for dev in system.devices]:
-                raise BackendError(f'nidaqmx backend: no NI-DAQmx device {name!r} on this machine '
-                                   f'(found: {", ".join(dev.name for dev in system.devices) or "none"}); '
-                                   f'set daq.device')
+                raise BackendError(
+                    f'nidaqmx backend: no NI-DAQmx device {name!r} on this machine '
+                    f'(found: {", ".join(dev.name for dev in system.devices) or "none"}); '
+                    f'set daq.device'
+                )
             rate = self.cfg.rate_hz
             self.ai = self.nidaqmx.Task()
             self.tasks.append(self.ai)
             self.ai.ai_channels.add_ai_voltage_chan(f'{name}/{d.position_channel}')
-            acc = self.ai.ai_channels.add_ai_accel_chan(f'{name}/{d.accel_channel}',
-                                                        sensitivity=d.accel_sensitivity * 1000.0 * 9.80665,
-                                                        sensitivity_units=c.AccelSensitivityUnits.MILLIVOLTS_PER_G,
-                                                        current_excit_source=c.ExcitationSource.INTERNAL,
-                                                        current_excit_val=d.iepe_current)
+            acc = self.ai.ai_channels.add_ai_accel_chan(
+                f'{name}/{d.accel_channel}',
+                sensitivity=d.accel_sensitivity * 1000.0 * 9.80665,
+                sensitivity_units=c.AccelSensitivityUnits.MILLIVOLTS_PER_G,
+                current_excit_source=c.ExcitationSource.INTERNAL,
+                current_excit_val=d.iepe_current,
+            )
             acc.ai_coupling = c.Coupling.AC
             if d.drive_position_channel:
                 self.ai.ai_channels.add_ai_voltage_chan(f'{name}/{d.drive_position_channel}')
-            self.ai.timing.cfg_samp_clk_timing(rate, sample_mode=c.AcquisitionType.HW_TIMED_SINGLE_POINT)
+            self.ai.timing.cfg_samp_clk_timing(
+                rate, sample_mode=c.AcquisitionType.HW_TIMED_SINGLE_POINT
+            )
             self.ao = self.nidaqmx.Task()
             self.tasks.append(self.ao)
-            self.ao.ao_channels.add_ao_voltage_chan(f'{name}/{d.effort_channel}', min_val=-d.max_volts,
-                                                    max_val=d.max_volts)
+            self.ao.ao_channels.add_ao_voltage_chan(
+                f'{name}/{d.effort_channel}', min_val=-d.max_volts, max_val=d.max_volts
+            )
             if d.drive_channel:
-                self.ao.ao_channels.add_ao_voltage_chan(f'{name}/{d.drive_channel}', min_val=-10.0, max_val=10.0)
+                self.ao.ao_channels.add_ao_voltage_chan(
+                    f'{name}/{d.drive_channel}', min_val=-10.0, max_val=10.0
+                )
             self.ao.timing.cfg_samp_clk_timing(rate, source=f'/{name}/ai/SampleClock',
                                                sample_mode=c.AcquisitionType.HW_TIMED_SINGLE_POINT)
             self.counter = None
             if d.encoder_counter:
                 self.counter = self.nidaqmx.Task()
                 self.tasks.append(self.counter)
-                self.counter.ci_channels.add_ci_lin_encoder_chan(f'{name}/{d.encoder_counter}',
-                                                                 dist_per_pulse=d.encoder_meters_per_count)
-                self.counter.timing.cfg_samp_clk_timing(rate, source=f'/{name}/ai/SampleClock',
-                                                        sample_mode=c.AcquisitionType.HW_TIMED_SINGLE_POINT)
+                self.counter.ci_channels.add_ci_lin_encoder_chan(
+                    f'{name}/{d.encoder_counter}', dist_per_pulse=d.encoder_meters_per_count
+                )
+                self.counter.timing.cfg_samp_clk_timing(
+                    rate,
+                    source=f'/{name}/ai/SampleClock',
+                    sample_mode=c.AcquisitionType.HW_TIMED_SINGLE_POINT,
+                )
         except self.nidaqmx.errors.DaqError as e:
             self.close()
             raise BackendError(f'nidaqmx backend: device {name!r}: {e}') from None
@@ -112,7 +128,11 @@ class NidaqmxBackend(HardwareBackend):
             try:
                 self.ai.wait_for_next_sample_clock()
                 values = self.ai.read()
-                x = (self.counter.read() if self.counter is not None else values[0] * d.meters_per_volt)
+                x = (
+                    self.counter.read()
+                    if self.counter is not None
+                    else values[0] * d.meters_per_volt
+                )
                 accel = values[1]
                 effort, vd, enable = self.command
                 if not enable:
@@ -126,16 +146,28 @@ class NidaqmxBackend(HardwareBackend):
                 return
             k += 1
             on_carriage = self.cfg.actuator == 'carriage'
-            self.on_sample(Sample(t=k * dt, position=x, velocity=float(self.speed.update(x, accel)),
-                                  acceleration=accel, drive_position=self.drive_position, drive_velocity=vd,
-                                  carriage_effort=effort if on_carriage else 0.0,
-                                  drive_effort=0.0 if on_carriage else effort))
+            self.on_sample(
+                Sample(
+                    t=k * dt,
+                    position=x,
+                    velocity=float(self.speed.update(x, accel)),
+                    acceleration=accel,
+                    drive_position=self.drive_position,
+                    drive_velocity=vd,
+                    carriage_effort=effort if on_carriage else 0.0,
+                    drive_effort=0.0 if on_carriage else effort,
+                )
+            )
 
     def write(self, effort: float, drive_velocity: float, enable: bool = True) -> None:
         self.command = (float(effort), float(drive_velocity), bool(enable))
 
     def faults(self) -> dict[str, tuple[int, str]]:
-        return {'daq': (ERROR, f'NI-DAQmx error, sampling stopped: {self.error}: zero force')} if self.error else {}
+        return (
+            {'daq': (ERROR, f'NI-DAQmx error, sampling stopped: {self.error}: zero force')}
+            if self.error
+            else {}
+        )
 
     def close(self) -> None:
         self.running = False

@@ -1,7 +1,10 @@
-"""An emulator of the serial I/O board: the simulated plant behind protocol version 1, on a pseudo-terminal.
+"""
+An emulator of the serial I/O board.
 
-    python -m stickslip_ros.backends.serial.emulator --link /tmp/rig-board [--params-file config/rig.yaml]
-    rig_node --ros-args -p backend:=serial -p serial.port:=/tmp/rig-board
+The simulated plant behind protocol version 1, on a pseudo-terminal.
+
+    python -m stickslip_ros.backends.serial.emulator --link /tmp/rig-board [--params-file
+    config/rig.yaml] rig_node --ros-args -p backend:=serial -p serial.port:=/tmp/rig-board
 
 It opens a pty, links its device to ``--link`` (so the port keeps its name
 when the emulator restarts), and plays the board in real time at the rig's
@@ -13,6 +16,7 @@ frames it sends (between ``--corrupt-from`` and ``--corrupt-until`` s),
 ``--stall-at T --stall-for D`` stops sending for D s at T s, ``--vanish-at T``
 closes the port and exits at T s.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,7 +34,8 @@ from . import protocol as proto
 
 
 class Board:
-    """The board's logic, one period at a time (no I/O): commands in, SAMPLE frames out.
+    """
+    The board's logic, one period at a time (no I/O): commands in, SAMPLE frames out.
 
     The simulated rig's own sample step, guard included; the guard's command
     timeout is the board's watchdog, restarted by every COMMAND and HEARTBEAT.
@@ -49,7 +54,9 @@ class Board:
     def hello(self) -> bytes:
         self.seq += 1
         count_nm = int(round(self.cfg.sensor.position_resolution * 1e9))
-        return proto.Frame(proto.HELLO, self.seq, (proto.VERSION, int(self.cfg.rate_hz), count_nm)).encode()
+        return proto.Frame(
+            proto.HELLO, self.seq, (proto.VERSION, int(self.cfg.rate_hz), count_nm)
+        ).encode()
 
     def receive(self, data: bytes) -> None:
         for msg in self.parser.feed(data):
@@ -69,23 +76,41 @@ class Board:
         self.seq += 1
         count = self.cfg.sensor.position_resolution
         status = (proto.ENABLED if c.enable else 0) | (proto.WATCHDOG if tripped else 0)
-        return proto.Frame(proto.SAMPLE, self.seq, (int(round(s.t * 1e6)), int(round(s.position / count)),
-                                                    int(round(s.drive_position / count)), float(s.acceleration),
-                                                    float(self.sim.applied), float(self.sim.plant.state.vd),
-                                                    status)).encode()
+        return proto.Frame(
+            proto.SAMPLE,
+            self.seq,
+            (
+                int(round(s.t * 1e6)),
+                int(round(s.position / count)),
+                int(round(s.drive_position / count)),
+                float(s.acceleration),
+                float(self.sim.applied),
+                float(self.sim.plant.state.vd),
+                status,
+            ),
+        ).encode()
 
 
 def corrupt(frame: bytes, rng: random.Random) -> bytes:
-    """The frame with one payload byte flipped (its CRC then fails)."""
+    """Return the frame with one payload byte flipped (its CRC then fails)."""
     b = bytearray(frame)
     i = rng.randrange(7, len(b) - 2)
     b[i] ^= 0xFF
     return bytes(b)
 
 
-def serve(board: Board, link: Path, seconds: float, corrupt_share: float = 0.0, corrupt_from: float = 0.0,
-          corrupt_until: float = float('inf'), stall_at: float = -1.0, stall_for: float = 0.0,
-          vanish_at: float = -1.0, seed: int = 0) -> None:
+def serve(
+    board: Board,
+    link: Path,
+    seconds: float,
+    corrupt_share: float = 0.0,
+    corrupt_from: float = 0.0,
+    corrupt_until: float = float('inf'),
+    stall_at: float = -1.0,
+    stall_for: float = 0.0,
+    vanish_at: float = -1.0,
+    seed: int = 0,
+) -> None:
     """Play the board on a new pty linked at ``link`` for ``seconds`` (inf: until killed)."""
     master, slave = os.openpty()
     tty.setraw(slave)
@@ -118,7 +143,11 @@ def serve(board: Board, link: Path, seconds: float, corrupt_share: float = 0.0, 
             stalled = stall_at >= 0 and stall_at <= t < stall_at + stall_for
             if stalled:
                 continue
-            if corrupt_share and corrupt_from <= t < corrupt_until and rng.random() < corrupt_share:
+            if (
+                corrupt_share
+                and corrupt_from <= t < corrupt_until
+                and rng.random() < corrupt_share
+            ):
                 out = corrupt(out, rng)
             try:
                 os.write(master, out)
@@ -132,30 +161,58 @@ def serve(board: Board, link: Path, seconds: float, corrupt_share: float = 0.0, 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='stickslip-board-emulator', description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog='stickslip-board-emulator', description=__doc__.splitlines()[0]
+    )
     ap.add_argument('--link', required=True, help='path at which to link the pty device')
-    ap.add_argument('--params-file', help='rig parameter file (rig: ros__parameters) for the plant')
-    ap.add_argument('--seconds', type=float, default=float('inf'), help='run this long (default: until killed)')
-    ap.add_argument('--watchdog', type=float, default=0.1, help='s without a command until zero force')
+    ap.add_argument(
+        '--params-file', help='rig parameter file (rig: ros__parameters) for the plant'
+    )
+    ap.add_argument(
+        '--seconds', type=float, default=float('inf'), help='run this long (default: until killed)'
+    )
+    ap.add_argument(
+        '--watchdog', type=float, default=0.1, help='s without a command until zero force'
+    )
     ap.add_argument('--corrupt', type=float, default=0.0, help='share of frames to corrupt (0..1)')
-    ap.add_argument('--corrupt-from', type=float, default=0.0, help='board time s from which to corrupt')
-    ap.add_argument('--corrupt-until', type=float, default=float('inf'), help='board time s until which')
-    ap.add_argument('--stall-at', type=float, default=-1.0, help='board time s at which to stop sending')
+    ap.add_argument(
+        '--corrupt-from', type=float, default=0.0, help='board time s from which to corrupt'
+    )
+    ap.add_argument(
+        '--corrupt-until', type=float, default=float('inf'), help='board time s until which'
+    )
+    ap.add_argument(
+        '--stall-at', type=float, default=-1.0, help='board time s at which to stop sending'
+    )
     ap.add_argument('--stall-for', type=float, default=0.0, help='s to stay silent')
-    ap.add_argument('--vanish-at', type=float, default=-1.0, help='board time s at which to close the port')
+    ap.add_argument(
+        '--vanish-at', type=float, default=-1.0, help='board time s at which to close the port'
+    )
     ap.add_argument('--seed', type=int, default=0)
     args = ap.parse_args(argv)
     cfg = RigConfig()
     if args.params_file:
         from ... import param_file
-        own = {name for name, _, _ in iter_specs(cfg)} - {'backend'}   # the backend's own groups are not the plant's
+
+        # the backend's own groups are not the plant's
+        own = {name for name, _, _ in iter_specs(cfg)} - {'backend'}
         values = {k: v for k, v in param_file.read(args.params_file, 'rig').items() if k in own}
         cfg = cfg.with_changes(values)
     board = Board(cfg, args.watchdog)
     print(f'board emulator on {args.link} at {cfg.rate_hz:g} Hz', file=sys.stderr, flush=True)
     try:
-        serve(board, Path(args.link), args.seconds, args.corrupt, args.corrupt_from, args.corrupt_until,
-              args.stall_at, args.stall_for, args.vanish_at, args.seed)
+        serve(
+            board,
+            Path(args.link),
+            args.seconds,
+            args.corrupt,
+            args.corrupt_from,
+            args.corrupt_until,
+            args.stall_at,
+            args.stall_for,
+            args.vanish_at,
+            args.seed,
+        )
     except KeyboardInterrupt:
         pass
     return 0

@@ -1,4 +1,7 @@
-"""The ``serial`` backend: an I/O board that samples the rig and drives the actuator, over a serial port.
+"""
+The ``serial`` backend.
+
+An I/O board that samples the rig and drives the actuator, over a serial port.
 
 The board sends a SAMPLE frame every period (:mod:`.protocol`): transducer
 counts of carriage and drive, the accelerometer, the force it applied; the
@@ -22,6 +25,7 @@ corrupt frames in a second, a protocol version other than
 :data:`.protocol.VERSION`. The board's own watchdog zeroes the force when the
 host falls silent.
 """
+
 from __future__ import annotations
 
 import threading
@@ -67,7 +71,8 @@ class SerialBackend(HardwareBackend):
         self.last_write = 0.0
         self.write_timeouts = 0           # frames the port would not take in time (dropped)
         self.last_timeout = -1e9          # monotonic time of the last one
-        self.bad_times: deque[float] = deque()   # monotonic times of corrupt frames (the reader's alone)
+        # monotonic times of corrupt frames (the reader's alone)
+        self.bad_times: deque[float] = deque()
         self.board_status = 0
         self.samples = 0
         self._observers()
@@ -81,8 +86,10 @@ class SerialBackend(HardwareBackend):
         try:
             self._connect()
         except (OSError, self.serial.SerialException) as e:
-            raise BackendError(f'serial backend: cannot open {self.params.port}: {e} (is the board '
-                               f'connected? set serial.port)') from None
+            raise BackendError(
+                f'serial backend: cannot open {self.params.port}: {e} (is the board '
+                f'connected? set serial.port)'
+            ) from None
 
     def _connect(self) -> None:
         s = self.params
@@ -93,7 +100,11 @@ class SerialBackend(HardwareBackend):
         self.last_sample = time.monotonic()
 
     def _lose(self, why: str, port=None) -> None:
-        """The link is gone: close the port (``port``: only if it is still that one), note why."""
+        """
+        Close the port (``port``, only if it is still that one) and note why.
+
+        The link is gone.
+        """
         with self.lock:
             if self.port is None or (port is not None and port is not self.port):
                 return   # already lost (and perhaps reopened since): nothing to close
@@ -130,7 +141,9 @@ class SerialBackend(HardwareBackend):
                 continue
             try:
                 data = port.read(max(1, port.in_waiting))
-            except Exception as e:   # closed under the read (pyserial: TypeError, AttributeError) or gone
+            except (
+                Exception
+            ) as e:  # closed under the read (pyserial: TypeError, AttributeError) or gone
                 self._lose(f'read failed: {type(e).__name__}: {e}', port)
                 continue
             bad = self.parser.bad
@@ -156,20 +169,33 @@ class SerialBackend(HardwareBackend):
             self.samples += 1
             x, xd = msg.carriage_counts * self.count, msg.drive_counts * self.count
             on_carriage = self.cfg.actuator == 'carriage'
-            self.on_sample(Sample(t=msg.time_us * 1e-6, position=x,
-                                  velocity=float(self.carriage_speed.update(x, msg.acceleration)),
-                                  acceleration=msg.acceleration, drive_position=xd,
-                                  drive_velocity=msg.drive_velocity if self.cfg.drive.mode == 'velocity'
-                                  else float(self.drive_speed.update(xd, 0.0)),
-                                  carriage_effort=msg.applied if on_carriage else 0.0,
-                                  drive_effort=0.0 if on_carriage else msg.applied))
+            self.on_sample(
+                Sample(
+                    t=msg.time_us * 1e-6,
+                    position=x,
+                    velocity=float(self.carriage_speed.update(x, msg.acceleration)),
+                    acceleration=msg.acceleration,
+                    drive_position=xd,
+                    drive_velocity=(
+                        msg.drive_velocity
+                        if self.cfg.drive.mode == 'velocity'
+                        else float(self.drive_speed.update(xd, 0.0))
+                    ),
+                    carriage_effort=msg.applied if on_carriage else 0.0,
+                    drive_effort=0.0 if on_carriage else msg.applied,
+                )
+            )
 
     # --- commands -----------------------------------------------------------------------
     def write(self, effort: float, drive_velocity: float, enable: bool = True) -> None:
         self._send(proto.COMMAND, (float(effort), float(drive_velocity), int(enable)))
 
     def _send(self, kind: int, payload: tuple) -> None:
-        """One frame to the board, numbered under the lock; a port that will not take it in time drops it."""
+        """
+        One frame to the board, numbered under the lock.
+
+        A port that will not take it in time drops it.
+        """
         failed = None
         with self.lock:
             port = self.port
@@ -191,20 +217,30 @@ class SerialBackend(HardwareBackend):
         s, now = self.params, time.monotonic()
         out = {}
         if self.port is None:
-            out['link'] = (ERROR, f'link lost: serial port {s.port} ({self.lost_reason}): zero force, '
-                                  f'reopening every {s.reconnect_period:g} s')
+            out['link'] = (
+                ERROR,
+                f'link lost: serial port {s.port} ({self.lost_reason}): zero force, '
+                f'reopening every {s.reconnect_period:g} s',
+            )
         elif now - self.last_sample > s.timeout:
-            out['stalled'] = (ERROR, f'board stalled: no valid sample for {now - self.last_sample:.3f} s '
-                                     f'(> serial.timeout {s.timeout:g} s): zero force')
-        bad = sum(1 for t in tuple(self.bad_times) if now - t < 1.0)   # a snapshot: the reader appends
+            out['stalled'] = (
+                ERROR,
+                f'board stalled: no valid sample for {now - self.last_sample:.3f} s '
+                f'(> serial.timeout {s.timeout:g} s): zero force',
+            )
+        # a snapshot: the reader appends
+        bad = sum(1 for t in tuple(self.bad_times) if now - t < 1.0)
         if bad > s.max_bad_frames:
             out['corrupt'] = (ERROR, f'{bad} corrupt frames in the last second '
                                      f'(> serial.max_bad_frames {s.max_bad_frames}): zero force')
         elif bad:
             out['corrupt'] = (WARN, f'{bad} corrupt frames in the last second (dropped)')
         if now - self.last_timeout < 1.0:
-            out['write_timeout'] = (WARN, f'{self.write_timeouts} frames dropped so far: the port did not take '
-                                          f'them within 10 ms (a busy machine)')
+            out['write_timeout'] = (
+                WARN,
+                f'{self.write_timeouts} frames dropped so far: the port did not take '
+                f'them within 10 ms (a busy machine)',
+            )
         if self.version_error:
             out['version'] = (ERROR, self.version_error + ': zero force')
         if self.board_status & proto.FAULT:

@@ -1,4 +1,5 @@
-"""The serial rig link, protocol version 1: framed binary messages between rig_node and an I/O board.
+"""
+The serial rig link, protocol version 1: framed binary messages between rig_node and an I/O board.
 
 Every frame, little-endian::
 
@@ -28,6 +29,7 @@ Status bits of SAMPLE: 1 enabled, 2 the board's command watchdog tripped (no
 COMMAND or HEARTBEAT for its timeout: it holds zero force), 4 a board fault.
 The board applies zero force whenever it is disabled, tripped or faulted.
 """
+
 from __future__ import annotations
 
 import struct
@@ -39,8 +41,12 @@ HELLO, SAMPLE, COMMAND, HEARTBEAT = 0x01, 0x02, 0x03, 0x04
 ENABLED, WATCHDOG, FAULT = 1, 2, 4
 HEAD = struct.Struct('<BBHB')          # version, type, seq, length
 CRC = struct.Struct('<H')
-PAYLOADS = {HELLO: struct.Struct('<BHI'), SAMPLE: struct.Struct('<QiifffB'), COMMAND: struct.Struct('<ffB'),
-            HEARTBEAT: struct.Struct('<')}
+PAYLOADS = {
+    HELLO: struct.Struct('<BHI'),
+    SAMPLE: struct.Struct('<QiifffB'),
+    COMMAND: struct.Struct('<ffB'),
+    HEARTBEAT: struct.Struct('<'),
+}
 MAX_FRAME = 2 + HEAD.size + 255 + CRC.size
 
 
@@ -103,7 +109,11 @@ class Parser:
         self.last_seq: dict[int, int] = {}
 
     def feed(self, data: bytes) -> list:
-        """The complete messages in ``data`` and what was buffered before (a HEARTBEAT decodes as None)."""
+        """
+        Return the complete messages in ``data`` and what was buffered before.
+
+        A HEARTBEAT decodes as None.
+        """
         self.buffer += data
         out = []
         while True:
