@@ -26,6 +26,8 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-flake8</test_depend>
+  <test_depend>python3-pydocstyle</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -17,14 +17,28 @@ setup(
     ],
     python_requires='>=3.10',
     # ROS itself (rclpy, messages) comes from the ROS install or from requirements.txt.
-    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'PyYAML>=6', 'pyserial>=3.4',
-                      'matplotlib>=3.5', 'rosbags>=0.11', 'numba>=0.59'],
+    install_requires=[
+        'setuptools',
+        'numpy>=1.24',
+        'scipy>=1.10',
+        'PyYAML>=6',
+        'pyserial>=3.4',
+        'matplotlib>=3.5',
+        'rosbags>=0.11',
+        'numba>=0.59',
+    ],
     # the nidaqmx backend: pip install nidaqmx (and NI's NI-DAQmx driver)
-    extras_require={'test': ['pytest>=7'], 'nidaqmx': ['nidaqmx>=0.9']},
+    extras_require={
+        'test': ['pytest>=7', 'flake8>=6', 'pydocstyle>=6'],
+        'nidaqmx': ['nidaqmx>=0.9'],
+    },
     zip_safe=True,
     maintainer='stickslip_ros developers',
     maintainer_email='stickslip@example.org',
-    description='Stick-slip autovibrations of a friction drive: simulation, identification, control (ROS 2).',
+    description=(
+        'Stick-slip autovibrations of a friction drive: simulation, identification, '
+        'control (ROS 2).'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -37,6 +51,6 @@ setup(
             'stickslip-monitor = stickslip_ros.tools.monitor:main',
             'stickslip-demo = stickslip_ros.tools.demo:main',
             'stickslip-board-emulator = stickslip_ros.backends.serial.emulator:main',
-        ],
+        ]
     },
 )
