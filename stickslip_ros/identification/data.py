@@ -61,9 +61,8 @@ class Knowns:
     settle: float = 0.25                   # s dropped at the start of each steady speed
     max_jitter: float = 0.25  # speed std over mean above which a speed step is not steady sliding
     breakaway_distance: float = 1.5e-5     # a slip this far (m) ...
-    breakaway_window: float = (
-        0.02  # ... within this time (s) ends a break-away ramp (as the suite's)
-    )
+    # a slip of breakaway_distance within this time (s) ends a break-away ramp (as the suite's)
+    breakaway_window: float = 0.02
 
 
 class TooLittleExcitation(ValueError):

@@ -37,13 +37,11 @@ MIN_STEADY_SAMPLES = 20        # samples of a steady step left after settling
 MAX_SPEED_MISMATCH = 0.05  # relative: carriage mean speed against the drive's in steady sliding
 MAX_WOBBLE_COUNTS = 2          # counts: position scatter about the straight line of steady sliding
 MIN_INERTIA_SAMPLES = 100      # samples of one-way sliding in the inertia run
-MIN_INERTIA_ACCEL = (
-    0.02  # m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
-)
+# m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
+MIN_INERTIA_ACCEL = 0.02
 RAMP_MAX_STEP = 0.02           # N per sample, on average over the ramp: faster is no slow ramp
-RAMP_CATCH_UP = (
-    250  # samples of a ramp one catch-up step may bring at once (a 0.25 s stall of the loop)
-)
+# samples of a ramp one catch-up step may bring at once (a 0.25 s stall of the loop)
+RAMP_CATCH_UP = 250
 MIN_RAMP_SAMPLES = 50          # samples of a break-away ramp
 MIN_RAMP_RISING = 0.5          # share of the ramp's samples that rise
 MIN_RAMP_RISE = 0.5            # N the ramp rises in all
@@ -54,9 +52,8 @@ SQUARE_MIN_STEPS = 6           # steps of a wave
 SQUARE_ALTERNATING = 0.8       # share of steps that change sign from the one before
 SQUARE_REGULARITY = 0.2        # std over mean of the step sizes and of the gaps
 PRESLIDING_MAX_COUNTS = 2      # counts the carriage may move during the pre-sliding wave
-STRIBECK_SIGNIFICANCE = (
-    3.0  # the Stribeck rise at the slowest speed over the residual RMS to count as seen
-)
+# the Stribeck rise at the slowest speed over the residual RMS to count as seen
+STRIBECK_SIGNIFICANCE = 3.0
 STRIBECK_MAX_REL_ERROR = 0.5   # relative standard error of vs above which it is only a bound
 MIN_RESIDUAL = 1e-6            # N: residual RMS floor in the bound on vs
 

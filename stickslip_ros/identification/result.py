@@ -33,9 +33,8 @@ class Identification:
     speeds: np.ndarray                     # steady speeds of the map points, m/s
     forces: np.ndarray                     # their mean friction, N
     rejected: list[float]                  # speed steps left out (no steady sliding there), m/s
-    stribeck_bound: bool = (
-        False  # vs is only an upper bound: no steady sliding where the curve falls
-    )
+    # vs is only an upper bound: no steady sliding where the curve falls
+    stribeck_bound: bool = False
 
     def parameters(self) -> dict:
         """Return the controller's parameters by their ROS names: ``mass`` and ``friction.*``."""

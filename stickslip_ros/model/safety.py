@@ -59,9 +59,8 @@ class ActuatorGuard:
     def reset(self) -> None:
         """Clear the e-stop latch and all faults; forget the last command."""
         self.estop = False
-        self.latest: tuple[object, float] | None = (
-            None  # (command N, time s), replaced in one assignment
-        )
+        # (command N, time s), replaced in one assignment
+        self.latest: tuple[object, float] | None = None
         self.rejected = 0
         self.last_rejected = False
         self.conditions: dict[str, tuple[int, str]] = {}

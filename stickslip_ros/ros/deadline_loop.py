@@ -24,12 +24,10 @@ import threading
 import time
 from typing import Callable
 
-SPIN = (
-    1e-4  # s before a deadline the thread stops sleeping and spins (a sleep wakes 50-100 us late)
-)
-SWITCH_INTERVAL = (
-    1e-4  # s, the longest the loop waits for the interpreter lock held by another thread
-)
+# s before a deadline the thread stops sleeping and spins (a sleep wakes 50-100 us late)
+SPIN = 1e-4
+# s, the longest the loop waits for the interpreter lock held by another thread
+SWITCH_INTERVAL = 1e-4
 
 
 def raise_priority(priority: int) -> str:

@@ -139,9 +139,8 @@ class IdentificationNode(Node):
         # per experiment: age of each sample when answered, s
         self.ages: dict[str, list[float]] = {}
         self.late = 0                                 # answers older than LATE_ANSWER
-        self.state = (
-            'idle'  # idle, waiting (for the controller to yield), running, fitting, done, failed
-        )
+        # idle, waiting (for the controller to yield), running, fitting, done, failed
+        self.state = 'idle'
         self.message = 'idle: call identification/run'
         self.level = OK
         self.result: Identification | None = None

@@ -39,9 +39,8 @@ HEALTH_WINDOW = 1.0   # s over which the loop's health is judged
 WARN_SHARE = 0.001
 ERROR_SHARE = 0.05    # share of that window's samples late or missed that makes an ERROR
 ANSWERING = 10  # periods after the last command during which an unanswered sample counts as late
-PER_SAMPLE = (
-    0.5  # commands per sample in the window above which the commander is a per-sample controller
-)
+# commands per sample in the window above which the commander is a per-sample controller
+PER_SAMPLE = 0.5
 
 
 class LogHistogram:

@@ -137,9 +137,8 @@ class RealTime(Simulated):
     the loop timing counts the late and missed cycles.
     """
 
-    MAX_CATCH_UP = (
-        1.0  # s of periods a late tick simulates at most (and no more than SAMPLES.depth periods)
-    )
+    # s of periods a late tick simulates at most (and no more than SAMPLES.depth periods)
+    MAX_CATCH_UP = 1.0
 
     def __init__(self, node, cfg: RigConfig):
         super().__init__(node, cfg)
@@ -288,9 +287,8 @@ class Lockstep(Simulated):
     One period per answered sample, ``/clock`` published with each.
     """
 
-    AUTOSTART: float | None = (
-        LOCKSTEP_AUTOSTART  # s before the first sample; None: start() does it
-    )
+    # s before the first sample; None: start() does it
+    AUTOSTART: float | None = LOCKSTEP_AUTOSTART
     REST: float | None = FREE_RUN_REST   # s of rest between free-running bursts; None: no rests
 
     def __init__(self, node, cfg: RigConfig):
