@@ -1,7 +1,8 @@
 """
 The launch files, read by ros2/launch itself where it is installed.
 
-There is no launch wheel on PyPI: CI skips this; doc/usage.md says how it was tried with colcon.
+There is no launch wheel on PyPI: CI skips this; doc/usage.md (Launch files) says how they were
+tried with colcon.
 """
 
 import pathlib
