@@ -2,7 +2,9 @@
 The benchmarks: every speed figure as a ratio against a baseline measured in the same run.
 
 1. lockstep: rig + controller through the topics in one process (harness), steps/s,
-   against a bare rclpy ping-pong of the same message types on the same executor;
+   against a bare rclpy ping-pong on the same executor that carries the loop's nine messages a
+   step (and one of the four the loop needs); and the loop with its auxiliary topics decimated
+   (publish_decimation 10 on both nodes) against the loop as it is;
 2. realtime: a closed smc loop at 1 kHz, rig_node and controller_node as two processes and
    as stickslip_bringup (one process), the rig's deadline thread and the executor timer it
    replaced (the baseline), on a quiet machine and with one core kept busy by a process the
@@ -42,7 +44,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from scipy.integrate import solve_ivp
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from stickslip_ros.bag.writer import BagWriter
@@ -61,24 +63,38 @@ EXECUTORS = ('single', 'events')
 
 
 # --- 1. lockstep closed loop against the transport limit ------------------------------------
-class Ping(Node):
-    """Publishes what the rig publishes per step, the next step when the answer comes."""
+def joints() -> JointState:
+    return JointState(
+        name=['carriage', 'drive'], position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0]
+    )
 
-    def __init__(self, context, steps):
+
+class Ping(Node):
+    """
+    Publishes what the rig publishes per step, the next step when the answer comes.
+
+    ``full``: all five of the rig's messages (/clock, acceleration, imu, joint_states,
+    friction_force); else the three a controller needs.
+    """
+
+    def __init__(self, context, steps, full: bool):
         super().__init__('ping', context=context)
-        self.steps, self.done = steps, 0
+        self.steps, self.done, self.full = steps, 0, full
         self.clock = self.create_publisher(Clock, '/bench_clock', QOS)
         self.joints = self.create_publisher(JointState, 'bench_joint_states', QOS)
         self.accel = self.create_publisher(Float64, 'bench_acceleration', QOS)
+        self.imu = self.create_publisher(Imu, 'bench_imu', QOS)
+        self.friction = self.create_publisher(Float64, 'bench_friction', QOS)
         self.create_subscription(Float64, 'bench_effort', self.answer, QOS)
 
     def send(self):
-        js = JointState(
-            name=['carriage', 'drive'], position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0]
-        )
         self.clock.publish(Clock())
         self.accel.publish(Float64(data=0.0))
-        self.joints.publish(js)
+        if self.full:
+            self.imu.publish(Imu())
+        self.joints.publish(joints())
+        if self.full:
+            self.friction.publish(Float64(data=0.0))
 
     def answer(self, msg):
         self.done += 1
@@ -87,19 +103,30 @@ class Ping(Node):
 
 
 class Pong(Node):
-    def __init__(self, context):
+    """Answers each joint_states with the effort; ``full``: and the controller's three more."""
+
+    def __init__(self, context, full: bool):
         super().__init__('pong', context=context)
+        self.full = full
         self.pub = self.create_publisher(Float64, 'bench_effort', QOS)
-        self.create_subscription(
-            JointState, 'bench_joint_states', lambda m: self.pub.publish(Float64(data=1.0)), QOS
-        )
+        self.aux = [self.create_publisher(Float64, f'bench_aux{i}', QOS) for i in range(2)]
+        self.state = self.create_publisher(JointState, 'bench_reference_state', QOS)
+        self.create_subscription(JointState, 'bench_joint_states', self.answer, QOS)
         self.create_subscription(Float64, 'bench_acceleration', lambda m: None, QOS)
 
+    def answer(self, msg):
+        self.pub.publish(Float64(data=1.0))
+        if self.full:
+            self.state.publish(joints())
+            for p in self.aux:
+                p.publish(Float64(data=0.0))
 
-def ping_pong(kind: str, steps: int) -> float:
+
+def ping_pong(kind: str, steps: int, full: bool) -> float:
+    """Steps/s of the ping-pong: 9 messages a step when ``full``, else 4."""
     ctx = Context()
     rclpy.init(context=ctx)
-    ping, pong = Ping(ctx, steps), Pong(ctx)
+    ping, pong = Ping(ctx, steps, full), Pong(ctx, full)
     ex = make_executor(kind, ctx)
     ex.add_node(ping)
     ex.add_node(pong)
@@ -117,8 +144,11 @@ def ping_pong(kind: str, steps: int) -> float:
     return rate
 
 
-def lockstep(kind: str, seconds: float) -> float:
-    with Harness(rig={'drive.mode': 'force'}, controller={'mode': 'smc'}, executor=kind) as h:
+def lockstep(kind: str, seconds: float, decimation: int = 1) -> float:
+    """Steps/s of the harness's smc loop, the auxiliary topics on 1 step in ``decimation``."""
+    rig = {'drive.mode': 'force', 'publish_decimation': decimation}
+    controller = {'mode': 'smc', 'publish_decimation': decimation}
+    with Harness(rig=rig, controller=controller, executor=kind) as h:
         h.reference(1e-3)
         h.run(0.1)
         t0 = time.perf_counter()
@@ -487,11 +517,13 @@ def run_part(part: str, quick: bool) -> dict:
     """One benchmark part; each runs in a fresh process so that none slows the next."""
     if part == 'lockstep':
         out = {}
+        seconds, steps = (1.0, 1000) if quick else (5.0, 5000)
         for kind in EXECUTORS:
-            loop, limit = lockstep(kind, 1.0 if quick else 5.0), ping_pong(
-                kind, 1000 if quick else 5000
-            )
-            out[kind] = {'loop_steps_per_s': loop, 'ping_pong_per_s': limit, 'ratio': loop / limit}
+            loop, lean = lockstep(kind, seconds), lockstep(kind, seconds, decimation=10)
+            full, bare = ping_pong(kind, steps, True), ping_pong(kind, steps, False)
+            out[kind] = {'loop_steps_per_s': loop, 'ping_pong_per_s': full,
+                         'ping_pong_4_per_s': bare, 'ratio': loop / full,
+                         'decimated_steps_per_s': lean, 'decimated_ratio': lean / loop}
         return out
     if part == 'realtime':
         return {f'{setup}, {loop}, {load}': realtime(setup, loop, load, 3.0 if quick else 30.0)
@@ -513,7 +545,13 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
     rows = []
     for kind, r in results['lockstep'].items():
         rows.append((f'lockstep loop, {kind} executor', f'{r["loop_steps_per_s"]:,.0f} steps/s',
-                     f'ping-pong {r["ping_pong_per_s"]:,.0f}/s', f'{r["ratio"]:.2f}'))
+                     f'ping-pong of 9 msgs {r["ping_pong_per_s"]:,.0f}/s', f'{r["ratio"]:.2f}'))
+        rows.append((f'  ping-pong of the 4 needed, {kind}', f'{r["ping_pong_4_per_s"]:,.0f}/s',
+                     f'9 msgs {r["ping_pong_per_s"]:,.0f}/s',
+                     f'{r["ping_pong_4_per_s"] / r["ping_pong_per_s"]:.2f}'))
+        rows.append((f'  lockstep, aux topics 1 in 10, {kind}',
+                     f'{r["decimated_steps_per_s"]:,.0f} steps/s',
+                     f'every step {r["loop_steps_per_s"]:,.0f}', f'{r["decimated_ratio"]:.2f}'))
     for name, r in results['realtime'].items():
         setup, loop, load = name.split(', ', 2)
         rows.append(

@@ -14,6 +14,7 @@
     measurement_timeout: 0.1    # zero force when no joint_states came for this long [s]
     belt_compensation: true    # cancel the measured belt pull on the carriage in pid_ff and smc (actuator on the carriage; off when the actuator drives the belt)
     bumpless_time: 0.05    # time constant that fades out the force step of a mode switch [s]
+    publish_decimation: 1    # publish tracking_error, friction_compensation and reference_state on one answered sample in this many (effort_command on every one)
     gains:
       kp: 150000.0    # proportional gain [N/m]
       ki: 1500000.0    # integral gain [N/(m s)]

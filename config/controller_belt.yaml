@@ -13,6 +13,7 @@
     measurement_timeout: 0.1    # zero force when no joint_states came for this long [s]
     belt_compensation: false    # the free drive leaves no steady belt pull to cancel
     bumpless_time: 0.05    # time constant that fades out the force step of a mode switch [s]
+    publish_decimation: 1    # publish tracking_error, friction_compensation and reference_state on one answered sample in this many (effort_command on every one)
     gains:
       kp: 10000.0    # proportional gain, below the belt resonance [N/m]
       ki: 50000.0    # integral gain [N/(m s)]

@@ -12,6 +12,7 @@
     loop_priority: 50       # SCHED_FIFO priority of the sampling thread where permitted; 0: normal priority
     actuator: drive         # the motor force on the belt drive: the only actuator (the servo case)
     command_timeout: 0.1    # s; a 100-sample silence is a dead controller
+    publish_decimation: 1    # publish friction_force on one sample in this many (the sample topics on every one)
     carriage:
       mass: 5.0             # kg; "a carriage of a few kg" on a linear bearing
       travel_min: -0.25     # m; rigid end stops of a 0.5 m guide

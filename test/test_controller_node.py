@@ -68,6 +68,30 @@ def test_harness_loop_equals_core_closed_loop():
     assert np.allclose(rec.tracking_error, run.desired - run.position)
 
 
+def test_decimated_auxiliary_topics_leave_the_loop_as_it_was():
+    """publish_decimation 5: one aux message in five, the same trajectory and commands."""
+    with Harness(rig={**FREE, 'publish_decimation': 5},
+                 controller={'mode': 'smc', 'publish_decimation': 5}) as h:
+        h.reference(1e-3)
+        h.run(0.5)
+        rec = h.record()
+    run = simulate(
+        RigConfig().with_changes(FREE),
+        ControllerConfig().with_changes({'mode': 'smc'}),
+        0.5,
+        [(0.0, 1e-3)],
+    )
+    assert np.array_equal(rec.position, run.position)
+    assert np.array_equal(rec.command, run.effort)   # effort_command on every answered sample
+    n, answered = len(rec.position), len(rec.command)
+    assert n >= 500 and answered >= 500
+    assert len(rec.friction) == math.ceil(n / 5)   # the rig's 1st, 6th, 11th, ... sample
+    for aux in (rec.tracking_error, rec.desired, rec.friction_compensation):
+        assert len(aux) == math.ceil(answered / 5)
+    # the published ones are those of the 1st, 6th, ... answer
+    assert np.allclose(rec.tracking_error, (run.desired - run.position)[:answered:5])
+
+
 def test_parameter_changes_take_effect_at_once_and_bad_ones_change_nothing():
     with Harness(rig=FREE, controller={'mode': 'pid_ff'}) as h:
         h.reference(1e-3)

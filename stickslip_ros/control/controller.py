@@ -87,6 +87,14 @@ class ControllerConfig(NodeParameters):
     bumpless_time: float = param(
         0.05, 's', 'time constant that fades out the force step of a mode switch', 1e-4, 10.0
     )
+    publish_decimation: int = param(
+        1,
+        '',
+        'publish tracking_error, friction_compensation and reference_state on one answered '
+        'sample in this many (effort_command on every one)',
+        1,
+        1000,
+    )
     gains: PIDGains = nested(PIDGains)
     feedforward: FeedforwardParams = nested(FeedforwardParams)
     trajectory: TrajectoryLimits = nested(TrajectoryLimits)

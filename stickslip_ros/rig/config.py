@@ -65,6 +65,13 @@ class RigConfig(NodeParameters):
     command_timeout: float = param(
         0.1, 's', 'zero force when no effort_command came for this long', 1e-3, 60.0
     )
+    publish_decimation: int = param(
+        1,
+        '',
+        'publish friction_force on one sample in this many (the sample topics on every one)',
+        1,
+        1000,
+    )
     carriage: CarriageParams = nested(CarriageParams)
     belt: BeltParams = nested(BeltParams)
     drive: DriveParams = nested(DriveParams)

@@ -82,6 +82,7 @@ class ControllerNode(Node):
         self.timed_out = False
         self.reference: float | None = None
         self.steps = 0
+        self.aux_sent = 0   # tracking_error (and the other auxiliary topics) published
         self.effort = 0.0
         self.error = 0.0
         self.conditions: dict[str, tuple[int, str]] = {}
@@ -274,9 +275,11 @@ class ControllerNode(Node):
         self._publish_effort(effort)
         self.steps += 1
         self.error = float(out.error)
-        self.state_pub.publish(desired_state(out.desired, msg.header.stamp))
-        self.error_pub.publish(Float64(data=self.error))
-        self.comp_pub.publish(Float64(data=float(out.friction_compensation)))
+        if (self.steps - 1) % self.params.config.publish_decimation == 0:
+            self.state_pub.publish(desired_state(out.desired, msg.header.stamp))
+            self.error_pub.publish(Float64(data=self.error))
+            self.comp_pub.publish(Float64(data=float(out.friction_compensation)))
+            self.aux_sent += 1
         limit = self.params.config.effort_limit
         if abs(effort) >= limit:
             self._flag('saturation', WARN, f'force at its limit {limit:g} N')

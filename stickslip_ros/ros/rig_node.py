@@ -59,6 +59,7 @@ class RigNode(Node):
         self.hardware = cls is not None
         self.drive_speed = 0.0
         self.samples = 0
+        self.friction_sent = 0   # friction_force messages published (one per decimation)
         # a history of a second of samples: a late timer tick publishes the periods it caught up in
         # one burst (up to RealTime.MAX_CATCH_UP), and a reliable reader that lags must not lose
         # them
@@ -168,8 +169,9 @@ class RigNode(Node):
         self.accel_pub.publish(Float64(data=s.acceleration))
         self.imu_pub.publish(imu(s, t, self.params.config.sensor.acceleration_noise))
         self.joint_pub.publish(joint_states(s, t))
-        if not self.hardware:
+        if not self.hardware and (self.samples - 1) % self.params.config.publish_decimation == 0:
             self.friction_pub.publish(Float64(data=s.friction))
+            self.friction_sent += 1
         now = self.clocking.now()
         self.stick_slip.update(now, s.position, s.velocity)
         self.stick_slip.publish(now, t)

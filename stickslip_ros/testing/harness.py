@@ -245,13 +245,13 @@ class Harness:
             self.executor.spin_once(timeout_sec=0.1)
             if time.monotonic() > deadline:
                 raise TimeoutError(f'harness: sim time stuck at {self.time:.4f} s')
-        n = self.rig.samples
-        answered = self.controller.steps if self.controller is not None else 0
+        n, friction = self.rig.samples, self.rig.friction_sent
+        aux = self.controller.aux_sent if self.controller is not None else 0
         self.spin_until(
             lambda: len(self.probe.joints) >= n
             and len(self.probe.accel) >= n
-            and len(self.probe.friction) >= n
-            and len(self.probe.errors) >= answered
+            and len(self.probe.friction) >= friction
+            and len(self.probe.errors) >= aux
         )
 
     def spin_until(self, done: Callable[[], bool]) -> None:
