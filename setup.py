@@ -31,6 +31,7 @@ setup(
     extras_require={
         'test': ['pytest>=7', 'flake8>=6', 'pydocstyle>=6'],
         'nidaqmx': ['nidaqmx>=0.9'],
+        'cluster': ['dask>=2024.1', 'distributed>=2024.1'],
     },
     zip_safe=True,
     maintainer='stickslip_ros developers',

@@ -16,7 +16,9 @@ The benchmarks: every speed figure as a ratio against a baseline measured in the
    same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled); and the live
    stick-slip monitor's CPU per sample;
 4. bag: a bag of 1 million joint_states (and 1 million accelerometer readings) of identification
-   runs: read_bag and the whole stickslip-identify against a bare rosbags loop, peak memory.
+   runs: read_bag and the whole stickslip-identify against a bare rosbags loop, peak memory;
+5. study: the control study's sensitivity part serial and on a local Dask cluster, wall time
+   (and whether the results are the same).
 
 Nothing fails on a threshold. Run: make bench (python bench/run.py [--quick]); the table
 is printed and written as JSON (--json, default bench-results.json).
@@ -432,6 +434,24 @@ def monitor_cost(seconds: float = 20.0) -> dict:
     return {'monitor_us_per_sample': cost * 1e6, 'monitor_cycles': monitor.cycles}
 
 
+# --- 5. the studies on a local Dask cluster ------------------------------------------------------
+def study_times(machines: int) -> dict:
+    """Wall s of the control study's sensitivity part, serial and on a local cluster."""
+    from stickslip_ros.tools import control_study as study
+    from stickslip_ros.tools.cluster import available, run_jobs
+    jobs = [(c, machines) for c in study.SENSITIVITY.values()]
+    out = {'machines': machines, 'jobs': len(jobs), 'workers': os.cpu_count()}
+    t0 = time.perf_counter()
+    serial = run_jobs(study.sensitivity_job, jobs, serial=True)
+    out['serial_s'] = time.perf_counter() - t0
+    if available():
+        t0 = time.perf_counter()
+        spread = run_jobs(study.sensitivity_job, jobs, label='sensitivity')
+        out['cluster_s'] = time.perf_counter() - t0
+        out['identical'] = all(np.array_equal(a.worst, b.worst) for a, b in zip(serial, spread))
+    return out
+
+
 # --- 4. bag pipeline --------------------------------------------------------------------------
 def make_bag(path: Path, n: int) -> None:
     """
@@ -510,7 +530,8 @@ def bag(n: int) -> dict:
     return out
 
 
-PARTS = ('lockstep', 'realtime', 'realtime_belt', 'sim_core', 'sim_core_uncompiled', 'bag')
+PARTS = ('lockstep', 'realtime', 'realtime_belt', 'sim_core', 'sim_core_uncompiled', 'bag',
+         'study')
 
 
 def run_part(part: str, quick: bool) -> dict:
@@ -530,6 +551,8 @@ def run_part(part: str, quick: bool) -> dict:
                 for setup in REALTIME_SETUPS for load in LOADS for loop in LOOPS}
     if part == 'realtime_belt':
         return {loop: belt_moves(loop, 2 if quick else 8) for loop in LOOPS}
+    if part == 'study':
+        return study_times(10 if quick else 40)
     if part == 'sim_core':
         return sim_core((100,) if quick else (100, 10000))
     # run with NUMBA_DISABLE_JIT=1: the same kernels as plain Python
@@ -641,6 +664,13 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
             f'{u["batch_100_machine_steps_per_s"] / s["batch_100_machine_steps_per_s"]:.3f}',
         )
     )
+    st = results['study']
+    if 'cluster_s' in st:
+        rows.append((f'study (sensitivity, {st["jobs"]} x {st["machines"]} machines), local Dask '
+                     f'cluster of {st["workers"]}', f'{st["cluster_s"]:.1f} s',
+                     f'serial {st["serial_s"]:.1f} s'
+                     + ('' if st['identical'] else ' (results differ!)'),
+                     f'{st["serial_s"] / st["cluster_s"]:.2f}x'))
     b = results['bag']
     bare = f'bare rosbags {b["bare_msg_per_s"]:,.0f} msg/s, {b["bare_peak_mb"]:.0f} MB'
     rows.append((f'read_bag, {b["joint_states"]:,} joint_states + acceleration',

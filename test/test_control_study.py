@@ -1,4 +1,5 @@
 """The closed-loop studies on smaller sets: the spec-level outcomes the full study prints."""
+import numpy as np
 import pytest
 
 from stickslip_ros.tools import control_study as study
@@ -23,3 +24,24 @@ def test_smc_tracks_slowly_without_the_stick_phases_of_pid():
     _, pid_sticks = study.slow_tracking(study.PID_BASELINE, speed)
     _, smc_sticks = study.slow_tracking({'mode': 'smc'}, speed)
     assert pid_sticks >= 10 and smc_sticks < pid_sticks / 5
+
+
+def test_population_jobs_on_a_local_dask_cluster_equal_the_serial_run(capsys, monkeypatch):
+    """Two populations on a local cluster of two workers, against one after another."""
+    pytest.importorskip('distributed', reason='dask.distributed is not installed')
+    from stickslip_ros.tools import cluster
+    jobs = [({'mode': 'smc'}, 'carriage', 6, study.moves(2)),
+            ({'mode': 'two_mass'}, 'belt drive', 4, study.moves(2))]
+    serial = cluster.run_jobs(study.population_moves, jobs, serial=True)
+    spread = cluster.run_jobs(study.population_moves, jobs, workers=2, label='populations')
+    for a, b in zip(serial, spread):
+        assert a.worst.size in (6, 4)
+        for field in ('worst', 'true_worst', 'force_spread'):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    assert 'populations: 2/2' in capsys.readouterr().err
+    # without Dask: serially, said once
+    monkeypatch.setattr(cluster, 'available', lambda: False)
+    monkeypatch.setattr(cluster, '_SAID', False)
+    again = [cluster.run_jobs(study.population_moves, jobs[:1]) for _ in range(2)]
+    assert np.array_equal(again[0][0].worst, serial[0].worst)
+    assert capsys.readouterr().err.count('not installed') == 1

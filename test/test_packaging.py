@@ -26,7 +26,9 @@ PYTHON = {
     'rosbags': ('python3-rosbags-pip', 'rosbags'),
     'numba': ('python3-numba', 'numba'),
 }
-OPTIONAL = {'nidaqmx'}  # the NI-DAQmx backend: an extra, imported only when that backend is chosen
+# extras imported only where they are used: the NI-DAQmx backend when it is chosen, Dask by the
+# studies (which run serially without it)
+OPTIONAL = {'nidaqmx', 'distributed'}
 
 
 def third_party_imports() -> dict[str, str]:

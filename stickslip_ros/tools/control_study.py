@@ -32,6 +32,7 @@ from ..rig.config import RigConfig
 from ..rig.operating_point import operating_point
 from ..theory import equations as theory
 from ..theory import metrics
+from .cluster import run_jobs
 from .tables import markdown_table
 
 HOLD = 1.5            # s after a move's profile ends, of which the last 1 s is judged
@@ -367,7 +368,11 @@ def main(argv=None) -> int:
     ap.add_argument('--machines', type=int, default=100)
     ap.add_argument('--quick', action='store_true', help='fewer moves and machines (a smoke run)')
     ap.add_argument('--only', nargs='+', choices=PARTS, default=PARTS, help='which studies to run')
+    ap.add_argument('--scheduler', help='address of a running Dask scheduler for the population '
+                    'studies (default: a local cluster, one worker per core)')
+    ap.add_argument('--serial', action='store_true', help='no Dask: one job after another')
     args = ap.parse_args(argv)
+    cluster = {'scheduler': args.scheduler, 'serial': args.serial}
     steps = moves(6) if args.quick else moves()
     machines = 10 if args.quick else args.machines
     t0 = time.monotonic()
@@ -386,24 +391,22 @@ def main(argv=None) -> int:
         print(p2p_table(results))
     if 'machines' in args.only:
         rows = []
-        for rig in RIGS:
-            for name, mode in RIG_MODES[rig].items():
-                p = population_moves(mode, rig, machines)
-                rows.append(
-                    [
-                        rig,
-                        name,
-                        f'{p.ok.mean() * 100:.0f} %',
-                        f'{np.median(p.worst):.1f}',
-                        f'{p.worst.max():.0f}',
-                        f'{p.true_worst.max():.2f}',
-                        f'{np.median(p.force_spread):.2f}',
-                    ]
-                )
-                print(
-                    f'  machines {rig} {name}: done ({time.monotonic() - t0:.0f} s)',
-                    file=sys.stderr,
-                )
+        pairs = [(rig, name, mode) for rig in RIGS for name, mode in RIG_MODES[rig].items()]
+        pops = run_jobs(population_moves, [(mode, rig, machines) for rig, _, mode in pairs],
+                        label='machines', **cluster)
+        for (rig, name, _), p in zip(pairs, pops):
+            rows.append(
+                [
+                    rig,
+                    name,
+                    f'{p.ok.mean() * 100:.0f} %',
+                    f'{np.median(p.worst):.1f}',
+                    f'{p.worst.max():.0f}',
+                    f'{p.true_worst.max():.2f}',
+                    f'{np.median(p.force_spread):.2f}',
+                ]
+            )
+        print(f'  machines: done ({time.monotonic() - t0:.0f} s)', file=sys.stderr)
         print(
             _table(
                 f'{machines} machines, +-30 % in m, Fc, Fs, vs, sigma0, k (through the belt also '
@@ -422,7 +425,7 @@ def main(argv=None) -> int:
             )
         )
     if 'sensitivity' in args.only:
-        print(sensitivity_table(machines))
+        print(sensitivity_table(machines, **cluster))
     if 'damping' in args.only:
         print(damping_table())
     if 'tracking' in args.only:
@@ -445,22 +448,31 @@ SENSITIVITY = {
 }
 
 
-def sensitivity_table(machines: int) -> str:
-    """two_mass through the belt on rigs that differ from the paper's in one respect each."""
+def sensitivity_job(changes: dict, machines: int) -> Population:
+    """two_mass through the belt on a population whose rig has ``changes`` (SENSITIVITY)."""
+    loop = {k: v for k, v in changes.items() if k in ('delay', 'accelerometer')}
+    rig_changes = {k: v for k, v in changes.items() if k not in loop}
+    ctrl_changes = (
+        {'belt.stiffness': changes['belt.stiffness']} if 'belt.stiffness' in changes else {}
+    )
+    if 'limits.max_effort' in changes:
+        ctrl_changes['effort_limit'] = changes['limits.max_effort']
+    return population_moves({'mode': 'two_mass', **ctrl_changes}, 'belt drive', machines,
+                            rig_changes=rig_changes, **loop)
+
+
+def sensitivity_table(machines: int, **cluster) -> str:
+    """
+    two_mass through the belt on rigs that differ from the paper's in one respect each.
+
+    ``cluster`` goes to :func:`~.cluster.run_jobs` (``scheduler``, ``serial``).
+    """
     rows = []
-    for name, changes in SENSITIVITY.items():
-        loop = {k: v for k, v in changes.items() if k in ('delay', 'accelerometer')}
-        rig_changes = {k: v for k, v in changes.items() if k not in loop}
-        ctrl_changes = (
-            {'belt.stiffness': changes['belt.stiffness']} if 'belt.stiffness' in changes else {}
-        )
-        if 'limits.max_effort' in changes:
-            ctrl_changes['effort_limit'] = changes['limits.max_effort']
-        ok, worst = monte_carlo({'mode': 'two_mass', **ctrl_changes}, 'belt drive', machines,
-                                rig_changes=rig_changes, **loop)
-        rows.append(
-            [name, f'{ok.mean() * 100:.0f} %', f'{np.median(worst):.1f}', f'{worst.max():.0f}']
-        )
+    pops = run_jobs(sensitivity_job, [(c, machines) for c in SENSITIVITY.values()],
+                    label='sensitivity', **cluster)
+    for name, p in zip(SENSITIVITY, pops):
+        rows.append([name, f'{p.ok.mean() * 100:.0f} %', f'{np.median(p.worst):.1f}',
+                     f'{p.worst.max():.0f}'])
     return _table(
         f'two_mass through the belt: {machines} machines, +-30 %, 8 moves each, one change at a '
         'time',

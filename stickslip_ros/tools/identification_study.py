@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -24,6 +23,7 @@ from ..identification.detection import identify
 from ..identification.experiments import simulate_suite
 from ..params import iter_specs
 from ..rig.config import RigConfig
+from .cluster import run_jobs
 from .tables import markdown_table
 
 # Three machines: the default rig, a heavier carriage with more friction, a light one with less.
@@ -64,9 +64,8 @@ def truth(name: str, seed: int) -> RigConfig:
     return RigConfig().with_changes({**TRUTHS[name], 'sim.seed': seed})
 
 
-def one_run(args) -> dict | str:
+def one_run(name: str, seed: int) -> dict | str:
     """Relative errors of one (set, seed) run by parameter name, or why it failed."""
-    name, seed = args
     rig = truth(name, seed)
     data, end = simulate_suite(rig)
     if end != 'done':
@@ -102,12 +101,13 @@ def main(argv=None) -> int:
     ap.add_argument(
         '--seeds', type=int, default=10, help='noise seeds per parameter set (default 10)'
     )
-    ap.add_argument('--jobs', type=int, default=2, help='worker processes (default 2)')
+    ap.add_argument('--workers', type=int, help='local Dask workers (default: one per core)')
+    ap.add_argument('--scheduler', help='address of a running Dask scheduler')
+    ap.add_argument('--serial', action='store_true', help='no Dask: one run after another')
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     jobs = [(name, seed) for name in TRUTHS for seed in range(args.seeds)]
-    with ProcessPoolExecutor(args.jobs) as pool:
-        results = list(pool.map(one_run, jobs))
+    results = run_jobs(one_run, jobs, args.scheduler, args.workers, 'runs', args.serial)
     errors = {name: [r for (n, _), r in zip(jobs, results) if n == name and isinstance(r, dict)]
               for name in TRUTHS}
     failed = [r for r in results if isinstance(r, str)]
