@@ -45,3 +45,12 @@ def test_population_jobs_on_a_local_dask_cluster_equal_the_serial_run(capsys, mo
     again = [cluster.run_jobs(study.population_moves, jobs[:1]) for _ in range(2)]
     assert np.array_equal(again[0][0].worst, serial[0].worst)
     assert capsys.readouterr().err.count('not installed') == 1
+
+
+def test_a_scheduler_that_is_not_there_is_named_and_the_study_exits_2(capsys, monkeypatch):
+    pytest.importorskip('distributed', reason='dask.distributed is not installed')
+    from stickslip_ros.tools import cluster
+    monkeypatch.setattr(cluster, 'CONNECT_TIMEOUT', 1.0)
+    code = study.main(['--quick', '--only', 'sensitivity', '--scheduler', 'tcp://127.0.0.1:9'])
+    assert code == 2
+    assert "no Dask scheduler at 'tcp://127.0.0.1:9'" in capsys.readouterr().err

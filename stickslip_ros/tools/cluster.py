@@ -17,6 +17,11 @@ import sys
 from typing import Any, Callable, Sequence
 
 _SAID = False
+CONNECT_TIMEOUT = 10.0   # s to reach a scheduler named by address
+
+
+class ClusterError(RuntimeError):
+    """No Dask scheduler at the address given; the message says which and why."""
 
 
 def available() -> bool:
@@ -36,7 +41,8 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Sequence, scheduler: str | None = N
     ``scheduler``: the address of a running scheduler (``tcp://host:8786``); None starts a
     local cluster of ``workers`` processes (default: the machine's cores) for the call.
     ``serial`` or no Dask: one job after another in this process. ``fn`` must be importable by
-    the workers (a module-level function).
+    the workers (a module-level function). :class:`ClusterError` when ``scheduler`` cannot be
+    reached within ``CONNECT_TIMEOUT``.
     """
     global _SAID
     jobs = list(jobs)
@@ -51,7 +57,10 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Sequence, scheduler: str | None = N
     from distributed import Client, LocalCluster, as_completed
 
     if scheduler:
-        client, cluster = Client(scheduler), None
+        try:
+            client, cluster = Client(scheduler, timeout=f'{CONNECT_TIMEOUT}s'), None
+        except (OSError, TimeoutError, ValueError) as e:
+            raise ClusterError(f'no Dask scheduler at {scheduler!r}: {e}') from None
     else:
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                processes=True, dashboard_address=None)

@@ -32,7 +32,7 @@ from ..rig.config import RigConfig
 from ..rig.operating_point import operating_point
 from ..theory import equations as theory
 from ..theory import metrics
-from .cluster import run_jobs
+from .cluster import ClusterError, run_jobs
 from .tables import markdown_table
 
 HOLD = 1.5            # s after a move's profile ends, of which the last 1 s is judged
@@ -373,6 +373,15 @@ def main(argv=None) -> int:
     ap.add_argument('--serial', action='store_true', help='no Dask: one job after another')
     args = ap.parse_args(argv)
     cluster = {'scheduler': args.scheduler, 'serial': args.serial}
+    try:
+        return _run(args, cluster)
+    except ClusterError as e:
+        print(f'control_study: {e}', file=sys.stderr)
+        return 2
+
+
+def _run(args, cluster: dict) -> int:
+    """Run the parts of the study ``args.only`` names, their tables on stdout."""
     steps = moves(6) if args.quick else moves()
     machines = 10 if args.quick else args.machines
     t0 = time.monotonic()

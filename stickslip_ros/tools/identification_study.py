@@ -23,7 +23,7 @@ from ..identification.detection import identify
 from ..identification.experiments import simulate_suite
 from ..params import iter_specs
 from ..rig.config import RigConfig
-from .cluster import run_jobs
+from .cluster import ClusterError, run_jobs
 from .tables import markdown_table
 
 # Three machines: the default rig, a heavier carriage with more friction, a light one with less.
@@ -107,7 +107,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     jobs = [(name, seed) for name in TRUTHS for seed in range(args.seeds)]
-    results = run_jobs(one_run, jobs, args.scheduler, args.workers, 'runs', args.serial)
+    try:
+        results = run_jobs(one_run, jobs, args.scheduler, args.workers, 'runs', args.serial)
+    except ClusterError as e:
+        print(f'identification_study: {e}', file=sys.stderr)
+        return 2
     errors = {name: [r for (n, _), r in zip(jobs, results) if n == name and isinstance(r, dict)]
               for name in TRUTHS}
     failed = [r for r in results if isinstance(r, str)]
