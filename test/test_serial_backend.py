@@ -85,15 +85,19 @@ class User:
         self.ctx = Context()
         rclpy.init(context=self.ctx)
         self.node = Node('user', context=self.ctx)
-        self.samples, self.diag = [], []
-        self.node.create_subscription(JointState, 'joint_states', lambda m: self.samples.append(
-            (time.monotonic(), m.position[0], m.effort[0])), qos_profile_sensor_data)
+        self.samples, self.diag, self.stamps = [], [], []
+        self.node.create_subscription(JointState, 'joint_states', self._sample,
+                                      qos_profile_sensor_data)
         self.node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: self.diag.extend(
             (time.monotonic(), s) for s in m.status if s.name == 'rig: actuator'), RELIABLE)
         self.ref = self.node.create_publisher(Float64, 'reference', RELIABLE)
         self.effort = None
         self.ex = make_executor('events', self.ctx)
         self.ex.add_node(self.node)
+
+    def _sample(self, m: JointState) -> None:
+        self.samples.append((time.monotonic(), m.position[0], m.effort[0]))
+        self.stamps.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)   # rig time, s
 
     def spin(self, seconds, every=None):
         end = time.monotonic() + seconds
@@ -116,21 +120,23 @@ class User:
         rclpy.try_shutdown(context=self.ctx)
 
 
-def hold_half_a_millimetre(rig_params) -> np.ndarray:
+def hold_half_a_millimetre(rig_params, controller_params=()) -> np.ndarray:
     """
-    Carriage readings of the last second of an smc move to 0.5 mm.
+    Carriage readings of the last second of 2.5 s of rig time of an smc move to 0.5 mm.
 
-    From rig_node with these parameters.
+    From rig_node and controller_node with these parameters; rig time is the samples' stamps.
     """
     procs = [node_process('rig_node', CONFIG / 'rig.yaml', *rig_params),
-             node_process('controller_node', CONFIG / 'controller.yaml', 'mode:=smc')]
+             node_process('controller_node', CONFIG / 'controller.yaml', 'mode:=smc',
+                          *controller_params)]
     user = User()
     try:
         user.spin_until(lambda: len(user.samples) > 200 and user.ref.get_subscription_count() > 0)
         user.ref.publish(Float64(data=5e-4))
-        t0 = time.monotonic()
-        user.spin(2.5)
-        return np.array([x for t, x, _ in user.samples if t > t0 + 1.5])
+        t0 = user.stamps[-1]
+        user.spin_until(lambda: user.stamps[-1] >= t0 + 2.5, limit=30.0)
+        return np.array([x for (_, x, _), t in zip(user.samples, user.stamps)
+                         if t0 + 1.5 < t <= t0 + 2.5])
     finally:
         user.close()
         codes = stop(procs)
@@ -145,7 +151,9 @@ def test_serial_backend_closes_the_loop_as_the_sim_backend_does(tmp_path):
         serial = hold_half_a_millimetre(['backend:=serial', f'serial.port:={link}'])
     finally:
         stop([board])
-    sim = hold_half_a_millimetre([])
+    # the reference in lockstep: in real time it once made a 7.5 mm excursion after a stall of
+    # the busy test machine, which is not what this test is about
+    sim = hold_half_a_millimetre(['lockstep:=true'], ['use_sim_time:=true'])
     for last in (serial, sim):
         assert last.size > 500  # the loop ran at about 1 kHz
         assert np.abs(last - 5e-4).max() <= COUNT * (1 + 1e-6)  # within 1 count, as the spec asks
