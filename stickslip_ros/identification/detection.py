@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from .data import ExperimentData, Knowns, TooLittleExcitation
+from .experiments import FAR
 from .estimators import (
     FrictionFit,
     MassFit,
@@ -118,7 +119,8 @@ def breakaway(
     Fs in + and - direction (N): the largest pull of each slow force ramp with the drive at rest.
 
     A ramp ends with a slip of ``kn.breakaway_distance`` its way within
-    ``kn.breakaway_window``: creep and a flickering count are no slip. Late
+    ``kn.breakaway_window``, or of ``FAR`` times that from its start (a stiff
+    belt takes up the slip): creep and a flickering count are no slip. Late
     commands in real time hold the force for some samples and then catch up
     in one step, or catch up a lag built long before: a ramp rises by at most
     ``RAMP_MAX_STEP`` per sample on average, and by at most ``RAMP_CATCH_UP``
@@ -140,9 +142,12 @@ def breakaway(
         ):
             continue
         x = d.position[i:min(len(d), j + RAMP_TAIL)]
-        moved = sign * (x[lag:] - x[:-lag]) >= kn.breakaway_distance * (1 - 1e-6)
-        if moved.any():
-            k = i + lag + int(np.argmax(moved))
+        reach = kn.breakaway_distance * (1 - 1e-6)
+        fast = np.flatnonzero(sign * (x[lag:] - x[:-lag]) >= reach) + lag
+        far = np.flatnonzero(sign * (x - x[0]) >= FAR * reach)   # a stiff belt's slow slip
+        ends = [int(m[0]) for m in (fast, far) if m.size]
+        if ends:
+            k = i + min(ends)
             found[sign].append(float(np.max(sign * pull[i:k + 1])))
     if not found[1.0] or not found[-1.0]:
         missing = ' and '.join(n for s, n in ((1.0, '+'), (-1.0, '-')) if not found[s])

@@ -61,7 +61,8 @@ class ExperimentParams:
     breakaway_distance: float = param(
         1.5e-5,
         'm',
-        'a move this far (3 counts) within breakaway_window ' 'is break-away',
+        'a move this far (3 counts) within breakaway_window, or twice this far from the start '
+        'of the ramp, is break-away',
         1e-9,
         1e-2,
     )
@@ -184,6 +185,10 @@ class Command:
     phase: str = 'idle'
 
 
+# a move of this many breakaway_distance from the start of a ramp is a break-away too (stiff belts)
+FAR = 2.0
+
+
 class ExperimentAborted(RuntimeError):
     """An experiment cannot go on; the suite commands zero force from then on."""
 
@@ -271,17 +276,23 @@ class ExperimentSuite:
         """
         Ramp the force until the carriage slips.
 
-        ``breakaway_distance`` its way within ``breakaway_window``.
-
-        A fast move, not a distance from the start: under a force below
-        break-away a LuGre contact creeps, and a reading on a count boundary
-        flickers by a count.
+        A slip is a move of ``breakaway_distance`` its way within
+        ``breakaway_window``, or of ``FAR`` times that from where the ramp
+        started. Mostly the fast move: under a force below break-away a LuGre
+        contact creeps, and a reading on a count boundary flickers by a count.
+        But a stiff belt takes up the slip (the friction drop over k is under a
+        count) and the carriage then follows the force slowly, k counts per N:
+        with 166 kN/m and Fs 3.5 N no fast move came below 30 N; the far move
+        came at 5.9 N, with the pull net of the belt at Fs.
         """
         p = self.params
         window = max(1, int(round(p.breakaway_window / self.dt)))
         recent = [self._meas.position]
+        start = self._meas.position
         u = 0.0
-        while sign * (self._meas.position - recent[0]) < p.breakaway_distance * (1 - 1e-6):
+        reach = p.breakaway_distance * (1 - 1e-6)
+        while (sign * (self._meas.position - recent[0]) < reach
+               and sign * (self._meas.position - start) < FAR * reach):
             u += sign * p.ramp_rate * self.dt
             if abs(u) > p.max_effort:
                 raise ExperimentAborted(
