@@ -155,7 +155,29 @@ def test_a_heavy_carriage_with_a_small_stiction_drop_breaks_away_and_is_identifi
     data, end = simulate_suite(rig)
     assert end == 'done'
     got = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping)).parameters()
-    for key, true in (('mass', 13.5), ('friction.coulomb', 8.0), ('friction.viscous', 4.5)):
+    for key, true in (('mass', 13.5), ('friction.coulomb', 8.0), ('friction.static', 8.4),
+                      ('friction.viscous', 4.5)):
         assert got[key] == pytest.approx(true, rel=0.03), key
-    # Fs comes out 3.1 % high here (issue 19 asks 3 %): the slow slip's pull peaks after the drop
-    assert got['friction.static'] == pytest.approx(8.4, rel=0.05)
+
+
+def test_a_stiff_belt_gives_fs_from_the_pull_averaged_over_the_window():
+    """
+    A 6.5 kg carriage on a 166.6 kN/m belt: one count of position is 0.83 N of belt force.
+
+    The largest raw pull over the ramp was the largest of that quantisation noise (Fs 4.93 N
+    against 3.45 N); the belt's share averaged over the break-away window gives 3.78 N, within
+    the standard error the result states (k * count / sqrt(12) per direction, and the halves'
+    difference).
+    """
+    rig = RigConfig().with_changes({
+        'carriage.mass': 6.5, 'belt.stiffness': 1.666e5, 'belt.damping': 624.0,
+        'friction.coulomb': 2.9, 'friction.static': 3.451, 'friction.stribeck_velocity': 1.6e-4,
+        'friction.viscous': 2.8, 'friction.sigma0': 8.7e6, 'friction.sigma1': 307.6})
+    data, end = simulate_suite(rig)
+    assert end == 'done'
+    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    got, err = result.parameters(), result.uncertainties()
+    for key, true in (('mass', 6.5), ('friction.coulomb', 2.9), ('friction.viscous', 2.8)):
+        assert got[key] == pytest.approx(true, rel=0.03), key
+    assert abs(got['friction.static'] - 3.451) < 2 * err['friction.static'], (
+        got['friction.static'], err['friction.static'])

@@ -144,11 +144,19 @@ def breakaway(
         x = d.position[i:min(len(d), j + RAMP_TAIL)]
         reach = kn.breakaway_distance * (1 - 1e-6)
         fast = np.flatnonzero(sign * (x[lag:] - x[:-lag]) >= reach) + lag
-        far = np.flatnonzero(sign * (x - x[0]) >= FAR * reach)   # a stiff belt's slow slip
+        # a stiff belt's slow slip, from where the suite started the ramp: the sample before it
+        far = np.flatnonzero(sign * (x - d.position[max(i - 1, 0)]) >= FAR * reach)
         ends = [int(m[0]) for m in (fast, far) if m.size]
         if ends:
             k = i + min(ends)
-            found[sign].append(float(np.max(sign * pull[i:k + 1])))
+            # the belt's share of the pull, averaged over the window: on a stiff belt one count of
+            # position is k * count of force (0.83 N at 166 kN/m), and the largest of the raw
+            # pull was the largest of that noise (Fs +43 % there)
+            belt = pull[i:k + 1] - d.effort[i:k + 1]
+            csum = np.concatenate([[0.0], np.cumsum(belt)])
+            w = np.minimum(np.arange(1, belt.size + 1), lag)
+            smooth = (csum[1:] - csum[np.arange(1, belt.size + 1) - w]) / w
+            found[sign].append(float(np.max(sign * (d.effort[i:k + 1] + smooth))))
     if not found[1.0] or not found[-1.0]:
         missing = ' and '.join(n for s, n in ((1.0, '+'), (-1.0, '-')) if not found[s])
         raise TooLittleExcitation(
