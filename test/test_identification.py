@@ -181,3 +181,23 @@ def test_a_stiff_belt_gives_fs_from_the_pull_averaged_over_the_window():
         assert got[key] == pytest.approx(true, rel=0.03), key
     assert abs(got['friction.static'] - 3.451) < 2 * err['friction.static'], (
         got['friction.static'], err['friction.static'])
+
+
+def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
+    from stickslip_ros.tools import identification_study as st
+    rigs = st.draw_population(50, seed=3)
+    for key in ('carriage.mass', 'belt.stiffness', 'friction.coulomb', 'friction.viscous'):
+        lo, hi, _ = st.POPULATION[key]
+        assert all(lo <= r[key] <= hi for r in rigs), key
+    ratio = [r['friction.static'] / r['friction.coulomb'] for r in rigs]
+    assert 1.05 <= min(ratio) and max(ratio) <= 1.6
+    assert st.draw_population(5, seed=3) == rigs[:5]   # the same rigs for the same seed
+    ok = {key: 0.01 for key, _, _ in st.CHECKED}
+    results = [{**ok, 'vs_bound': True},
+               {**ok, 'friction.stribeck_velocity': 0.5, 'vs_bound': False},
+               'rig 1 seed 0: the suite aborted: no break-away below experiment.max_effort = 30 N',
+               'rig 2 seed 0: too little excitation for break-away: ...']
+    text = st.population_table(results)
+    assert text.startswith('4 runs: 2 completed, 1 stopped at a stated limit, 1 failed')
+    vs_row = next(line for line in text.splitlines() if 'stribeck_velocity' in line)
+    assert '| 0/1 |' in vs_row and '1 (truth below the bound in 1)' in vs_row

@@ -8,6 +8,11 @@ changed per run; the estimates come from :func:`~stickslip_ros.core.identificati
 on the samples alone. ``main()`` prints, per parameter and set, the worst
 relative error over the seeds against the tolerance of each parameter (TOLERANCE).
 ``python -m stickslip_ros.tools.identification_study [--seeds N]``.
+
+``--population N`` draws N rigs across the ranges of :data:`POPULATION` instead (3 seeds each
+unless ``--seeds`` says otherwise) and prints how many runs completed, stopped at a stated limit
+(``experiment.max_effort`` and the like, named by the suite) or failed, and per parameter the
+worst and mean error, the runs within tolerance and, for vs, the runs that only bound it.
 """
 
 from __future__ import annotations
@@ -60,23 +65,87 @@ CHECKED = [
 ]
 
 
-def truth(name: str, seed: int) -> RigConfig:
-    return RigConfig().with_changes({**TRUTHS[name], 'sim.seed': seed})
+# (low, high, log-spaced?) of the population's true values; sigma0, sigma1 and the belt damping
+# follow from them as on the default rig (bristles 3.75e6 N/m per N of Fc, damping ratio 0.1 for
+# the bristles and 0.095 for the belt)
+POPULATION = {
+    'carriage.mass': (2.0, 20.0, True),
+    'belt.stiffness': (5e3, 2e5, True),
+    'friction.coulomb': (2.0, 40.0, True),
+    'static_ratio': (1.05, 1.6, False),
+    'friction.stribeck_velocity': (5e-5, 2e-3, True),
+    'friction.viscous': (0.5, 30.0, True),
+}
+# what a suite's abort names when the rig is beyond a limit the user set
+STATED_LIMITS = ('experiment.max_effort',)
 
 
-def one_run(name: str, seed: int) -> dict | str:
-    """Relative errors of one (set, seed) run by parameter name, or why it failed."""
-    rig = truth(name, seed)
+def draw_population(n: int, seed: int = 0) -> list[dict]:
+    """``n`` rigs' changes to the default rig, drawn uniformly (log-uniformly) in POPULATION."""
+    rng = np.random.default_rng(seed)
+    rigs = []
+    for _ in range(n):
+        v = {k: float(np.exp(rng.uniform(np.log(lo), np.log(hi))) if log else rng.uniform(lo, hi))
+             for k, (lo, hi, log) in POPULATION.items()}
+        m, k, fc = v['carriage.mass'], v['belt.stiffness'], v['friction.coulomb']
+        sigma0 = 3.75e6 * fc
+        rigs.append({'carriage.mass': m, 'belt.stiffness': k,
+                     'belt.damping': 0.19 * np.sqrt(k * m),
+                     'friction.coulomb': fc, 'friction.static': fc * v['static_ratio'],
+                     'friction.stribeck_velocity': v['friction.stribeck_velocity'],
+                     'friction.viscous': v['friction.viscous'], 'friction.sigma0': sigma0,
+                     'friction.sigma1': 0.2 * np.sqrt(sigma0 * m)})
+    return rigs
+
+
+def truth(changes: dict, seed: int) -> RigConfig:
+    return RigConfig().with_changes({**changes, 'sim.seed': seed})
+
+
+def one_run(changes: dict, seed: int, label: str = '') -> dict | str:
+    """
+    Return the relative errors of one run by parameter name, or why it failed.
+
+    ``vs_bound`` among them: whether vs came out only as an upper bound.
+    """
+    rig = truth(changes, seed)
+    label = f'{label} seed {seed}'
     data, end = simulate_suite(rig)
     if end != 'done':
-        return f'{name} seed {seed}: the suite aborted: {end}'
+        return f'{label}: the suite aborted: {end}'
     try:
-        got = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping,
-                                    rig.sensor.position_resolution)).parameters()
+        result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping,
+                                       rig.sensor.position_resolution))
     except ValueError as e:
-        return f'{name} seed {seed}: {e}'
+        return f'{label}: {e}'
+    got = result.parameters()
     flat = {k: v for k, v, _ in iter_specs(rig)}
-    return {key: got[key] / flat[src] - 1.0 for key, src, _ in CHECKED}
+    return {**{key: got[key] / flat[src] - 1.0 for key, src, _ in CHECKED},
+            'vs_bound': bool(result.stribeck_bound)}
+
+
+def population_table(results: list) -> str:
+    """Return the population's outcome counts and, per parameter, the completed runs' errors."""
+    done = [r for r in results if isinstance(r, dict)]
+    limit = [r for r in results if isinstance(r, str) and any(s in r for s in STATED_LIMITS)]
+    failed = [r for r in results if isinstance(r, str) and r not in limit]
+    rows = []
+    for key, _, tol in CHECKED:
+        bound = [r['vs_bound'] for r in done] if key == 'friction.stribeck_velocity' else None
+        e = np.array([r[key] for r in done])
+        fit = e if bound is None else e[~np.array(bound, bool)]
+        cells = [f'{100 * fit[np.argmax(np.abs(fit))]:+.1f} %' if fit.size else '-',
+                 f'{100 * fit.mean():+.1f} %' if fit.size else '-']
+        within = '-' if tol is None else f'{int(np.sum(np.abs(fit) <= tol))}/{fit.size}'
+        bounded = '-'
+        if bound is not None:   # a bound is honest when the truth is below it
+            b = e[np.array(bound, bool)]
+            bounded = f'{b.size} (truth below the bound in {int(np.sum(b > 0))})'
+        rows.append([key, '-' if tol is None else f'{100 * tol:.0f} %', *cells, within, bounded])
+    head = (f'{len(results)} runs: {len(done)} completed, {len(limit)} stopped at a stated limit, '
+            f'{len(failed)} failed\n\n')
+    return head + markdown_table(['parameter', 'tolerance', 'worst error', 'mean error',
+                                  'within tolerance', 'only bounded'], rows)
 
 
 def table(errors: dict[str, list[dict]]) -> str:
@@ -99,23 +168,40 @@ def table(errors: dict[str, list[dict]]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
-        '--seeds', type=int, default=10, help='noise seeds per parameter set (default 10)'
+        '--seeds', type=int, help='noise seeds per parameter set (default 10; 3 for --population)'
     )
+    ap.add_argument('--population', type=int, metavar='N',
+                    help='N rigs drawn across POPULATION instead of the 3 sets (3 seeds each)')
     ap.add_argument('--workers', type=int, help='local Dask workers (default: one per core)')
     ap.add_argument('--scheduler', help='address of a running Dask scheduler')
     ap.add_argument('--serial', action='store_true', help='no Dask: one run after another')
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    jobs = [(name, seed) for name in TRUTHS for seed in range(args.seeds)]
+    seeds = args.seeds or (3 if args.population else 10)
+    sets = ({f'rig {i} (m {c["carriage.mass"]:.1f} kg, k {c["belt.stiffness"] / 1e3:.0f} kN/m, '
+             f'Fc {c["friction.coulomb"]:.1f} N, Fs {c["friction.static"]:.1f} N)': c
+             for i, c in enumerate(draw_population(args.population))}
+            if args.population else TRUTHS)
+    jobs = [(changes, seed, name) for name, changes in sets.items() for seed in range(seeds)]
     try:
         results = run_jobs(one_run, jobs, args.scheduler, args.workers, 'runs', args.serial)
     except ClusterError as e:
         print(f'identification_study: {e}', file=sys.stderr)
         return 2
-    errors = {name: [r for (n, _), r in zip(jobs, results) if n == name and isinstance(r, dict)]
+    if args.population:
+        print(f'Identification across {args.population} rigs drawn in '
+              + ', '.join(f'{k} {lo:g}..{hi:g}' for k, (lo, hi, _) in POPULATION.items())
+              + f', {seeds} seeds each\n')
+        print(population_table(results))
+        for r in results:
+            if isinstance(r, str):
+                print(f'  {r}')
+        print(f'\n({time.perf_counter() - t0:.0f} s)')
+        return 0
+    errors = {name: [r for (_, _, n), r in zip(jobs, results) if n == name and isinstance(r, dict)]
               for name in TRUTHS}
     failed = [r for r in results if isinstance(r, str)]
-    print(f'Identification accuracy: {len(TRUTHS)} true sets x {args.seeds} seeds, '
+    print(f'Identification accuracy: {len(TRUTHS)} true sets x {seeds} seeds, '
           f'relative error of the estimate (worst over the seeds, and the mean)\n')
     print(table(errors))
     print(
