@@ -130,7 +130,8 @@ def breakaway(
     rest = np.abs(d.drive_velocity) <= AT_REST
     ramping = (rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0))
                & (np.abs(du) < RAMP_MAX_STEP * RAMP_CATCH_UP))
-    lag = max(1, int(round(kn.breakaway_window / dt)))
+    # the suite compares each reading with the oldest of the window's: window - 1 periods back
+    lag = max(1, int(round(kn.breakaway_window / dt)) - 1)
     for i, j in _runs(ramping):
         sign = float(np.sign(d.effort[i]))
         rise = sign * du[i + 1:j]
