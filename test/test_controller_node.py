@@ -52,17 +52,20 @@ def test_pid_baseline_hunts_where_the_others_do_not():
     assert max(r.worst for r in res) > 1.0  # integral hunting against stiction, measured
 
 
-def test_harness_loop_equals_core_closed_loop():
-    with Harness(rig=FREE, controller={'mode': 'smc'}) as h:
+def smc_move_both_ways(decimation: int = 1):
+    """Return a 1 mm smc move of 0.5 s through the harness's topics, and in the core loop."""
+    with Harness(rig={**FREE, 'publish_decimation': decimation},
+                 controller={'mode': 'smc', 'publish_decimation': decimation}) as h:
         h.reference(1e-3)
         h.run(0.5)
         rec = h.record()
-    run = simulate(
-        RigConfig().with_changes(FREE),
-        ControllerConfig().with_changes({'mode': 'smc'}),
-        0.5,
-        [(0.0, 1e-3)],
-    )
+    smc = ControllerConfig().with_changes({'mode': 'smc'})
+    run = simulate(RigConfig().with_changes(FREE), smc, 0.5, [(0.0, 1e-3)])
+    return rec, run
+
+
+def test_harness_loop_equals_core_closed_loop():
+    rec, run = smc_move_both_ways()
     assert np.array_equal(rec.position, run.position)    # the same trajectory, sample for sample
     assert np.array_equal(rec.command, run.effort)
     assert np.allclose(rec.tracking_error, run.desired - run.position)
@@ -70,17 +73,7 @@ def test_harness_loop_equals_core_closed_loop():
 
 def test_decimated_auxiliary_topics_leave_the_loop_as_it_was():
     """publish_decimation 5: one aux message in five, the same trajectory and commands."""
-    with Harness(rig={**FREE, 'publish_decimation': 5},
-                 controller={'mode': 'smc', 'publish_decimation': 5}) as h:
-        h.reference(1e-3)
-        h.run(0.5)
-        rec = h.record()
-    run = simulate(
-        RigConfig().with_changes(FREE),
-        ControllerConfig().with_changes({'mode': 'smc'}),
-        0.5,
-        [(0.0, 1e-3)],
-    )
+    rec, run = smc_move_both_ways(5)
     assert np.array_equal(rec.position, run.position)
     assert np.array_equal(rec.command, run.effort)   # effort_command on every answered sample
     n, answered = len(rec.position), len(rec.command)
