@@ -111,6 +111,10 @@ def record_while_publishing(tmp_path, n, stop_signal, **params):
         assert node.pub.wait_for_all_acked(Duration(seconds=10))
         ex.shutdown()
         node.destroy_node()
+    except BaseException:   # a failed check leaves no recorder running behind it
+        proc.kill()
+        proc.wait(timeout=30)
+        raise
     finally:
         rclpy.try_shutdown(context=ctx)
     if stop_signal == signal.SIGKILL:
