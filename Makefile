@@ -22,7 +22,7 @@ demo: venv
 test: venv
 	$(BIN)/python -m pytest -q test
 
-bench: venv   # ratios against baselines, printed and in bench-results.json (about 3 minutes)
+bench: venv   # ratios against baselines, printed and in bench-results.json (about 12 minutes)
 	$(BIN)/python bench/run.py
 
 study: venv   # the controllers' closed-loop tables (about 8 minutes)
