@@ -215,4 +215,5 @@ def test_pid_ff_with_the_identified_parameters_meets_the_spec_the_true_ones_meet
     for name in ('true', 'identified, vs true'):
         ok, worst = runs[name]
         assert ok.all(), (name, worst)          # every move ends and stays within 1 count
-    assert runs['identified'][1].max() <= 2, runs['identified'][1]
+    # readings are whole counts: 2 counts is 2 within rounding (a run gave 2.000000000000092)
+    assert runs['identified'][1].max() <= 2 + 1e-6, runs['identified'][1]
