@@ -201,3 +201,21 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     assert text.startswith('4 runs: 2 completed, 1 stopped at a stated limit, 1 failed')
     vs_row = next(line for line in text.splitlines() if 'stribeck_velocity' in line)
     assert '| 0/1 |' in vs_row and '1 (truth below the bound in 1)' in vs_row
+
+
+def test_vs_is_only_a_bound_where_the_steady_speeds_do_not_reach_the_falling_curve():
+    """
+    Population rig 13: its slowest steady speed, 5.7 mm/s, is 16 vs.
+
+    The fitted rise there was 0.013 N, 0.2 % of Fs - Fc, and passed as a vs 6.5 times the truth;
+    it is a bound now, and an honest one.
+    """
+    from stickslip_ros.tools import identification_study as st
+    changes = st.draw_population(20)[13]
+    rig = st.truth(changes, 0)
+    data, end = simulate_suite(rig)
+    assert end == 'done'
+    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    assert min(abs(result.speeds)) > 10 * rig.friction.stribeck_velocity
+    assert result.stribeck_bound
+    assert result.friction.stribeck_velocity > rig.friction.stribeck_velocity

@@ -56,6 +56,9 @@ PRESLIDING_MAX_COUNTS = 2      # counts the carriage may move during the pre-sli
 # the Stribeck rise at the slowest speed over the residual RMS to count as seen
 STRIBECK_SIGNIFICANCE = 3.0
 STRIBECK_MAX_REL_ERROR = 0.5   # relative standard error of vs above which it is only a bound
+# share of Fs - Fc the fitted rise must reach at the slowest steady speed for vs to be claimed:
+# a rise of 0.2 % of it (0.013 N, at 16 vs) over a 2 mN residual had been claimed as vs, +546 %
+STRIBECK_MIN_SHARE = 0.1
 MIN_RESIDUAL = 1e-6            # N: residual RMS floor in the bound on vs
 
 
@@ -207,9 +210,11 @@ def friction_map(
 
     True with it when vs is only an upper bound.
 
-    Where the fitted Stribeck rise is under the noise at every measured speed
-    there is no vs in the data: Fc and sigma2 then come from the straight
-    line, and vs is the largest value the slowest steady speed allows.
+    Where the fitted Stribeck rise is under the noise at every measured speed, or
+    under ``STRIBECK_MIN_SHARE`` of Fs - Fc at the slowest (the data do not reach
+    the falling part of the curve), there is no vs in the data: Fc and sigma2
+    then come from the straight line, and vs is the largest value the slowest
+    steady speed allows.
     """
     delta = kn.stribeck_exponent or None
     both = bool(np.any(speeds > 0) and np.any(speeds < 0))
@@ -227,6 +232,7 @@ def friction_map(
     )
     bounded = not (
         rise > STRIBECK_SIGNIFICANCE * fit.rms
+        and rise > STRIBECK_MIN_SHARE * (static - fit.coulomb)
         and fit.stderr['stribeck_velocity'] < STRIBECK_MAX_REL_ERROR * fit.stribeck_velocity
     )
     if bounded:
