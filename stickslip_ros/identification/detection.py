@@ -57,8 +57,9 @@ PRESLIDING_MAX_COUNTS = 2      # counts the carriage may move during the pre-sli
 STRIBECK_SIGNIFICANCE = 3.0
 STRIBECK_MAX_REL_ERROR = 0.5   # relative standard error of vs above which it is only a bound
 # share of Fs - Fc the fitted rise must reach at the slowest steady speed for vs to be claimed:
-# a rise of 0.2 % of it (0.013 N, at 16 vs) over a 2 mN residual had been claimed as vs, +546 %
-STRIBECK_MIN_SHARE = 0.1
+# a rise of 0.2 % of it (0.013 N, at 16 vs) over a 2 mN residual had been claimed as vs, +546 %;
+# a true one, 1.5 vs from the slowest speed, rose 9.6 % there (vs -4.3 %)
+STRIBECK_MIN_SHARE = 0.02
 MIN_RESIDUAL = 1e-6            # N: residual RMS floor in the bound on vs
 
 
