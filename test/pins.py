@@ -81,20 +81,12 @@ def suite_digest() -> dict:
 
     A SHA-256 of every sample it records.
     """
+    from stickslip_ros.identification.data import COLUMNS
     from stickslip_ros.identification.experiments import simulate_suite
     from stickslip_ros.rig.config import RigConfig
     data, end = simulate_suite(RigConfig())
     h = hashlib.sha256()
-    for name in (
-        't',
-        'position',
-        'velocity',
-        'drive_position',
-        'drive_velocity',
-        'effort',
-        'acceleration',
-        'desired_acceleration',
-    ):
+    for name in COLUMNS:
         h.update(np.ascontiguousarray(getattr(data, name), dtype=np.float64).tobytes())
     return {'suite_sha256': np.array(h.hexdigest()), 'suite_samples': np.array(len(data)),
             'suite_end': np.array(end)}

@@ -75,20 +75,8 @@ def record_while_publishing(tmp_path, n, stop_signal, **params):
     Then stop it with a signal.
     """
     bag = tmp_path / 'bag'
-    args = [
-        sys.executable,
-        '-m',
-        'stickslip_ros.ros.bag_recorder',
-        '--ros-args',
-        '-p',
-        f'output:={bag}',
-        '-p',
-        'topics:=[joint_states]',
-        '-p',
-        'discovery_period:=0.05',
-    ]
-    args += [a for k, v in params.items() for a in ('-p', f'{k}:={v}')]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = node_process('bag_recorder', f'output:={bag}', 'topics:=[joint_states]',
+                        'discovery_period:=0.05', *(f'{k}:={v}' for k, v in params.items()))
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -196,25 +184,8 @@ def test_recorder_refuses_to_overwrite(tmp_path):
 
 def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     bag = tmp_path / 'rig'
-    rig = subprocess.Popen(
-        [sys.executable, '-m', 'stickslip_ros.ros.rig_node'],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    recorder = subprocess.Popen(
-        [
-            sys.executable,
-            '-m',
-            'stickslip_ros.ros.bag_recorder',
-            '--ros-args',
-            '-p',
-            f'output:={bag}',
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    rig = node_process('rig_node')
+    recorder = node_process('bag_recorder', f'output:={bag}')
     ctx = Context()
     rclpy.init(context=ctx)
     try:

@@ -33,7 +33,7 @@ def available() -> bool:
     return True
 
 
-def run_jobs(fn: Callable[[Any], Any], jobs: Sequence, scheduler: str | None = None,
+def run_jobs(fn: Callable[..., Any], jobs: Sequence, scheduler: str | None = None,
              workers: int | None = None, label: str = 'jobs', serial: bool = False) -> list:
     """
     Return ``[fn(*job) for job in jobs]``, the jobs (argument tuples) spread over a Dask cluster.
