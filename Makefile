@@ -19,8 +19,11 @@ venv: $(BIN)/rig_node
 demo: venv
 	$(BIN)/stickslip-demo
 
+# the tests two at a time (pytest-xdist, a file per worker, each worker its own ROS_DOMAIN_ID),
+# then those that judge the rig in real time alone on the machine
 test: venv
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m 'not realtime' test
+	$(BIN)/python -m pytest -q -m realtime test
 
 bench: venv   # ratios against baselines, printed and in bench-results.json (about 12 minutes)
 	$(BIN)/python bench/run.py

@@ -26,6 +26,7 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-pydocstyle</test_depend>
 

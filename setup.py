@@ -29,7 +29,7 @@ setup(
     ],
     # the nidaqmx backend: pip install nidaqmx (and NI's NI-DAQmx driver)
     extras_require={
-        'test': ['pytest>=7', 'flake8>=6', 'pydocstyle>=6'],
+        'test': ['pytest>=7', 'pytest-xdist>=3', 'flake8>=6', 'pydocstyle>=6'],
         'nidaqmx': ['nidaqmx>=0.9'],
         'cluster': ['dask>=2024.1', 'distributed>=2024.1'],
     },

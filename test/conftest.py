@@ -2,8 +2,13 @@ import os
 import sys
 
 # keep test traffic off other ROS graphs on this machine: a domain of this run's own (another run
-# has another pid)
-os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+# has another pid), and with pytest-xdist one per worker (gw0, gw1, ... add 0, 1, ... to the
+# run's); the run's is the user's ROS_DOMAIN_ID if they set one
+_run = os.environ.setdefault(
+    'STICKSLIP_TEST_DOMAIN', os.environ.get('ROS_DOMAIN_ID', str(10 + os.getpid() % 45 * 2))
+)
+_worker = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:])
+os.environ['ROS_DOMAIN_ID'] = str(int(_run) + _worker)
 os.environ.setdefault('ROS_LOCALHOST_ONLY', '1')
 sys.path.insert(0, os.path.dirname(__file__))   # test helpers (pins) import as modules
 

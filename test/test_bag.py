@@ -112,6 +112,7 @@ def record_while_publishing(tmp_path, n, stop_signal, **params):
     return bag, proc
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_keeps_every_message_and_closes_the_bag(tmp_path, stop):
     n = 3000
@@ -123,6 +124,7 @@ def test_interrupt_keeps_every_message_and_closes_the_bag(tmp_path, stop):
     np.testing.assert_array_equal(data.joint('carriage').position, np.arange(n) * 1e-6)
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_killed_recorder_leaves_a_bag_readable_to_the_last_flush(tmp_path, storage):
     n = 2000
@@ -182,6 +184,7 @@ def test_recorder_refuses_to_overwrite(tmp_path):
     assert p.returncode == 2 and 'never overwritten' in p.stderr and 'Traceback' not in p.stderr
 
 
+@pytest.mark.realtime
 def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     bag = tmp_path / 'rig'
     rig = node_process('rig_node')
@@ -234,6 +237,7 @@ def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     np.testing.assert_allclose(kept, sent, rtol=0, atol=1e-6)  # none lost, none extra
 
 
+@pytest.mark.realtime
 def test_split_recording_reads_back_whole(tmp_path):
     n = 1500
     bag, proc = record_while_publishing(
@@ -246,6 +250,7 @@ def test_split_recording_reads_back_whole(tmp_path):
     np.testing.assert_array_equal(read_bag(bag).joint('carriage').position, np.arange(n) * 1e-6)
 
 
+@pytest.mark.realtime
 def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_path):
     """
     Ctrl-C on a recorder beside the real-time rig.
@@ -269,12 +274,15 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
             user.create_subscription(JointState, 'joint_states', seen.append, RELIABLE)
             ex = make_executor('events', ctx)
             ex.add_node(user)
-            # 3 s of samples: the recorder, a process of its own, once matched the rig more than
-            # 1 s after this node did
+            # a second of samples once the recorder, a process of its own, is in the graph (it
+            # once matched the rig 3 s after this node did)
             end = time.monotonic() + 60
-            while len(seen) < 3000 and time.monotonic() < end:
+            while user.count_subscribers('joint_states') < 2 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
-            assert len(seen) >= 3000
+            start = len(seen)
+            while len(seen) < start + 1000 and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert len(seen) >= start + 1000
             ex.shutdown()
             user.destroy_node()
         finally:

@@ -193,6 +193,7 @@ def test_a_second_clock_publisher_is_named_by_the_lockstep_rig():
     assert any('/other_sim' in m and 'ROS_DOMAIN_ID' in m for m in warned), warned
 
 
+@pytest.mark.realtime
 def test_a_stalled_controller_comes_back_without_overshoot():
     """
     SIGSTOP the controller for 1 s at its target, SIGCONT.

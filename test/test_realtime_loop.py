@@ -8,6 +8,7 @@ callbacks (commands, parameters) handed over whole.
 import time
 
 import numpy as np
+import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
@@ -74,6 +75,7 @@ def test_an_exception_in_the_work_ends_the_loop_and_is_kept():
     assert not loop.alive and loop.failure == 'RuntimeError: the device went away'
 
 
+@pytest.mark.realtime
 def test_commands_and_parameter_changes_from_the_executor_land_whole_between_samples():
     """
     The sampling thread runs while the executor sends commands and parameter changes.

@@ -143,6 +143,7 @@ def hold_half_a_millimetre(rig_params, controller_params=()) -> np.ndarray:
         assert codes == [0, 0], [p.stderr.read() for p in procs]
 
 
+@pytest.mark.realtime
 def test_serial_backend_closes_the_loop_as_the_sim_backend_does(tmp_path):
     link = tmp_path / 'board'
     board = emulator(link)
@@ -161,6 +162,7 @@ def test_serial_backend_closes_the_loop_as_the_sim_backend_does(tmp_path):
 
 
 # the faults start 6 s into the board's run: rig_node is up and commanding by then
+@pytest.mark.realtime
 @pytest.mark.parametrize('fault, args', [
     ('corrupt', ['--corrupt', '0.05', '--corrupt-from', '6', '--corrupt-until', '7.5']),
     ('stalled', ['--stall-at', '6', '--stall-for', '1.5']),
@@ -242,6 +244,7 @@ def test_nidaqmx_backend_without_the_library_or_device_says_so_and_exits_non_zer
     assert 'Traceback' not in p.stderr
 
 
+@pytest.mark.realtime
 def test_rig_node_survives_the_board_killed_while_commands_stream_at_2_khz():
     """
     The board SIGKILLed 5 times (bench/serial_stress.py does 100).

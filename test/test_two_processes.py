@@ -38,7 +38,12 @@ BELT_MOVES = (('two_mass', 5e-4), ('two_mass', 3.5e-3))
 
 
 @pytest.mark.parametrize(
-    'setup', ['two processes', 'stickslip_bringup', 'belt drive, two processes, lockstep']
+    'setup',
+    [
+        pytest.param('two processes', marks=pytest.mark.realtime),
+        'stickslip_bringup',
+        'belt drive, two processes, lockstep',
+    ],
 )
 def test_reference_steps_end_within_one_count(setup):
     """
@@ -90,7 +95,11 @@ def test_reference_steps_end_within_one_count(setup):
             end = time.monotonic() + limit
             while not cond() and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
-            assert cond(), [p.poll() for p in procs]
+            assert cond(), (
+                [p.poll() for p in procs],
+                f'{len(samples)} samples, {len(commands)} commands, the reference matched '
+                f'{ref.get_subscription_count()} times',
+            )
 
         # a lockstep rig free-running while nobody commands it; then the controller
         if late_controller:

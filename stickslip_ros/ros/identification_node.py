@@ -50,7 +50,11 @@ from .parameters import ParameterBinding
 from .runner import run
 
 WATCHDOG_PERIOD = 0.05    # s (ROS time) between checks for missing samples
-RIG_SILENCE = 1.0  # s (ROS time) without joint_states: the rig is gone, the experiments abort
+# s without joint_states, in ROS time and on the steady clock both: the rig is gone, the
+# experiments abort. Both, because under sim time a reader that lags a fast rig gets /clock ahead
+# of the samples still queued (a jump of more than 1 s, with the rig well alive), and a harness
+# that pauses the sim stops ROS time while the steady clock runs on
+RIG_SILENCE = 1.0
 SAMPLE_GAP = 0.1          # s between the stamps of two samples that is a hole in the data: abort
 LATE_ANSWER = 0.01        # s: an answer this old is late (the suite's tracking holds up to 20 ms)
 LATE_SHARE = 0.01  # share of late answers at which a failure names the loop as its likely cause
@@ -146,6 +150,7 @@ class IdentificationNode(Node):
         self.result: Identification | None = None
         self.exit_code: int | None = None
         self.last_seen: float | None = None    # ROS time of the last joint_states, s
+        self.last_seen_steady = 0.0            # and the steady clock's (time.monotonic), s
         self.last_stamp: float | None = None   # its stamp, s
         self.fit_thread: threading.Thread | None = None
         self.client: AsyncParameterClient | None = None
@@ -221,7 +226,7 @@ class IdentificationNode(Node):
             )
 
     def _on_joint_states(self, msg: JointState) -> None:
-        self.last_seen = ros_time(self)
+        self.last_seen, self.last_seen_steady = ros_time(self), time.monotonic()
         stamp, self.last_stamp = self.last_stamp, seconds(msg.header.stamp)
         if self.state == 'idle' and self.params.config.autostart:
             ok, why = self.start()
@@ -410,6 +415,7 @@ class IdentificationNode(Node):
             self.state == 'running'
             and self.last_seen is not None
             and ros_time(self) - self.last_seen > RIG_SILENCE
+            and time.monotonic() - self.last_seen_steady > RIG_SILENCE
         ):
             self._abort(
                 f'no joint_states for {RIG_SILENCE:g} s (in experiment "{self.suite.phase}")'
