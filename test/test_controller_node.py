@@ -95,11 +95,11 @@ def test_parameter_changes_take_effect_at_once_and_bad_ones_change_nothing():
             for r in h.set_parameters('controller', {'gains.kp': 1.0e5, 'gains.kd': 1200.0})
         )
         assert c.pid.gains.kp == 1.0e5 and c.pid.gains.kd == 1200.0
-        n = len(h.probe.commands)
+        n = len(h.record().command)
         assert all(r.successful for r in h.set_parameters('controller', {'mode': 'smc'}))
         h.run(0.01)
         assert c.mode == 'smc'
-        u = h.probe.commands
+        u = h.record().command
         assert abs(u[n] - u[n - 1]) < 1.0                  # bumpless: no force step at the switch
         # read-only while running
         for bad, why in [

@@ -8,12 +8,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import Imu
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from stickslip_ros.rig.config import RigConfig
 from stickslip_ros.rig.operating_point import operating_point
-from stickslip_ros.testing.harness import Harness
+from stickslip_ros.testing.harness import Harness, float64s, joint_arrays
 from stickslip_ros.theory import metrics
 
 
@@ -41,6 +43,28 @@ def test_stick_slip_through_joint_states_matches_exact_jump():
     assert st.stick_phases >= 10 and st.stick_fraction > 0.1       # it really sticks
     assert st.jump == pytest.approx(op.jump, rel=0.05)
     assert np.all(rec.friction[late] <= 10.0 + 1e-6)               # never above break-away Fs
+
+
+def test_the_probes_bytes_decode_to_the_messages_that_were_sent():
+    rng = np.random.default_rng(1)
+    values = rng.normal(size=(50, 6)) * 10.0 ** rng.integers(-9, 9, size=(50, 6))
+    sent = []
+    for i, v in enumerate(values):
+        m = JointState(name=['carriage', 'drive'], position=v[:2], velocity=v[2:4], effort=v[4:])
+        m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = i, 7 * i, 'f' * (i % 3)
+        sent.append(m)
+    for msgs in (sent[:1], [m for m in sent if m.header.frame_id == ''],   # one layout: at once
+                 sent):                                                     # mixed: one by one
+        t, position, velocity, effort = joint_arrays([serialize_message(m) for m in msgs])
+        assert np.array_equal(t, [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                                  for m in msgs])
+        for got, field in ((position, 'position'), (velocity, 'velocity'), (effort, 'effort')):
+            assert np.array_equal(got, [getattr(m, field) for m in msgs])
+    one = JointState(name=['carriage'], position=[1.5], velocity=[2.5], effort=[3.5])
+    assert np.array_equal(joint_arrays([serialize_message(one)] * 3)[1], [[1.5]] * 3)
+    data = values[:, 0]
+    assert np.array_equal(float64s([serialize_message(Float64(data=x)) for x in data]), data)
+    assert float64s([]).size == 0 and joint_arrays([])[0].size == 0
 
 
 def test_lockstep_is_deterministic():

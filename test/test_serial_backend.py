@@ -85,8 +85,10 @@ class User:
         self.ctx = Context()
         rclpy.init(context=self.ctx)
         self.node = Node('user', context=self.ctx)
-        self.samples, self.diag, self.stamps = [], [], []
+        self.samples, self.diag, self.stamps, self.commands = [], [], [], []
         self.node.create_subscription(JointState, 'joint_states', self._sample,
+                                      qos_profile_sensor_data)
+        self.node.create_subscription(Float64, 'effort_command', self.commands.append,
                                       qos_profile_sensor_data)
         self.node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: self.diag.extend(
             (time.monotonic(), s) for s in m.status if s.name == 'rig: actuator'), RELIABLE)
@@ -131,7 +133,9 @@ def hold_half_a_millimetre(rig_params, controller_params=()) -> np.ndarray:
                           *controller_params)]
     user = User()
     try:
-        user.spin_until(lambda: len(user.samples) > 200 and user.ref.get_subscription_count() > 0)
+        # the loop closed: the controller answers (a lockstep rig that nobody answers yet runs
+        # free, and once ran 1.5 s of rig time past the reference before the controller had it)
+        user.spin_until(lambda: len(user.commands) > 200 and user.ref.get_subscription_count() > 0)
         user.ref.publish(Float64(data=5e-4))
         t0 = user.stamps[-1]
         user.spin_until(lambda: user.stamps[-1] >= t0 + 2.5, limit=30.0)

@@ -83,6 +83,7 @@ class ControllerNode(Node):
         self.reference: float | None = None
         self.steps = 0
         self.aux_sent = 0   # tracking_error (and the other auxiliary topics) published
+        self.commands_sent = 0   # effort_command published
         self.effort = 0.0
         self.error = 0.0
         self.conditions: dict[str, tuple[int, str]] = {}
@@ -314,6 +315,7 @@ class ControllerNode(Node):
         self.effort = effort
         if self.params.config.enabled:
             self.effort_pub.publish(Float64(data=effort))
+            self.commands_sent += 1
 
     def _watchdog(self) -> None:
         now = ros_time(self)

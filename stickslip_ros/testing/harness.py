@@ -13,7 +13,9 @@ The launch-free harness: the nodes in one process, on one executor, in lockstep 
 
 The rig runs with ``lockstep: true`` and publishes ``/clock``; every other node gets
 ``use_sim_time``. A probe node subscribes to the rig's and the controller's topics and publishes
-the user's inputs. Used by the tests, the demo and the benchmarks.
+the user's inputs. It keeps the per-sample topics as the serialized bytes and decodes them all at
+once in ``record()``: a message taken as bytes costs the loop a fraction of one built as a Python
+object. Used by the tests, the demo and the benchmarks.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 import rclpy
+from rclpy.serialization import deserialize_message
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.node import Node
@@ -66,42 +69,87 @@ class Record:
     friction_compensation: np.ndarray   # N
 
 
+def float64s(raw: list[bytes]) -> np.ndarray:
+    """Return the ``data`` of serialized std_msgs/Float64 messages (little-endian CDR)."""
+    if raw and all(len(b) == 12 and b[1] == 1 for b in raw):
+        buf = np.frombuffer(b''.join(raw), np.uint8).reshape(-1, 12)
+        return buf[:, 4:].copy().view('<f8')[:, 0]
+    return np.array([deserialize_message(b, Float64).data for b in raw])
+
+
+def _joint_layout(b: bytes) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """
+    Return where the fields of one serialized JointState lie.
+
+    ([(start, stop) of the bytes that fix the layout: frame_id, names, the array lengths],
+    [(offset, count) of position, velocity, effort]), in bytes from the message start; CDR aligns
+    each field to its size, counted from the end of the 4-byte encapsulation header.
+    """
+    def u32(o):
+        return int.from_bytes(b[o:o + 4], 'little')
+
+    def align(o, n):
+        return o + (-(o - 4)) % n
+    o = 12                                 # after the stamp
+    o = align(o + 4 + u32(o), 4)           # frame_id
+    names = u32(o)
+    o += 4
+    for _ in range(names):
+        o = align(o + 4 + u32(o), 4)
+    fixed, arrays = [(12, o)], []
+    for _ in range(3):
+        o = align(o, 4)
+        count = u32(o)
+        fixed.append((o, o + 4))
+        o = align(o + 4, 8)
+        arrays.append((o, count))
+        o += 8 * count
+    return fixed, arrays
+
+
+def joint_arrays(raw: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return stamps (s), positions, velocities and efforts of serialized JointState messages.
+
+    The arrays are (messages, joints). Messages of one layout (the same names, as one publisher
+    sends them) are decoded at once; any other mix one by one.
+    """
+    if not raw:
+        return np.zeros(0), *(np.zeros((0, 0)) for _ in range(3))
+    size, first = len(raw[0]), raw[0]
+    fixed, arrays = _joint_layout(first)
+    one_size = first[1] == 1 and all(len(b) == size for b in raw)   # little-endian, one size
+    buf = np.frombuffer(b''.join(raw), np.uint8).reshape(-1, size) if one_size else None
+    if one_size and all(np.all(buf[:, i:j] == buf[0, i:j]) for i, j in fixed):
+        t = buf[:, 4:8].copy().view('<i4')[:, 0] + buf[:, 8:12].copy().view('<u4')[:, 0] * 1e-9
+        return t, *(buf[:, o:o + 8 * n].copy().view('<f8') for o, n in arrays)
+    msgs = [deserialize_message(b, JointState) for b in raw]
+    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs])
+    fields = ('position', 'velocity', 'effort')
+    return t, *(np.array([getattr(m, f) for m in msgs]) for f in fields)
+
+
 class Probe(Node):
-    """Collects the rig's topics and publishes the user's inputs."""
+    """
+    Collects the rig's topics and publishes the user's inputs.
+
+    The per-sample topics are kept serialized (``raw``, by topic); the low-rate ones as messages.
+    """
+
+    RAW = ('joint_states', 'acceleration', 'friction_force', 'effort_command', 'tracking_error',
+           'reference_state', 'friction_compensation')
 
     def __init__(self, context: Context):
         super().__init__('harness_probe', context=context,
                          parameter_overrides=[Parameter('use_sim_time', value=True)])
-        self.joints: list[JointState] = []
-        self.accel: list[float] = []
-        self.friction: list[float] = []
+        self.raw: dict[str, list[bytes]] = {topic: [] for topic in self.RAW}
         self.diagnostics: list[DiagnosticArray] = []
-        self.commands: list[float] = []
-        self.errors: list[float] = []
-        self.desired: list[float] = []
-        self.compensation: list[float] = []
         self.stick_slip: list[Float64MultiArray] = []   # the rig's live stick-slip monitor
-        self.create_subscription(JointState, 'joint_states', self.joints.append, PROBE_QOS)
-        self.create_subscription(
-            Float64, 'acceleration', lambda m: self.accel.append(m.data), PROBE_QOS
-        )
-        self.create_subscription(
-            Float64, 'friction_force', lambda m: self.friction.append(m.data), PROBE_QOS
-        )
+        for topic in self.RAW:
+            kind = JointState if topic in ('joint_states', 'reference_state') else Float64
+            self.create_subscription(kind, topic, self.raw[topic].append, PROBE_QOS, raw=True)
         self.create_subscription(
             DiagnosticArray, 'diagnostics', self.diagnostics.append, PROBE_QOS
-        )
-        self.create_subscription(
-            Float64, 'effort_command', lambda m: self.commands.append(m.data), PROBE_QOS
-        )
-        self.create_subscription(
-            Float64, 'tracking_error', lambda m: self.errors.append(m.data), PROBE_QOS
-        )
-        self.create_subscription(
-            JointState, 'reference_state', lambda m: self.desired.append(m.position[0]), PROBE_QOS
-        )
-        self.create_subscription(
-            Float64, 'friction_compensation', lambda m: self.compensation.append(m.data), PROBE_QOS
         )
         self.create_subscription(
             Float64MultiArray, 'stick_slip', self.stick_slip.append, PROBE_QOS
@@ -246,12 +294,15 @@ class Harness:
             if time.monotonic() > deadline:
                 raise TimeoutError(f'harness: sim time stuck at {self.time:.4f} s')
         n, friction = self.rig.samples, self.rig.friction_sent
-        aux = self.controller.aux_sent if self.controller is not None else 0
+        c = self.controller
+        aux, commands = (c.aux_sent, c.commands_sent) if c is not None else (0, 0)
+        raw = self.probe.raw
         self.spin_until(
-            lambda: len(self.probe.joints) >= n
-            and len(self.probe.accel) >= n
-            and len(self.probe.friction) >= friction
-            and len(self.probe.errors) >= aux
+            lambda: len(raw['joint_states']) >= n
+            and len(raw['acceleration']) >= n
+            and len(raw['friction_force']) >= friction
+            and len(raw['tracking_error']) >= aux
+            and len(raw['effort_command']) >= commands
         )
 
     def spin_until(self, done: Callable[[], bool]) -> None:
@@ -288,30 +339,27 @@ class Harness:
 
     # --- results --------------------------------------------------------------------------
     def record(self) -> Record:
-        js = self.probe.joints
-        n = len(js)
-        arr = np.empty((n, 6))
-        t = np.empty(n)
-        for i, m in enumerate(js):
-            t[i] = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-            arr[i, :2] = m.position
-            arr[i, 2:4] = m.velocity
-            arr[i, 4:6] = m.effort
+        raw = self.probe.raw
+        t, position, velocity, effort = joint_arrays(raw['joint_states'])
+        desired = joint_arrays(raw['reference_state'])[1]
+
+        def joint(a, j):   # column j (0 carriage, 1 drive); empty when nothing came
+            return a[:, j] if a.shape[0] else np.zeros(0)
         return Record(
             t,
-            arr[:, 0],
-            arr[:, 2],
-            arr[:, 4],
-            arr[:, 1],
-            arr[:, 3],
-            arr[:, 5],
-            np.array(self.probe.accel),
-            np.array(self.probe.friction),
+            joint(position, 0),
+            joint(velocity, 0),
+            joint(effort, 0),
+            joint(position, 1),
+            joint(velocity, 1),
+            joint(effort, 1),
+            float64s(raw['acceleration']),
+            float64s(raw['friction_force']),
             list(self.probe.diagnostics),
-            np.array(self.probe.commands),
-            np.array(self.probe.errors),
-            np.array(self.probe.desired),
-            np.array(self.probe.compensation),
+            float64s(raw['effort_command']),
+            float64s(raw['tracking_error']),
+            joint(desired, 0),
+            float64s(raw['friction_compensation']),
         )
 
     def close(self) -> None:
