@@ -183,6 +183,25 @@ def test_a_stiff_belt_gives_fs_from_the_pull_averaged_over_the_window():
         got['friction.static'], err['friction.static'])
 
 
+def test_a_creeping_break_away_gives_fs_from_the_pull_at_the_count_steps():
+    """
+    3.2 kg on a 161.5 kN/m belt, Fs 6.62 N over Fc 5.97 N, 22.3 N s/m of viscous friction.
+
+    A rig of the population study. The carriage creeps out of its start count while the belt
+    takes up the ramp, and the pull of the readings is a sawtooth of k * count (0.81 N): its top
+    gave Fs 6.886 N (+4.1 %). The pull at the count steps, with the carriage on the boundary, is
+    the creeping carriage's friction.
+    """
+    rig = RigConfig().with_changes({
+        'carriage.mass': 3.166, 'belt.stiffness': 1.615e5, 'belt.damping': 135.9,
+        'friction.coulomb': 5.971, 'friction.static': 6.616, 'friction.stribeck_velocity': 5.09e-4,
+        'friction.viscous': 22.26, 'friction.sigma0': 2.239e7, 'friction.sigma1': 1684.0})
+    data, end = simulate_suite(rig)
+    assert end == 'done'
+    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    assert result.parameters()['friction.static'] == pytest.approx(6.616, rel=0.015)
+
+
 def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     from stickslip_ros.tools import identification_study as st
     rigs = st.draw_population(50, seed=3)
