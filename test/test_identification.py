@@ -1,4 +1,6 @@
 """The identification estimators on data whose answer is known."""
+import math
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,7 @@ from stickslip_ros.identification.estimators import (
     steady_segments,
 )
 from stickslip_ros.identification.experiments import ExperimentParams, simulate_suite
+from stickslip_ros.identification.result import parameter_file
 from stickslip_ros.model import friction as fr
 from stickslip_ros.model.plant import Plant
 from stickslip_ros.model.sensors import Sensors
@@ -212,7 +215,7 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     assert 1.05 <= min(ratio) and max(ratio) <= 1.6
     assert st.draw_population(5, seed=3) == rigs[:5]   # the same rigs for the same seed
     ok = {key: 0.01 for key, _, _ in st.CHECKED}
-    results = [{**ok, 'vs_bound': True},
+    results = [{**ok, 'vs_bound': True, 'friction.sigma0': -0.4, 'sigma0_bound': True},
                {**ok, 'friction.stribeck_velocity': 0.5, 'vs_bound': False},
                'rig 1 seed 0: the suite aborted: no break-away below experiment.max_effort = 30 N',
                'rig 2 seed 0: too little excitation for break-away: ...']
@@ -220,6 +223,30 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     assert text.startswith('4 runs: 2 completed, 1 stopped at a stated limit, 1 failed')
     vs_row = next(line for line in text.splitlines() if 'stribeck_velocity' in line)
     assert '| 0/1 |' in vs_row and '1 (truth below the bound in 1)' in vs_row
+    sigma0_row = next(line for line in text.splitlines() if 'sigma0' in line)
+    assert '| 1/1 |' in sigma0_row and '1 (truth above the bound in 1)' in sigma0_row
+
+
+def test_sigma0_is_only_a_lower_bound_where_the_ring_is_above_half_the_sample_rate():
+    """
+    Population rig 18: 2.2 kg on the bristles' 4.7e7 N/m rings at 739 Hz, sampled at 1 kHz.
+
+    The fit took its alias, 256 Hz, with a damping ratio of 0.34 (0.10 true): sigma0 -88 %. It
+    is a lower bound now, the least stiffness ringing at 0.85 of the Nyquist frequency, below
+    the truth; the default rig's 390 Hz ring is resolved.
+    """
+    from stickslip_ros.tools import identification_study as st
+    rig = st.truth(st.draw_population(20)[18], 0)
+    data, end = simulate_suite(rig)
+    assert end == 'done'
+    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    assert result.sigma0_bound
+    got = result.parameters()['friction.sigma0']
+    assert 0.25 * rig.friction.sigma0 < got < rig.friction.sigma0
+    assert math.isnan(result.uncertainties()['friction.sigma0'])
+    assert 'lower bound' in parameter_file(result)
+    default, _ = simulate_suite(RigConfig())
+    assert not identify(default).sigma0_bound
 
 
 def test_vs_is_only_a_bound_where_the_steady_speeds_do_not_reach_the_falling_curve():

@@ -63,6 +63,12 @@ STRIBECK_MAX_REL_ERROR = 0.5   # relative standard error of vs above which it is
 # a true one, 1.5 vs from the slowest speed, rose 9.6 % there (vs -4.3 %)
 STRIBECK_MIN_SHARE = 0.02
 MIN_RESIDUAL = 1e-6            # N: residual RMS floor in the bound on vs
+# a pre-sliding ring fitted above this share of the Nyquist frequency, or with more than this
+# damping ratio, is not resolved: a ring above the Nyquist frequency shows as its alias (910 Hz
+# at 1 kHz was fitted at 29 Hz, damping ratio 3.1; 555 Hz at 448 Hz), and sigma0 is then given
+# as the least stiffness whose ring is at that share (a lower bound)
+RING_MAX_SHARE = 0.85
+RING_MAX_DAMPING = 0.3
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -334,6 +340,27 @@ def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, k
     )
 
 
+def ring_bound(pre: PreslidingFit, mass: float, viscous: float, kn: Knowns,
+               dt: float) -> tuple[PreslidingFit, bool]:
+    """
+    Return the pre-sliding fit, and whether its sigma0 is only a lower bound.
+
+    A bound where the ring is not resolved at the sample rate (:data:`RING_MAX_SHARE`,
+    :data:`RING_MAX_DAMPING`): sigma0 (N/m) is then at least the stiffness that, with the belt's,
+    rings at ``RING_MAX_SHARE`` of the Nyquist frequency 1 / (2 dt).
+    """
+    stiffness = pre.sigma0 + kn.belt_stiffness
+    damping = pre.sigma1 + kn.belt_damping + viscous
+    ratio = damping / (2.0 * math.sqrt(max(stiffness, 1e-12) * mass))
+    edge = RING_MAX_SHARE * 0.5 / dt   # Hz
+    if pre.frequency <= edge and ratio <= RING_MAX_DAMPING:
+        return pre, False
+    least = mass * (2.0 * math.pi * edge) ** 2 - kn.belt_stiffness
+    return dataclasses.replace(
+        pre, sigma0=max(pre.sigma0, least), stderr={**pre.stderr, 'sigma0': math.nan}
+    ), True
+
+
 def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     """
     Find the experiments of :class:`~.experiments.ExperimentSuite` in ``data`` and fit each.
@@ -358,6 +385,7 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     fit, bounded = friction_map(speeds, forces, static, rejected, kn)
     plus, minus = one_way_maps(speeds, forces, fit, static, kn)
     pre = presliding(d, du, mass, fit.viscous, kn, dt)
+    pre, sigma0_bound = ring_bound(pre, mass, fit.viscous, kn, dt)
     # position dependence: what the map leaves over, along the travel (a speed misfit is not)
     rel = [f_ / fit.force(v) - 1.0 for f_, v in zip(fs, speeds)]
     ripple = position_dependence(np.concatenate(xs), np.concatenate([r - np.mean(r) for r in rel]))
@@ -379,4 +407,5 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
         forces,
         rejected,
         bounded,
+        sigma0_bound,
     )

@@ -35,6 +35,8 @@ class Identification:
     rejected: list[float]                  # speed steps left out (no steady sliding there), m/s
     # vs is only an upper bound: no steady sliding where the curve falls
     stribeck_bound: bool = False
+    # sigma0 is only a lower bound: the pre-sliding ring is not resolved at the sample rate
+    sigma0_bound: bool = False
 
     def parameters(self) -> dict:
         """Return the controller's parameters by their ROS names: ``mass`` and ``friction.*``."""
@@ -80,6 +82,9 @@ def parameter_file(result: Identification, node: str = 'controller', source: str
     for name, value in values.items():
         if name == 'friction.stribeck_velocity' and result.stribeck_bound:
             comments[name] = 'm/s; upper bound: no steady sliding where the Stribeck curve falls'
+        elif name == 'friction.sigma0' and result.sigma0_bound:
+            comments[name] = ('N/m; lower bound: the pre-sliding ring is not resolved at the '
+                              'sample rate (near or above half of it)')
         elif name in errors and math.isfinite(errors[name]):
             comments[name] = f'+- {errors[name]:.2g} (1 standard error)'
         elif name == 'friction.stribeck_exponent':

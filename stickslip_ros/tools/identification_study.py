@@ -106,7 +106,8 @@ def one_run(changes: dict, seed: int, label: str = '') -> dict | str:
     """
     Return the relative errors of one run by parameter name, or why it failed.
 
-    ``vs_bound`` among them: whether vs came out only as an upper bound.
+    ``vs_bound`` and ``sigma0_bound`` among them: whether vs came out only as an upper bound,
+    sigma0 only as a lower one.
     """
     rig = truth(changes, seed)
     label = f'{label} seed {seed}'
@@ -121,7 +122,7 @@ def one_run(changes: dict, seed: int, label: str = '') -> dict | str:
     got = result.parameters()
     flat = {k: v for k, v, _ in iter_specs(rig)}
     return {**{key: got[key] / flat[src] - 1.0 for key, src, _ in CHECKED},
-            'vs_bound': bool(result.stribeck_bound)}
+            'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': bool(result.sigma0_bound)}
 
 
 def population_table(results: list) -> str:
@@ -130,17 +131,21 @@ def population_table(results: list) -> str:
     limit = [r for r in results if isinstance(r, str) and any(s in r for s in STATED_LIMITS)]
     failed = [r for r in results if isinstance(r, str) and r not in limit]
     rows = []
+    # the bounds: vs from above (the truth below it is honest), sigma0 from below
+    bounds = {'friction.stribeck_velocity': ('vs_bound', 'below', 1.0),
+              'friction.sigma0': ('sigma0_bound', 'above', -1.0)}
     for key, _, tol in CHECKED:
-        bound = [r['vs_bound'] for r in done] if key == 'friction.stribeck_velocity' else None
+        flag, side, sign = bounds.get(key, (None, '', 0.0))
+        bound = [r.get(flag, False) for r in done] if flag else None
         e = np.array([r[key] for r in done])
         fit = e if bound is None else e[~np.array(bound, bool)]
         cells = [f'{100 * fit[np.argmax(np.abs(fit))]:+.1f} %' if fit.size else '-',
                  f'{100 * fit.mean():+.1f} %' if fit.size else '-']
         within = '-' if tol is None else f'{int(np.sum(np.abs(fit) <= tol))}/{fit.size}'
         bounded = '-'
-        if bound is not None:   # a bound is honest when the truth is below it
+        if bound is not None:   # a bound is honest when the truth is on its side of it
             b = e[np.array(bound, bool)]
-            bounded = f'{b.size} (truth below the bound in {int(np.sum(b > 0))})'
+            bounded = f'{b.size} (truth {side} the bound in {int(np.sum(sign * b > 0))})'
         rows.append([key, '-' if tol is None else f'{100 * tol:.0f} %', *cells, within, bounded])
     head = (f'{len(results)} runs: {len(done)} completed, {len(limit)} stopped at a stated limit, '
             f'{len(failed)} failed\n\n')

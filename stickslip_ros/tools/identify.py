@@ -111,6 +111,8 @@ def summary(result: Identification) -> str:
             text += f' +- {err:.2g}'
         elif name == 'friction.stribeck_velocity' and result.stribeck_bound:
             text += ' (upper bound)'
+        elif name == 'friction.sigma0' and result.sigma0_bound:
+            text += ' (lower bound)'
         lines.append(f'  {name:28s} {text}')
     if result.mass_desired is not None:
         lines.append(f'  {"mass (desired acceleration)":28s} {result.mass_desired.mass:.6g} +- '

@@ -93,7 +93,8 @@ def identification_section(res, truth: dict) -> str:
     for name in PARAMS:
         e = err.get(name, math.nan)
         note = (
-            ' (upper bound)' if name == 'friction.stribeck_velocity' and r.stribeck_bound else ''
+            ' (upper bound)' if name == 'friction.stribeck_velocity' and r.stribeck_bound
+            else ' (lower bound)' if name == 'friction.sigma0' and r.sigma0_bound else ''
         )
         rows.append(
             [
