@@ -227,6 +227,23 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     assert '| 1/1 |' in sigma0_row and '1 (truth above the bound in 1)' in sigma0_row
 
 
+def test_the_presliding_wave_takes_the_belts_pull_off_the_contact():
+    """
+    Population rig 15: 16.9 kg on a 178 kN/m belt, Fs 3.19 N.
+
+    The break-away ramps left the belt pulling 1.8 N on the stuck carriage, and the +-1 N wave on
+    top of it slipped the contact (3 counts): "no force square wave below break-away". The wave
+    is centred on the force that cancels the belt's pull now.
+    """
+    from stickslip_ros.tools import identification_study as st
+    rig = st.truth(st.draw_population(20)[15], 0)
+    data, end = simulate_suite(rig)
+    assert end == 'done'
+    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    assert not result.sigma0_bound
+    assert result.parameters()['friction.sigma0'] == pytest.approx(rig.friction.sigma0, rel=0.25)
+
+
 def test_sigma0_is_only_a_lower_bound_where_the_ring_is_above_half_the_sample_rate():
     """
     Population rig 18: 2.2 kg on the bristles' 4.7e7 N/m rings at 739 Hz, sampled at 1 kHz.

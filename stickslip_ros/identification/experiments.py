@@ -9,7 +9,8 @@ rig whose drive is a velocity source and whose actuator acts on the carriage
 1. ``breakaway``: drive at rest, the carriage force ramped slowly in each
    direction until the carriage slips (static friction Fs);
 2. ``presliding``: drive at rest, a small force square wave that never breaks
-   the contact; the accelerometer rings at the bristle frequency sqrt(sigma0/m);
+   the contact, about the force that unloads the belt the ramps left stretched;
+   the accelerometer rings at the bristle frequency sqrt(sigma0/m);
 3. ``staircase``: drive and carriage together at a staircase of constant
    speeds in both directions, the carriage held on the profile by a PID
    (the friction-velocity map and, from the traverse, its position dependence);
@@ -201,9 +202,16 @@ class ExperimentSuite:
     limit stopped it (force and drive speed zero from then on).
     """
 
-    def __init__(self, params: ExperimentParams, dt: float):
+    def __init__(self, params: ExperimentParams, dt: float, belt_stiffness: float = 0.0):
+        """
+        Schedule ``params`` at the sample period ``dt`` (s).
+
+        ``belt_stiffness`` (N/m, known from the data sheet) lets the pre-sliding wave take the
+        belt's pull off the contact.
+        """
         self.params = params.validate()
         self.dt = dt
+        self.belt_stiffness = belt_stiffness
         gains = PIDGains(
             kp=params.tracking_kp,
             ki=params.tracking_ki,
@@ -302,11 +310,20 @@ class ExperimentSuite:
             recent = (recent + [self._meas.position])[-window:]
 
     def _presliding(self):
+        """
+        Square-wave the force about the one that cancels the belt's pull on the carriage.
+
+        After the break-away ramps friction holds the belt stretched, and its pull added to the
+        wave's: on a 178 kN/m belt it was 1.8 N, and with the wave's 1 N the contact (Fs 3.2 N)
+        slipped.
+        """
         p = self.params
+        m = self._meas
+        centre = -self.belt_stiffness * (m.drive_position - m.position)
         half = max(1, int(round(p.presliding_period / (2 * self.dt))))
         for k in self._samples(p.presliding_duration):
-            yield Command(effort=p.presliding_amplitude * (1.0 if (k // half) % 2 == 0 else -1.0),
-                          phase='presliding')
+            sign = 1.0 if (k // half) % 2 == 0 else -1.0
+            yield Command(effort=centre + sign * p.presliding_amplitude, phase='presliding')
 
     def _track(self, speeds, phase: str):
         """
@@ -368,7 +385,7 @@ def simulate_suite(rig: RigConfig, params: ExperimentParams = ExperimentParams()
     and the suite's end (``'done'`` or the reason it aborted).
     """
     sim = SimRig(rig)
-    suite = ExperimentSuite(params, rig.dt)
+    suite = ExperimentSuite(params, rig.dt, rig.belt.stiffness)
     rows = ExperimentRecorder()
     # commands on their way, oldest first
     pending = deque([Command()] * (delay + 1), maxlen=delay + 1)

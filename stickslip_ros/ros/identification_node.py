@@ -190,7 +190,9 @@ class IdentificationNode(Node):
         return True, 'identification started'
 
     def _begin(self) -> None:
-        self.suite = ExperimentSuite(self.params.config.experiment, self.params.config.dt)
+        self.suite = ExperimentSuite(
+            self.params.config.experiment, self.params.config.dt, self.params.config.belt.stiffness
+        )
         self.recorder, self.received, self.accel_log, self.ages, self.late = (
             ExperimentRecorder(),
             [],
