@@ -20,6 +20,13 @@ from stickslip_ros.model.sensors import Sensors
 from stickslip_ros.rig.config import RigConfig
 
 
+def suite_result(rig: RigConfig):
+    """Return the suite on ``rig`` (simulated, no ROS), identified with its belt as known."""
+    data, end = simulate_suite(rig)
+    assert end == 'done'
+    return identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+
+
 def test_friction_map_recovers_its_parameters_with_honest_errors():
     truth = fr.FrictionParams(model='stribeck')
     rng = np.random.default_rng(1)
@@ -155,9 +162,7 @@ def test_a_heavy_carriage_with_a_small_stiction_drop_breaks_away_and_is_identifi
         'carriage.mass': 13.5, 'belt.stiffness': 2.26e4, 'belt.damping': 330.0,
         'friction.coulomb': 8.0, 'friction.static': 8.4, 'friction.stribeck_velocity': 8.1e-4,
         'friction.viscous': 4.5, 'friction.sigma0': 2.4e7, 'friction.sigma1': 850.0})
-    data, end = simulate_suite(rig)
-    assert end == 'done'
-    got = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping)).parameters()
+    got = suite_result(rig).parameters()
     for key, true in (('mass', 13.5), ('friction.coulomb', 8.0), ('friction.static', 8.4),
                       ('friction.viscous', 4.5)):
         assert got[key] == pytest.approx(true, rel=0.03), key
@@ -176,9 +181,7 @@ def test_a_stiff_belt_gives_fs_from_the_pull_averaged_over_the_window():
         'carriage.mass': 6.5, 'belt.stiffness': 1.666e5, 'belt.damping': 624.0,
         'friction.coulomb': 2.9, 'friction.static': 3.451, 'friction.stribeck_velocity': 1.6e-4,
         'friction.viscous': 2.8, 'friction.sigma0': 8.7e6, 'friction.sigma1': 307.6})
-    data, end = simulate_suite(rig)
-    assert end == 'done'
-    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    result = suite_result(rig)
     got, err = result.parameters(), result.uncertainties()
     for key, true in (('mass', 6.5), ('friction.coulomb', 2.9), ('friction.viscous', 2.8)):
         assert got[key] == pytest.approx(true, rel=0.03), key
@@ -199,9 +202,7 @@ def test_a_creeping_break_away_gives_fs_from_the_pull_at_the_count_steps():
         'carriage.mass': 3.166, 'belt.stiffness': 1.615e5, 'belt.damping': 135.9,
         'friction.coulomb': 5.971, 'friction.static': 6.616, 'friction.stribeck_velocity': 5.09e-4,
         'friction.viscous': 22.26, 'friction.sigma0': 2.239e7, 'friction.sigma1': 1684.0})
-    data, end = simulate_suite(rig)
-    assert end == 'done'
-    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    result = suite_result(rig)
     assert result.parameters()['friction.static'] == pytest.approx(6.616, rel=0.015)
 
 
@@ -237,9 +238,7 @@ def test_the_presliding_wave_takes_the_belts_pull_off_the_contact():
     """
     from stickslip_ros.tools import identification_study as st
     rig = st.truth(st.draw_population(20)[15], 0)
-    data, end = simulate_suite(rig)
-    assert end == 'done'
-    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    result = suite_result(rig)
     assert not result.sigma0_bound
     assert result.parameters()['friction.sigma0'] == pytest.approx(rig.friction.sigma0, rel=0.25)
 
@@ -254,9 +253,7 @@ def test_sigma0_is_only_a_lower_bound_where_the_ring_is_above_half_the_sample_ra
     """
     from stickslip_ros.tools import identification_study as st
     rig = st.truth(st.draw_population(20)[18], 0)
-    data, end = simulate_suite(rig)
-    assert end == 'done'
-    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    result = suite_result(rig)
     assert result.sigma0_bound
     got = result.parameters()['friction.sigma0']
     assert 0.25 * rig.friction.sigma0 < got < rig.friction.sigma0
@@ -276,9 +273,7 @@ def test_vs_is_only_a_bound_where_the_steady_speeds_do_not_reach_the_falling_cur
     from stickslip_ros.tools import identification_study as st
     changes = st.draw_population(20)[13]
     rig = st.truth(changes, 0)
-    data, end = simulate_suite(rig)
-    assert end == 'done'
-    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    result = suite_result(rig)
     assert min(abs(result.speeds)) > 10 * rig.friction.stribeck_velocity
     assert result.stribeck_bound
     assert result.friction.stribeck_velocity > rig.friction.stribeck_velocity
