@@ -133,9 +133,11 @@ def hold_half_a_millimetre(rig_params, controller_params=()) -> np.ndarray:
                           *controller_params)]
     user = User()
     try:
-        # the loop closed: the controller answers (a lockstep rig that nobody answers yet runs
-        # free, and once ran 1.5 s of rig time past the reference before the controller had it)
-        user.spin_until(lambda: len(user.commands) > 200 and user.ref.get_subscription_count() > 0)
+        # samples here, and the loop closed: the controller answers (a lockstep rig that nobody
+        # answers yet runs free, and once ran 1.5 s of rig time past the reference before the
+        # controller had it)
+        user.spin_until(lambda: len(user.samples) > 200 and len(user.commands) > 200
+                        and user.ref.get_subscription_count() > 0)
         user.ref.publish(Float64(data=5e-4))
         t0 = user.stamps[-1]
         user.spin_until(lambda: user.stamps[-1] >= t0 + 2.5, limit=30.0)
