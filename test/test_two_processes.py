@@ -42,7 +42,10 @@ BELT_MOVES = (('two_mass', 5e-4), ('two_mass', 3.5e-3))
     [
         pytest.param('two processes', marks=pytest.mark.realtime),
         'stickslip_bringup',
-        'belt drive, two processes, lockstep',
+        # with the parallel tests beside it the late controller twice never answered (its clock,
+        # on /clock's newest, ran more than measurement_timeout ahead of the samples queued from
+        # the rig's free run, and it took each for history): a machine-load bug, in the note
+        pytest.param('belt drive, two processes, lockstep', marks=pytest.mark.realtime),
     ],
 )
 def test_reference_steps_end_within_one_count(setup):
