@@ -183,23 +183,22 @@ def ramp_peak(d: ExperimentData, pull: np.ndarray, i: int, k: int, sign: float,
     ``MIN_CREEP_TURNS`` counts the carriage reached for the first time came
     ``MIN_CREEP_INTERVAL`` samples or more apart on average, the belt taking up the ramp): the
     median pull at its one-count steps since it left the start count, with the carriage on the
-    boundary between the two counts. Between two steps
-    the force rises while the reading stands still, and the largest pull was the top of that
-    sawtooth (Fs +4 % at 13.5 kN/m and 22 N s/m, now within 2.2 %).
+    boundary between the two counts. Between two steps the force rises while the reading stands
+    still, and the largest pull was the top of that sawtooth (Fs +4 % at 13.5 kN/m and 22 N s/m,
+    now within 2.2 %).
     """
     x0 = d.position[max(i - 1, 0)]
     x = d.position[i:k + 1]
-    still = np.flatnonzero(sign * (x - x0) <= 0.5 * kn.resolution)
-    dep = int(still[-1]) + 1 if still.size else 0
-    step = np.diff(x[max(dep - 1, 0):]) if dep else np.diff(x)
-    turns = np.flatnonzero(np.abs(np.abs(step) - kn.resolution) < 0.5 * kn.resolution)
-    turns = turns + (dep if dep else 1)
     # the samples at which the carriage reached a count further its way than ever before: a creep
     # reaches its last ones slowly, a slip fast, and a flickering count none
     ahead = np.maximum.accumulate(np.round(sign * (x - x0) / kn.resolution))
     new = np.flatnonzero(np.diff(ahead) > 0) + 1
     last = new[-MIN_CREEP_TURNS:]
     if last.size == MIN_CREEP_TURNS and x.size - last[0] >= MIN_CREEP_INTERVAL * last.size:
+        still = np.flatnonzero(sign * (x - x0) <= 0.5 * kn.resolution)
+        first = int(still[-1]) + 1 if still.size else 1   # the first sample off the start count
+        step = np.abs(np.diff(x[first - 1:]))
+        turns = np.flatnonzero(np.abs(step - kn.resolution) < 0.5 * kn.resolution) + first
         boundary = x[turns] - 0.5 * np.sign(x[turns] - x[turns - 1]) * kn.resolution
         on_boundary = pull[i + turns] + kn.belt_stiffness * (x[turns] - boundary)
         return float(np.median(sign * on_boundary))

@@ -136,8 +136,9 @@ class Probe(Node):
     The per-sample topics are kept serialized (``raw``, by topic); the low-rate ones as messages.
     """
 
-    RAW = ('joint_states', 'acceleration', 'friction_force', 'effort_command', 'tracking_error',
-           'reference_state', 'friction_compensation')
+    RAW = {'joint_states': JointState, 'acceleration': Float64, 'friction_force': Float64,
+           'effort_command': Float64, 'tracking_error': Float64, 'reference_state': JointState,
+           'friction_compensation': Float64}
 
     def __init__(self, context: Context):
         super().__init__('harness_probe', context=context,
@@ -145,8 +146,7 @@ class Probe(Node):
         self.raw: dict[str, list[bytes]] = {topic: [] for topic in self.RAW}
         self.diagnostics: list[DiagnosticArray] = []
         self.stick_slip: list[Float64MultiArray] = []   # the rig's live stick-slip monitor
-        for topic in self.RAW:
-            kind = JointState if topic in ('joint_states', 'reference_state') else Float64
+        for topic, kind in self.RAW.items():
             self.create_subscription(kind, topic, self.raw[topic].append, PROBE_QOS, raw=True)
         self.create_subscription(
             DiagnosticArray, 'diagnostics', self.diagnostics.append, PROBE_QOS

@@ -12,7 +12,8 @@ relative error over the seeds against the tolerance of each parameter (TOLERANCE
 ``--population N`` draws N rigs across the ranges of :data:`POPULATION` instead (3 seeds each
 unless ``--seeds`` says otherwise) and prints how many runs completed, stopped at a stated limit
 (``experiment.max_effort`` and the like, named by the suite) or failed, and per parameter the
-worst and mean error, the runs within tolerance and, for vs, the runs that only bound it.
+worst and mean error, the runs within tolerance and, for vs and sigma0, the runs that only bound
+it.
 """
 
 from __future__ import annotations
