@@ -7,14 +7,18 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from stickslip_ros.control.closed_loop import simulate
 from stickslip_ros.control.controller import ControllerConfig
 from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.ros.common import ros_time, stamp
 from stickslip_ros.ros.controller_node import ControllerNode
 from stickslip_ros.testing.harness import Harness, make_executor
 from stickslip_ros.tools import control_study as study
@@ -123,8 +127,8 @@ def test_parameter_changes_take_effect_at_once_and_bad_ones_change_nothing():
 class Feeder(Node):
     """Stands in for the rig in real time: publishes joint_states, collects the answers."""
 
-    def __init__(self, context):
-        super().__init__('feeder', context=context)
+    def __init__(self, context, parameter_overrides=()):
+        super().__init__('feeder', context=context, parameter_overrides=list(parameter_overrides))
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.create_publisher(JointState, 'joint_states', qos)
         self.efforts, self.diags = [], []
@@ -134,26 +138,28 @@ class Feeder(Node):
         from diagnostic_msgs.msg import DiagnosticArray
         self.create_subscription(DiagnosticArray, 'diagnostics', self.diags.append, qos)
 
-    def sample(self, x, v=0.0):
+    def sample(self, x, v=0.0, age=0.0):
+        """Publish a sample at ``x`` m, ``v`` m/s, stamped ``age`` s before now."""
         js = JointState(
             name=['carriage', 'drive'], position=[x, 0.0], velocity=[v, 0.0], effort=[0.0, 0.0]
         )
-        js.header.stamp = self.get_clock().now().to_msg()
+        js.header.stamp = (self.get_clock().now() - Duration(nanoseconds=int(age * 1e9))).to_msg()
         self.pub.publish(js)
 
 
 @contextlib.contextmanager
-def fed_controller():
+def fed_controller(sim_time=False):
     """
     controller_node with a Feeder in its place of the rig, on one executor.
 
-    (node, feeder, spin_until).
+    (node, feeder, spin_until). ``sim_time``: both nodes on ``/clock``, which the test publishes.
     """
     ctx = Context()
     rclpy.init(context=ctx)
     try:
-        ctrl = ControllerNode(context=ctx)
-        feed = Feeder(ctx)
+        clock = [Parameter('use_sim_time', value=sim_time)]
+        ctrl = ControllerNode(context=ctx, parameter_overrides=clock)
+        feed = Feeder(ctx, clock)
         ex = make_executor('events', ctx)
         ex.add_node(ctrl)
         ex.add_node(feed)
@@ -195,6 +201,35 @@ def test_nonfinite_measurements_and_silence_give_zero_force_and_errors():
         assert feed.efforts[-1] == 0.0
         spin_until(lambda: any(s.level == b'\x02' and 'no joint_states' in s.message
                                for d in feed.diags for s in d.status))
+
+
+def test_samples_a_lockstep_rig_went_on_past_get_no_answer():
+    """
+    Under sim time a sample more than half a period behind ``/clock`` is not answered (WARN).
+
+    Each answer steps a lockstep rig, so an answer to it would keep the controller that far behind
+    for good. In real time a sample as old is answered.
+    """
+    with fed_controller() as (ctrl, feed, spin_until):
+        feed.sample(0.0, age=5e-3)
+        spin_until(lambda: len(feed.efforts) == 1)
+    with fed_controller(sim_time=True) as (ctrl, feed, spin_until):
+        clock = feed.create_publisher(ClockMsg, '/clock', 10)
+        spin_until(lambda: clock.get_subscription_count() >= 2)
+
+        def at(t):   # sim time t s in both nodes
+            clock.publish(ClockMsg(clock=stamp(t)))
+            spin_until(lambda: abs(ros_time(ctrl) - t) < 1e-9 and abs(ros_time(feed) - t) < 1e-9)
+        at(1.0)
+        feed.sample(0.0)
+        spin_until(lambda: len(feed.efforts) == 1)
+        at(1.005)
+        feed.sample(0.0, age=2e-3)   # 2 periods behind: the rig went on without waiting
+        spin_until(lambda: any(s.level == b'\x01' and 'behind the lockstep rig' in s.message
+                               for d in feed.diags for s in d.status))
+        feed.sample(0.0)
+        spin_until(lambda: len(feed.efforts) == 2)
+        assert ctrl.commands_sent == 2
 
 
 def test_an_accelerometer_that_goes_quiet_is_named_frozen():

@@ -131,7 +131,15 @@ def test_effort_command_is_applied_saturated_and_estop_latches():
 
 
 def test_command_timeout_zeroes_force():
-    with Harness(rig={'command_timeout': 0.01}) as h:
+    """
+    The rig runs on past a silent commander, and its watchdog zeroes the force.
+
+    First the rig runs free for 3 s: that once stopped its watchdog (an EventsExecutor bug, in
+    rig_clocking), and a rig waiting on a silent commander then waited for ever (here: 37 s, until
+    the watchdog's timer came round again).
+    """
+    with Harness(rig={'command_timeout': 0.01}, timeout=10.0) as h:
+        h.run(3.0)
         h.effort(5.0)
         h.run(0.005)
         assert h.record().effort[-1] == 5.0

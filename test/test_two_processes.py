@@ -5,7 +5,9 @@ The two nodes in one process (stickslip_bringup) with the same files, in lockste
 own rig (config/*_belt.yaml: the motor the only actuator, mode two_mass) as two processes in
 lockstep, the controller started after the rig has run free for a while (a controller joining a
 free-running lockstep rig once went unheard: the rig's executor, never idle, starved its discovery;
-the rig now rests 1 ms every 10 ms while free-running).
+the rig now rests 1 ms every 10 ms while free-running). With the parallel tests beside it, that
+late controller twice never answered: the rig ran on flat out past it while it ignored the samples
+queued from the free run, and it never caught up; the rig now runs on 50 ms at a time and waits.
 
 The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_belt), not a
 test: its loop holds one count only while the answers come within about two samples, and on a
@@ -31,6 +33,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from stickslip_ros.model.sensors import COUNT
+from stickslip_ros.ros.common import passed
 from stickslip_ros.testing.harness import make_executor
 
 CARRIAGE_MOVES = (('smc', 5e-4), ('pid_ff', 0.0))   # (mode, target m) in turn
@@ -42,10 +45,7 @@ BELT_MOVES = (('two_mass', 5e-4), ('two_mass', 3.5e-3))
     [
         pytest.param('two processes', marks=pytest.mark.realtime),
         'stickslip_bringup',
-        # with the parallel tests beside it the late controller twice never answered (its clock,
-        # on /clock's newest, ran more than measurement_timeout ahead of the samples queued from
-        # the rig's free run, and it took each for history): a machine-load bug, in the note
-        pytest.param('belt drive, two processes, lockstep', marks=pytest.mark.realtime),
+        'belt drive, two processes, lockstep',
     ],
 )
 def test_reference_steps_end_within_one_count(setup):
@@ -137,3 +137,62 @@ def test_reference_steps_end_within_one_count(setup):
             p.terminate()
         for p in procs:
             assert p.wait(timeout=10) == 0, p.stderr.read()
+
+
+@pytest.mark.realtime
+def test_a_lagging_commander_catches_up_with_a_free_running_lockstep_rig():
+    """
+    A commander that lags a free-running lockstep rig as it starts commanding takes the loop over.
+
+    It handles a sample in no less than 1 ms and, as controller_node does, answers only the
+    samples the rig has not gone on past (``common.passed``). It starts publishing once it has
+    ignored 500 samples (a controller slow to start), so that its queue is 1000 samples deep: with
+    the rig running on flat out past it after 0.5 s (about 3 samples per ms) it never caught up
+    and never answered. Once it has, the rig waits on it again: every sample answered in turn.
+    """
+    rig = node_process('rig_node', CONFIG / 'rig.yaml', 'lockstep:=true')
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        user = Node('user', context=ctx)
+        heard = []
+        user.create_subscription(JointState, 'joint_states', heard.append, qos_profile_sensor_data)
+        ex = make_executor('events', ctx)
+        ex.add_node(user)
+
+        def spin_until(cond, limit=60.0):
+            end = time.monotonic() + limit
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert cond(), (rig.poll(), len(heard), ignored, len(answered))
+
+        ignored, answered = [0], []   # stamps of the samples answered, s
+        spin_until(lambda: len(heard) > 3000)   # the rig runs free
+        commander = Node('commander', context=ctx,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        effort = []
+
+        def answer(msg):
+            time.sleep(1e-3)
+            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            if passed(commander, t, 1e-3) or not effort:
+                ignored[0] += 1
+            else:
+                effort[0].publish(Float64(data=0.0))
+                answered.append(t)
+        commander.create_subscription(
+            JointState, 'joint_states', answer,
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        ex.add_node(commander)
+        spin_until(lambda: ignored[0] > 500)
+        effort.append(commander.create_publisher(Float64, 'effort_command', 10))
+        spin_until(lambda: len(answered) > 1500)
+        gaps = np.diff(answered[-500:])
+        assert np.allclose(gaps, 1e-3, atol=1e-6), np.unique(np.round(gaps, 6))
+        ex.shutdown()
+        commander.destroy_node()
+        user.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        rig.terminate()
+        assert rig.wait(timeout=10) == 0, rig.stderr.read()

@@ -46,6 +46,20 @@ def ros_time(node: Node) -> float:
     return node.get_clock().now().nanoseconds * 1e-9
 
 
+def passed(node: Node, t: float, period: float) -> bool:
+    """
+    Whether a lockstep rig has gone on past the sample stamped ``t`` (s).
+
+    ``period``: the sample period, s. Under sim time the newest ``/clock`` is the
+    rig's newest sample, so a sample more than half a period behind it is one
+    the rig ran past without waiting for its answer. A commander answers only
+    the sample the rig waits on: each answer steps the rig, so answering the
+    older ones would keep the commander that far behind for good (measured: a
+    commander 98 ms behind, every answer to a sample 98 samples old).
+    """
+    return node.get_clock().ros_time_is_active and ros_time(node) - t > 0.5 * period
+
+
 def joint_states(s: Sample, t: TimeMsg) -> JointState:
     """Return the ``joint_states`` message of a rig sample: joints ``carriage`` and ``drive``."""
     js = JointState(

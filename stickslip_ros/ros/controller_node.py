@@ -35,7 +35,7 @@ from std_msgs.msg import Float64
 from ..control.controller import Controller, ControllerConfig
 from ..model.measurement import Measurement
 from ..model.safety import ERROR, OK, WARN
-from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, ros_time, seconds
+from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, passed, ros_time, seconds
 from .parameters import ParameterBinding
 from .runner import run
 from .stick_slip_watch import StickSlipWatch
@@ -241,7 +241,7 @@ class ControllerNode(Node):
         self.conditions.pop('disabled', None)
         stale = self._stale(msg)
         if stale:   # history: never a force from it; the next fresh sample starts a new profile
-            self._flag('stale', ERROR, stale)
+            self._flag('stale', *stale)
             self.holding = True
             self.controller.suspend()
             self._publish_diagnostics()
@@ -288,28 +288,37 @@ class ControllerNode(Node):
             self.conditions.pop('saturation', None)
         self._publish_diagnostics()
 
-    def _stale(self, msg: JointState) -> str:
+    def _stale(self, msg: JointState) -> tuple[int, str] | None:
         """
-        Why the sample is too old to act on ('' when it is not); notes a hole before it.
+        Why the sample is too old to act on, with a level (None when it is not).
+
+        Notes a hole before it.
 
         Old: its stamp is more than ``measurement_timeout`` behind the node's
-        clock (the controller stalled, the link lags, or the machines' clocks
-        differ). A hole of more than that between two samples' stamps (the rig
-        stalled) restarts the profile from where the carriage is.
+        clock (ERROR: the controller stalled, the link lags, or the machines'
+        clocks differ), or, under a lockstep rig's sim time, the rig has gone
+        on past it (WARN: the controller lags its queue; it answers the
+        newest sample). A hole of more than ``measurement_timeout`` between
+        two samples' stamps (the rig stalled) restarts the profile from where
+        the carriage is.
         """
         stamp = seconds(msg.header.stamp)
         previous, self.sample_stamp = self.sample_stamp, stamp
         timeout = self.params.config.measurement_timeout
         age = ros_time(self) - stamp
         if age > timeout:
-            return (
+            return ERROR, (
                 f'joint_states {age * 1e3:.0f} ms old (the controller stalled, the link lags or '
-                'the clocks '
-                f'differ): ignored, a new profile from where the carriage is'
+                'the clocks differ): ignored, a new profile from where the carriage is'
+            )
+        if passed(self, stamp, 1.0 / self.params.config.rate_hz):
+            return WARN, (
+                f'joint_states {age * 1e3:.0f} ms behind the lockstep rig: skipped up to its '
+                'newest sample, a new profile from where the carriage is'
             )
         if previous is not None and stamp - previous > timeout:
             self.holding = True
-        return ''
+        return None
 
     def _publish_effort(self, effort: float) -> None:
         self.effort = effort

@@ -45,7 +45,7 @@ from ..model.plant import BeltParams
 from ..model.safety import ERROR, OK, WARN
 from ..model.sensors import COUNT
 from ..params import NodeParameters, check, nested, param
-from .common import SAMPLES, Diagnostics, desired_state, ros_time, sample_of, seconds
+from .common import SAMPLES, Diagnostics, desired_state, passed, ros_time, sample_of, seconds
 from .parameters import ParameterBinding
 from .runner import run
 
@@ -268,7 +268,8 @@ class IdentificationNode(Node):
         self.recorder.add(s, cmd.desired.acceleration)
         self.received.append(time.monotonic())
         self.stamps.append((msg.header.stamp.sec, msg.header.stamp.nanosec))
-        self._command(cmd, msg.header.stamp)
+        if not passed(self, self.last_stamp, self.params.config.dt):   # see common.passed
+            self._command(cmd, msg.header.stamp)
         if self.suite.done:
             if self.suite.aborted:
                 self._finish(False, f'experiments aborted: {self.suite.aborted}')

@@ -12,9 +12,10 @@ sample, so a change lands between two samples, never inside one.
 
 - :class:`Lockstep` (sim): publishes ``/clock`` and the sample, waits for the
   ``effort_command`` that answers it, then advances one period; free-running
-  while nobody publishes commands, or after ``LOCKSTEP_WAIT`` without one
-  (in bursts of ``FREE_RUN_BURST`` with a rest between, so that discovery
-  keeps up).
+  while nobody publishes commands (in bursts of ``FREE_RUN_BURST`` with a
+  rest between, so that discovery keeps up); after ``LOCKSTEP_WAIT`` without
+  an answer it runs on past the commander by ``RUN_ON`` of rig time at a time,
+  with ``RUN_ON_WAIT`` between for the commander to catch up.
 - :class:`RealTime` (sim): samples at ``rate_hz`` on the wall clock and
   applies the latest command at the next sample: on a thread of its own at
   absolute deadlines (``loop: thread``, :mod:`.deadline_loop`) or on an
@@ -47,6 +48,8 @@ FREE_RUN_BURST = 0.01      # s of wall time the rig free-runs between two rests
 FREE_RUN_REST = 1e-3       # s of wall time the executor idles after each burst
 SETTLE_QUIET = 5e-3  # s of wall time without a command before the rig waits on a new commander
 SETTLE_MAX = 0.1           # s of wall time the rig waits at most for that quiet
+RUN_ON = 0.05    # s of rig time a rig runs on past a silent commander before it waits for it again
+RUN_ON_WAIT = 0.1          # s of wall time that wait lasts before the rig runs on again
 HEALTH_PERIOD = 0.01       # s between checks of a hardware backend's faults
 
 
@@ -301,18 +304,22 @@ class Lockstep(Simulated):
         self.burst_end = 0.0   # monotonic s at which the current free-running burst ends
         self.last_command = -float('inf')   # monotonic s of the newest effort_command
         self.settling_since: float | None = None
-        # free-running steps come from a short steady timer (EventsExecutor has no guard
-        # conditions), in bursts with a rest between: while its EventsExecutor was never idle, a
-        # controller that joined was not matched for 10 s and more (5 of 6 runs), and the lockstep
-        # never closed (each timer cancels only itself: cancelling idle timers every step slowed
-        # the EventsExecutor down more with every second of run)
-        self.kick = node.create_timer(1e-5, lambda: self._free_step(self.kick), clock=self.steady,
-                                      autostart=False)
+        self.run_on_end = 0.0   # s of rig time at which the current run-on past a commander ends
+        self.catching_up_since: float | None = None   # monotonic s the rig began to wait after it
+        # free-running steps come from a periodic steady timer (EventsExecutor has no guard
+        # conditions), cancelled while the rig waits or rests, and in bursts with a rest between:
+        # while its EventsExecutor was never idle, a controller that joined was not matched for
+        # 10 s and more (5 of 6 runs). It is reset only when the rig starts to step, never per
+        # step: rclpy 7.1's EventsExecutor, with a 10 us timer reset at every call, called the
+        # other timers' callbacks spuriously (8,194 calls of a 0.1 s timer in 2 s), each pushing
+        # its next call on by a period, so the 0.1 s watchdog then slept for 800 s and a rig
+        # waiting on a silent commander waited for ever
+        self.kick = node.create_timer(1e-5, self._free_step, clock=self.steady, autostart=False)
         self.rest = node.create_timer(
             self.REST or FREE_RUN_REST, self._rested, clock=self.steady, autostart=False
         )
         self.settle = node.create_timer(
-            SETTLE_QUIET, lambda: self._free_step(self.settle), clock=self.steady, autostart=False
+            SETTLE_QUIET, self._settled, clock=self.steady, autostart=False
         )
         node.create_timer(0.1, self._watchdog, clock=self.steady)
         if self.AUTOSTART is not None:   # give discovery a moment before the first sample
@@ -331,7 +338,7 @@ class Lockstep(Simulated):
 
     def start(self) -> None:
         """Begin or resume stepping."""
-        self.kick.reset()
+        self._run()
 
     def may_step(self) -> bool:
         """Whether the next period may be simulated (always, here)."""
@@ -349,12 +356,28 @@ class Lockstep(Simulated):
         self.start_timer.cancel()
         self.start()
 
+    def _run(self) -> None:
+        """Step freely from the next kick on."""
+        if self.kick.is_canceled():
+            self.kick.reset()
+
+    def _pause(self, timer) -> None:
+        """Stop stepping freely until the one-shot ``timer`` fires."""
+        self.kick.cancel()
+        timer.reset()
+
     def _rested(self) -> None:
         """End a rest: the next burst of free-running steps begins."""
+        self.rest.cancel()
         self.burst_end = time.monotonic() + FREE_RUN_BURST
-        self._free_step(self.rest)
+        self._free_step()
 
-    def _free_step(self, timer) -> None:
+    def _settled(self) -> None:
+        """Look again whether the rig may step (a wait of ``SETTLE_QUIET`` is over)."""
+        self.settle.cancel()
+        self._free_step()
+
+    def _free_step(self) -> None:
         """
         Take a step of a rig that waits on nobody.
 
@@ -366,15 +389,22 @@ class Lockstep(Simulated):
         +-11 counts with the controller a few samples behind). So the rig
         waits until the commands have been quiet ``SETTLE_QUIET`` (at most
         ``SETTLE_MAX``), then publishes the sample it waits on.
+
+        After a run-on past a silent commander the rig waits ``RUN_ON_WAIT``
+        for it first: a commander that lags its queue answers none of the
+        samples the rig went on past (:func:`.common.passed`), and with the rig
+        running on flat out it would never catch up.
         """
-        timer.cancel()   # the one that fired
-        if not self.free_run and self.node.count_publishers('effort_command') > 0:
-            now = time.monotonic()
+        now = time.monotonic()
+        if self.free_run and self.catching_up_since is not None:
+            if now - self.catching_up_since < RUN_ON_WAIT:
+                return self._pause(self.settle)
+            self.run_on_end = self.sim.time + RUN_ON   # still silent: run on again
+        elif not self.free_run and self.node.count_publishers('effort_command') > 0:
             self.settling_since = self.settling_since or now
             if now - self.last_command < SETTLE_QUIET and now - self.settling_since < SETTLE_MAX:
-                self.settle.reset()
-                return
-        self.settling_since = None
+                return self._pause(self.settle)
+        self.settling_since = self.catching_up_since = None
         self.step()
 
     def step(self) -> None:
@@ -384,17 +414,24 @@ class Lockstep(Simulated):
         Then wait for the command that answers it.
         """
         if not self.may_step():
+            self.kick.cancel()
             return
         s = self.sample()
         t = stamp(s.t)
         self.clock_pub.publish(ClockMsg(clock=t))
         self.node.publish_sample(s, t)
-        if self.node.count_publishers('effort_command') > 0 and not self.free_run:
+        commander = self.node.count_publishers('effort_command') > 0
+        if commander and not self.free_run:
+            self.kick.cancel()
             self.awaiting = True
             self.waited_since = time.monotonic()
+        elif commander and s.t >= self.run_on_end - 0.5 * self.sim.cfg.dt:
+            self.catching_up_since = time.monotonic()   # time for the commander to catch up
+            self._pause(self.settle)
+        elif self.REST is not None and time.monotonic() >= self.burst_end:
+            self._pause(self.rest)
         else:
-            resting = self.REST is not None and time.monotonic() >= self.burst_end
-            (self.rest if resting else self.kick).reset()
+            self._run()
 
     def _watchdog(self) -> None:
         me = (self.node.get_name(), self.node.get_namespace())
@@ -420,7 +457,8 @@ class Lockstep(Simulated):
             )
             self.awaiting = False
             self.free_run = True
-            self.kick.reset()
+            self.run_on_end = self.sim.time + RUN_ON
+            self._run()
 
 
 class Hardware(RosTime):
