@@ -40,6 +40,7 @@ MAX_WOBBLE_COUNTS = 2          # counts: position scatter about the straight lin
 MIN_INERTIA_SAMPLES = 100      # samples of one-way sliding in the inertia run
 # m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
 MIN_INERTIA_ACCEL = 0.02
+INERTIA_CORE = 0.3   # share of its median speed below which the ends of an inertia run are dropped
 RAMP_MAX_STEP = 0.02           # N per sample, on average over the ramp: faster is no slow ramp
 # samples of a ramp one catch-up step may bring at once (a 0.25 s stall of the loop)
 RAMP_CATCH_UP = 250
@@ -92,9 +93,11 @@ def inertia(
     d: ExperimentData, pull: np.ndarray, steady: list[tuple[int, int]]
 ) -> dict[str, MassFit]:
     """
-    Return the mass from the longest stretch of one-way sliding with a varying speed.
+    Return the mass from the best stretch of one-way sliding with a varying speed.
 
-    The stretch lies outside the steady steps.
+    The stretch lies outside the steady steps; the best is the one whose fit against the
+    accelerometer has the least relative standard error (the suite's second, sized run where it
+    made one).
 
     ``'measured'`` from the accelerometer, ``'desired'`` from the desired acceleration where it is
     known.
@@ -106,9 +109,10 @@ def inertia(
     runs = [(i, j) for i, j in _runs(moving & ~in_steady) if j - i >= MIN_INERTIA_SAMPLES
             and np.all(np.sign(d.drive_velocity[i:j]) == np.sign(d.drive_velocity[i]))
             and np.std(d.acceleration[i:j]) >= MIN_INERTIA_ACCEL]
+    runs = [_sliding_core(d, *r) for r in runs]
     fits = {}
     if runs:
-        i, j = max(runs, key=lambda r: r[1] - r[0])
+        i, j = min(runs, key=lambda r: _relative_stderr(pull, d, *r))
         for name, acc in (
             ('measured', d.acceleration[i:j]),
             ('desired', d.desired_acceleration[i:j]),
@@ -122,6 +126,27 @@ def inertia(
             'and the accelerometer (experiment "mass")',
         )
     return fits
+
+
+def _sliding_core(d: ExperimentData, i: int, j: int) -> tuple[int, int]:
+    """
+    Return the part of the run [i, j) between its first and last sample at ``INERTIA_CORE``.
+
+    That share of its median speed or more: the ramps' slow ends are left out. There friction is
+    no constant (with them the mass of a 2.4 kg carriage on a 108 kN/m belt came out -14 %,
+    without them +-1 %).
+    """
+    speed = np.abs(d.drive_velocity[i:j])
+    fast = np.flatnonzero(speed >= INERTIA_CORE * np.median(speed))
+    return i + int(fast[0]), i + int(fast[-1]) + 1
+
+
+def _relative_stderr(pull: np.ndarray, d: ExperimentData, i: int, j: int) -> float:
+    """Relative standard error of the mass fitted to samples [i, j) (inf when none fits)."""
+    if not np.all(np.isfinite(d.acceleration[i:j])):
+        return math.inf
+    fit = estimate_mass(pull[i:j], d.acceleration[i:j], d.velocity[i:j])
+    return fit.stderr / fit.mass if fit.mass > 0 else math.inf
 
 
 def breakaway(

@@ -15,7 +15,9 @@ rig whose drive is a velocity source and whose actuator acts on the carriage
    speeds in both directions, the carriage held on the profile by a PID
    (the friction-velocity map and, from the traverse, its position dependence);
 4. ``mass``: a sinusoidal speed about a sliding mean (inertia from force against
-   acceleration, desired and measured).
+   acceleration, desired and measured); where the belt force of one count is
+   large against the inertia force it brought (a light carriage on a stiff
+   belt), a second run sized from its first mass estimate follows.
 
 The drive follows the desired carriage speed, so the belt keeps its stretch
 and its pull ``k (xd - x) + c1 (vd - v)`` stays small and known. The
@@ -37,7 +39,8 @@ from ..model.measurement import Measurement
 from ..params import check, param
 from ..rig.config import RigConfig
 from ..rig.sim import SimRig
-from .data import ExperimentData, ExperimentRecorder
+from .data import ExperimentData, ExperimentRecorder, Knowns
+from .estimators import MassFit, estimate_mass
 
 
 @dataclass(frozen=True)
@@ -157,6 +160,11 @@ class ExperimentParams:
         """Length of the staircase step at ``speed`` (m/s), s."""
         return float(np.clip(self.step_distance / speed, self.step_min_time, self.step_max_time))
 
+    def staircase_travel(self) -> float:
+        """Return the distance one direction of the staircase covers, m (with its 0.1 s ramps)."""
+        v = self.speeds()
+        return float(sum(v * np.array([self.step_time(s) for s in v])) + 0.1 * v.sum())
+
     def duration(self, dt: float) -> float:
         """
         Return an upper bound of the suite's length in s.
@@ -188,6 +196,15 @@ class Command:
 
 # a move of this many breakaway_distance from the start of a ramp is a break-away too (stiff belts)
 FAR = 2.0
+# relative standard error of the mass that the inertia experiment aims for: a run whose first
+# estimate is less precise is followed by a second one with its acceleration scaled up to match
+# (2.4 kg on a 108 kN/m belt: 1.2 % at the default 15 mm/s and 3 Hz, 0.6 % at 30 mm/s, 0.4 % at
+# 30 mm/s and 5 Hz; a higher frequency alone brought little, 1.4 % at 7.8 Hz)
+MASS_PRECISION = 0.005
+MASS_SPEED_SHARE = 0.8    # a sized inertia run's peak speed stays below this share of max_speed,
+MASS_BELT_SHARE = 0.15    # its frequency below this share of the belt resonance,
+MASS_EFFORT_SHARE = 0.5   # its inertia force below this share of max_effort less friction,
+MASS_TRAVEL_SHARE = 0.8   # and its travel below this share of what experiment.travel leaves
 
 
 class ExperimentAborted(RuntimeError):
@@ -202,16 +219,17 @@ class ExperimentSuite:
     limit stopped it (force and drive speed zero from then on).
     """
 
-    def __init__(self, params: ExperimentParams, dt: float, belt_stiffness: float = 0.0):
+    def __init__(self, params: ExperimentParams, dt: float, knowns: Knowns = Knowns()):
         """
         Schedule ``params`` at the sample period ``dt`` (s).
 
-        ``belt_stiffness`` (N/m, known from the data sheet) lets the pre-sliding wave take the
-        belt's pull off the contact.
+        ``knowns``: the belt (from its data sheet) and the transducer count; the pre-sliding wave
+        takes the belt's pull off the contact, and the inertia experiment is sized against the
+        belt force of one count.
         """
         self.params = params.validate()
         self.dt = dt
-        self.belt_stiffness = belt_stiffness
+        self.knowns = knowns
         gains = PIDGains(
             kp=params.tracking_kp,
             ki=params.tracking_ki,
@@ -319,7 +337,7 @@ class ExperimentSuite:
         """
         p = self.params
         m = self._meas
-        centre = -self.belt_stiffness * (m.drive_position - m.position)
+        centre = -self.knowns.belt_stiffness * (m.drive_position - m.position)
         half = max(1, int(round(p.presliding_period / (2 * self.dt))))
         for k in self._samples(p.presliding_duration):
             sign = 1.0 if (k // half) % 2 == 0 else -1.0
@@ -361,17 +379,77 @@ class ExperimentSuite:
         yield from self._track(np.concatenate(pieces), 'staircase')
 
     def _mass(self, sign: float):
+        """Run the inertia experiment, and a second run sized from its mass estimate if needed."""
         p = self.params
         if p.mass_duration <= 0:
             return
-        t = np.arange(1, int(round(p.mass_duration / self.dt)) + 1) * self.dt
-        wave = sign * (
-            p.mass_speed + p.mass_amplitude * np.sin(2 * math.pi * p.mass_frequency * t)
+        first = yield from self._inertia_run(
+            sign, p.mass_frequency, p.mass_amplitude, p.mass_speed, p.mass_duration
         )
+        sized = self._sized_inertia(first, sign)
+        if sized is not None:
+            yield from self._rest(p.settle)
+            yield from self._inertia_run(sign, *sized)
+
+    def _inertia_run(self, sign: float, frequency: float, amplitude: float, mean: float,
+                     duration: float):
+        """
+        Track ``sign`` (mean + amplitude sin(2 pi frequency t)) (m/s, Hz) for ``duration`` s.
+
+        Returns the mass fitted to the run (force against the accelerometer), None if none fits.
+        """
+        t = np.arange(1, int(round(duration / self.dt)) + 1) * self.dt
+        wave = sign * (mean + amplitude * np.sin(2 * math.pi * frequency * t))
+        ramp = int(round(0.2 / self.dt))
         speeds = np.concatenate(
             [self._ramp(0.0, wave[0], 0.2), wave, self._ramp(wave[-1], 0.0, 0.2)]
         )
-        yield from self._track(speeds, 'mass')
+        kn, rows = self.knowns, []
+        for cmd in self._track(speeds, 'mass'):
+            yield cmd
+            m = self._meas   # the sample that ends the period over which cmd acted
+            pull = (cmd.effort + kn.belt_stiffness * (m.drive_position - m.position)
+                    + kn.belt_damping * (m.drive_velocity - m.velocity))
+            rows.append((pull, m.acceleration, cmd.desired.acceleration, m.velocity))
+        pull, measured, desired, v = np.array(rows[ramp:ramp + t.size]).T
+        try:   # without an accelerometer, against the desired acceleration
+            return estimate_mass(pull, measured if np.all(np.isfinite(measured)) else desired, v)
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+
+    def _sized_inertia(self, first: MassFit | None, sign: float) -> tuple | None:
+        """
+        Return (frequency Hz, amplitude m/s, mean m/s, duration s) of a second inertia run.
+
+        None when the first's relative standard error is ``MASS_PRECISION`` or less; else its
+        acceleration is scaled by their ratio (the error falls as the acceleration rises). The
+        speeds rise first (mean and amplitude alike, up to ``MASS_SPEED_SHARE`` of
+        ``max_speed``), then the frequency (up to ``MASS_BELT_SHARE`` of the belt resonance at
+        the first mass estimate), within ``max_effort`` and the travel the staircase that follows
+        the same way leaves. None as well when that leaves less than half a run.
+        """
+        p, kn = self.params, self.knowns
+        if first is None or not first.mass > 0:
+            return None
+        precision = first.stderr / first.mass
+        if precision <= MASS_PRECISION:
+            return None
+        room = MASS_EFFORT_SHARE * (p.max_effort - abs(first.offset)) / first.mass   # m/s^2
+        gain = min(precision / MASS_PRECISION,
+                   room / (2 * math.pi * p.mass_frequency * p.mass_amplitude))
+        scale = float(np.clip(
+            gain, 1.0, MASS_SPEED_SHARE * p.max_speed / (p.mass_speed + p.mass_amplitude)
+        ))
+        belt = (MASS_BELT_SHARE * math.sqrt(kn.belt_stiffness / first.mass) / (2 * math.pi)
+                if kn.belt_stiffness > 0 else 0.05 / self.dt)   # Hz
+        frequency = p.mass_frequency * float(np.clip(gain / scale, 1.0,
+                                                     max(1.0, belt / p.mass_frequency)))
+        mean = scale * p.mass_speed
+        ahead = p.travel - sign * (self._meas.position - self.start) - p.staircase_travel()
+        duration = min(p.mass_duration, (MASS_TRAVEL_SHARE * ahead - 0.2 * mean) / mean)
+        if duration < 0.5 * p.mass_duration:
+            return None
+        return frequency, scale * p.mass_amplitude, mean, duration
 
 
 def simulate_suite(rig: RigConfig, params: ExperimentParams = ExperimentParams(),
@@ -385,7 +463,8 @@ def simulate_suite(rig: RigConfig, params: ExperimentParams = ExperimentParams()
     and the suite's end (``'done'`` or the reason it aborted).
     """
     sim = SimRig(rig)
-    suite = ExperimentSuite(params, rig.dt, rig.belt.stiffness)
+    suite = ExperimentSuite(params, rig.dt, Knowns(rig.belt.stiffness, rig.belt.damping,
+                                                   rig.sensor.position_resolution))
     rows = ExperimentRecorder()
     # commands on their way, oldest first
     pending = deque([Command()] * (delay + 1), maxlen=delay + 1)

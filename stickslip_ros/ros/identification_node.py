@@ -191,7 +191,7 @@ class IdentificationNode(Node):
 
     def _begin(self) -> None:
         self.suite = ExperimentSuite(
-            self.params.config.experiment, self.params.config.dt, self.params.config.belt.stiffness
+            self.params.config.experiment, self.params.config.dt, self.params.config.knowns()
         )
         self.recorder, self.received, self.accel_log, self.ages, self.late = (
             ExperimentRecorder(),

@@ -19,6 +19,7 @@ it.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
@@ -108,7 +109,8 @@ def one_run(changes: dict, seed: int, label: str = '') -> dict | str:
     Return the relative errors of one run by parameter name, or why it failed.
 
     ``vs_bound`` and ``sigma0_bound`` among them: whether vs came out only as an upper bound,
-    sigma0 only as a lower one.
+    sigma0 only as a lower one; ``z.<name>``: the error over the standard error the result states
+    (NaN where it states none).
     """
     rig = truth(changes, seed)
     label = f'{label} seed {seed}'
@@ -120,9 +122,11 @@ def one_run(changes: dict, seed: int, label: str = '') -> dict | str:
                                        rig.sensor.position_resolution))
     except ValueError as e:
         return f'{label}: {e}'
-    got = result.parameters()
+    got, stderr = result.parameters(), result.uncertainties()
     flat = {k: v for k, v, _ in iter_specs(rig)}
     return {**{key: got[key] / flat[src] - 1.0 for key, src, _ in CHECKED},
+            **{'z.' + key: (got[key] - flat[src]) / stderr.get(key, math.nan)
+               for key, src, _ in CHECKED},
             'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': bool(result.sigma0_bound)}
 
 
@@ -143,15 +147,21 @@ def population_table(results: list) -> str:
         cells = [f'{100 * fit[np.argmax(np.abs(fit))]:+.1f} %' if fit.size else '-',
                  f'{100 * fit.mean():+.1f} %' if fit.size else '-']
         within = '-' if tol is None else f'{int(np.sum(np.abs(fit) <= tol))}/{fit.size}'
+        z = np.array([r['z.' + key] for r in done])
+        z = z if bound is None else z[~np.array(bound, bool)]
+        z = z[np.isfinite(z)]
+        honest = f'{int(np.sum(np.abs(z) <= 2.0))}/{z.size}' if z.size else '-'
         bounded = '-'
         if bound is not None:   # a bound is honest when the truth is on its side of it
             b = e[np.array(bound, bool)]
             bounded = f'{b.size} (truth {side} the bound in {int(np.sum(sign * b > 0))})'
-        rows.append([key, '-' if tol is None else f'{100 * tol:.0f} %', *cells, within, bounded])
+        rows.append([key, '-' if tol is None else f'{100 * tol:.0f} %', *cells, within, honest,
+                     bounded])
     head = (f'{len(results)} runs: {len(done)} completed, {len(limit)} stopped at a stated limit, '
             f'{len(failed)} failed\n\n')
     return head + markdown_table(['parameter', 'tolerance', 'worst error', 'mean error',
-                                  'within tolerance', 'only bounded'], rows)
+                                  'within tolerance', 'within 2 stated std errors',
+                                  'only bounded'], rows)
 
 
 def table(errors: dict[str, list[dict]]) -> str:
