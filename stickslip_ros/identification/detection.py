@@ -266,12 +266,16 @@ def friction_points(
 
 
 def friction_map(
-    speeds, forces, static: float, rejected: list, kn: Knowns
+    speeds, forces, static: float, rejected: list, kn: Knowns, static_stderr: float = 0.0
 ) -> tuple[FrictionFit, bool]:
     """
     Return the symmetric map with Fs fixed at ``static`` (N).
 
     True with it when vs is only an upper bound.
+
+    vs's standard error carries Fs's (``static_stderr``, N) as well: the map's fits with Fs one
+    standard error either way. With the Stribeck drop Fs - Fc only 0.13 N (2.43 over 2.30 N) and
+    Fs 0.07 N high, vs had come out 16-24 % low, 6-8 times the error the fit alone gave.
 
     Where the fitted Stribeck rise is under the noise at every measured speed, or
     under ``STRIBECK_MIN_SHARE`` of Fs - Fc at the slowest (the data do not reach
@@ -289,6 +293,11 @@ def friction_map(
             f'{e} with steady sliding (experiment '
             f'"staircase"; no steady sliding at {len(rejected)} speeds)',
         ) from None
+    if static_stderr > 0:
+        spread = [fit_friction_map(speeds, forces, delta, static=static + d * static_stderr,
+                                   offset=both).stribeck_velocity for d in (-1.0, 1.0)]
+        fit = dataclasses.replace(fit, stderr={**fit.stderr, 'stribeck_velocity': math.hypot(
+            fit.stderr['stribeck_velocity'], 0.5 * (spread[1] - spread[0]))})
     slowest = float(np.min(np.abs(speeds)))
     rise = (static - fit.coulomb) * math.exp(
         -((slowest / fit.stribeck_velocity) ** fit.stribeck_exponent)
@@ -405,18 +414,18 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     mass = masses['measured'].mass
     fs_plus, fs_minus = breakaway(d, pull, du, kn, dt)
     static = 0.5 * (fs_plus + fs_minus)
+    # the belt force of one count, spread uniformly over the count, bounds how well Fs is known
+    static_stderr = max(
+        abs(fs_plus - fs_minus) / 2.0, kn.belt_stiffness * kn.resolution / np.sqrt(12.0)
+    )
     speeds, forces, rejected, xs, fs = friction_points(d, pull, steady, mass, kn)
-    fit, bounded = friction_map(speeds, forces, static, rejected, kn)
+    fit, bounded = friction_map(speeds, forces, static, rejected, kn, float(static_stderr))
     plus, minus = one_way_maps(speeds, forces, fit, static, kn)
     pre = presliding(d, du, mass, fit.viscous, kn, dt)
     pre, sigma0_bound = ring_bound(pre, mass, fit.viscous, kn, dt)
     # position dependence: what the map leaves over, along the travel (a speed misfit is not)
     rel = [f_ / fit.force(v) - 1.0 for f_, v in zip(fs, speeds)]
     ripple = position_dependence(np.concatenate(xs), np.concatenate([r - np.mean(r) for r in rel]))
-    # the belt force of one count, spread uniformly over the count, bounds how well Fs is known
-    static_stderr = max(
-        abs(fs_plus - fs_minus) / 2.0, kn.belt_stiffness * kn.resolution / np.sqrt(12.0)
-    )
     return Identification(
         masses['measured'],
         masses.get('desired'),

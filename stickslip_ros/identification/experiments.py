@@ -11,13 +11,14 @@ rig whose drive is a velocity source and whose actuator acts on the carriage
 2. ``presliding``: drive at rest, a small force square wave that never breaks
    the contact, about the force that unloads the belt the ramps left stretched;
    the accelerometer rings at the bristle frequency sqrt(sigma0/m);
-3. ``staircase``: drive and carriage together at a staircase of constant
-   speeds in both directions, the carriage held on the profile by a PID
-   (the friction-velocity map and, from the traverse, its position dependence);
-4. ``mass``: a sinusoidal speed about a sliding mean (inertia from force against
-   acceleration, desired and measured); where the belt force of one count is
-   large against the inertia force it brought (a light carriage on a stiff
-   belt), a second run sized from its first mass estimate follows.
+3. ``mass``: a sinusoidal speed about a sliding mean (inertia from force against
+   acceleration, desired and measured); where its own mass estimate is not
+   precise enough (a light carriage on a stiff belt), a second run sized from
+   that estimate follows;
+4. ``staircase``: drive and carriage together at a staircase of constant
+   speeds in both directions, the carriage held on the profile by a PID whose
+   speed gain is sized from the mass estimate (the friction-velocity map and,
+   from the traverse, its position dependence).
 
 The drive follows the desired carriage speed, so the belt keeps its stretch
 and its pull ``k (xd - x) + c1 (vd - v)`` stays small and known. The
@@ -160,11 +161,6 @@ class ExperimentParams:
         """Length of the staircase step at ``speed`` (m/s), s."""
         return float(np.clip(self.step_distance / speed, self.step_min_time, self.step_max_time))
 
-    def staircase_travel(self) -> float:
-        """Return the distance one direction of the staircase covers, m (with its 0.1 s ramps)."""
-        v = self.speeds()
-        return float(sum(v * np.array([self.step_time(s) for s in v])) + 0.1 * v.sum())
-
     def duration(self, dt: float) -> float:
         """
         Return an upper bound of the suite's length in s.
@@ -174,11 +170,10 @@ class ExperimentParams:
         ramps = 2 * (self.max_effort / self.ramp_rate + self.settle)
         stairs = 2 * sum(self.step_time(v) + 0.1 for v in self.speeds())
         return (
-            5 * self.settle
+            6 * self.settle
             + ramps
             + self.presliding_duration
-            + self.mass_duration
-            + 0.4
+            + 2 * (self.mass_duration + 0.4)   # a second, sized inertia run where it needs one
             + stairs
             + 10 * dt
         )
@@ -205,6 +200,10 @@ MASS_SPEED_SHARE = 0.8    # a sized inertia run's peak speed stays below this sh
 MASS_BELT_SHARE = 0.15    # its frequency below this share of the belt resonance,
 MASS_EFFORT_SHARE = 0.5   # its inertia force below this share of max_effort less friction,
 MASS_TRAVEL_SHARE = 0.8   # and its travel below this share of what experiment.travel leaves
+# rad/s: least speed bandwidth (tracking_kd + belt damping) / m of the staircase's tracking loop;
+# the default rig has 42, and 14.4 kg on a 5.7 kN/m belt with 10 slid steadily at none of the 20
+# speeds (at 31, 14 of 20)
+TRACKING_BANDWIDTH = 30.0
 
 
 class ExperimentAborted(RuntimeError):
@@ -230,15 +229,8 @@ class ExperimentSuite:
         self.params = params.validate()
         self.dt = dt
         self.knowns = knowns
-        gains = PIDGains(
-            kp=params.tracking_kp,
-            ki=params.tracking_ki,
-            kd=params.tracking_kd,
-            deadband=0.0,
-            reset_on_crossing=False,
-            deadband_release=0.0,
-        )
-        self.pid = PID(gains, dt, params.max_effort)
+        self.pid = self._tracking(params.tracking_kd)
+        self.sized: dict[str, object] = {}   # what the suite sized from its estimates, for the log
         self.done = False
         self.aborted: str | None = None
         self.phase = 'idle'
@@ -272,11 +264,29 @@ class ExperimentSuite:
         self.phase = cmd.phase
         return cmd
 
+    def describe_sizing(self) -> str:
+        """Say what the suite sized from its estimates (the second inertia run, the loop's kd)."""
+        parts = []
+        if 'inertia' in self.sized:
+            f, amplitude, mean, duration = self.sized['inertia']
+            parts.append(f'a second inertia run at {f:.3g} Hz, {mean * 1e3:.3g} +- '
+                         f'{amplitude * 1e3:.3g} mm/s for {duration:.3g} s')
+        if 'tracking_kd' in self.sized:
+            parts.append(f'tracking_kd {self.sized["tracking_kd"]:.4g} N s/m')
+        return ', '.join(parts)
+
     def _abort(self, reason: str) -> Command:
         self.done, self.aborted, self.phase = True, reason, 'aborted'
         return Command(phase='aborted')
 
     # --- the experiments, as generators yielding one Command per sample ------------------
+    def _tracking(self, kd: float) -> PID:
+        """Return the tracking loop of the staircase and the inertia runs with speed gain kd."""
+        p = self.params
+        gains = PIDGains(kp=p.tracking_kp, ki=p.tracking_ki, kd=kd, deadband=0.0,
+                         reset_on_crossing=False, deadband_release=0.0)
+        return PID(gains, self.dt, p.max_effort)
+
     def _suite(self):
         p = self.params
         yield from self._rest(p.settle)
@@ -285,11 +295,27 @@ class ExperimentSuite:
             yield from self._rest(p.settle)
         yield from self._presliding()
         yield from self._rest(p.settle)
+        mass = yield from self._mass(-1.0)
+        yield from self._rest(p.settle)
+        self._size_tracking(mass)
         yield from self._staircase(1.0)
-        yield from self._mass(-1.0)
         yield from self._rest(p.settle)
         yield from self._staircase(-1.0)
         yield from self._rest(p.settle)
+
+    def _size_tracking(self, mass: MassFit | None) -> None:
+        """
+        Raise the tracking loop's speed gain to ``TRACKING_BANDWIDTH`` at the estimated mass.
+
+        The belt's damping counts towards it. A heavy carriage on a soft belt needs more than the
+        default (sized for 5 kg).
+        """
+        if mass is None or not mass.mass > 0:
+            return
+        kd = TRACKING_BANDWIDTH * mass.mass - self.knowns.belt_damping
+        if kd > self.params.tracking_kd:
+            self.pid = self._tracking(kd)
+            self.sized['tracking_kd'] = kd
 
     def _samples(self, duration: float) -> range:
         return range(int(round(duration / self.dt)))
@@ -379,17 +405,25 @@ class ExperimentSuite:
         yield from self._track(np.concatenate(pieces), 'staircase')
 
     def _mass(self, sign: float):
-        """Run the inertia experiment, and a second run sized from its mass estimate if needed."""
+        """
+        Run the inertia experiment, and a second run sized from its mass estimate if needed.
+
+        Returns the more precise of their mass estimates (None when none fits).
+        """
         p = self.params
         if p.mass_duration <= 0:
-            return
+            return None
         first = yield from self._inertia_run(
             sign, p.mass_frequency, p.mass_amplitude, p.mass_speed, p.mass_duration
         )
         sized = self._sized_inertia(first, sign)
-        if sized is not None:
-            yield from self._rest(p.settle)
-            yield from self._inertia_run(sign, *sized)
+        if sized is None:
+            return first
+        self.sized['inertia'] = sized
+        yield from self._rest(p.settle)
+        second = yield from self._inertia_run(sign, *sized)
+        return min((f for f in (first, second) if f is not None),
+                   key=lambda f: f.stderr / f.mass if f.mass > 0 else math.inf)
 
     def _inertia_run(self, sign: float, frequency: float, amplitude: float, mean: float,
                      duration: float):
@@ -425,8 +459,9 @@ class ExperimentSuite:
         acceleration is scaled by their ratio (the error falls as the acceleration rises). The
         speeds rise first (mean and amplitude alike, up to ``MASS_SPEED_SHARE`` of
         ``max_speed``), then the frequency (up to ``MASS_BELT_SHARE`` of the belt resonance at
-        the first mass estimate), within ``max_effort`` and the travel the staircase that follows
-        the same way leaves. None as well when that leaves less than half a run.
+        the first mass estimate), within ``max_effort`` and the travel left that way (the
+        staircase after it goes the other way first and comes back). None as well when that
+        leaves less than half a run.
         """
         p, kn = self.params, self.knowns
         if first is None or not first.mass > 0:
@@ -445,7 +480,7 @@ class ExperimentSuite:
         frequency = p.mass_frequency * float(np.clip(gain / scale, 1.0,
                                                      max(1.0, belt / p.mass_frequency)))
         mean = scale * p.mass_speed
-        ahead = p.travel - sign * (self._meas.position - self.start) - p.staircase_travel()
+        ahead = p.travel - sign * (self._meas.position - self.start)   # m left that way
         duration = min(p.mass_duration, (MASS_TRAVEL_SHARE * ahead - 0.2 * mean) / mean)
         if duration < 0.5 * p.mass_duration:
             return None

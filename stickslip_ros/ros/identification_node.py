@@ -291,6 +291,8 @@ class IdentificationNode(Node):
     def _fit(self) -> None:
         self._command(Command(), self.get_clock().now().to_msg())
         self._set('fitting', OK, f'experiments done ({len(self.recorder)} samples): fitting')
+        if self.suite.sized:
+            self.get_logger().info(f'experiments sized to the rig: {self.suite.describe_sizing()}')
         # each sample's accelerometer reading: the imu message with its stamp; from a rig without
         # imu, the acceleration reading paired by order, as stickslip-identify pairs an old bag's
         # (the latest reading at a joint_states callback is now and then the one before)
