@@ -343,7 +343,9 @@ def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, k
 
     The drive is at rest.
 
-    Alternating steps of one size at a steady rate: not a controller's force.
+    Alternating steps of one size at a steady rate: not a controller's force. The first and the
+    last step, from rest on to the wave about the force that unloads the belt and back, may be of
+    any size.
     """
     rest = np.abs(d.drive_velocity) <= AT_REST
     jumps = np.flatnonzero(rest & (np.abs(du) >= SQUARE_MIN_STEP))
@@ -351,8 +353,8 @@ def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, k
               if jumps.size else [])
     wave = None
     for g in groups:
-        steps, gaps = du[g], np.diff(g)
-        square = (g.size >= SQUARE_MIN_STEPS
+        steps, gaps = du[g[1:-1]], np.diff(g)
+        square = (steps.size >= SQUARE_MIN_STEPS
                   and np.mean(np.sign(steps[1:]) != np.sign(steps[:-1])) > SQUARE_ALTERNATING
                   and np.std(np.abs(steps)) < SQUARE_REGULARITY * np.mean(np.abs(steps))
                   and np.std(gaps) < SQUARE_REGULARITY * np.mean(gaps))

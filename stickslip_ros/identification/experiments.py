@@ -9,7 +9,8 @@ rig whose drive is a velocity source and whose actuator acts on the carriage
 1. ``breakaway``: drive at rest, the carriage force ramped slowly in each
    direction until the carriage slips (static friction Fs);
 2. ``presliding``: drive at rest, a small force square wave that never breaks
-   the contact, about the force that unloads the belt the ramps left stretched;
+   the contact (at most a tenth of the break-away force), about the force that
+   unloads the belt the ramps left stretched;
    the accelerometer rings at the bristle frequency sqrt(sigma0/m);
 3. ``mass``: a sinusoidal speed about a sliding mean (inertia from force against
    acceleration, desired and measured); where its own mass estimate is not
@@ -196,6 +197,11 @@ FAR = 2.0
 # (2.4 kg on a 108 kN/m belt: 1.2 % at the default 15 mm/s and 3 Hz, 0.6 % at 30 mm/s, 0.4 % at
 # 30 mm/s and 5 Hz; a higher frequency alone brought little, 1.4 % at 7.8 Hz)
 MASS_PRECISION = 0.005
+# the pre-sliding wave's amplitude at most this share of the break-away force the ramps met: the
+# bristles' deflection is then a tenth of its most, where the LuGre contact is nearly the linear
+# spring the ring fit takes it for (1 N on Fs 2.4 N gave sigma0 -24 %, sigma1 +99 %; 0.24 N gave
+# -2 % and +24 %)
+PRESLIDING_SHARE = 0.1
 MASS_SPEED_SHARE = 0.8    # a sized inertia run's peak speed stays below this share of max_speed,
 MASS_BELT_SHARE = 0.15    # its frequency below this share of the belt resonance,
 MASS_EFFORT_SHARE = 0.5   # its inertia force below this share of max_effort less friction,
@@ -231,6 +237,7 @@ class ExperimentSuite:
         self.knowns = knowns
         self.pid = self._tracking(params.tracking_kd)
         self.sized: dict[str, object] = {}   # what the suite sized from its estimates, for the log
+        self.breakaway = math.inf   # N: the least ramp force at which the carriage broke away
         self.done = False
         self.aborted: str | None = None
         self.phase = 'idle'
@@ -265,12 +272,14 @@ class ExperimentSuite:
         return cmd
 
     def describe_sizing(self) -> str:
-        """Say what the suite sized from its estimates (the second inertia run, the loop's kd)."""
+        """Say what the suite sized from its estimates (wave, second inertia run, tracking kd)."""
         parts = []
         if 'inertia' in self.sized:
             f, amplitude, mean, duration = self.sized['inertia']
             parts.append(f'a second inertia run at {f:.3g} Hz, {mean * 1e3:.3g} +- '
                          f'{amplitude * 1e3:.3g} mm/s for {duration:.3g} s')
+        if 'presliding_amplitude' in self.sized:
+            parts.append(f'the pre-sliding wave +- {self.sized["presliding_amplitude"]:.3g} N')
         if 'tracking_kd' in self.sized:
             parts.append(f'tracking_kd {self.sized["tracking_kd"]:.4g} N s/m')
         return ', '.join(parts)
@@ -352,6 +361,7 @@ class ExperimentSuite:
                 )
             yield Command(effort=u, phase='breakaway')
             recent = (recent + [self._meas.position])[-window:]
+        self.breakaway = min(self.breakaway, abs(u))
 
     def _presliding(self):
         """
@@ -364,10 +374,13 @@ class ExperimentSuite:
         p = self.params
         m = self._meas
         centre = -self.knowns.belt_stiffness * (m.drive_position - m.position)
+        amplitude = min(p.presliding_amplitude, PRESLIDING_SHARE * self.breakaway)
+        if amplitude < p.presliding_amplitude:
+            self.sized['presliding_amplitude'] = amplitude
         half = max(1, int(round(p.presliding_period / (2 * self.dt))))
         for k in self._samples(p.presliding_duration):
             sign = 1.0 if (k // half) % 2 == 0 else -1.0
-            yield Command(effort=centre + sign * p.presliding_amplitude, phase='presliding')
+            yield Command(effort=centre + sign * amplitude, phase='presliding')
 
     def _track(self, speeds, phase: str):
         """

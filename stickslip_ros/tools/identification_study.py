@@ -63,7 +63,7 @@ CHECKED = [
     ('friction.viscous', 'friction.viscous', 0.03),
     ('friction.stribeck_velocity', 'friction.stribeck_velocity', 0.15),
     ('friction.sigma0', 'friction.sigma0', 0.25),
-    ('friction.sigma1', 'friction.sigma1', None),
+    ('friction.sigma1', 'friction.sigma1', 0.30),
 ]
 
 
@@ -146,7 +146,7 @@ def population_table(results: list) -> str:
         fit = e if bound is None else e[~np.array(bound, bool)]
         cells = [f'{100 * fit[np.argmax(np.abs(fit))]:+.1f} %' if fit.size else '-',
                  f'{100 * fit.mean():+.1f} %' if fit.size else '-']
-        within = '-' if tol is None else f'{int(np.sum(np.abs(fit) <= tol))}/{fit.size}'
+        within = f'{int(np.sum(np.abs(fit) <= tol))}/{fit.size}'
         z = np.array([r['z.' + key] for r in done])
         z = z if bound is None else z[~np.array(bound, bool)]
         z = z[np.isfinite(z)]
@@ -155,7 +155,7 @@ def population_table(results: list) -> str:
         if bound is not None:   # a bound is honest when the truth is on its side of it
             b = e[np.array(bound, bool)]
             bounded = f'{b.size} (truth {side} the bound in {int(np.sum(sign * b > 0))})'
-        rows.append([key, '-' if tol is None else f'{100 * tol:.0f} %', *cells, within, honest,
+        rows.append([key, f'{100 * tol:.0f} %', *cells, within, honest,
                      bounded])
     head = (f'{len(results)} runs: {len(done)} completed, {len(limit)} stopped at a stated limit, '
             f'{len(failed)} failed\n\n')
@@ -173,10 +173,9 @@ def table(errors: dict[str, list[dict]]) -> str:
             e = np.array([r[key] for r in runs])
             worst = e[np.argmax(np.abs(e))]
             cells.append(f'{100 * worst:+.1f} % / {100 * e.mean():+.1f} %')
-            within += int(np.sum(np.abs(e) <= tol)) if tol is not None else 0
+            within += int(np.sum(np.abs(e) <= tol))
             total += e.size
-        rows.append([key, '-' if tol is None else f'{100 * tol:.0f} %', *cells,
-                     '-' if tol is None else f'{within}/{total}'])
+        rows.append([key, f'{100 * tol:.0f} %', *cells, f'{within}/{total}'])
     return markdown_table(['parameter', 'tolerance', *(f'{n}: worst / mean error' for n in errors),
                            'runs within tolerance'], rows)
 
