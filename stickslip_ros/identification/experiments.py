@@ -79,7 +79,7 @@ class ExperimentParams:
         1.0,
         'N',
         'half the peak-to-peak of the pre-sliding square wave '
-        '(keep it well below the break-away force)',
+        '(at most a tenth of the break-away force the ramps meet)',
         1e-3,
         1e3,
     )
@@ -121,7 +121,9 @@ class ExperimentParams:
     )
     tracking_ki: float = param(3e4, 'N/(m s)', 'integral gain of the tracking loop', 0.0, 1e12)
     tracking_kd: float = param(
-        150.0, 'N s/m', 'speed gain of the tracking loop (damping added to the belt)', 0.0, 1e7
+        150.0, 'N s/m',
+        'speed gain of the tracking loop (damping added to the belt; at least 30 rad/s times the '
+        'estimated mass, less the belt damping)', 0.0, 1e7
     )
     mass_speed: float = param(0.025, 'm/s', 'mean speed of the inertia experiment', 0.0, 10.0)
     mass_amplitude: float = param(
