@@ -210,7 +210,7 @@ MASS_EFFORT_SHARE = 0.5   # its inertia force below this share of max_effort les
 MASS_TRAVEL_SHARE = 0.8   # and its travel below this share of what experiment.travel leaves
 # rad/s: least speed bandwidth (tracking_kd + belt damping) / m of the staircase's tracking loop;
 # the default rig has 42, and 14.4 kg on a 5.7 kN/m belt with 10 slid steadily at none of the 20
-# speeds (at 31, 14 of 20)
+# speeds (at 30, at 12 of 20)
 TRACKING_BANDWIDTH = 30.0
 
 
@@ -231,8 +231,8 @@ class ExperimentSuite:
         Schedule ``params`` at the sample period ``dt`` (s).
 
         ``knowns``: the belt (from its data sheet) and the transducer count; the pre-sliding wave
-        takes the belt's pull off the contact, and the inertia experiment is sized against the
-        belt force of one count.
+        takes the belt's pull off the contact, and a second inertia run and the tracking loop are
+        sized with the belt's resonance and damping.
         """
         self.params = params.validate()
         self.dt = dt
@@ -487,6 +487,8 @@ class ExperimentSuite:
         room = MASS_EFFORT_SHARE * (p.max_effort - abs(first.offset)) / first.mass   # m/s^2
         gain = min(precision / MASS_PRECISION,
                    room / (2 * math.pi * p.mass_frequency * p.mass_amplitude))
+        if gain <= 1.0:   # no force to spare for more acceleration
+            return None
         scale = float(np.clip(
             gain, 1.0, MASS_SPEED_SHARE * p.max_speed / (p.mass_speed + p.mass_amplitude)
         ))
