@@ -151,9 +151,12 @@ def _relative_stderr(pull: np.ndarray, d: ExperimentData, i: int, j: int) -> flo
 
 def breakaway(
     d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, dt: float
-) -> tuple[float, float]:
+) -> tuple[float, float, float]:
     """
     Fs in + and - direction (N): the largest pull of each slow force ramp with the drive at rest.
+
+    The third value is the force the ramps rose over the break-away window, N (how well the
+    moment of break-away is known: the slip shows within the window).
 
     A ramp ends with a slip of ``kn.breakaway_distance`` its way within
     ``kn.breakaway_window``, or of ``FAR`` times that from its start (a stiff
@@ -164,6 +167,7 @@ def breakaway(
     of those in one step.
     """
     found = {1.0: [], -1.0: []}
+    rises = []   # N the ramp rose over the break-away window
     rest = np.abs(d.drive_velocity) <= AT_REST
     ramping = (rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0))
                & (np.abs(du) < RAMP_MAX_STEP * RAMP_CATCH_UP))
@@ -187,6 +191,7 @@ def breakaway(
         ends = [int(m[0]) for m in (fast, far) if m.size]
         if ends:
             found[sign].append(ramp_peak(d, pull, i, i + min(ends), sign, kn, lag))
+            rises.append(np.sum(rise) / (j - i) * lag)
     if not found[1.0] or not found[-1.0]:
         missing = ' and '.join(n for s, n in ((1.0, '+'), (-1.0, '-')) if not found[s])
         raise TooLittleExcitation(
@@ -194,7 +199,7 @@ def breakaway(
             f'no slow force ramp that broke the carriage away in the '
             f'{missing} direction (experiment "breakaway")',
         )
-    return float(np.mean(found[1.0])), float(np.mean(found[-1.0]))
+    return float(np.mean(found[1.0])), float(np.mean(found[-1.0])), float(np.mean(rises))
 
 
 def ramp_peak(d: ExperimentData, pull: np.ndarray, i: int, k: int, sign: float,
@@ -414,12 +419,13 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     steady = steady_steps(d, kn, dt)
     masses = inertia(d, pull, steady)
     mass = masses['measured'].mass
-    fs_plus, fs_minus = breakaway(d, pull, du, kn, dt)
+    fs_plus, fs_minus, window_rise = breakaway(d, pull, du, kn, dt)
     static = 0.5 * (fs_plus + fs_minus)
-    # the belt force of one count, spread uniformly over the count, bounds how well Fs is known
-    static_stderr = max(
-        abs(fs_plus - fs_minus) / 2.0, kn.belt_stiffness * kn.resolution / np.sqrt(12.0)
-    )
+    # how well Fs is known: the halves' difference, the belt force of one count spread uniformly
+    # over the count, or the ramp's rise over the window in which the slip shows (Fs 0.07 N, 0.8 %,
+    # low on soft belts, 7 times the count's share: 0.01 N on 8.7 kN/m)
+    static_stderr = max(abs(fs_plus - fs_minus) / 2.0,
+                        kn.belt_stiffness * kn.resolution / np.sqrt(12.0), window_rise)
     speeds, forces, rejected, xs, fs = friction_points(d, pull, steady, mass, kn)
     fit, bounded = friction_map(speeds, forces, static, rejected, kn, float(static_stderr))
     plus, minus = one_way_maps(speeds, forces, fit, static, kn)
