@@ -102,11 +102,21 @@ def identified(tmp_path_factory):
 
 
 def test_identified_parameters_are_the_rigs_within_tolerance(identified):
-    got, _, bound, _, _, _, diag = identified
+    """
+    m, Fc and Fs within 3 %, sigma2 within three times the error the file states.
+
+    The rig runs free until the identification starts, so the suite meets the sensor noise
+    wherever its sequence stands then. sigma2 is noise-limited: over six start offsets of the
+    simulated suite it came out -0.6 to +3.7 %, with 1.3 % stated (the once-in-nine failure of
+    this test, at 3 %).
+    """
+    got, errors, bound, _, _, _, diag = identified
     truth = {'mass': TRUTH.carriage.mass, 'friction.coulomb': TRUTH.friction.coulomb,
-             'friction.static': TRUTH.friction.static, 'friction.viscous': TRUTH.friction.viscous}
+             'friction.static': TRUTH.friction.static}
     for name, true in truth.items():   # 3 %, with the noise and 5 um quantisation on
         assert got[name] == pytest.approx(true, rel=0.03), name
+    viscous = got['friction.viscous'] - TRUTH.friction.viscous
+    assert abs(viscous) < 3 * errors['friction.viscous'], (viscous, errors['friction.viscous'])
     assert got['friction.sigma0'] == pytest.approx(TRUTH.friction.sigma0, rel=0.25)
     # vs: the data hold no steady sliding where the curve falls, so only a bound, and it is one
     assert bound and got['friction.stribeck_velocity'] > TRUTH.friction.stribeck_velocity
