@@ -170,8 +170,9 @@ class PausingLockstep(Lockstep):
     Lockstep that starts when the harness says and pauses once the rig time reaches ``run_until``.
 
     No rests while free-running: the harness's nodes share one process and one participant, with no
-    discovery to keep up with (and with rests, the EventsExecutor here grew slower with every
-    second of run: 1 s of rig time took 13 s after 20 s of runs, against 0.5 s without them).
+    discovery to keep up with. (With rests the EventsExecutor had grown slower with every second
+    of run, 1 s of rig time taking 13 s after 20 s of runs: the timer bug in rig_clocking's
+    Lockstep. Since its fix, 24 s of rig time take 6.6 s with rests and 6.0 s without.)
     """
 
     AUTOSTART = None
