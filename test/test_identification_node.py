@@ -27,9 +27,13 @@ from std_msgs.msg import Float64
 from stickslip_ros import param_file
 from stickslip_ros.bag.reader import read_bag
 from stickslip_ros.bag.writer import BagWriter
+from stickslip_ros.identification.data import Knowns
+from stickslip_ros.identification.detection import identify
+from stickslip_ros.identification.experiments import simulate_suite
 from stickslip_ros.rig.config import RigConfig
 from stickslip_ros.testing.harness import make_executor
 from stickslip_ros.tools import control_study as study
+from stickslip_ros.tools import identification_study as population
 from stickslip_ros.tools import identify as cli
 
 TRUTH = RigConfig()
@@ -158,6 +162,56 @@ def test_stickslip_identify_on_the_bag_gives_the_online_result(identified, capsy
     assert png.stat().st_size > 10000
 
 
+def write_samples(path, t, stamp, x, v, u, xd, vd, ud, a) -> None:
+    """
+    Write a bag of ``joint_states`` (carriage, drive) and ``acceleration``, one of each a sample.
+
+    ``t``: receive times, ``stamp``: the samples' stamps (s); positions m, speeds m/s, forces N,
+    acceleration m/s^2 (written 1 ns before its sample, as the rig publishes it).
+    """
+    w = BagWriter(path)
+    try:
+        w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        w.add_topic('/acceleration', 'std_msgs/msg/Float64')
+        for k in range(len(t)):
+            msg = JointState(name=['carriage', 'drive'], position=[x[k], xd[k]],
+                             velocity=[v[k], vd[k]], effort=[u[k], ud[k]])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
+                int(round(stamp[k] * 1e9)), 10**9)
+            w.write('/acceleration', int(round(t[k] * 1e9)) - 1,
+                    serialize_message(Float64(data=float(a[k]))))
+            w.write('/joint_states', int(round(t[k] * 1e9)), serialize_message(msg))
+    finally:
+        w.close()
+
+
+@pytest.mark.parametrize('rig', [0, 8])
+def test_a_bag_of_the_suite_sized_to_its_rig_identifies_as_its_samples_do(rig, tmp_path):
+    """
+    stickslip-identify on a bag of the suite gives what the suite's samples give, sized runs too.
+
+    Population rig 0 (8.7 kg, 13.5 kN/m, break-away 2.4 N): the tracking loop's kd raised to
+    195 N s/m and the pre-sliding wave cut to +-0.25 N. Rig 8 (2.4 kg, 108 kN/m): a second
+    inertia run, 3.9 Hz at 50 +- 30 mm/s. The belt is given on the command line, as a lab gives
+    its data sheet.
+    """
+    truth = population.truth(population.draw_population(20)[rig], 0)
+    data, end = simulate_suite(truth)
+    assert end == 'done'
+    zero = np.zeros(len(data))
+    write_samples(tmp_path / 'run', data.t, data.t, data.position, data.velocity, data.effort,
+                  data.drive_position, data.drive_velocity, zero, data.acceleration)
+    out = tmp_path / 'identified.yaml'
+    assert cli.main([str(tmp_path / 'run'), '-q', '-o', str(out), '--plot', '',
+                     '--belt-stiffness', repr(float(truth.belt.stiffness)),
+                     '--belt-damping', repr(float(truth.belt.damping))]) == 0
+    direct = identify(data, Knowns(truth.belt.stiffness, truth.belt.damping)).parameters()
+    offline = param_file.read(out, 'controller')
+    for name, value in direct.items():   # the bag's times are whole ns: the ring fit moves by 1e-9
+        if isinstance(value, float):
+            assert offline[name] == pytest.approx(value, rel=1e-6), name
+
+
 def test_stickslip_identify_exit_codes(identified, tmp_path, capsys):
     bag = identified[4]
     # neither accelerometer topic (the stamped imu, the Float64 of old bags) in the bag
@@ -169,29 +223,11 @@ def test_stickslip_identify_exit_codes(identified, tmp_path, capsys):
     short = tmp_path / 'short'
     data = read_bag(bag)
     c, d = data.joint('carriage'), data.joint('drive')
+    first = np.flatnonzero(c.t < c.t[0] + 3.0)
     acc = data.scalars['/acceleration']
-    w = BagWriter(short)
-    try:
-        w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
-        w.add_topic('/acceleration', 'std_msgs/msg/Float64')
-        for k in np.flatnonzero(c.t < c.t[0] + 3.0):
-            msg = JointState(
-                name=['carriage', 'drive'],
-                position=[c.position[k], d.position[k]],
-                velocity=[c.velocity[k], d.velocity[k]],
-                effort=[c.effort[k], d.effort[k]],
-            )
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
-                int(round(c.stamp[k] * 1e9)), 10**9
-            )
-            w.write(
-                '/acceleration',
-                int(c.t[k] * 1e9) - 1,
-                serialize_message(Float64(data=float(acc.at(c.t[k])))),
-            )
-            w.write('/joint_states', int(c.t[k] * 1e9), serialize_message(msg))
-    finally:
-        w.close()
+    write_samples(short, c.t[first], c.stamp[first], c.position[first], c.velocity[first],
+                  c.effort[first], d.position[first], d.velocity[first], d.effort[first],
+                  np.array([acc.at(t) for t in c.t[first]]))
     assert (
         cli.main([str(short), '-q', '-o', str(tmp_path / 'y.yaml'), '--plot', ''])
         == cli.EXIT_EXCITATION
