@@ -64,6 +64,11 @@ class Knowns:
     # a slip of breakaway_distance within this time (s) ends a break-away ramp (as the suite's)
     breakaway_window: float = 0.02
 
+    def belt_force(self, position, velocity, drive_position, drive_velocity):
+        """Pull of the belt on the carriage, N: k (xd - x) + c1 (vd - v) (m, m/s; or arrays)."""
+        return (self.belt_stiffness * (drive_position - position)
+                + self.belt_damping * (drive_velocity - velocity))
+
 
 class TooLittleExcitation(ValueError):
     """The data lack an experiment; ``experiment`` names it."""

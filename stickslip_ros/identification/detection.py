@@ -411,9 +411,7 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
         raise TooLittleExcitation('any experiment', f'only {len(data)} samples')
     d, kn = data, knowns
     dt = float(np.median(np.diff(d.t)))
-    belt = kn.belt_stiffness * (d.drive_position - d.position) + kn.belt_damping * (
-        d.drive_velocity - d.velocity
-    )
+    belt = kn.belt_force(d.position, d.velocity, d.drive_position, d.drive_velocity)
     pull = d.effort + belt  # every force on the carriage but friction and inertia, N
     du = np.diff(d.effort, prepend=d.effort[0])  # force step of each sample, N
     steady = steady_steps(d, kn, dt)

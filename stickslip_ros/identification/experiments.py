@@ -457,8 +457,8 @@ class ExperimentSuite:
         for cmd in self._track(speeds, 'mass'):
             yield cmd
             m = self._meas   # the sample that ends the period over which cmd acted
-            pull = (cmd.effort + kn.belt_stiffness * (m.drive_position - m.position)
-                    + kn.belt_damping * (m.drive_velocity - m.velocity))
+            pull = cmd.effort + kn.belt_force(m.position, m.velocity, m.drive_position,
+                                              m.drive_velocity)
             rows.append((pull, m.acceleration, cmd.desired.acceleration, m.velocity))
         pull, measured, desired, v = np.array(rows[ramp:ramp + t.size]).T
         try:   # without an accelerometer, against the desired acceleration
