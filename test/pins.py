@@ -7,6 +7,11 @@ A lockstep stick-slip run, closed-loop moves, the experiment suite.
 ``test_pins.py`` checks that the code still gives exactly those numbers. A
 refactoring that is meant to change nothing must leave them equal; a change
 in the physics or a law rewrites them on purpose, in its own commit.
+
+The numbers must be the same on every x86-64 machine: the code they come
+from takes its sines, cosines and exponentials of single values from the C
+library (:mod:`math`, numba's kernels), not from numpy's arrays, whose
+results differ in the last bit between CPUs with AVX-512 and without.
 """
 
 from __future__ import annotations

@@ -45,6 +45,17 @@ from .data import ExperimentData, ExperimentRecorder, Knowns
 from .estimators import MassFit, estimate_mass
 
 
+def _libm(fn, x: np.ndarray) -> np.ndarray:
+    """
+    Return ``fn`` (a function of :mod:`math`) of each element of ``x``: the C library's result.
+
+    numpy's own sin and cos take a CPU's SIMD path (AVX-512 or not), whose results differ in the
+    last bit from one CPU to the next; the C library's do not, so the suite commands the same
+    forces on every x86-64 machine (its pin is a hash of every sample).
+    """
+    return np.fromiter(map(fn, x), float, len(x))
+
+
 @dataclass(frozen=True)
 class ExperimentParams:
     """The suite's settings; the names are the ROS parameters under ``experiment.``."""
@@ -408,7 +419,7 @@ class ExperimentSuite:
         """Speeds from v0 to v1 (m/s) along a half cosine: no step in the desired acceleration."""
         n = max(1, int(round(duration / self.dt)))
         s = np.arange(1, n + 1) / n
-        return v0 + (v1 - v0) * 0.5 * (1.0 - np.cos(math.pi * s))
+        return v0 + (v1 - v0) * 0.5 * (1.0 - _libm(math.cos, math.pi * s))
 
     def _staircase(self, sign: float):
         pieces, v = [], 0.0
@@ -448,7 +459,7 @@ class ExperimentSuite:
         Returns the mass fitted to the run (force against the accelerometer), None if none fits.
         """
         t = np.arange(1, int(round(duration / self.dt)) + 1) * self.dt
-        wave = sign * (mean + amplitude * np.sin(2 * math.pi * frequency * t))
+        wave = sign * (mean + amplitude * _libm(math.sin, 2 * math.pi * frequency * t))
         ramp = int(round(0.2 / self.dt))
         speeds = np.concatenate(
             [self._ramp(0.0, wave[0], 0.2), wave, self._ramp(wave[-1], 0.0, 0.2)]
