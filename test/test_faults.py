@@ -1,11 +1,14 @@
 """
 Faults injected one at a time, each with the outcome it must have (issue 17).
 
-start-up errors, a reference outside the travel, a fault that lasts, late answers in real time.
+start-up errors, a reference outside the travel, a fault that lasts, late answers in real time,
+a node that hangs on its way out.
 """
 
 import queue
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -241,3 +244,31 @@ def test_a_stalled_controller_comes_back_without_overshoot():
     after = np.array([x for t, x in xs if t > resumed])
     assert after.size > 1000
     assert np.max(np.abs(after - target)) <= 2 * count, np.max(np.abs(after - target)) / count
+
+
+HANGS_ON_EXIT = """
+import sys, threading
+from rclpy.node import Node
+from stickslip_ros.ros import runner
+
+class Hangs(Node):
+    def __init__(self):
+        super().__init__('hangs')
+        self.create_timer(0.01, lambda: print('spinning', flush=True))
+
+    def destroy_node(self):
+        threading.Event().wait()   # a teardown that never returns
+
+runner.SHUTDOWN_LIMIT = 0.5
+sys.exit(runner.run(Hangs, 'hangs', []))
+"""
+
+
+def test_a_node_that_hangs_on_its_way_out_prints_where_and_exits_1():
+    proc = subprocess.Popen([sys.executable, '-c', HANGS_ON_EXIT], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline() == 'spinning\n', proc.stderr.read()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 1, err
+    assert 'in destroy_node' in err, err   # the stack of the thread that hung

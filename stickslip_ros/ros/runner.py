@@ -7,7 +7,10 @@ SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
 the loop to stop after the callback that runs (nothing is torn down under a
 running callback, no callback is cut off with a traceback); before, it raises
 KeyboardInterrupt. Every node's ``destroy_node`` (which flushes, e.g. the bag
-recorder) runs.
+recorder) runs. A process that has not ended ``SHUTDOWN_LIMIT`` seconds after
+the signal prints every thread's stack to stderr and exits 1: a node that
+hangs on its way out (one controller_node did, once, in the tests) says where,
+and never outlives its launcher.
 
 Once the nodes are built, everything allocated so far (the imports, numba's
 compiler, the nodes) is moved out of the garbage collector's reach
@@ -23,6 +26,7 @@ the SingleThreadedExecutor with the environment variable
 
 from __future__ import annotations
 
+import faulthandler
 import gc
 import os
 import signal
@@ -40,9 +44,12 @@ from rclpy.signals import SignalHandlerOptions
 from .parameters import ConfigError
 
 _stop = {'spinning': False, 'requested': False}
+SHUTDOWN_LIMIT = 5.0   # s from SIGINT or SIGTERM to the process's end
 
 
 def _interrupt(signum, frame):
+    if not _stop['requested']:
+        faulthandler.dump_traceback_later(SHUTDOWN_LIMIT, exit=True)
     _stop['requested'] = True
     if not _stop['spinning']:
         raise KeyboardInterrupt
