@@ -31,8 +31,22 @@ def node_process(module: str, *params) -> subprocess.Popen:
 
 
 def stop(procs) -> list[int]:
-    """SIGTERM each process still running; their exit codes."""
+    """
+    SIGTERM each process still running, one at a time, in order; their exit codes.
+
+    One at a time: the Fast DDS of the wheels (2.14) can deadlock a process whose participant it
+    destroys while a remote participant goes away (a controller_node stopped in the same instant
+    as the rig beside it spun for 30 minutes in rmw_destroy_node). The runner ends a node that
+    hangs on its way out after 5 s (exit 1, its stacks on stderr); one that outlives the wait
+    here is killed (-9) rather than left to load the machine.
+    """
+    codes = []
     for p in procs:
         if p.poll() is None:
             p.terminate()
-    return [p.wait(timeout=10) for p in procs]
+        try:
+            codes.append(p.wait(timeout=10))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            codes.append(p.wait())
+    return codes

@@ -8,6 +8,7 @@ noise. Faults (corrupt frames, a stalled board, the port vanishing): ERROR on di
 force while they last, and the link recovers when the board is back.
 """
 
+import signal
 import subprocess
 import sys
 import time
@@ -167,16 +168,16 @@ def test_serial_backend_closes_the_loop_as_the_sim_backend_does(tmp_path):
     assert abs(serial.mean() - sim.mean()) <= COUNT  # same result within sensor noise
 
 
-# the faults start 6 s into the board's run: rig_node is up and commanding by then
+# the fault starts when the test signals the board, once rig_node commands through it
 @pytest.mark.realtime
 @pytest.mark.parametrize('fault, args', [
-    ('corrupt', ['--corrupt', '0.05', '--corrupt-from', '6', '--corrupt-until', '7.5']),
-    ('stalled', ['--stall-at', '6', '--stall-for', '1.5']),
-    ('link', ['--vanish-at', '6']),
+    ('corrupt', ['--corrupt', '0.05', '--corrupt-until', '1.5']),
+    ('stalled', ['--stall-at', '0', '--stall-for', '1.5']),
+    ('link', ['--vanish-at', '0']),
 ])
 def test_link_faults_zero_the_force_raise_error_and_recover(tmp_path, fault, args):
     link = tmp_path / 'board'
-    procs = [emulator(link, *args)]
+    procs = [emulator(link, '--faults-on-signal', *args)]
     wait_for(link)
     procs.append(
         node_process(
@@ -202,6 +203,7 @@ def test_link_faults_zero_the_force_raise_error_and_recover(tmp_path, fault, arg
         user.spin_until(
             lambda: any(abs(e - 3.0) < 1e-9 for _, _, e in user.samples[-5:]), every=command
         )
+        procs[0].send_signal(signal.SIGUSR1)   # the fault, now
         user.spin_until(
             lambda: any(s.level == b'\x02' and fault in s.message for _, s in user.diag[-3:]),
             limit=10.0,

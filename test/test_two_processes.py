@@ -23,7 +23,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from conftest import CONFIG, node_process
+from conftest import CONFIG, node_process, stop
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -133,10 +133,8 @@ def test_reference_steps_end_within_one_count(setup):
         user.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            assert p.wait(timeout=10) == 0, p.stderr.read()
+        codes = stop(procs)
+    assert codes == [0] * len(procs), [p.stderr.read() for p in procs]
 
 
 @pytest.mark.realtime

@@ -14,14 +14,18 @@ Its watchdog holds zero force when no COMMAND or HEARTBEAT came for
 ``--watchdog`` s. Faults on demand: ``--corrupt P`` spoils that share of the
 frames it sends (between ``--corrupt-from`` and ``--corrupt-until`` s),
 ``--stall-at T --stall-for D`` stops sending for D s at T s, ``--vanish-at T``
-closes the port and exits at T s.
+closes the port and exits at T s. With ``--faults-on-signal`` those times count
+from the emulator's first SIGUSR1 instead of its start (no fault before it): a
+test injects the fault once the host is up and commanding, not after a guess.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import random
+import signal
 import sys
 import time
 import tty
@@ -110,8 +114,14 @@ def serve(
     stall_for: float = 0.0,
     vanish_at: float = -1.0,
     seed: int = 0,
+    faults_on_signal: bool = False,
 ) -> None:
-    """Play the board on a new pty linked at ``link`` for ``seconds`` (inf: until killed)."""
+    """
+    Play the board on a new pty linked at ``link`` for ``seconds`` (inf: until killed).
+
+    The fault times are s of board time from its start, or from the first SIGUSR1 with
+    ``faults_on_signal``.
+    """
     master, slave = os.openpty()
     tty.setraw(slave)
     os.set_blocking(master, False)
@@ -122,10 +132,18 @@ def serve(
     dt = board.cfg.dt
     t0 = time.monotonic()
     next_hello = 0.0
+    origin = [math.inf if faults_on_signal else 0.0]   # board time s the fault times count from
+
+    def fault_origin(signum, frame):
+        if math.isinf(origin[0]):
+            origin[0] = board.k * dt
+    if faults_on_signal:
+        signal.signal(signal.SIGUSR1, fault_origin)
     try:
         while True:
             t = board.k * dt
-            if t >= seconds or (vanish_at >= 0 and t >= vanish_at):
+            f = t - origin[0]   # s of fault time (-inf before the signal)
+            if t >= seconds or (vanish_at >= 0 and f >= vanish_at):
                 return
             wait = t0 + t - time.monotonic()
             if wait > 0:
@@ -140,12 +158,12 @@ def serve(
             if t >= next_hello:
                 out = board.hello() + out
                 next_hello = t + 1.0
-            stalled = stall_at >= 0 and stall_at <= t < stall_at + stall_for
+            stalled = stall_at >= 0 and stall_at <= f < stall_at + stall_for
             if stalled:
                 continue
             if (
                 corrupt_share
-                and corrupt_from <= t < corrupt_until
+                and corrupt_from <= f < corrupt_until
                 and rng.random() < corrupt_share
             ):
                 out = corrupt(out, rng)
@@ -188,6 +206,11 @@ def main(argv=None) -> int:
     ap.add_argument(
         '--vanish-at', type=float, default=-1.0, help='board time s at which to close the port'
     )
+    ap.add_argument(
+        '--faults-on-signal',
+        action='store_true',
+        help='count the fault times from the first SIGUSR1 (no fault before it)',
+    )
     ap.add_argument('--seed', type=int, default=0)
     args = ap.parse_args(argv)
     cfg = RigConfig()
@@ -212,6 +235,7 @@ def main(argv=None) -> int:
             args.stall_for,
             args.vanish_at,
             args.seed,
+            args.faults_on_signal,
         )
     except KeyboardInterrupt:
         pass
