@@ -167,7 +167,9 @@ def write_samples(path, t, stamp, x, v, u, xd, vd, ud, a) -> None:
     Write a bag of ``joint_states`` (carriage, drive) and ``acceleration``, one of each a sample.
 
     ``t``: receive times, ``stamp``: the samples' stamps (s); positions m, speeds m/s, forces N,
-    acceleration m/s^2 (written 1 ns before its sample, as the rig publishes it).
+    acceleration m/s^2 (written 1 ns before its sample, as the rig publishes it). The bag's times
+    are ``t`` plus 1 s: a bag's receive time is unsigned, and ``t`` may start at 0 (a bag's first
+    joint_states, read back).
     """
     w = BagWriter(path)
     try:
@@ -178,9 +180,9 @@ def write_samples(path, t, stamp, x, v, u, xd, vd, ud, a) -> None:
                              velocity=[v[k], vd[k]], effort=[u[k], ud[k]])
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
                 int(round(stamp[k] * 1e9)), 10**9)
-            w.write('/acceleration', int(round(t[k] * 1e9)) - 1,
-                    serialize_message(Float64(data=float(a[k]))))
-            w.write('/joint_states', int(round(t[k] * 1e9)), serialize_message(msg))
+            ns = int(round(t[k] * 1e9)) + 10**9
+            w.write('/acceleration', ns - 1, serialize_message(Float64(data=float(a[k]))))
+            w.write('/joint_states', ns, serialize_message(msg))
     finally:
         w.close()
 
