@@ -22,9 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..model.measurement import Measurement
+from ..model.ops import backend_for
 from ..params import param
 from .trajectory import Desired
 
@@ -70,7 +69,8 @@ def in_band(error, deadband: float):
     A quantised reading lands on whole counts only up to float rounding, so the
     band is widened by one part in a million.
     """
-    return np.where(np.abs(error) <= deadband * (1.0 + 1e-6), 0.0 * error, error)
+    xp = backend_for(error)
+    return xp.where(xp.abs(error) <= deadband * (1.0 + 1e-6), 0.0 * error, error)
 
 
 def low_pass_coefficient(cutoff_hz: float, dt: float) -> float:
@@ -108,20 +108,20 @@ class StictionIntegral:
         Release and reset act only ``at_rest`` (the trajectory standing still):
         while tracking, the integral carries the friction the move needs.
         """
-        g = self.gains
+        g, xp = self.gains, backend_for(error)
         e = in_band(error, g.deadband)
         grow = self.ki * self.dt * e
         # conditional integration: no growth while saturated in the direction of the error
-        value = self.value + np.where((output == raw) | (grow * raw < 0), grow, 0.0 * grow)
+        value = self.value + xp.where((output == raw) | (grow * raw < 0), grow, 0.0 * grow)
         if not at_rest:
             self.value = value
             return
         if g.deadband_release > 0:   # in position: let go of the stored force, friction holds
-            value = np.where(e == 0.0, value * self.release, value)
+            value = xp.where(e == 0.0, value * self.release, value)
         if g.reset_on_crossing:
-            sign = np.sign(error)
-            value = np.where(sign * self.side < 0, 0.0 * value, value)
-            self.side = np.where(sign != 0, sign, self.side)
+            sign = xp.sign(error)
+            value = xp.where(sign * self.side < 0, 0.0 * value, value)
+            self.side = xp.where(sign != 0, sign, self.side)
         self.value = value
 
 
@@ -152,6 +152,6 @@ class PID:
             self.rate = meas.velocity
         self.rate = self.rate + self.beta * (meas.velocity - self.rate)
         raw = g.kp * e + self.integral.value + g.kd * (des.velocity - self.rate) + feedforward
-        u = np.clip(raw, -self.limit, self.limit)
+        u = backend_for(raw).clip(raw, -self.limit, self.limit)
         self.integral.update(e, raw, u, des.velocity == 0.0)
         return u

@@ -280,7 +280,7 @@ class ExperimentSuite:
             return Command(phase='done')
         except ExperimentAborted as e:
             return self._abort(str(e))
-        cmd.effort = float(np.clip(cmd.effort, -p.max_effort, p.max_effort))
+        cmd.effort = min(max(float(cmd.effort), -p.max_effort), p.max_effort)
         self.phase = cmd.phase
         return cmd
 

@@ -24,12 +24,18 @@ def _where(cond, a, b):
     return a if cond else b
 
 
+def _clip(v: float, lo: float, hi: float) -> float:
+    return min(max(v, lo), hi)   # NaN and -0.0 pass, as through np.clip
+
+
 SCALAR = SimpleNamespace(
     exp=math.exp,
     sin=math.sin,
     cos=math.cos,
     sqrt=math.sqrt,
     tanh=math.tanh,
+    abs=abs,
+    clip=_clip,
     sign=_sign,
     where=_where,
     minimum=min,
@@ -45,6 +51,8 @@ ARRAY = SimpleNamespace(
     cos=np.cos,
     sqrt=np.sqrt,
     tanh=np.tanh,
+    abs=np.abs,
+    clip=np.clip,
     sign=np.sign,
     where=np.where,
     minimum=np.minimum,
@@ -58,8 +66,7 @@ ARRAY = SimpleNamespace(
 
 def backend_for(*values) -> SimpleNamespace:
     """ARRAY if any value is a numpy array (a batch of machines or samples), else SCALAR."""
-    return (
-        ARRAY
-        if any(isinstance(v, np.ndarray) or isinstance(v, (list, tuple)) for v in values)
-        else SCALAR
-    )
+    for v in values:   # a loop, not any(): this runs several times a sample
+        if isinstance(v, (np.ndarray, list, tuple)):
+            return ARRAY
+    return SCALAR

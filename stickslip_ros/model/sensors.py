@@ -15,6 +15,7 @@ import numpy as np
 from ..params import param
 
 COUNT = 5e-6   # m, one count of the paper's linear transducer: the default resolution
+NORMAL_BLOCK = 1024   # standard normal draws taken at a time for one machine's noise
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,9 @@ def quantise(x, resolution: float):
     """Transducer reading of position x (m): the nearest multiple of ``resolution`` (m)."""
     if resolution <= 0:
         return x
+    if isinstance(x, float):   # one machine: plain floats, as numpy gives them (-0.0 included)
+        q = x / resolution
+        return math.copysign(round(q), q) * resolution
     return np.round(np.asarray(x) / resolution) * resolution
 
 
@@ -97,6 +101,10 @@ class Sensors:
         self.params = params
         self.dt = dt
         self.rng = np.random.default_rng(seed)
+        # one machine's standard normal draws, taken from the generator a block at a time (the
+        # same numbers, in the same order, as one draw per call: 2 us less per draw)
+        self._normals: list[float] = []
+        self._next = 0
         self.carriage = SpeedObserver(dt, params.velocity_bandwidth)
         self.drive = SpeedObserver(dt, params.velocity_bandwidth)
 
@@ -112,11 +120,12 @@ class Sensors:
     def _noise(self, std, like):
         if std <= 0:
             return 0.0 * like
-        return (
-            self.rng.normal(0.0, std, np.shape(like))
-            if np.ndim(like)
-            else float(self.rng.normal(0.0, std))
-        )
+        if isinstance(like, np.ndarray):
+            return self.rng.normal(0.0, std, like.shape)
+        if self._next == len(self._normals):
+            self._normals, self._next = self.rng.standard_normal(NORMAL_BLOCK).tolist(), 0
+        self._next += 1
+        return 0.0 + std * self._normals[self._next - 1]
 
     def read(self, x, accel, xd):
         """Measured carriage position, speed and acceleration, drive position and speed."""
@@ -124,6 +133,6 @@ class Sensors:
         xm = quantise(x + self._noise(p.position_noise, x), p.position_resolution)
         am = accel + self._noise(p.acceleration_noise, accel)
         xdm = quantise(xd + self._noise(p.position_noise, xd), p.drive_resolution)
-        if not np.ndim(xm):
+        if not isinstance(xm, np.ndarray):
             xm, xdm, am = float(xm), float(xdm), float(am)
         return xm, self.carriage.update(xm, am), am, xdm, self.drive.update(xdm, 0.0)
