@@ -214,7 +214,7 @@ class Plant:
     def _state(self, t: float) -> PlantState:
         y = self._y
         if not self.batch:
-            return PlantState(t, *(float(c) for c in y[0]))
+            return PlantState(t, *y[0].tolist())   # Python floats, as float() gives
         return PlantState(t, *(y[:, j].reshape(self.shape).copy() for j in range(y.shape[1])))
 
     def step(self, effort=0.0, drive_velocity=0.0) -> PlantState:
