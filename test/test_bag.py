@@ -8,6 +8,7 @@ import signal
 import struct
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -262,10 +263,17 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
     recorder = node_process(
         'bag_recorder', f'output:={bag}', 'topics:=[joint_states, acceleration]'
     )
+    log: list[str] = []   # the recorder's stderr, line by line, as it comes
+
+    def read_log():
+        for line in iter(recorder.stderr.readline, ''):
+            log.append(line)
+    reader = threading.Thread(target=read_log, daemon=True)
+    reader.start()
+
+    def logged(text):
+        return any(text in line for line in log)
     try:
-        lines = iter(recorder.stderr.readline, '')
-        # none waiting
-        assert 'recording 2 topics' in next(line for line in lines if 'recording' in line)
         ctx = Context()
         rclpy.init(context=ctx)
         try:   # until the recorder has had a second of samples
@@ -274,11 +282,14 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
             user.create_subscription(JointState, 'joint_states', seen.append, RELIABLE)
             ex = make_executor('events', ctx)
             ex.add_node(user)
-            # a second of samples once the recorder, a process of its own, is in the graph (it
-            # once matched the rig 3 s after this node did)
+            # a second of samples once the recorder, a process of its own, has its first: its
+            # subscription in the graph was not yet data (one run recorded none in a second of
+            # samples; another matched the rig 3 s after this node did)
             end = time.monotonic() + 60
-            while user.count_subscribers('joint_states') < 2 and time.monotonic() < end:
+            while not logged('first message on /joint_states') and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
+            assert logged('recording 2 topics'), log   # none waiting
+            assert logged('first message on /joint_states'), log
             start = len(seen)
             while len(seen) < start + 1000 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
@@ -292,7 +303,8 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
         t0 = time.monotonic()
         assert recorder.wait(timeout=30) == 0
         took = time.monotonic() - t0
-        closed = next(line for line in lines if 'closed' in line)
+        reader.join(timeout=10)
+        closed = next(line for line in log if 'closed' in line)
     finally:
         rig.send_signal(signal.SIGINT)
         rig.wait(timeout=20)

@@ -109,6 +109,7 @@ class BagRecorder(Node):
         self.types: dict[str, str] = {}
         self.recording_subs: list = []   # (topic, subscription)
         self.received = 0
+        self.heard: set[str] = set()   # topics with a message recorded: each is logged once
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         try:
             self.writer = self._open()
@@ -165,6 +166,9 @@ class BagRecorder(Node):
     def _on_message(self, topic: str, data: bytes) -> None:
         self.writer.write(topic, self.get_clock().now().nanoseconds, data)
         self.received += 1
+        if topic not in self.heard:   # a subscription in the graph is not yet data coming in
+            self.heard.add(topic)
+            self.get_logger().info(f'first message on {topic}')
 
     def _flush(self) -> None:
         cfg = self.params.config
