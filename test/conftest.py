@@ -14,6 +14,7 @@ sys.path.insert(0, os.path.dirname(__file__))   # test helpers (pins) import as 
 
 import pathlib  # noqa: E402
 import subprocess  # noqa: E402
+import threading  # noqa: E402
 
 CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
 
@@ -50,3 +51,27 @@ def stop(procs) -> list[int]:
             p.kill()
             codes.append(p.wait())
     return codes
+
+
+class StderrLog:
+    """A process's stderr, line by line as it comes, read on a thread of its own."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.lines: list[str] = []
+        self.reader = threading.Thread(target=self._read, args=(proc,), daemon=True)
+        self.reader.start()
+
+    def _read(self, proc) -> None:
+        for line in iter(proc.stderr.readline, ''):
+            self.lines.append(line)
+
+    def has(self, text: str) -> bool:
+        return any(text in line for line in self.lines)
+
+    def first(self, text: str) -> str:
+        """Return the first line with ``text``, once the process has ended (its whole stderr)."""
+        self.reader.join(timeout=10)
+        return next(line for line in self.lines if text in line)
+
+    def __str__(self) -> str:
+        return ''.join(self.lines)

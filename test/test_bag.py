@@ -8,7 +8,6 @@ import signal
 import struct
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -26,7 +25,7 @@ from stickslip_ros.bag.writer import BagError
 from stickslip_ros.ros.bag_recorder import BagRecorder
 from stickslip_ros.testing.harness import Harness, make_executor, overrides
 
-from conftest import node_process
+from conftest import StderrLog, node_process
 
 RELIABLE = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -263,16 +262,7 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
     recorder = node_process(
         'bag_recorder', f'output:={bag}', 'topics:=[joint_states, acceleration]'
     )
-    log: list[str] = []   # the recorder's stderr, line by line, as it comes
-
-    def read_log():
-        for line in iter(recorder.stderr.readline, ''):
-            log.append(line)
-    reader = threading.Thread(target=read_log, daemon=True)
-    reader.start()
-
-    def logged(text):
-        return any(text in line for line in log)
+    log = StderrLog(recorder)
     try:
         ctx = Context()
         rclpy.init(context=ctx)
@@ -286,10 +276,10 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
             # subscription in the graph was not yet data (one run recorded none in a second of
             # samples; another matched the rig 3 s after this node did)
             end = time.monotonic() + 60
-            while not logged('first message on /joint_states') and time.monotonic() < end:
+            while not log.has('first message on /joint_states') and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
-            assert logged('recording 2 topics'), log   # none waiting
-            assert logged('first message on /joint_states'), log
+            assert log.has('recording 2 topics'), str(log)   # none waiting
+            assert log.has('first message on /joint_states'), str(log)
             start = len(seen)
             while len(seen) < start + 1000 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
@@ -303,8 +293,7 @@ def test_interrupt_while_the_rig_publishes_stops_at_once_with_what_came_in(tmp_p
         t0 = time.monotonic()
         assert recorder.wait(timeout=30) == 0
         took = time.monotonic() - t0
-        reader.join(timeout=10)
-        closed = next(line for line in log if 'closed' in line)
+        closed = log.first('closed')
     finally:
         rig.send_signal(signal.SIGINT)
         rig.wait(timeout=20)

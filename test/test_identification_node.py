@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from conftest import CONFIG, node_process, stop
+from conftest import CONFIG, StderrLog, node_process, stop
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.node import Node
@@ -82,8 +82,10 @@ def identified(tmp_path_factory):
         user.node.create_subscription(
             DiagnosticArray, 'diagnostics',
             lambda m: diag.extend(s for s in m.status if s.name == 'identification'), 100)
-        # the recorder has subscribed to the rig's topics before the experiments start
-        user.spin_until(lambda: all(user.node.count_subscribers(t) > 0 for t in TOPICS[:4]))
+        # the recorder has the rig's samples coming in before the experiments start (its
+        # subscriptions in the graph are not yet data: once none came for a second)
+        log = StderrLog(procs[1])
+        user.spin_until(lambda: all(log.has(f'first message on {t}') for t in TOPICS[:3]))
         ident = node_process('identification_node', 'autostart:=true', 'exit_when_done:=true',
                              f'output:={out}', 'use_sim_time:=true')
         procs.append(ident)
@@ -91,11 +93,11 @@ def identified(tmp_path_factory):
         assert ident.returncode == 0, ident.stderr.read()
         # the recorder writes what it received and closes the bag on SIGINT
         procs[1].send_signal(signal.SIGINT)
-        assert procs[1].wait(timeout=20) == 0, procs[1].stderr.read()
+        assert procs[1].wait(timeout=20) == 0, str(log)
     finally:
         user.close()
         codes = stop(procs)
-    assert codes[1:] == [0, 0], [p.stderr.read() for p in procs]
+    assert codes[1:] == [0, 0], [procs[0].stderr.read(), str(log), procs[2].stderr.read()]
     values, errors, bound = param_file.read(out, 'controller'), {}, False
     for line in out.read_text().splitlines():   # the standard errors the file states
         key = 'friction.' * line.startswith('    ') + line.split(':')[0].strip()
