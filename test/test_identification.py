@@ -249,6 +249,34 @@ def test_the_presliding_wave_takes_the_belts_pull_off_the_contact():
     result = suite_result(rig)
     assert not result.sigma0_bound
     assert result.parameters()['friction.sigma0'] == pytest.approx(rig.friction.sigma0, rel=0.25)
+    # its wave is read in whole counts of the belt's pull (0.89 N a count): the calibration on the
+    # simulated plant does not converge there, and the ring fit stands as it read, and says so
+    assert not result.presliding_calibrated
+    assert 'as fitted (not calibrated on the simulated plant)' in parameter_file(result)
+
+
+def test_the_presliding_fit_calibrated_on_the_simulated_plant_reads_sigma0_and_sigma1_unbiased():
+    """
+    The default rig: the linear ring fit reads sigma0 3.5 % low and sigma1 23 % high.
+
+    Calibrated on the package's plant (the wave's own forces through it with the identified mass
+    and friction map, until the fit reads the simulated wave as it read the rig's): sigma0 within
+    1 %, sigma1 within 5 %, each within two of the errors it states.
+    """
+    from stickslip_ros.identification import detection
+    rig = RigConfig()
+    data, _ = simulate_suite(rig)
+    kn = Knowns(rig.belt.stiffness, rig.belt.damping)
+    result = identify(data, kn)
+    assert result.presliding_calibrated
+    got, err = result.parameters(), result.uncertainties()
+    du = np.diff(data.effort, prepend=data.effort[0])
+    raw, _ = detection.presliding(data, du, result.mass.mass, result.friction.viscous, kn, rig.dt)
+    for name, within, raw_off in (('sigma0', 0.01, 0.03), ('sigma1', 0.05, 0.15)):
+        true = getattr(rig.friction, name)
+        assert abs(getattr(raw, name) / true - 1) > raw_off        # the bias it takes off
+        assert got[f'friction.{name}'] == pytest.approx(true, rel=within)
+        assert abs(got[f'friction.{name}'] - true) <= 2 * err[f'friction.{name}']
 
 
 def test_sigma0_is_only_a_lower_bound_where_the_ring_is_above_half_the_sample_rate():

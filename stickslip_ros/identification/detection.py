@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from ..model.plant import Plant
+from ..rig.config import RigConfig
 from .data import ExperimentData, Knowns, TooLittleExcitation
 from .experiments import FAR
 from .estimators import (
@@ -70,6 +72,12 @@ MIN_RESIDUAL = 1e-6            # N: residual RMS floor in the bound on vs
 # as the least stiffness whose ring is at that share (a lower bound)
 RING_MAX_SHARE = 0.85
 RING_MAX_DAMPING = 0.3
+# the pre-sliding fit calibrated on the simulated plant: its reading of the simulated wave must
+# come within this share of its reading of the rig's, in at most so many rounds; the simulated
+# plant first rests this many samples under the wave's first force
+CALIBRATION_MATCH = 0.005
+CALIBRATION_ROUNDS = 6
+CALIBRATION_SETTLE = 200
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -342,11 +350,11 @@ def one_way_maps(
 
 
 def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, kn: Knowns,
-               dt: float) -> PreslidingFit:
+               dt: float) -> tuple[PreslidingFit, slice]:
     """
     Identify sigma0, sigma1 from the longest force square wave that never moved the carriage.
 
-    The drive is at rest.
+    The drive is at rest. Returns the fit and the wave's samples.
 
     Alternating steps of one size at a steady rate: not a controller's force. The first and the
     last step, from rest on to the wave about the force that unloads the belt and back, may be of
@@ -377,7 +385,57 @@ def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, k
     i, j = wave
     return fit_presliding(
         d.effort[i:j], d.acceleration[i:j], mass, dt, kn.belt_stiffness, kn.belt_damping, viscous
-    )
+    ), slice(i, j)
+
+
+def calibrate_presliding(pre: PreslidingFit, effort: np.ndarray, mass: float, fit: FrictionFit,
+                         kn: Knowns, dt: float) -> tuple[PreslidingFit, bool]:
+    """
+    Return sigma0, sigma1 whose simulated wave the fit reads as it read the rig's, and whether.
+
+    The ring fit models the stuck contact as a linear spring and damper; the LuGre bristles are
+    not quite that (their deflection is a tenth of the break-away one here), and the fit read
+    sigma0 3-7 % low and sigma1 20-25 % high on simulated rigs. So the wave's force samples
+    ``effort`` (N) drive the package's plant with the identified mass (kg) and friction map
+    ``fit``, the belt of ``kn`` and the drive at rest; the same fit reads its accelerations, and
+    sigma0 and sigma1 are scaled by what it read over what went in, until it reads what it read
+    from the rig (within ``CALIBRATION_MATCH``, at most ``CALIBRATION_ROUNDS`` rounds; indirect
+    inference). The stated errors scale with the values. Where it does not converge (a wave read
+    in whole counts of the belt's force), the fit stands as it was, and False says so.
+    """
+    base = RigConfig().with_changes({
+        'carriage.mass': mass, 'belt.stiffness': kn.belt_stiffness,
+        'belt.damping': kn.belt_damping, 'friction.model': 'lugre',
+        'friction.coulomb': fit.coulomb, 'friction.static': max(fit.static, fit.coulomb),
+        'friction.stribeck_velocity': fit.stribeck_velocity,
+        'friction.stribeck_exponent': fit.stribeck_exponent, 'friction.viscous': fit.viscous,
+        'friction.ripple_amplitude': 0.0, 'drive.mode': 'velocity', 'actuator': 'carriage',
+    })
+    u = np.asarray(effort, float)
+
+    def read(sigma0: float, sigma1: float) -> PreslidingFit:
+        cfg = base.with_changes({'friction.sigma0': sigma0, 'friction.sigma1': sigma1})
+        plant = Plant(cfg.mechanics(), dt, cfg.sim.max_substep)
+        for _ in range(CALIBRATION_SETTLE):   # at rest under the wave's first force
+            plant.step(u[0], 0.0)
+        accel = np.array([plant.step(uk, 0.0).accel for uk in u])
+        return fit_presliding(u, accel, mass, dt, kn.belt_stiffness, kn.belt_damping,
+                              fit.viscous)
+    s0, s1 = pre.sigma0, pre.sigma1
+    for _ in range(CALIBRATION_ROUNDS):
+        if not (s0 > 0 and s1 > 0):
+            break
+        sim = read(s0, s1)
+        if not (sim.sigma0 > 0 and sim.sigma1 > 0):
+            break
+        if (abs(sim.sigma0 / pre.sigma0 - 1) <= CALIBRATION_MATCH
+                and abs(sim.sigma1 / pre.sigma1 - 1) <= CALIBRATION_MATCH):
+            scale = {'sigma0': s0 / pre.sigma0, 'sigma1': s1 / pre.sigma1}
+            return dataclasses.replace(
+                pre, sigma0=s0, sigma1=s1,
+                stderr={k: v * scale.get(k, 1.0) for k, v in pre.stderr.items()}), True
+        s0, s1 = s0 * pre.sigma0 / sim.sigma0, s1 * pre.sigma1 / sim.sigma1
+    return pre, False
 
 
 def ring_bound(pre: PreslidingFit, mass: float, viscous: float, kn: Knowns,
@@ -427,8 +485,11 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     speeds, forces, rejected, xs, fs = friction_points(d, pull, steady, mass, kn)
     fit, bounded = friction_map(speeds, forces, static, rejected, kn, float(static_stderr))
     plus, minus = one_way_maps(speeds, forces, fit, static, kn)
-    pre = presliding(d, du, mass, fit.viscous, kn, dt)
+    pre, wave = presliding(d, du, mass, fit.viscous, kn, dt)
     pre, sigma0_bound = ring_bound(pre, mass, fit.viscous, kn, dt)
+    calibrated = False
+    if not sigma0_bound:
+        pre, calibrated = calibrate_presliding(pre, d.effort[wave], mass, fit, kn, dt)
     # position dependence: what the map leaves over, along the travel (a speed misfit is not)
     rel = [f_ / fit.force(v) - 1.0 for f_, v in zip(fs, speeds)]
     ripple = position_dependence(np.concatenate(xs), np.concatenate([r - np.mean(r) for r in rel]))
@@ -447,4 +508,5 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
         rejected,
         bounded,
         sigma0_bound,
+        calibrated,
     )

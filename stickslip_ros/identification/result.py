@@ -37,6 +37,9 @@ class Identification:
     stribeck_bound: bool = False
     # sigma0 is only a lower bound: the pre-sliding ring is not resolved at the sample rate
     sigma0_bound: bool = False
+    # sigma0, sigma1 calibrated on the simulated plant (detection.calibrate_presliding): False
+    # where sigma0 is a bound or the calibration did not converge (the ring fit as it read)
+    presliding_calibrated: bool = False
 
     def parameters(self) -> dict:
         """Return the controller's parameters by their ROS names: ``mass`` and ``friction.*``."""
@@ -94,5 +97,9 @@ def parameter_file(result: Identification, node: str = 'controller', source: str
               f'mass from the accelerometer; from the desired acceleration: '
               + (f'{m.mass:.4g} +- {m.stderr:.2g} kg' if m else 'no trajectory in the data') + '\n'
               f'break-away force + / -: {result.breakaway[0]:.4g} / {result.breakaway[1]:.4g} N; '
-              f'map from {len(result.speeds)} steady speeds, residual {result.friction.rms:.2g} N')
+              f'map from {len(result.speeds)} steady speeds, '
+              f'residual {result.friction.rms:.2g} N\n'
+              'sigma0, sigma1 from the pre-sliding ring'
+              + (', calibrated on the simulated plant' if result.presliding_calibrated else
+                 ' as fitted (not calibrated on the simulated plant)'))
     return to_yaml(node, values, comments, header)
