@@ -401,8 +401,17 @@ def calibrate_presliding(pre: PreslidingFit, effort: np.ndarray, mass: float, fi
     sigma0 and sigma1 are scaled by what it read over what went in, until it reads what it read
     from the rig (within ``CALIBRATION_MATCH``, at most ``CALIBRATION_ROUNDS`` rounds; indirect
     inference). The stated errors scale with the values. Where it does not converge (a wave read
-    in whole counts of the belt's force), the fit stands as it was, and False says so.
+    in whole counts of the belt's force), or the estimates make no plant (a negative viscous
+    friction fitted to noise), the fit stands as it was, and False says so.
     """
+    try:
+        return _calibrated(pre, effort, mass, fit, kn, dt)
+    except ValueError:   # RigConfig refused an estimate, or the fit failed on the simulated wave
+        return pre, False
+
+
+def _calibrated(pre: PreslidingFit, effort: np.ndarray, mass: float, fit: FrictionFit,
+                kn: Knowns, dt: float) -> tuple[PreslidingFit, bool]:
     base = RigConfig().with_changes({
         'carriage.mass': mass, 'belt.stiffness': kn.belt_stiffness,
         'belt.damping': kn.belt_damping, 'friction.model': 'lugre',
