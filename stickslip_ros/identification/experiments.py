@@ -38,6 +38,7 @@ import numpy as np
 from ..control.pid import PID, PIDGains
 from ..control.trajectory import Desired
 from ..model.measurement import Measurement
+from ..model.ops import SCALAR
 from ..params import check, param
 from ..rig.config import RigConfig
 from ..rig.sim import SimRig
@@ -280,7 +281,7 @@ class ExperimentSuite:
             return Command(phase='done')
         except ExperimentAborted as e:
             return self._abort(str(e))
-        cmd.effort = min(max(float(cmd.effort), -p.max_effort), p.max_effort)
+        cmd.effort = SCALAR.clip(float(cmd.effort), -p.max_effort, p.max_effort)
         self.phase = cmd.phase
         return cmd
 
