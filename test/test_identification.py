@@ -314,3 +314,67 @@ def test_vs_is_only_a_bound_where_the_steady_speeds_do_not_reach_the_falling_cur
     assert min(abs(result.speeds)) > 5 * rig.friction.stribeck_velocity
     assert result.stribeck_bound
     assert result.friction.stribeck_velocity > rig.friction.stribeck_velocity
+
+
+def test_staircase_speeds_spread_their_counts_so_quantisation_averages_out():
+    """
+    At 5.5 counts a sample a step reads two quantisation errors over and over; spread, all of them.
+
+    The mean error of the drive's encoder (no noise to dither it) over a 300-sample step, across
+    start phases, is what the belt's mean stretch is read with (times k: 0.1 N a count on the
+    default belt).
+    """
+    from stickslip_ros.identification.experiments import GOLDEN, spread_speed
+    from stickslip_ros.model.sensors import quantise
+    count, dt = 5e-6, 1e-3
+    for speed in (7e-4, 0.00336, 0.00568, 0.0275, 0.0777, 0.08):
+        got = spread_speed(speed, count, dt)
+        advance = got * dt / count
+        part = advance - math.floor(advance)
+        assert got <= speed and advance >= math.floor(speed * dt / count) - 1   # at most a count
+        assert 1.0 / part - GOLDEN == pytest.approx(round(1.0 / part - GOLDEN), abs=1e-6)
+    rng = np.random.default_rng(0)
+    t = np.arange(300) * dt
+
+    def scatter(speed):
+        x = speed * t + rng.uniform(0, count, (500, 1))
+        return float(np.std(np.mean(quantise(x, count) - x, axis=1)))
+    assert scatter(spread_speed(0.0275, count, dt)) < 0.25 * scatter(5.5 * count / dt)
+
+
+def test_mean_friction_reads_the_force_the_pull_leaves_with_less_noise_than_the_accelerometer():
+    """
+    A 5 kg carriage dragged on a 20 kN/m belt, ringing at 10 Hz through the step, 8 N of friction.
+
+    200 runs with their own start phase and noise: the mean friction from the motion the pull
+    explains is the accelerometer's (pull - m a) on average, with less scatter than its
+    m 0.01 m/s^2 / sqrt(300) = 2.9 mN.
+    """
+    from stickslip_ros.identification.detection import mean_friction
+    from stickslip_ros.identification.experiments import spread_speed
+    from stickslip_ros.model.sensors import quantise
+    m, k, c, friction, dt, count = 5.0, 2e4, 30.0, 8.0, 1e-3, 5e-6
+    n, sub, runs = 300, 20, 200
+    rng = np.random.default_rng(0)
+    vd = spread_speed(0.0275, count, dt)
+    x = -friction / k + rng.uniform(-5e-5, 5e-5, runs)   # off the steady stretch by up to 50 um
+    v = np.full(runs, vd)
+    xs, vs, accel = [], [], []
+    for i in range(n):
+        for j in range(sub):
+            a = (k * (vd * (i + (j + 0.5) / sub) * dt - x) + c * (vd - v) - friction) / m
+            v = v + a * dt / sub
+            x = x + v * dt / sub
+        xs.append(x)
+        vs.append(v)
+        accel.append(a)
+    t = np.arange(1, n + 1) * dt
+    x0 = rng.uniform(0, count, (runs, 1))
+    x_read = quantise(np.array(xs).T + x0 + rng.normal(0, 1e-6, (runs, n)), count)
+    pull = k * (quantise(vd * t + x0, count) - x_read) + c * (vd - np.array(vs).T)
+    from_motion = np.array([mean_friction(t, x_read[r], pull[r], m, dt) for r in range(runs)])
+    from_accelerometer = np.mean(pull - m * (np.array(accel).T
+                                             + rng.normal(0, 0.01, (runs, n))), axis=1)
+    assert abs(np.mean(from_motion - from_accelerometer)) < 1e-3
+    assert np.std(from_motion) < 0.75 * np.std(from_accelerometer)
+    assert np.std(from_motion - friction) < 0.003

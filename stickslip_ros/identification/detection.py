@@ -247,8 +247,25 @@ def ramp_peak(d: ExperimentData, pull: np.ndarray, i: int, k: int, sign: float,
     return float(np.max(sign * (d.effort[i:k + 1] + smooth)))
 
 
+def mean_friction(t: np.ndarray, x: np.ndarray, pull: np.ndarray, mass: float,
+                  dt: float) -> float:
+    """
+    Return the mean friction (N) over a step of steady sliding, from the motion the pull explains.
+
+    ``t`` (s), ``x`` (m) and ``pull`` (N, every force on the carriage but friction) over the
+    step; ``mass`` (kg); ``dt`` (s) the sample period. With the friction F constant, the carriage
+    moves as x = x0 + v0 t + (the pull integrated twice) / m - F t^2 / (2 m): a quadratic fit of
+    what the pull leaves of the positions gives F. The mean of pull - m a from the accelerometer
+    is the same force with the accelerometer's noise in it, m 0.01 m/s^2 / sqrt(n): 3-10 mN on a
+    short fast step, the error of sigma2 on rigs with little of it (0.5 N s/m: 20 % as stated).
+    """
+    moved = np.cumsum(np.cumsum(pull)) * dt ** 2 / mass
+    return float(-2.0 * mass * np.polyfit(t, x - moved, 2)[0])
+
+
 def friction_points(
-    d: ExperimentData, pull: np.ndarray, steady: list[tuple[int, int]], mass: float, kn: Knowns
+    d: ExperimentData, pull: np.ndarray, steady: list[tuple[int, int]], mass: float, kn: Knowns,
+    dt: float,
 ):
     """
     Mean friction at each steady speed where the carriage slid steadily along.
@@ -272,7 +289,7 @@ def friction_points(
             continue
         friction = pull[i:j] - mass * d.acceleration[i:j]
         speeds.append(vd)
-        forces.append(float(np.mean(friction)))
+        forces.append(mean_friction(tt, d.position[i:j], pull[i:j], mass, dt))
         xs.append(d.position[i:j])
         fs.append(friction)
     return np.array(speeds), np.array(forces), rejected, xs, fs
@@ -491,7 +508,7 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     # low on soft belts, 7 times the count's share: 0.01 N on 8.7 kN/m)
     static_stderr = max(abs(fs_plus - fs_minus) / 2.0,
                         kn.belt_stiffness * kn.resolution / np.sqrt(12.0), window_rise)
-    speeds, forces, rejected, xs, fs = friction_points(d, pull, steady, mass, kn)
+    speeds, forces, rejected, xs, fs = friction_points(d, pull, steady, mass, kn, dt)
     fit, bounded = friction_map(speeds, forces, static, rejected, kn, float(static_stderr))
     plus, minus = one_way_maps(speeds, forces, fit, static, kn)
     pre, wave = presliding(d, du, mass, fit.viscous, kn, dt)

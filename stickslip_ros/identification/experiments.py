@@ -17,9 +17,10 @@ rig whose drive is a velocity source and whose actuator acts on the carriage
    precise enough (a light carriage on a stiff belt), a second run sized from
    that estimate follows;
 4. ``staircase``: drive and carriage together at a staircase of constant
-   speeds in both directions, the carriage held on the profile by a PID whose
-   speed gain is sized from the mass estimate (the friction-velocity map and,
-   from the traverse, its position dependence).
+   speeds in both directions (each lowered to spread its transducer counts
+   over the samples), the carriage held on the profile by a PID whose speed
+   gain is sized from the mass estimate (the friction-velocity map and, from
+   the traverse, its position dependence).
 
 The drive follows the desired carriage speed, so the belt keeps its stretch
 and its pull ``k (xd - x) + c1 (vd - v)`` stays small and known. The
@@ -55,6 +56,33 @@ def _libm(fn, x: np.ndarray) -> np.ndarray:
     forces on every x86-64 machine (its pin is a hash of every sample).
     """
     return np.fromiter(map(fn, x), float, len(x))
+
+
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0   # 0.618..., the fraction worst approximated by ratios
+
+
+def spread_speed(speed: float, count: float, dt: float) -> float:
+    """
+    Return the fastest speed up to ``speed`` (m/s) whose count pattern spreads over a count.
+
+    A steady step at a speed of a simple ratio of counts per sample (``count`` m, sample period
+    ``dt`` s) reads the same few quantisation errors over and over, and their mean does not average
+    out: 15.54 counts a sample, near 31/2, left a 1.4 um bias in the belt's stretch, a friction
+    error of 33 mN on a 74 kN/m belt. The speed returned advances n + 1/(m + 0.618...) counts a
+    sample (n >= 0, m >= 1: a continued fraction ending in ones, the slowest to repeat), so the
+    errors of a step fall evenly over the count and their mean shrinks as the step lengthens.
+    """
+    if count <= 0 or speed <= 0:
+        return speed
+    advance = speed * dt / count
+    whole = math.floor(advance)
+    part = advance - whole
+    if part * (1.0 + GOLDEN) < 1e-9:   # on a whole count: the next pattern below it
+        whole, part = whole - 1, 1.0
+    if whole < 0:
+        return speed
+    m = max(1, math.ceil(1.0 / part - GOLDEN - 1e-12))
+    return (whole + 1.0 / (m + GOLDEN)) * count / dt
 
 
 @dataclass(frozen=True)
@@ -99,16 +127,14 @@ class ExperimentParams:
         0.05, 's', 'period of the pre-sliding square wave', 1e-3, 10.0
     )
     presliding_duration: float = param(1.0, 's', 'length of the pre-sliding experiment', 0.0, 60.0)
-    speed_min: float = param(7e-4, 'm/s', 'slowest speed of the staircase', 1e-7, 10.0)
-    # not 0.08: at 1 kHz that is 16 whole counts of 5 um a sample, the quantisation error of
-    # every sample alike, and a 1.4 um bias in the belt stretch that no averaging removes
+    # each staircase speed is lowered to the nearest that spreads its transducer counts over the
+    # samples (spread_speed): by less than one count a sample; the default speeds by 0.3-16 %
+    speed_min: float = param(
+        7e-4, 'm/s', 'slowest speed of the staircase (each lowered to spread its counts)',
+        1e-7, 10.0)
     speed_max: float = param(
-        0.0777,
-        'm/s',
-        'fastest speed of the staircase (keep it off whole counts per ' 'sample)',
-        1e-6,
-        10.0,
-    )
+        0.0777, 'm/s', 'fastest speed of the staircase (each lowered to spread its counts)',
+        1e-6, 10.0)
     speed_steps: int = param(10, '', 'speeds of the staircase per direction (log-spaced)', 0, 100)
     step_distance: float = param(
         0.01, 'm', 'travel per staircase step, within step_min_time..step_max_time', 1e-5, 1.0
@@ -424,7 +450,8 @@ class ExperimentSuite:
 
     def _staircase(self, sign: float):
         pieces, v = [], 0.0
-        for speed in self.params.speeds():
+        count = self.knowns.resolution
+        for speed in (spread_speed(v, count, self.dt) for v in self.params.speeds()):
             pieces += [self._ramp(v, sign * speed, 0.1),
                        np.full(int(round(self.params.step_time(speed) / self.dt)), sign * speed)]
             v = sign * speed
