@@ -220,8 +220,10 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     ratio = [r['friction.static'] / r['friction.coulomb'] for r in rigs]
     assert 1.05 <= min(ratio) and max(ratio) <= 1.6
     assert st.draw_population(5, seed=3) == rigs[:5]   # the same rigs for the same seed
-    ok = {**{key: 0.01 for key, _, _ in st.CHECKED}, **{'z.' + k: 0.5 for k, _, _ in st.CHECKED}}
-    results = [{**ok, 'vs_bound': True, 'friction.sigma0': -0.4, 'sigma0_bound': True},
+    ok = {**{key: 0.01 for key, _, _ in st.CHECKED}, **{'z.' + k: 0.5 for k, _, _ in st.CHECKED},
+          **{'u.' + k: False for k, _, _ in st.CHECKED}}
+    results = [{**ok, 'vs_bound': True, 'friction.sigma0': -0.4, 'sigma0_bound': True,
+                'friction.viscous': 0.4, 'z.friction.viscous': 1.5, 'u.friction.viscous': True},
                {**ok, 'friction.stribeck_velocity': 0.5, 'z.friction.stribeck_velocity': 2.5,
                 'z.mass': 2.5, 'vs_bound': False},
                'rig 1 seed 0: the suite aborted: no break-away below experiment.max_effort = 30 N',
@@ -234,6 +236,9 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     assert '| 2/2 | 1/2 |' in mass_row   # within 3 %, and within twice the stated error
     sigma0_row = next(line for line in text.splitlines() if 'sigma0' in line)
     assert '| 1/1 |' in sigma0_row and '1 (truth above the bound in 1)' in sigma0_row
+    # a value the result says the data do not resolve is counted on its own, not as a miss
+    viscous_row = next(line for line in text.splitlines() if 'viscous' in line)
+    assert '| 1/1 | 1/1 | 1 (0 within tolerance) |' in viscous_row
 
 
 def test_the_presliding_wave_takes_the_belts_pull_off_the_contact():
@@ -378,3 +383,27 @@ def test_mean_friction_reads_the_force_the_pull_leaves_with_less_noise_than_the_
     assert abs(np.mean(from_motion - from_accelerometer)) < 1e-3
     assert np.std(from_motion) < 0.75 * np.std(from_accelerometer)
     assert np.std(from_motion - friction) < 0.003
+
+
+def test_a_value_the_data_do_not_pin_down_is_given_with_its_error_and_marked():
+    """
+    Population rig 18: sigma2 0.53 N s/m against 12.6 N of friction.
+
+    Across the staircase's speeds the viscous force rises by 0.04 N, a few times the scatter of
+    the steps' mean friction; the standard error comes out over RESOLVED of the value, so the
+    result lists it as not resolved, the file and the summary say so, and the truth is within
+    three of those errors. The default rig's sigma2 is resolved.
+    """
+    from stickslip_ros.identification.result import RESOLVED
+    from stickslip_ros.tools import identification_study as st
+    from stickslip_ros.tools.identify import summary
+    rig = st.truth(st.draw_population(20)[18], 0)
+    result = suite_result(rig)
+    loose = result.unresolved()
+    assert loose['friction.viscous'] > RESOLVED
+    err = result.uncertainties()['friction.viscous']
+    assert abs(result.parameters()['friction.viscous'] - rig.friction.viscous) < 3 * err
+    line = next(x for x in parameter_file(result).splitlines() if x.strip().startswith('viscous'))
+    assert 'not resolved by these data' in line
+    assert 'not resolved' in next(x for x in summary(result).splitlines() if 'viscous' in x)
+    assert 'friction.viscous' not in suite_result(RigConfig()).unresolved()

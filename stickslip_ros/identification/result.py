@@ -15,6 +15,10 @@ from ..param_file import to_yaml
 from .estimators import FrictionFit, MassFit, PreslidingFit
 
 RIPPLE_FLOOR = 0.01   # relative friction ripple below this is not reported (map misfit reaches it)
+# a value whose standard error is more than this share of it is not resolved by the data: it is
+# given with its error and marked so (sigma2 0.5 N s/m on rigs of 10-21 N of friction: 14-54 %,
+# vs on a staircase that barely reaches the Stribeck curve: 15-23 %)
+RESOLVED = 0.1
 
 
 @dataclass
@@ -55,6 +59,17 @@ class Identification:
             'friction.ripple_period': period if significant else 0.01,
         }
 
+    def unresolved(self) -> dict:
+        """
+        Return the relative standard errors above :data:`RESOLVED`, by parameter name.
+
+        These values are fitted, but the data do not pin them down; a bound has no standard
+        error and is not among them.
+        """
+        values = self.parameters()
+        return {name: err / abs(values[name]) for name, err in self.uncertainties().items()
+                if math.isfinite(err) and err > RESOLVED * abs(values[name])}
+
     def uncertainties(self) -> dict:
         """
         Return the standard errors of :meth:`parameters`, by the same names.
@@ -80,7 +95,7 @@ def parameter_file(result: Identification, node: str = 'controller', source: str
     Each line's comment gives the standard error, or says the value was
     taken as known or is a bound.
     """
-    values, errors = result.parameters(), result.uncertainties()
+    values, errors, loose = result.parameters(), result.uncertainties(), result.unresolved()
     comments = {}
     for name, value in values.items():
         if name == 'friction.stribeck_velocity' and result.stribeck_bound:
@@ -88,6 +103,9 @@ def parameter_file(result: Identification, node: str = 'controller', source: str
         elif name == 'friction.sigma0' and result.sigma0_bound:
             comments[name] = ('N/m; lower bound: the pre-sliding ring is not resolved at the '
                               'sample rate (near or above half of it)')
+        elif name in loose:
+            comments[name] = (f'+- {errors[name]:.2g} (1 standard error, {loose[name]:.0%} of '
+                              'it: not resolved by these data)')
         elif name in errors and math.isfinite(errors[name]):
             comments[name] = f'+- {errors[name]:.2g} (1 standard error)'
         elif name == 'friction.stribeck_exponent':

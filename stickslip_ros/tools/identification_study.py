@@ -27,7 +27,8 @@ import numpy as np
 
 from ..identification.data import Knowns
 from ..identification.detection import identify
-from ..identification.experiments import simulate_suite
+from ..identification.experiments import ExperimentParams, simulate_suite
+from ..identification.result import RESOLVED
 from ..params import iter_specs
 from ..rig.config import RigConfig
 from .cluster import ClusterError, run_jobs
@@ -80,6 +81,11 @@ POPULATION = {
 }
 # what a suite's abort names when the rig is beyond a limit the user set
 STATED_LIMITS = ('experiment.max_effort',)
+# N: the population's actuator (its guard's limits.max_effort) and the experiments' force limit
+# (experiment.max_effort): Fs reaches 64 N across POPULATION, so the defaults of the 8 N rig (50
+# and 30 N) would stop a fifth of the runs at the limit, as a user with such a rig would not
+POPULATION_ACTUATOR = 120.0
+POPULATION_EFFORT = 100.0
 
 
 def draw_population(n: int, seed: int = 0) -> list[dict]:
@@ -96,7 +102,8 @@ def draw_population(n: int, seed: int = 0) -> list[dict]:
                      'friction.coulomb': fc, 'friction.static': fc * v['static_ratio'],
                      'friction.stribeck_velocity': v['friction.stribeck_velocity'],
                      'friction.viscous': v['friction.viscous'], 'friction.sigma0': sigma0,
-                     'friction.sigma1': 0.2 * np.sqrt(sigma0 * m)})
+                     'friction.sigma1': 0.2 * np.sqrt(sigma0 * m),
+                     'limits.max_effort': POPULATION_ACTUATOR})
     return rigs
 
 
@@ -104,17 +111,21 @@ def truth(changes: dict, seed: int) -> RigConfig:
     return RigConfig().with_changes({**changes, 'sim.seed': seed})
 
 
-def one_run(changes: dict, seed: int, label: str = '') -> dict | str:
+def one_run(changes: dict, seed: int, label: str = '',
+            max_effort: float = ExperimentParams().max_effort) -> dict | str:
     """
     Return the relative errors of one run by parameter name, or why it failed.
 
+    ``max_effort``: the experiments' force limit, N (``experiment.max_effort``).
+
     ``vs_bound`` and ``sigma0_bound`` among them: whether vs came out only as an upper bound,
     sigma0 only as a lower one; ``z.<name>``: the error over the standard error the result states
-    (NaN where it states none).
+    (NaN where it states none); ``u.<name>``: whether the result says the data do not resolve it
+    (:meth:`~stickslip_ros.identification.result.Identification.unresolved`).
     """
     rig = truth(changes, seed)
     label = f'{label} seed {seed}'
-    data, end = simulate_suite(rig)
+    data, end = simulate_suite(rig, ExperimentParams(max_effort=max_effort))
     if end != 'done':
         return f'{label}: the suite aborted: {end}'
     try:
@@ -122,16 +133,23 @@ def one_run(changes: dict, seed: int, label: str = '') -> dict | str:
                                        rig.sensor.position_resolution))
     except ValueError as e:
         return f'{label}: {e}'
-    got, stderr = result.parameters(), result.uncertainties()
+    got, stderr, loose = result.parameters(), result.uncertainties(), result.unresolved()
     flat = {k: v for k, v, _ in iter_specs(rig)}
     return {**{key: got[key] / flat[src] - 1.0 for key, src, _ in CHECKED},
             **{'z.' + key: (got[key] - flat[src]) / stderr.get(key, math.nan)
                for key, src, _ in CHECKED},
+            **{'u.' + key: key in loose for key, _, _ in CHECKED},
             'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': bool(result.sigma0_bound)}
 
 
 def population_table(results: list) -> str:
-    """Return the population's outcome counts and, per parameter, the completed runs' errors."""
+    """
+    Return the population's outcome counts and, per parameter, the completed runs' errors.
+
+    The errors and counts are over the runs that resolve the parameter; those the result says it
+    does not resolve (a standard error over RESOLVED of the value) and those it only bounds are
+    counted on their own.
+    """
     done = [r for r in results if isinstance(r, dict)]
     limit = [r for r in results if isinstance(r, str) and any(s in r for s in STATED_LIMITS)]
     failed = [r for r in results if isinstance(r, str) and r not in limit]
@@ -141,26 +159,28 @@ def population_table(results: list) -> str:
               'friction.sigma0': ('sigma0_bound', 'above', -1.0)}
     for key, _, tol in CHECKED:
         flag, side, sign = bounds.get(key, (None, '', 0.0))
-        bound = [r.get(flag, False) for r in done] if flag else None
         e = np.array([r[key] for r in done])
-        fit = e if bound is None else e[~np.array(bound, bool)]
-        cells = [f'{100 * fit[np.argmax(np.abs(fit))]:+.1f} %' if fit.size else '-',
-                 f'{100 * fit.mean():+.1f} %' if fit.size else '-']
-        within = f'{int(np.sum(np.abs(fit) <= tol))}/{fit.size}'
-        z = np.array([r['z.' + key] for r in done])
-        z = z if bound is None else z[~np.array(bound, bool)]
+        bound = np.array([bool(flag and r.get(flag, False)) for r in done], bool)
+        loose = np.array([r['u.' + key] for r in done], bool) & ~bound
+        fit = e[~bound & ~loose]
+        z = np.array([r['z.' + key] for r in done])[~bound & ~loose]
         z = z[np.isfinite(z)]
-        honest = f'{int(np.sum(np.abs(z) <= 2.0))}/{z.size}' if z.size else '-'
-        bounded = '-'
-        if bound is not None:   # a bound is honest when the truth is on its side of it
-            b = e[np.array(bound, bool)]
-            bounded = f'{b.size} (truth {side} the bound in {int(np.sum(sign * b > 0))})'
-        rows.append([key, f'{100 * tol:.0f} %', *cells, within, honest,
-                     bounded])
+        rows.append([
+            key, f'{100 * tol:.0f} %',
+            f'{100 * fit[np.argmax(np.abs(fit))]:+.1f} %' if fit.size else '-',
+            f'{100 * fit.mean():+.1f} %' if fit.size else '-',
+            f'{int(np.sum(np.abs(fit) <= tol))}/{fit.size}',
+            f'{int(np.sum(np.abs(z) <= 2.0))}/{z.size}' if z.size else '-',
+            f'{loose.sum()} ({int(np.sum(np.abs(e[loose]) <= tol))} within tolerance)'
+            if loose.any() else '-',
+            # a bound is honest when the truth is on its side of it
+            f'{bound.sum()} (truth {side} the bound in {int(np.sum(sign * e[bound] > 0))})'
+            if flag else '-'])
     head = (f'{len(results)} runs: {len(done)} completed, {len(limit)} stopped at a stated limit, '
             f'{len(failed)} failed\n\n')
     return head + markdown_table(['parameter', 'tolerance', 'worst error', 'mean error',
                                   'within tolerance', 'within 2 stated std errors',
+                                  f'not resolved (std error > {100 * RESOLVED:.0f} %)',
                                   'only bounded'], rows)
 
 
@@ -197,7 +217,9 @@ def main(argv=None) -> int:
              f'Fc {c["friction.coulomb"]:.1f} N, Fs {c["friction.static"]:.1f} N)': c
              for i, c in enumerate(draw_population(args.population))}
             if args.population else TRUTHS)
-    jobs = [(changes, seed, name) for name, changes in sets.items() for seed in range(seeds)]
+    effort = POPULATION_EFFORT if args.population else ExperimentParams().max_effort
+    jobs = [(changes, seed, name, effort) for name, changes in sets.items()
+            for seed in range(seeds)]
     try:
         results = run_jobs(one_run, jobs, args.scheduler, args.workers, 'runs', args.serial)
     except ClusterError as e:
@@ -213,7 +235,7 @@ def main(argv=None) -> int:
                 print(f'  {r}')
         print(f'\n({time.perf_counter() - t0:.0f} s)')
         return 0
-    errors = {name: [r for (_, _, n), r in zip(jobs, results) if n == name and isinstance(r, dict)]
+    errors = {name: [r for job, r in zip(jobs, results) if job[2] == name and isinstance(r, dict)]
               for name in TRUTHS}
     failed = [r for r in results if isinstance(r, str)]
     print(f'Identification accuracy: {len(TRUTHS)} true sets x {seeds} seeds, '

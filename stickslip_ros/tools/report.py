@@ -94,7 +94,8 @@ def identification_section(res, truth: dict) -> str:
         e = err.get(name, math.nan)
         note = (
             ' (upper bound)' if name == 'friction.stribeck_velocity' and r.stribeck_bound
-            else ' (lower bound)' if name == 'friction.sigma0' and r.sigma0_bound else ''
+            else ' (lower bound)' if name == 'friction.sigma0' and r.sigma0_bound
+            else ' (not resolved)' if name in r.unresolved() else ''
         )
         rows.append(
             [
