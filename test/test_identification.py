@@ -254,26 +254,27 @@ def test_the_presliding_wave_takes_the_belts_pull_off_the_contact():
     result = suite_result(rig)
     assert not result.sigma0_bound
     assert result.parameters()['friction.sigma0'] == pytest.approx(rig.friction.sigma0, rel=0.25)
-    # its wave is read in whole counts of the belt's pull (0.89 N a count): the calibration on the
-    # simulated plant does not converge there, and the ring fit stands as it read, and says so
-    assert not result.presliding_calibrated
-    assert 'as fitted (not calibrated on the simulated plant)' in parameter_file(result)
+    # its wave is read in whole counts of the belt's pull (0.89 N a count); the calibration of the
+    # linear ring fit did not converge there (sigma1 +73 %), the fit on the plant does
+    assert result.presliding_on_plant
+    assert result.parameters()['friction.sigma1'] == pytest.approx(rig.friction.sigma1, rel=0.3)
+    assert 'fitted on the simulated plant' in parameter_file(result)
 
 
-def test_the_presliding_fit_calibrated_on_the_simulated_plant_reads_sigma0_and_sigma1_unbiased():
+def test_the_presliding_wave_fitted_on_the_simulated_plant_gives_sigma0_and_sigma1_unbiased():
     """
     The default rig: the linear ring fit reads sigma0 3.5 % low and sigma1 23 % high.
 
-    Calibrated on the package's plant (the wave's own forces through it with the identified mass
-    and friction map, until the fit reads the simulated wave as it read the rig's): sigma0 within
-    1 %, sigma1 within 5 %, each within two of the errors it states.
+    Fitted on the package's plant (the wave's own forces through it with the identified mass and
+    friction map, its accelerations matched to the recorded ones): sigma0 within 1 %, sigma1
+    within 5 %, each within two of the errors it states.
     """
     from stickslip_ros.identification import detection
     rig = RigConfig()
     data, _ = simulate_suite(rig)
     kn = Knowns(rig.belt.stiffness, rig.belt.damping)
     result = identify(data, kn)
-    assert result.presliding_calibrated
+    assert result.presliding_on_plant and not result.sigma0_bound
     got, err = result.parameters(), result.uncertainties()
     du = np.diff(data.effort, prepend=data.effort[0])
     raw, _ = detection.presliding(data, du, result.mass.mass, result.friction.viscous, kn, rig.dt)
@@ -284,20 +285,29 @@ def test_the_presliding_fit_calibrated_on_the_simulated_plant_reads_sigma0_and_s
         assert abs(got[f'friction.{name}'] - true) <= 2 * err[f'friction.{name}']
 
 
-def test_sigma0_is_only_a_lower_bound_where_the_ring_is_above_half_the_sample_rate():
+def test_a_ring_above_half_the_sample_rate_is_told_from_its_alias_and_near_it_is_a_bound():
     """
     Population rig 18: 2.2 kg on the bristles' 4.7e7 N/m rings at 739 Hz, sampled at 1 kHz.
 
-    The fit took its alias, 256 Hz, with a damping ratio of 0.34 (0.10 true): sigma0 -88 %. It
-    is a lower bound now, the least stiffness ringing at 0.85 of the Nyquist frequency, below
-    the truth; the default rig's 390 Hz ring is resolved.
+    Its samples are those of a ring at 261 Hz but for the sign of the damped sine term, and the
+    linear fit took that alias (256 Hz: sigma0 -88 %). Fitted on the plant from the alias and
+    from its mirror about the Nyquist frequency, the mirror fits closer: sigma0 within 3 %. Rig
+    19 rings at 518 Hz, so near the Nyquist frequency that the two fit alike: sigma0 is then the
+    lower of the two, a lower bound, below the truth. The default rig's 390 Hz ring is resolved.
     """
     from stickslip_ros.tools import identification_study as st
-    rig = st.truth(st.draw_population(20)[18], 0)
-    result = suite_result(rig)
+    above = st.truth(st.draw_population(20)[18], 0)
+    result = suite_result(above)
+    assert not result.sigma0_bound
+    assert result.parameters()['friction.sigma0'] == pytest.approx(above.friction.sigma0,
+                                                                   rel=0.03)
+    near = st.truth(st.draw_population(20)[19], 0)
+    data, end = simulate_suite(near, ExperimentParams(max_effort=100.0))
+    assert end == 'done'
+    result = identify(data, Knowns(near.belt.stiffness, near.belt.damping))
     assert result.sigma0_bound
     got = result.parameters()['friction.sigma0']
-    assert 0.25 * rig.friction.sigma0 < got < rig.friction.sigma0
+    assert 0.5 * near.friction.sigma0 < got < near.friction.sigma0
     assert math.isnan(result.uncertainties()['friction.sigma0'])
     assert 'lower bound' in parameter_file(result)
     default, _ = simulate_suite(RigConfig())
@@ -407,3 +417,29 @@ def test_a_value_the_data_do_not_pin_down_is_given_with_its_error_and_marked():
     assert 'not resolved by these data' in line
     assert 'not resolved' in next(x for x in summary(result).splitlines() if 'viscous' in x)
     assert 'friction.viscous' not in suite_result(RigConfig()).unresolved()
+
+
+def test_without_a_plant_to_fit_on_an_unresolved_ring_gives_a_lower_bound():
+    """
+    The linear ring fit alone, at 1 kHz: a ring it does not resolve bounds sigma0 from below.
+
+    450 Hz is above 0.85 of the Nyquist frequency, 300 Hz with a damping ratio of 0.5 is damped
+    beyond what a bristle contact rings with; both bound sigma0 from below (by at least the
+    stiffness ringing at 425 Hz), and 300 Hz at 0.1 is resolved.
+    """
+    from stickslip_ros.identification.detection import RING_MAX_SHARE, ring_bound
+    from stickslip_ros.identification.estimators import PreslidingFit
+    mass, dt, kn = 5.0, 1e-3, Knowns(2e4, 60.0)
+    least = mass * (2 * math.pi * RING_MAX_SHARE * 0.5 / dt) ** 2 - kn.belt_stiffness
+    for frequency, ratio, bound in ((450.0, 0.1, True), (300.0, 0.5, True), (300.0, 0.1, False)):
+        stiffness = mass * (2 * math.pi * frequency) ** 2
+        damping = 2 * ratio * math.sqrt(stiffness * mass) - kn.belt_damping - 3.0
+        pre = PreslidingFit(stiffness - kn.belt_stiffness, damping,
+                            {'sigma0': 1e5, 'sigma1': 50.0}, frequency, 0.01)
+        got, is_bound = ring_bound(pre, mass, 3.0, kn, dt)
+        assert is_bound == bound
+        if bound:
+            assert got.sigma0 == pytest.approx(max(pre.sigma0, least))
+            assert math.isnan(got.stderr['sigma0'])
+        else:
+            assert got == pre

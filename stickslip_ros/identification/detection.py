@@ -14,6 +14,7 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from ..model.plant import Plant
 from ..rig.config import RigConfig
@@ -23,6 +24,7 @@ from .estimators import (
     FrictionFit,
     MassFit,
     PreslidingFit,
+    covariance,
     estimate_mass,
     fit_friction_map,
     fit_presliding,
@@ -66,18 +68,24 @@ STRIBECK_MAX_REL_ERROR = 0.5   # relative standard error of vs above which it is
 # a true one, 1.5 vs from the slowest speed, rose 9.6 % there (vs -4.3 %)
 STRIBECK_MIN_SHARE = 0.02
 MIN_RESIDUAL = 1e-6            # N: residual RMS floor in the bound on vs
-# a pre-sliding ring fitted above this share of the Nyquist frequency, or with more than this
-# damping ratio, is not resolved: a ring above the Nyquist frequency shows as its alias (910 Hz
-# at 1 kHz was fitted at 29 Hz, damping ratio 3.1; 555 Hz at 448 Hz), and sigma0 is then given
-# as the least stiffness whose ring is at that share (a lower bound)
+# where the plant fit cannot run, a linear ring fit above this share of the Nyquist frequency, or
+# with more than this damping ratio, is not resolved: a ring above the Nyquist frequency shows as
+# its alias (910 Hz at 1 kHz was fitted at 29 Hz, damping ratio 3.1; 555 Hz at 448 Hz), and
+# sigma0 is then given as the least stiffness whose ring is at that share (a lower bound)
 RING_MAX_SHARE = 0.85
 RING_MAX_DAMPING = 0.3
-# the pre-sliding fit calibrated on the simulated plant: its reading of the simulated wave must
-# come within this share of its reading of the rig's, in at most so many rounds; the simulated
-# plant first rests this many samples under the wave's first force
-CALIBRATION_MATCH = 0.005
-CALIBRATION_ROUNDS = 6
-CALIBRATION_SETTLE = 200
+# the pre-sliding wave fitted on the simulated plant (fit_presliding_on_plant): the plant first
+# rests this many samples under the wave's first force; the fit takes relative steps of this size
+# in the logarithms of sigma0 and sigma1 for its Jacobian, and at most so many evaluations (5 to
+# 14 were needed on the rigs tried); sigma1 starts at least at this
+# (N s/m); the ring and its mirror about the Nyquist frequency are told apart where their sums of
+# squares differ by this many residual variances (a 3-sigma difference): near the Nyquist
+# frequency they do not (518 Hz at 1 kHz: 0.1 % apart in RMS)
+PLANT_SETTLE = 200
+PLANT_FIT_STEP = 1e-4
+PLANT_FIT_EVALUATIONS = 40
+SIGMA1_FLOOR = 1.0
+ALIAS_SEPARATION = 9.0
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -405,73 +413,87 @@ def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, k
     ), slice(i, j)
 
 
-def calibrate_presliding(pre: PreslidingFit, effort: np.ndarray, mass: float, fit: FrictionFit,
-                         kn: Knowns, dt: float) -> tuple[PreslidingFit, bool]:
+def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration: np.ndarray,
+                            mass: MassFit, fit: FrictionFit, kn: Knowns,
+                            dt: float) -> tuple[PreslidingFit, bool]:
     """
-    Return sigma0, sigma1 whose simulated wave the fit reads as it read the rig's, and whether.
+    Return sigma0, sigma1 fitted on the package's plant to the pre-sliding wave, and if a bound.
 
-    The ring fit models the stuck contact as a linear spring and damper; the LuGre bristles are
-    not quite that (their deflection is a tenth of the break-away one here), and the fit read
-    sigma0 3-7 % low and sigma1 20-25 % high on simulated rigs. So the wave's force samples
-    ``effort`` (N) drive the package's plant with the identified mass (kg) and friction map
-    ``fit``, the belt of ``kn`` and the drive at rest; the same fit reads its accelerations, and
-    sigma0 and sigma1 are scaled by what it read over what went in, until it reads what it read
-    from the rig (within ``CALIBRATION_MATCH``, at most ``CALIBRATION_ROUNDS`` rounds; indirect
-    inference). The stated errors scale with the values. Where it does not converge (a wave read
-    in whole counts of the belt's force), or the estimates make no plant (a negative viscous
-    friction fitted to noise), the fit stands as it was, and False says so.
+    True with them where sigma0 is only a lower bound. The wave's force samples ``effort`` (N)
+    drive the plant with the identified mass ``mass`` (kg, with its standard error) and friction
+    map ``fit``, the belt of ``kn`` and the drive at rest, and scipy least squares matches its
+    accelerations to the recorded ``acceleration`` (m/s^2, offsets removed) in sigma0 and
+    sigma1. Their standard errors come from the Jacobian and from the mass's (the ring's
+    frequency and decay fix the stiffness and damping in proportion to the mass). The linear ring
+    fit ``pre`` gives the start; the LuGre contact is not the linear spring it takes (it read
+    sigma0 3-7 % low, sigma1 20-25 % high).
+
+    A ring between the Nyquist frequency and the sample rate samples as its alias below the
+    Nyquist frequency, and differs from it only in the sign of its damped sine term; so the fit
+    starts from the ring and from its mirror about the Nyquist frequency, and keeps the closer.
+    Where they fit alike (their sums of squares within ``ALIAS_SEPARATION`` residual variances,
+    near the Nyquist frequency), sigma0 is the lower of the two, a lower bound.
+
+    Raises ValueError where the estimates make no plant (RigConfig refuses them) or the plant's
+    accelerations are not finite.
     """
-    try:
-        return _calibrated(pre, effort, mass, fit, kn, dt)
-    except ValueError:   # RigConfig refused an estimate, or the fit failed on the simulated wave
-        return pre, False
-
-
-def _calibrated(pre: PreslidingFit, effort: np.ndarray, mass: float, fit: FrictionFit,
-                kn: Knowns, dt: float) -> tuple[PreslidingFit, bool]:
+    m = mass.mass
     base = RigConfig().with_changes({
-        'carriage.mass': mass, 'belt.stiffness': kn.belt_stiffness,
+        'carriage.mass': m, 'belt.stiffness': kn.belt_stiffness,
         'belt.damping': kn.belt_damping, 'friction.model': 'lugre',
         'friction.coulomb': fit.coulomb, 'friction.static': max(fit.static, fit.coulomb),
         'friction.stribeck_velocity': fit.stribeck_velocity,
-        'friction.stribeck_exponent': fit.stribeck_exponent, 'friction.viscous': fit.viscous,
+        'friction.stribeck_exponent': fit.stribeck_exponent,
+        'friction.viscous': max(fit.viscous, 0.0),
         'friction.ripple_amplitude': 0.0, 'drive.mode': 'velocity', 'actuator': 'carriage',
     })
     u = np.asarray(effort, float)
+    measured = np.asarray(acceleration, float) - np.mean(acceleration)
 
-    def read(sigma0: float, sigma1: float) -> PreslidingFit:
-        cfg = base.with_changes({'friction.sigma0': sigma0, 'friction.sigma1': sigma1})
+    def residual(q: np.ndarray) -> np.ndarray:   # q: log sigma0, log sigma1
+        cfg = base.with_changes({'friction.sigma0': math.exp(q[0]),
+                                 'friction.sigma1': math.exp(q[1])})
         plant = Plant(cfg.mechanics(), dt, cfg.sim.max_substep)
-        for _ in range(CALIBRATION_SETTLE):   # at rest under the wave's first force
+        for _ in range(PLANT_SETTLE):   # at rest under the wave's first force
             plant.step(u[0], 0.0)
         accel = np.array([plant.step(uk, 0.0).accel for uk in u])
-        return fit_presliding(u, accel, mass, dt, kn.belt_stiffness, kn.belt_damping,
-                              fit.viscous)
-    s0, s1 = pre.sigma0, pre.sigma1
-    for _ in range(CALIBRATION_ROUNDS):
-        if not (s0 > 0 and s1 > 0):
-            break
-        sim = read(s0, s1)
-        if not (sim.sigma0 > 0 and sim.sigma1 > 0):
-            break
-        if (abs(sim.sigma0 / pre.sigma0 - 1) <= CALIBRATION_MATCH
-                and abs(sim.sigma1 / pre.sigma1 - 1) <= CALIBRATION_MATCH):
-            scale = {'sigma0': s0 / pre.sigma0, 'sigma1': s1 / pre.sigma1}
-            return dataclasses.replace(
-                pre, sigma0=s0, sigma1=s1,
-                stderr={k: v * scale.get(k, 1.0) for k, v in pre.stderr.items()}), True
-        s0, s1 = s0 * pre.sigma0 / sim.sigma0, s1 * pre.sigma1 / sim.sigma1
-    return pre, False
+        return accel - np.mean(accel) - measured
+    mirror = m * (2.0 * math.pi * (1.0 / dt - pre.frequency)) ** 2 - kn.belt_stiffness
+    damping = math.log(max(pre.sigma1, SIGMA1_FLOOR))
+    fits = [least_squares(residual, [math.log(s0), damping], diff_step=PLANT_FIT_STEP,
+                          max_nfev=PLANT_FIT_EVALUATIONS)
+            for s0 in (pre.sigma0, mirror) if s0 > 0]
+    if not fits:
+        raise ValueError('no positive bristle stiffness to start the fit from')
+    fits.sort(key=lambda f: f.cost)
+    best = fits[0]
+    cov = covariance(best.jac, best.fun)
+    s0, s1 = np.exp(best.x)
+    share = mass.stderr / m
+    stderr = {'sigma0': math.hypot(s0 * math.sqrt(abs(cov[0, 0])),
+                                   (s0 + kn.belt_stiffness) * share),
+              'sigma1': math.hypot(s1 * math.sqrt(abs(cov[1, 1])),
+                                   (s1 + kn.belt_damping + max(fit.viscous, 0.0)) * share)}
+    variance = 2.0 * best.cost / max(1, best.fun.size - 2)
+    alike = len(fits) > 1 and 2.0 * (fits[1].cost - best.cost) < ALIAS_SEPARATION * variance
+    if alike:
+        s0 = min(math.exp(f.x[0]) for f in fits)
+        stderr['sigma0'] = math.nan
+    frequency = math.sqrt((s0 + kn.belt_stiffness) / m) / (2.0 * math.pi)
+    return dataclasses.replace(pre, sigma0=float(s0), sigma1=float(s1), stderr=stderr,
+                               frequency=frequency,
+                               rms=float(math.sqrt(np.mean(best.fun ** 2)))), alike
 
 
 def ring_bound(pre: PreslidingFit, mass: float, viscous: float, kn: Knowns,
                dt: float) -> tuple[PreslidingFit, bool]:
     """
-    Return the pre-sliding fit, and whether its sigma0 is only a lower bound.
+    Return the linear ring fit, and whether its sigma0 is only a lower bound.
 
-    A bound where the ring is not resolved at the sample rate (:data:`RING_MAX_SHARE`,
-    :data:`RING_MAX_DAMPING`): sigma0 (N/m) is then at least the stiffness that, with the belt's,
-    rings at ``RING_MAX_SHARE`` of the Nyquist frequency 1 / (2 dt).
+    For estimates that make no plant to fit on. A bound where the ring is not resolved at the
+    sample rate (:data:`RING_MAX_SHARE`, :data:`RING_MAX_DAMPING`): sigma0 (N/m) is then at least
+    the stiffness that, with the belt's, rings at ``RING_MAX_SHARE`` of the Nyquist frequency
+    1 / (2 dt).
     """
     stiffness = pre.sigma0 + kn.belt_stiffness
     damping = pre.sigma1 + kn.belt_damping + viscous
@@ -512,10 +534,13 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     fit, bounded = friction_map(speeds, forces, static, rejected, kn, float(static_stderr))
     plus, minus = one_way_maps(speeds, forces, fit, static, kn)
     pre, wave = presliding(d, du, mass, fit.viscous, kn, dt)
-    pre, sigma0_bound = ring_bound(pre, mass, fit.viscous, kn, dt)
-    calibrated = False
-    if not sigma0_bound:
-        pre, calibrated = calibrate_presliding(pre, d.effort[wave], mass, fit, kn, dt)
+    try:
+        pre, sigma0_bound = fit_presliding_on_plant(pre, d.effort[wave], d.acceleration[wave],
+                                                    masses['measured'], fit, kn, dt)
+        on_plant = True
+    except ValueError:   # the estimates make no plant: the linear ring fit as it read
+        pre, sigma0_bound = ring_bound(pre, mass, fit.viscous, kn, dt)
+        on_plant = False
     # position dependence: what the map leaves over, along the travel (a speed misfit is not)
     rel = [f_ / fit.force(v) - 1.0 for f_, v in zip(fs, speeds)]
     ripple = position_dependence(np.concatenate(xs), np.concatenate([r - np.mean(r) for r in rel]))
@@ -534,5 +559,5 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
         rejected,
         bounded,
         sigma0_bound,
-        calibrated,
+        on_plant,
     )

@@ -39,11 +39,12 @@ class Identification:
     rejected: list[float]                  # speed steps left out (no steady sliding there), m/s
     # vs is only an upper bound: no steady sliding where the curve falls
     stribeck_bound: bool = False
-    # sigma0 is only a lower bound: the pre-sliding ring is not resolved at the sample rate
+    # sigma0 is only a lower bound: the pre-sliding ring and its alias about the Nyquist frequency
+    # fit alike (or, without the plant fit, the ring is not resolved at the sample rate)
     sigma0_bound: bool = False
-    # sigma0, sigma1 calibrated on the simulated plant (detection.calibrate_presliding): False
-    # where sigma0 is a bound or the calibration did not converge (the ring fit as it read)
-    presliding_calibrated: bool = False
+    # sigma0, sigma1 fitted on the simulated plant (detection.fit_presliding_on_plant): False
+    # where the estimates made no plant (the linear ring fit as it read)
+    presliding_on_plant: bool = False
 
     def parameters(self) -> dict:
         """Return the controller's parameters by their ROS names: ``mass`` and ``friction.*``."""
@@ -102,7 +103,7 @@ def parameter_file(result: Identification, node: str = 'controller', source: str
             comments[name] = 'm/s; upper bound: no steady sliding where the Stribeck curve falls'
         elif name == 'friction.sigma0' and result.sigma0_bound:
             comments[name] = ('N/m; lower bound: the pre-sliding ring is not resolved at the '
-                              'sample rate (near or above half of it)')
+                              'sample rate (near half of it, it and its alias fit alike)')
         elif name in loose:
             comments[name] = (f'+- {errors[name]:.2g} (1 standard error, {loose[name]:.0%} of '
                               'it: not resolved by these data)')
@@ -118,6 +119,6 @@ def parameter_file(result: Identification, node: str = 'controller', source: str
               f'map from {len(result.speeds)} steady speeds, '
               f'residual {result.friction.rms:.2g} N\n'
               'sigma0, sigma1 from the pre-sliding ring'
-              + (', calibrated on the simulated plant' if result.presliding_calibrated else
-                 ' as fitted (not calibrated on the simulated plant)'))
+              + (', fitted on the simulated plant' if result.presliding_on_plant else
+                 ' as the linear ring fit read it (not fitted on the simulated plant)'))
     return to_yaml(node, values, comments, header)
