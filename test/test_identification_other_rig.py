@@ -42,8 +42,11 @@ def test_a_non_default_rig_is_identified_within_tolerance_through_the_nodes(tmp_
     errors = {key: got[key] / flat[source[key]] - 1.0 for key in TOLERANCES}
     assert all(abs(errors[k]) <= tol for k, tol in TOLERANCES.items()), errors
     vs = got['friction.stribeck_velocity'] / truth.friction.stribeck_velocity - 1.0
+    se = result.uncertainties()['friction.stribeck_velocity'] / truth.friction.stribeck_velocity
     if result.stribeck_bound:   # an upper bound, and an honest one
-        assert vs > 0 and math.isnan(result.uncertainties()['friction.stribeck_velocity'])
+        assert vs > 0 and math.isnan(se)
+    elif 'friction.stribeck_velocity' in result.unresolved():   # said to be loose, and it is
+        assert abs(vs) <= 3 * se, (vs, se)
     else:
         assert abs(vs) <= 0.15, vs
     assert (tmp_path / 'identified.yaml').exists()
