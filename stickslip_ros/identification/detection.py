@@ -77,10 +77,10 @@ RING_MAX_DAMPING = 0.3
 # the pre-sliding wave fitted on the simulated plant (fit_presliding_on_plant): the plant first
 # rests this many samples under the wave's first force; the fit takes relative steps of this size
 # in the logarithms of sigma0 and sigma1 for its Jacobian, and at most so many evaluations (5 to
-# 14 were needed on the rigs tried); sigma1 starts at least at this
-# (N s/m); the ring and its mirror about the Nyquist frequency are told apart where their sums of
-# squares differ by this many residual variances (a 3-sigma difference): near the Nyquist
-# frequency they do not (518 Hz at 1 kHz: 0.1 % apart in RMS)
+# 14 were needed on the rigs tried); sigma1 starts at least at this (N s/m); the ring and its
+# mirror about the Nyquist frequency are told apart where their sums of squares differ by this
+# many residual variances (a 3-sigma difference): near the Nyquist frequency they do not (518 Hz
+# at 1 kHz: 0.1 % apart in RMS)
 PLANT_SETTLE = 200
 PLANT_FIT_STEP = 1e-4
 PLANT_FIT_EVALUATIONS = 40
