@@ -310,8 +310,9 @@ def test_a_ring_above_half_the_sample_rate_is_told_from_its_alias_and_near_it_is
     assert 0.5 * near.friction.sigma0 < got < near.friction.sigma0
     assert math.isnan(result.uncertainties()['friction.sigma0'])
     assert 'lower bound' in parameter_file(result)
+    assert result.caveats()['friction.sigma0'] == 'lower bound'
     default, _ = simulate_suite(RigConfig())
-    assert not identify(default).sigma0_bound
+    assert 'friction.sigma0' not in identify(default).caveats()
 
 
 def test_vs_is_only_a_bound_where_the_steady_speeds_do_not_reach_the_falling_curve():
@@ -416,6 +417,7 @@ def test_a_value_the_data_do_not_pin_down_is_given_with_its_error_and_marked():
     line = next(x for x in parameter_file(result).splitlines() if x.strip().startswith('viscous'))
     assert 'not resolved by these data' in line
     assert 'not resolved' in next(x for x in summary(result).splitlines() if 'viscous' in x)
+    assert result.caveats()['friction.viscous'].startswith('not resolved (')
     assert 'friction.viscous' not in suite_result(RigConfig()).unresolved()
 
 

@@ -9,6 +9,7 @@ the identification refused its data (commands up to 0.74 s late), which is what 
 """
 
 import math
+import re
 import signal
 import time
 
@@ -130,6 +131,8 @@ def test_identified_parameters_are_the_rigs_within_tolerance(identified):
     phases = {kv.value for s in diag for kv in s.values if kv.key == 'phase'}
     assert {'breakaway', 'presliding', 'staircase', 'mass'} <= phases
     assert diag[-1].level == b'\x00' and 'identified' in diag[-1].message
+    # and the outcome says which value is only a bound
+    assert re.search(r'stribeck_velocity [-+.0-9e]+ \(upper bound\)', diag[-1].message)
 
 
 def test_the_parameter_file_loads_into_controller_node(identified):

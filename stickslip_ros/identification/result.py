@@ -71,6 +71,21 @@ class Identification:
         return {name: err / abs(values[name]) for name, err in self.uncertainties().items()
                 if math.isfinite(err) and err > RESOLVED * abs(values[name])}
 
+    def caveats(self) -> dict:
+        """
+        Return, by parameter name, what keeps a value from being taken as identified.
+
+        ``'upper bound'`` (vs), ``'lower bound'`` (sigma0), or ``'not resolved (N % standard
+        error)'`` (:meth:`unresolved`); a value without a caveat is not listed.
+        """
+        out = {name: f'not resolved ({share:.0%} standard error)'
+               for name, share in self.unresolved().items()}
+        if self.stribeck_bound:
+            out['friction.stribeck_velocity'] = 'upper bound'
+        if self.sigma0_bound:
+            out['friction.sigma0'] = 'lower bound'
+        return out
+
     def uncertainties(self) -> dict:
         """
         Return the standard errors of :meth:`parameters`, by the same names.

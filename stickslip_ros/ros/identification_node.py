@@ -339,12 +339,13 @@ class IdentificationNode(Node):
             self._done()
 
     def _done(self) -> None:
-        p = self.result.parameters()
+        p, caveats = self.result.parameters(), self.result.caveats()
         self._finish(
             True,
             'identified: '
             + ', '.join(
                 f'{k.removeprefix("friction.")} {v:.4g}'
+                + (f' ({caveats[k]})' if k in caveats else '')
                 for k, v in p.items()
                 if isinstance(v, float)
             )

@@ -102,19 +102,15 @@ def _bar(done: int, total: int | None) -> None:
 
 
 def summary(result: Identification) -> str:
-    values, errors, loose = result.parameters(), result.uncertainties(), result.unresolved()
+    values, errors, caveats = result.parameters(), result.uncertainties(), result.caveats()
     lines = []
     for name, value in values.items():
         err = errors.get(name)
         text = f'{value:.6g}' if isinstance(value, float) else str(value)
         if err is not None and np.isfinite(err):
             text += f' +- {err:.2g}'
-            if name in loose:
-                text += f' (not resolved: the error is {loose[name]:.0%} of it)'
-        elif name == 'friction.stribeck_velocity' and result.stribeck_bound:
-            text += ' (upper bound)'
-        elif name == 'friction.sigma0' and result.sigma0_bound:
-            text += ' (lower bound)'
+        if name in caveats:
+            text += f' ({caveats[name]})'
         lines.append(f'  {name:28s} {text}')
     if result.mass_desired is not None:
         lines.append(f'  {"mass (desired acceleration)":28s} {result.mass_desired.mass:.6g} +- '

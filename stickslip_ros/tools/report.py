@@ -88,15 +88,11 @@ def stickslip_section(res) -> str:
 
 def identification_section(res, truth: dict) -> str:
     r = res.identification
-    got, err = r.parameters(), r.uncertainties()
+    got, err, caveats = r.parameters(), r.uncertainties(), r.caveats()
     rows = []
     for name in PARAMS:
         e = err.get(name, math.nan)
-        note = (
-            ' (upper bound)' if name == 'friction.stribeck_velocity' and r.stribeck_bound
-            else ' (lower bound)' if name == 'friction.sigma0' and r.sigma0_bound
-            else ' (not resolved)' if name in r.unresolved() else ''
-        )
+        note = f' ({caveats[name]})' if name in caveats else ''
         rows.append(
             [
                 name,
