@@ -10,10 +10,10 @@ relative error over the seeds against the tolerance of each parameter (TOLERANCE
 ``python -m stickslip_ros.tools.identification_study [--seeds N]``.
 
 ``--population N`` draws N rigs across the ranges of :data:`POPULATION` instead (3 seeds each
-unless ``--seeds`` says otherwise) and prints how many runs completed, stopped at a stated limit
-(``experiment.max_effort`` and the like, named by the suite) or failed, and per parameter the
-worst and mean error, the runs within tolerance and, for vs and sigma0, the runs that only bound
-it.
+unless ``--seeds`` says otherwise; ``--draw SEED`` another draw of rigs) and prints how many runs
+completed, stopped at a stated limit (``experiment.max_effort`` and the like, named by the suite)
+or failed, and per parameter the worst and mean error, the runs within tolerance, the runs that
+do not resolve it and, for vs and sigma0, the runs that only bound it.
 """
 
 from __future__ import annotations
@@ -207,6 +207,8 @@ def main(argv=None) -> int:
     )
     ap.add_argument('--population', type=int, metavar='N',
                     help='N rigs drawn across POPULATION instead of the 3 sets (3 seeds each)')
+    ap.add_argument('--draw', type=int, default=0, metavar='SEED',
+                    help='seed of the population draw (default 0: the rigs of the docs)')
     ap.add_argument('--workers', type=int, help='local Dask workers (default: one per core)')
     ap.add_argument('--scheduler', help='address of a running Dask scheduler')
     ap.add_argument('--serial', action='store_true', help='no Dask: one run after another')
@@ -215,7 +217,7 @@ def main(argv=None) -> int:
     seeds = args.seeds or (3 if args.population else 10)
     sets = ({f'rig {i} (m {c["carriage.mass"]:.1f} kg, k {c["belt.stiffness"] / 1e3:.0f} kN/m, '
              f'Fc {c["friction.coulomb"]:.1f} N, Fs {c["friction.static"]:.1f} N)': c
-             for i, c in enumerate(draw_population(args.population))}
+             for i, c in enumerate(draw_population(args.population, args.draw))}
             if args.population else TRUTHS)
     effort = POPULATION_EFFORT if args.population else ExperimentParams().max_effort
     jobs = [(changes, seed, name, effort) for name, changes in sets.items()
@@ -226,7 +228,7 @@ def main(argv=None) -> int:
         print(f'identification_study: {e}', file=sys.stderr)
         return 2
     if args.population:
-        print(f'Identification across {args.population} rigs drawn in '
+        print(f'Identification across {args.population} rigs (draw {args.draw}) drawn in '
               + ', '.join(f'{k} {lo:g}..{hi:g}' for k, (lo, hi, _) in POPULATION.items())
               + f', {seeds} seeds each\n')
         print(population_table(results))
