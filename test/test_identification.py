@@ -445,3 +445,25 @@ def test_without_a_plant_to_fit_on_an_unresolved_ring_gives_a_lower_bound():
             assert math.isnan(got.stderr['sigma0'])
         else:
             assert got == pre
+
+
+def test_a_map_from_too_few_steady_speeds_for_the_curve_is_the_straight_line_and_a_bound():
+    """
+    Population draw 1, rig 9: 3.1 kg on a 6.8 kN/m belt, a Stribeck drop of 13.6 N (39.5 - 25.9).
+
+    The carriage stick-slips on the staircase up to 8 mm/s (6 vs) and slides steadily at only 3
+    of its 10 speeds each way, too few for the curve ("too little excitation" before): Fc and
+    sigma2 come from the straight line through them, within 3 %, and vs is an upper bound above
+    the truth.
+    """
+    from stickslip_ros.tools import identification_study as st
+    rig = st.truth(st.draw_population(20, seed=1)[9], 0)
+    data, end = simulate_suite(rig, ExperimentParams(max_effort=100.0))
+    assert end == 'done'
+    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    assert np.unique(np.abs(result.speeds)).size < 4
+    got = result.parameters()
+    assert got['friction.coulomb'] == pytest.approx(rig.friction.coulomb, rel=0.03)
+    assert got['friction.viscous'] == pytest.approx(rig.friction.viscous, rel=0.03)
+    assert result.stribeck_bound
+    assert got['friction.stribeck_velocity'] > rig.friction.stribeck_velocity

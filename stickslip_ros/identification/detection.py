@@ -317,38 +317,44 @@ def friction_map(
 
     Where the fitted Stribeck rise is under the noise at every measured speed, or
     under ``STRIBECK_MIN_SHARE`` of Fs - Fc at the slowest (the data do not reach
-    the falling part of the curve), there is no vs in the data: Fc and sigma2
-    then come from the straight line, and vs is the largest value the slowest
-    steady speed allows.
+    the falling part of the curve), or the carriage slid steadily at too few speeds for the
+    curve (fewer than 4; a large Stribeck drop on a soft belt stick-slips up to 6 vs and more),
+    there is no vs in the data: Fc and sigma2 then come from the straight line, and vs is the
+    largest value the slowest steady speed allows.
     """
     delta = kn.stribeck_exponent or None
     both = bool(np.any(speeds > 0) and np.any(speeds < 0))
     try:
         fit = fit_friction_map(speeds, forces, delta, static=static, offset=both)
-    except ValueError as e:
-        raise TooLittleExcitation(
-            'the friction-velocity map',
-            f'{e} with steady sliding (experiment '
-            f'"staircase"; no steady sliding at {len(rejected)} speeds)',
-        ) from None
-    if static_stderr > 0:
+    except ValueError:   # too few speeds for the curve: the straight line beyond it at most
+        fit = None
+    if fit is not None and static_stderr > 0:
         spread = [fit_friction_map(speeds, forces, delta, static=static + d * static_stderr,
                                    offset=both).stribeck_velocity for d in (-1.0, 1.0)]
         fit = dataclasses.replace(fit, stderr={**fit.stderr, 'stribeck_velocity': math.hypot(
             fit.stderr['stribeck_velocity'], 0.5 * (spread[1] - spread[0]))})
-    slowest = float(np.min(np.abs(speeds)))
-    rise = (static - fit.coulomb) * math.exp(
-        -((slowest / fit.stribeck_velocity) ** fit.stribeck_exponent)
-    )
-    bounded = not (
-        rise > STRIBECK_SIGNIFICANCE * fit.rms
-        and rise > STRIBECK_MIN_SHARE * (static - fit.coulomb)
-        and fit.stderr['stribeck_velocity'] < STRIBECK_MAX_REL_ERROR * fit.stribeck_velocity
-    )
-    if bounded:
-        line = fit_friction_map(
-            speeds, forces, delta, static=static, offset=both, stribeck_velocity=1e-9
+    slowest = float(np.min(np.abs(speeds))) if speeds.size else math.inf
+    bounded = fit is None
+    if fit is not None:
+        rise = (static - fit.coulomb) * math.exp(
+            -((slowest / fit.stribeck_velocity) ** fit.stribeck_exponent)
         )
+        bounded = not (
+            rise > STRIBECK_SIGNIFICANCE * fit.rms
+            and rise > STRIBECK_MIN_SHARE * (static - fit.coulomb)
+            and fit.stderr['stribeck_velocity'] < STRIBECK_MAX_REL_ERROR * fit.stribeck_velocity
+        )
+    if bounded:
+        try:
+            line = fit_friction_map(
+                speeds, forces, delta, static=static, offset=both, stribeck_velocity=1e-9
+            )
+        except ValueError as e:
+            raise TooLittleExcitation(
+                'the friction-velocity map',
+                f'{e} with steady sliding (experiment '
+                f'"staircase"; no steady sliding at {len(rejected)} speeds)',
+            ) from None
         excess = STRIBECK_SIGNIFICANCE * max(line.rms, MIN_RESIDUAL)
         vs = slowest / (math.log(max(static - line.coulomb, 2 * excess) / excess)) ** (
             1.0 / line.stribeck_exponent

@@ -136,10 +136,12 @@ def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float 
     """
     v, f = np.asarray(v, float), np.asarray(f, float)
     distinct = np.unique(np.round(np.abs(v), 12)).size
-    if v.size < 5 or distinct < 4:
+    # the curve needs 4 speeds; with vs fixed, the straight line beyond it (Fc, sigma2) needs 2
+    need, points = (4, 5) if stribeck_velocity is None else (2, 3 + bool(offset))
+    if v.size < points or distinct < need:
         raise ValueError(
-            f'too little excitation: {v.size} points at {distinct} distinct speeds (need 4 or '
-            'more)'
+            f'too little excitation: {v.size} points at {distinct} distinct speeds (need '
+            f'{need} or more)'
         )
     slow = np.abs(v) <= np.percentile(np.abs(v), 25)
     fast = np.abs(v) >= np.percentile(np.abs(v), 75)
