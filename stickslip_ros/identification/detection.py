@@ -443,14 +443,11 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
     Raises ValueError where the estimates make no plant (RigConfig refuses them) or the plant's
     accelerations are not finite.
     """
-    m = mass.mass
+    m, viscous = mass.mass, max(fit.viscous, 0.0)   # a negative sigma2 is noise
     base = RigConfig().with_changes({
         'carriage.mass': m, 'belt.stiffness': kn.belt_stiffness,
-        'belt.damping': kn.belt_damping, 'friction.model': 'lugre',
-        'friction.coulomb': fit.coulomb, 'friction.static': max(fit.static, fit.coulomb),
-        'friction.stribeck_velocity': fit.stribeck_velocity,
-        'friction.stribeck_exponent': fit.stribeck_exponent,
-        'friction.viscous': max(fit.viscous, 0.0),
+        'belt.damping': kn.belt_damping, 'friction.model': 'lugre', **fit.as_params(),
+        'friction.static': max(fit.static, fit.coulomb), 'friction.viscous': viscous,
         'friction.ripple_amplitude': 0.0, 'drive.mode': 'velocity', 'actuator': 'carriage',
     })
     u = np.asarray(effort, float)
@@ -479,7 +476,7 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
     stderr = {'sigma0': math.hypot(s0 * math.sqrt(abs(cov[0, 0])),
                                    (s0 + kn.belt_stiffness) * share),
               'sigma1': math.hypot(s1 * math.sqrt(abs(cov[1, 1])),
-                                   (s1 + kn.belt_damping + max(fit.viscous, 0.0)) * share)}
+                                   (s1 + kn.belt_damping + viscous) * share)}
     variance = 2.0 * best.cost / max(1, best.fun.size - 2)
     alike = len(fits) > 1 and 2.0 * (fits[1].cost - best.cost) < ALIAS_SEPARATION * variance
     if alike:
