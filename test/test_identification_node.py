@@ -113,9 +113,9 @@ def test_identified_parameters_are_the_rigs_within_tolerance(identified):
     m, Fc and Fs within 3 %, sigma2 within three times the error the file states.
 
     The rig runs free until the identification starts, so the suite meets the sensor noise
-    wherever its sequence stands then. sigma2 is noise-limited: over six start offsets of the
-    simulated suite it came out -0.6 to +3.7 %, with 1.3 % stated (the once-in-nine failure of
-    this test, at 3 %).
+    wherever its sequence stands then. sigma2 is noise-limited: over 60 noise seeds of the
+    simulated suite it came out within 0.9 % RMS of the truth, with 1.1 % stated, and within 2.3
+    of its stated errors in all 60 (with an equal-weight map, 3.6: a failure in eight clones).
     """
     got, errors, bound, _, _, _, diag = identified
     truth = {'mass': TRUTH.carriage.mass, 'friction.coulomb': TRUTH.friction.coulomb,
@@ -212,11 +212,15 @@ def test_a_bag_of_the_suite_sized_to_its_rig_identifies_as_its_samples_do(rig, t
     assert cli.main([str(tmp_path / 'run'), '-q', '-o', str(out), '--plot', '',
                      '--belt-stiffness', repr(float(truth.belt.stiffness)),
                      '--belt-damping', repr(float(truth.belt.damping))]) == 0
-    direct = identify(data, Knowns(truth.belt.stiffness, truth.belt.damping)).parameters()
+    result = identify(data, Knowns(truth.belt.stiffness, truth.belt.damping))
+    direct, stderr = result.parameters(), result.uncertainties()
     offline = param_file.read(out, 'controller')
-    for name, value in direct.items():   # the bag's times are whole ns: the ring fit moves by 1e-9
+    # the bag's times are whole ns: the fits move by 1e-9, an unresolved sigma2 (0.43 +- 0.36
+    # N s/m on rig 8, 0.03 N across the speeds) by 1e-6 of itself
+    for name, value in direct.items():
         if isinstance(value, float):
-            assert offline[name] == pytest.approx(value, rel=1e-6), name
+            assert offline[name] == pytest.approx(
+                value, rel=1e-6, abs=1e-5 * np.nan_to_num(stderr.get(name, 0.0))), name
 
 
 def test_stickslip_identify_exit_codes(identified, tmp_path, capsys):

@@ -278,10 +278,13 @@ def friction_points(
     """
     Mean friction at each steady speed where the carriage slid steadily along.
 
-    Returns (speeds m/s, mean forces N, rejected speeds m/s, positions and
-    forces of each accepted step for the ripple).
+    Returns (speeds m/s, mean forces N, their weights, rejected speeds m/s, positions and
+    forces of each accepted step for the ripple). A weight is the square root of the step's
+    samples, as a mean's error went with one over it: 1.1-1.8 mN over a 2 s step and 2.9-4.0 mN
+    over 0.45 s on the default rig (40 noise seeds). An equal-weight fit had stated sigma2's
+    error 20 % low, since the short fast steps are the ones that set sigma2.
     """
-    speeds, forces, rejected, xs, fs = [], [], [], [], []
+    speeds, forces, weights, rejected, xs, fs = [], [], [], [], [], []
     for i, j in steady:
         vd = float(np.median(d.drive_velocity[i:j]))
         tt = d.t[i:j] - d.t[i]
@@ -298,16 +301,17 @@ def friction_points(
         friction = pull[i:j] - mass * d.acceleration[i:j]
         speeds.append(vd)
         forces.append(mean_friction(tt, d.position[i:j], pull[i:j], mass, dt))
+        weights.append(math.sqrt(j - i))
         xs.append(d.position[i:j])
         fs.append(friction)
-    return np.array(speeds), np.array(forces), rejected, xs, fs
+    return np.array(speeds), np.array(forces), np.array(weights), rejected, xs, fs
 
 
 def friction_map(
-    speeds, forces, static: float, rejected: list, kn: Knowns, static_stderr: float = 0.0
+    speeds, forces, weights, static: float, rejected: list, kn: Knowns, static_stderr: float = 0.0
 ) -> tuple[FrictionFit, bool]:
     """
-    Return the symmetric map with Fs fixed at ``static`` (N).
+    Return the symmetric map with Fs fixed at ``static`` (N), the points weighted by ``weights``.
 
     True with it when vs is only an upper bound.
 
@@ -325,12 +329,13 @@ def friction_map(
     delta = kn.stribeck_exponent or None
     both = bool(np.any(speeds > 0) and np.any(speeds < 0))
     try:
-        fit = fit_friction_map(speeds, forces, delta, static=static, offset=both)
+        fit = fit_friction_map(speeds, forces, delta, static=static, offset=both, weights=weights)
     except ValueError:   # too few speeds for the curve: the straight line beyond it at most
         fit = None
     if fit is not None and static_stderr > 0:
         spread = [fit_friction_map(speeds, forces, delta, static=static + d * static_stderr,
-                                   offset=both).stribeck_velocity for d in (-1.0, 1.0)]
+                                   offset=both, weights=weights).stribeck_velocity
+                  for d in (-1.0, 1.0)]
         fit = dataclasses.replace(fit, stderr={**fit.stderr, 'stribeck_velocity': math.hypot(
             fit.stderr['stribeck_velocity'], 0.5 * (spread[1] - spread[0]))})
     slowest = float(np.min(np.abs(speeds))) if speeds.size else math.inf
@@ -347,7 +352,8 @@ def friction_map(
     if bounded:
         try:
             line = fit_friction_map(
-                speeds, forces, delta, static=static, offset=both, stribeck_velocity=1e-9
+                speeds, forces, delta, static=static, offset=both, stribeck_velocity=1e-9,
+                weights=weights,
             )
         except ValueError as e:
             raise TooLittleExcitation(
@@ -366,7 +372,7 @@ def friction_map(
 
 
 def one_way_maps(
-    speeds, forces, fit: FrictionFit, static: float, kn: Knowns
+    speeds, forces, weights, fit: FrictionFit, static: float, kn: Knowns
 ) -> list[FrictionFit | None]:
     """Return the map of each direction (+, -) on its own; None where it has too few speeds."""
     sides = []
@@ -374,7 +380,8 @@ def one_way_maps(
         sel = np.sign(speeds) == sign
         try:
             sides.append(fit_friction_map(sign * speeds[sel], sign * (forces[sel] - fit.offset),
-                                          kn.stribeck_exponent or None, static=static))
+                                          kn.stribeck_exponent or None, static=static,
+                                          weights=weights[sel]))
         except ValueError:
             sides.append(None)
     return sides
@@ -533,9 +540,10 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     # low on soft belts, 7 times the count's share: 0.01 N on 8.7 kN/m)
     static_stderr = max(abs(fs_plus - fs_minus) / 2.0,
                         kn.belt_stiffness * kn.resolution / np.sqrt(12.0), window_rise)
-    speeds, forces, rejected, xs, fs = friction_points(d, pull, steady, mass, kn, dt)
-    fit, bounded = friction_map(speeds, forces, static, rejected, kn, float(static_stderr))
-    plus, minus = one_way_maps(speeds, forces, fit, static, kn)
+    speeds, forces, weights, rejected, xs, fs = friction_points(d, pull, steady, mass, kn, dt)
+    fit, bounded = friction_map(speeds, forces, weights, static, rejected, kn,
+                                float(static_stderr))
+    plus, minus = one_way_maps(speeds, forces, weights, fit, static, kn)
     pre, wave = presliding(d, du, mass, fit.viscous, kn, dt)
     try:
         pre, sigma0_bound = fit_presliding_on_plant(pre, d.effort[wave], d.acceleration[wave],

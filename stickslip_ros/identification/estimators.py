@@ -119,7 +119,8 @@ def _model(p, v, delta):
 
 
 def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float | None = None,
-                     offset: bool = False, stribeck_velocity: float | None = None) -> FrictionFit:
+                     offset: bool = False, stribeck_velocity: float | None = None,
+                     weights=None) -> FrictionFit:
     """
     Fit the steady friction map to speeds v and forces f.
 
@@ -131,10 +132,13 @@ def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float 
     sliding below a few vs is not stable and the curve's top is not seen in
     a speed sweep; ``stribeck_velocity`` fixes vs (m/s); ``offset`` fits a
     constant force c0 (N) as well, a belt preload or a force-sensor offset,
-    seen in both directions alike. The standard errors come from the residual
-    variance and (J^T J)^-1.
+    seen in both directions alike. ``weights`` (one per point, None: equal) are
+    inverse to each force's error up to a common factor: a fast step's mean,
+    over fewer samples, is the noisier. The standard errors come from the
+    weighted residual variance and (J^T J)^-1.
     """
     v, f = np.asarray(v, float), np.asarray(f, float)
+    w = np.ones_like(v) if weights is None else np.asarray(weights, float)
     distinct = np.unique(np.round(np.abs(v), 12)).size
     # the curve needs 4 speeds; with vs fixed, the straight line beyond it (Fc, sigma2) needs 2
     need, points = (4, 5) if stribeck_velocity is None else (2, 3 + bool(offset))
@@ -168,8 +172,8 @@ def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float 
 
     def residual(p):
         q = unpack(p)
-        return _model((q['coulomb'], q['static'], q['stribeck_velocity'], q['viscous']), v,
-                      q['stribeck_exponent']) + q['offset'] - f
+        return w * (_model((q['coulomb'], q['static'], q['stribeck_velocity'], q['viscous']), v,
+                           q['stribeck_exponent']) + q['offset'] - f)
     lo, hi = np.array([r[2] for r in free]), np.array([r[3] for r in free])
     x0 = np.clip([r[1] for r in free], lo + 1e-12, hi)
     sol = least_squares(residual, x0, bounds=(lo, hi), x_scale='jac')
@@ -182,7 +186,7 @@ def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float 
         float(q['viscous']),
         float(q['stribeck_exponent']),
         dict(zip(names, map(float, err))),
-        float(np.sqrt(np.mean(sol.fun**2))),
+        float(np.sqrt(np.mean((sol.fun / w) ** 2))),
         int(v.size),
         float(q['offset']),
     )
