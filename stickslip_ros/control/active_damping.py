@@ -20,6 +20,7 @@ import numpy as np
 
 from ..model.friction import FrictionParams, stiction_drop
 from ..model.measurement import Measurement
+from ..model.ops import backend_for
 from ..model.plant import BeltParams
 from ..model.sensors import SpeedObserver
 from ..params import param
@@ -133,4 +134,5 @@ class ActiveDamping:
         self._update_gain(meas.drive_velocity)
         accel = meas.acceleration if self.p.use_accelerometer else 0.0 * meas.acceleration
         v = self.observer.update(meas.position, accel)
-        return np.clip(self.gain * (meas.drive_velocity - v), -self.limit, self.limit)
+        u = self.gain * (meas.drive_velocity - v)
+        return backend_for(u).clip(u, -self.limit, self.limit)

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..model.friction import FrictionParams
 from ..model.measurement import Measurement
+from ..model.ops import backend_for
 from ..model.plant import BeltParams
 from ..params import NodeParameters, check, nested, param
 from .active_damping import ActiveDamping, ActiveDampingParams
@@ -237,6 +238,6 @@ class Controller:
             self.fresh = False
         else:
             self.offset = self.offset * math.exp(-self.cfg.dt / self.cfg.bumpless_time)
-        u = np.clip(u + self.offset, -self.cfg.effort_limit, self.cfg.effort_limit)
+        u = backend_for(u).clip(u + self.offset, -self.cfg.effort_limit, self.cfg.effort_limit)
         self.last_effort = u
         return Output(u, des, error, comp)

@@ -28,9 +28,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..model.measurement import Measurement
+from ..model.ops import backend_for
 from ..params import check, param
 from .pid import PIDGains, StictionIntegral
 from .trajectory import Desired
@@ -114,7 +113,8 @@ class SlidingMode:
         """Force (N); ``known_force`` (N) is a modelled disturbance cancelled with the model."""
         p, m = self.p, self.mass
         s = self.sliding_variable(des, meas)
-        u = m * p.reaching_rate * s + p.switching_gain * np.clip(s / p.boundary_layer, -1.0, 1.0)
+        ops = backend_for(s)
+        u = m * p.reaching_rate * s + p.switching_gain * ops.clip(s / p.boundary_layer, -1.0, 1.0)
         if p.use_model:
             u = (
                 u
@@ -122,6 +122,6 @@ class SlidingMode:
                 + known_force
             )
         raw = u + self.integral.value
-        out = np.clip(raw, -self.limit, self.limit)
+        out = ops.clip(raw, -self.limit, self.limit)
         self.integral.update(des.position - meas.position, raw, out, des.velocity == 0.0)
         return out

@@ -41,6 +41,7 @@ import numpy as np
 
 from ..model.friction import FrictionParams
 from ..model.measurement import Measurement
+from ..model.ops import backend_for
 from ..model.plant import BeltParams
 from ..model.sensors import SpeedObserver
 from ..params import param
@@ -335,7 +336,7 @@ class TwoMass:
         moving = s == MOVE
         u = self._tension_loop(meas, T, vd, np.where(moving, des.acceleration, 0.0),
                                np.where(moving, des.velocity, 0.0))
-        u = np.clip(u, -self.limit, self.limit)
+        u = backend_for(u).clip(u, -self.limit, self.limit)
         (
             self.state,
             self.tension,
