@@ -6,11 +6,12 @@ The benchmarks: every speed figure as a ratio against a baseline measured in the
    step (and one of the four the loop needs); and the loop with its auxiliary topics decimated
    (publish_decimation 10 on both nodes) against the loop as it is;
 2. realtime: a closed smc loop at 1 kHz, rig_node and controller_node as two processes and
-   as stickslip_bringup (one process), the rig's deadline thread and the executor timer it
-   replaced (the baseline), on a quiet machine and with one core kept busy by a process the
-   benchmark starts and stops: rate, sensor-to-command latency p50/p99/max, late and missed
-   cycles (the rig's own diagnostics); and the paper's belt drive (mode two_mass) in real time: how
-   many of 8 moves end within one count, for each loop;
+   as stickslip_bringup (one process; the controller fed on the rig's sampling thread, and with
+   ``--through-topics`` the loop through the topics, thread only), the rig's deadline thread and
+   the executor timer it replaced (the baseline), on a quiet machine and with one core kept
+   busy by a process the benchmark starts and stops: rate, sensor-to-command latency
+   p50/p99/max, late and missed cycles (the rig's own diagnostics); and the paper's belt drive
+   (mode two_mass) in real time: how many of 8 moves end within one count, for each loop;
 3. sim core: the fixed-step plant (compiled kernels), one machine and batches, against scipy
    solve_ivp (Radau, LSODA) at matched accuracy on the LuGre stick-slip case, and against the
    same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled); and the live
@@ -160,7 +161,7 @@ def lockstep(kind: str, seconds: float, decimation: int = 1) -> float:
 
 # --- 2. real time: two processes and the one-process bringup, thread and timer loops, quiet and
 # busy ----
-REALTIME_SETUPS = ('two processes', 'bringup')
+REALTIME_SETUPS = ('two processes', 'bringup', 'bringup via topics')
 # the rig's deadline thread, and the executor timer it replaced (the baseline)
 LOOPS = ('thread', 'timer')
 LOADS = ('quiet', 'one core busy')
@@ -183,13 +184,14 @@ def realtime(setup: str, loop: str, load: str, seconds: float) -> dict:
         '--params-file',
         str(params),
     ]
-    modules = ['bringup'] if setup == 'bringup' else ['rig_node', 'controller_node']
+    modules = ['bringup'] if setup.startswith('bringup') else ['rig_node', 'controller_node']
+    extra = ['--through-topics'] if setup == 'bringup via topics' else []
     busy = (
         [subprocess.Popen([sys.executable, '-c', 'while True: pass'])] if load != 'quiet' else []
     )
     procs = [
         subprocess.Popen(
-            [sys.executable, '-m', f'stickslip_ros.ros.{m}', '--ros-args', *files],
+            [sys.executable, '-m', f'stickslip_ros.ros.{m}', *extra, '--ros-args', *files],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
@@ -548,7 +550,8 @@ def run_part(part: str, quick: bool) -> dict:
         return out
     if part == 'realtime':
         return {f'{setup}, {loop}, {load}': realtime(setup, loop, load, 3.0 if quick else 30.0)
-                for setup in REALTIME_SETUPS for load in LOADS for loop in LOOPS}
+                for setup in REALTIME_SETUPS for load in LOADS for loop in LOOPS
+                if setup != 'bringup via topics' or loop == 'thread'}
     if part == 'realtime_belt':
         return {loop: belt_moves(loop, 2 if quick else 8) for loop in LOOPS}
     if part == 'study':

@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from stickslip_ros.ros.common import SAMPLES
+from stickslip_ros.ros.controller_node import ControllerNode
 from stickslip_ros.ros.deadline_loop import SPIN, DeadlineLoop
 from stickslip_ros.ros.rig_node import RigNode
 from stickslip_ros.testing.harness import make_executor
@@ -151,6 +152,67 @@ def test_commands_and_parameter_changes_from_the_executor_land_whole_between_sam
         assert rig.samples >= len(samples)
         ex.shutdown()
         for node in (user, rig):
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.realtime
+def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
+    """
+    stickslip_bringup's real-time loop: the controller steps on the samples the rig hands over.
+
+    It answers on the sampling thread; effort_command from the topic (7 N here) is not taken
+    while it answers, and is once it is disabled (the identification's case), and not again when
+    it is enabled. Rig time only advances with samples, so a stall does not let the topic in.
+    """
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        rig = RigNode(context=ctx, parameter_overrides=[Parameter('drive.mode', value='force')])
+        controller = ControllerNode(context=ctx)
+        controller.take_samples_from(rig)
+        user = Node('user', context=ctx)
+        samples, answers = [], []
+        user.create_subscription(JointState, 'joint_states', samples.append, SAMPLES)
+        user.create_subscription(Float64, 'effort_command', answers.append, SAMPLES)
+        commands = user.create_publisher(
+            Float64, 'effort_command', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        )
+        user.create_timer(0.01, lambda: commands.publish(Float64(data=7.0)))   # a rival, 100 Hz
+        client = AsyncParameterClient(user, 'controller')
+        ex = make_executor('events', ctx)
+        for node in (rig, controller, user):
+            ex.add_node(node)
+
+        def spin_until(cond, limit=60.0):
+            end = time.monotonic() + limit
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert cond(), (len(samples), len(answers), rig.clocking.loop.failure)
+
+        def applied(since):
+            return {m.effort[0] for m in samples[since:]}
+
+        def enable(on):
+            future = client.set_parameters([Parameter('enabled', value=on)])
+            spin_until(future.done)
+            assert future.result().results[0].successful
+        assert client.wait_for_services(10.0)
+        spin_until(lambda: controller.steps > 2000 and len(samples) > 2000)
+        # fed, and the controller's forces told on the topic
+        assert controller.sample_subscriptions == [] and sum(a.data != 7.0 for a in answers) > 1000
+        assert 7.0 not in applied(0)
+        enable(False)
+        start = len(samples)
+        spin_until(lambda: 7.0 in applied(start))
+        enable(True)
+        start, steps = len(samples), controller.steps
+        spin_until(lambda: controller.steps > steps + 1000 and len(samples) > start + 1000)
+        assert 7.0 not in applied(len(samples) - 500)
+        assert rig.clocking.loop.alive and not rig.clocking.loop.failure
+        ex.shutdown()
+        for node in (user, controller, rig):
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -49,6 +50,10 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('controller', **kwargs)
+        # the control step runs on the rig's sampling thread when fed in one process
+        # (take_samples_from), the parameters and the other inputs on the executor's
+        self.lock = threading.RLock()
+        self.answer = None   # fed: hands each sample's force to the rig, N
         self.params = ParameterBinding(self, ControllerConfig(), self._apply)
         cfg = self.params.config
         self.controller = Controller(cfg)
@@ -62,12 +67,14 @@ class ControllerNode(Node):
         self.stick_slip = StickSlipWatch(self, 'controller', topic=False)
         self.drive_speed = 0.0       # m/s, the last drive_velocity command
         self.auto_from: str | None = None   # the mode active_damping.auto switched away from
-        self.create_subscription(
-            Float64, 'acceleration', self._on_acceleration, qos_profile_sensor_data
-        )
-        self.create_subscription(
-            JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data
-        )
+        self.sample_subscriptions = [
+            self.create_subscription(
+                Float64, 'acceleration', self._on_acceleration, qos_profile_sensor_data
+            ),
+            self.create_subscription(
+                JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data
+            ),
+        ]
         self.create_subscription(Float64, 'reference', self._on_reference, RELIABLE)
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
@@ -90,13 +97,34 @@ class ControllerNode(Node):
         self.get_logger().info(f'controller ready: mode {cfg.mode}, {cfg.rate_hz:g} Hz, '
                                f'effort limit {cfg.effort_limit:g} N')
 
+    def take_samples_from(self, rig) -> None:
+        """
+        Step on the samples ``rig`` (a :class:`~.rig_node.RigNode` in this process) hands over.
+
+        On its sampling thread, the force handed straight back: no topic between sample and
+        command (ros2_control's read, update, write). The samples and commands still go out on
+        their topics; the node no longer subscribes to ``joint_states`` and ``acceleration``.
+        """
+        rig.feed_to(self.on_sample)
+        for sub in self.sample_subscriptions:
+            self.destroy_subscription(sub)
+        self.sample_subscriptions = []
+        self.answer = rig.take_effort
+
+    def on_sample(self, msg: JointState, acceleration: float) -> None:
+        """Step on one sample handed over in this process and hand the force back."""
+        with self.lock:
+            self._on_acceleration(Float64(data=acceleration))
+            self._step(msg, self.answer)
+
     # --- parameters and inputs ----------------------------------------------------------
     def _apply(self, cfg: ControllerConfig) -> None:
-        self.controller.configure(cfg)
-        self._watch(cfg)
-        # the user chose a mode meanwhile
-        if self.auto_from is not None and cfg.mode != 'active_damping':
-            self.auto_from = None
+        with self.lock:
+            self.controller.configure(cfg)
+            self._watch(cfg)
+            # the user chose a mode meanwhile
+            if self.auto_from is not None and cfg.mode != 'active_damping':
+                self.auto_from = None
 
     def _watch(self, cfg: ControllerConfig) -> None:
         """
@@ -107,11 +135,12 @@ class ControllerNode(Node):
         self.stick_slip.configure(cfg.friction, cfg.belt, cfg.mass, True, self.drive_speed)
 
     def _on_drive_velocity(self, msg: Float64) -> None:
-        self.drive_speed = msg.data
-        self._watch(self.params.config)
-        if self.auto_from is not None and msg.data == 0.0:
-            self._switch(self.auto_from, 'the drive stopped')
-            self.auto_from = None
+        with self.lock:
+            self.drive_speed = msg.data
+            self._watch(self.params.config)
+            if self.auto_from is not None and msg.data == 0.0:
+                self._switch(self.auto_from, 'the drive stopped')
+                self.auto_from = None
 
     def _auto(self, t: float) -> None:
         """
@@ -154,20 +183,23 @@ class ControllerNode(Node):
             )
 
     def _on_acceleration(self, msg: Float64) -> None:
-        self.acceleration_new = self.acceleration_new or msg.data != self.acceleration
-        self.acceleration = msg.data
+        with self.lock:
+            self.acceleration_new = self.acceleration_new or msg.data != self.acceleration
+            self.acceleration = msg.data
 
     def _on_reference(self, msg: Float64) -> None:
         why = self.params.config.trajectory.refuses(msg.data)
         if why:
-            self._flag('reference', WARN, f'{why}: ignored, the target stays')
+            with self.lock:
+                self._flag('reference', WARN, f'{why}: ignored, the target stays')
             self.get_logger().warning(
                 f'{why}: ignored, the target stays', throttle_duration_sec=1.0
             )
             return
-        self.conditions.pop('reference', None)
-        self.reference = msg.data
-        self.controller.set_reference(msg.data)
+        with self.lock:
+            self.conditions.pop('reference', None)
+            self.reference = msg.data
+            self.controller.set_reference(msg.data)
 
     def _flag(self, key: str, level: int, message: str) -> None:
         self.conditions[key] = (level, message)
@@ -231,6 +263,16 @@ class ControllerNode(Node):
         return Measurement(x, v, a, vd, xd, complete=not problems)
 
     def _on_joint_states(self, msg: JointState) -> None:
+        with self.lock:
+            self._step(msg)
+
+    def _step(self, msg: JointState, answer=None) -> None:
+        """
+        Run the control step on one sample, publish its outputs.
+
+        ``answer(force N)``, if given, gets the force as soon as it is decided (before the
+        auxiliary topics and diagnostics).
+        """
         self.last_seen = ros_time(self)
         # another node owns the actuator: silent, ready to restart
         if not self.params.config.enabled:
@@ -253,7 +295,7 @@ class ControllerNode(Node):
             self.get_logger().info('joint_states back: a new profile from where the carriage is')
         meas = self._measurement(msg)
         if meas is None:
-            self._publish_effort(0.0)
+            self._publish_effort(0.0, answer)
             self.controller.suspend()
             self.holding = True
             self._publish_diagnostics()
@@ -273,7 +315,7 @@ class ControllerNode(Node):
             self._flag('output', ERROR, 'non-finite force computed: zero force')
             effort = 0.0
             self.controller.suspend()
-        self._publish_effort(effort)
+        self._publish_effort(effort, answer)
         self.steps += 1
         self.error = float(out.error)
         if (self.steps - 1) % self.params.config.publish_decimation == 0:
@@ -320,13 +362,19 @@ class ControllerNode(Node):
             self.holding = True
         return None
 
-    def _publish_effort(self, effort: float) -> None:
+    def _publish_effort(self, effort: float, answer=None) -> None:
         self.effort = effort
         if self.params.config.enabled:
+            if answer is not None:
+                answer(effort)
             self.effort_pub.publish(Float64(data=effort))
             self.commands_sent += 1
 
     def _watchdog(self) -> None:
+        with self.lock:   # fed, its zero goes by the topic: the rig takes it once none came fed
+            self._check_timeout()
+
+    def _check_timeout(self) -> None:
         now = ros_time(self)
         timeout = self.params.config.measurement_timeout
         if self.last_seen is None:

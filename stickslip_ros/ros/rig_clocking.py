@@ -281,6 +281,7 @@ class RealTime(Simulated):
         self.taken += due
         if due > 0:
             self.timing.published()
+            self.node.feed()
 
 
 class Lockstep(Simulated):
@@ -546,6 +547,7 @@ class Hardware(RosTime):
             ) as e:  # at shutdown the context may go first: the sample is lost, not the thread
                 self._failed('publishing a sample', e)
             self.timing.published()
+            self.node.feed()
 
     def _write(self, faults: dict | None = None) -> None:
         """Write the guarded force and drive speed; zero while the backend reports an ERROR."""

@@ -13,6 +13,7 @@ backend's clock) is :mod:`.rig_clocking`. A backend that cannot start
 
 from __future__ import annotations
 
+import math
 import sys
 
 from rclpy.node import Node
@@ -26,6 +27,7 @@ from ..model import jit
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from .common import RELIABLE, SAMPLES, Diagnostics, imu, joint_states
+from .loop_timing import ANSWERING
 from .parameters import ConfigError, ParameterBinding
 from .rig_clocking import Hardware, Lockstep, RealTime
 from .runner import run
@@ -60,6 +62,12 @@ class RigNode(Node):
         self.drive_speed = 0.0
         self.samples = 0
         self.friction_sent = 0   # friction_force messages published (one per decimation)
+        # in one process (stickslip_bringup, real time): each sample handed to the controller in
+        # the sampling thread, its force handed back, as ros2_control updates between read and
+        # write; rig time (s) of the last force handed back
+        self.consumers: list = []
+        self.unfed: list = []
+        self.fed_answer = -math.inf
         # a history of a second of samples: a late timer tick publishes the periods it caught up in
         # one burst (up to RealTime.MAX_CATCH_UP), and a reliable reader that lags must not lose
         # them
@@ -116,13 +124,48 @@ class RigNode(Node):
 
     def _on_effort(self, msg: Float64) -> None:
         with self.clocking.lock:
-            accepted = self.clocking.guard.accept(msg.data, self.clocking.now())
+            # a controller in this process answers the samples: this is its echo (or a rival's)
+            if self.clocking.now() - self.fed_answer < ANSWERING * self.params.config.dt:
+                return
+        self.take_effort(msg.data, fed=False)
+
+    def take_effort(self, effort: float, fed: bool = True) -> None:
+        """
+        Hand the actuator a force (N), through the guard; from the sampling thread when ``fed``.
+
+        While forces come fed (within the last ``ANSWERING`` periods), ``effort_command`` from
+        the topic is not taken: the in-process controller owns the actuator. When it stops
+        answering (disabled, so that the identification commands), the topic is taken again.
+        """
+        with self.clocking.lock:
+            now = self.clocking.now()
+            accepted = self.clocking.guard.accept(effort, now)
             self.clocking.command()
+            if fed:
+                self.fed_answer = now
         if not accepted:
             self.get_logger().error(
-                f'non-finite effort_command {msg.data} refused; holding zero force',
+                f'non-finite effort_command {effort} refused; holding zero force',
                 throttle_duration_sec=1.0,
             )
+
+    def feed_to(self, consumer) -> None:
+        """
+        Hand every sample to ``consumer(joint_states, acceleration)`` on the sampling thread.
+
+        Once the tick's samples are out; it answers through :meth:`take_effort`. The sample
+        still goes out on the topics. Not in lockstep, where the step waits for the topic.
+        """
+        if self.params.config.lockstep:
+            raise ValueError('a lockstep rig is stepped by effort_command on the topic')
+        self.consumers.append(consumer)
+
+    def feed(self) -> None:
+        """Hand the samples published since the last call to the consumers, oldest first."""
+        unfed, self.unfed = self.unfed, []
+        for msg, acceleration in unfed:
+            for consumer in self.consumers:
+                consumer(msg, acceleration)
 
     def _on_drive_velocity(self, msg: Float64) -> None:
         with self.clocking.lock:
@@ -168,7 +211,10 @@ class RigNode(Node):
         # acceleration first: a controller stepping on joint_states then has this sample's reading
         self.accel_pub.publish(Float64(data=s.acceleration))
         self.imu_pub.publish(imu(s, t, self.params.config.sensor.acceleration_noise))
-        self.joint_pub.publish(joint_states(s, t))
+        msg = joint_states(s, t)
+        self.joint_pub.publish(msg)
+        if self.consumers:
+            self.unfed.append((msg, s.acceleration))
         if not self.hardware and (self.samples - 1) % self.params.config.publish_decimation == 0:
             self.friction_pub.publish(Float64(data=s.friction))
             self.friction_sent += 1
