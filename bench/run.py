@@ -10,8 +10,10 @@ The benchmarks: every speed figure as a ratio against a baseline measured in the
    ``--through-topics`` the loop through the topics, thread only), the rig's deadline thread and
    the executor timer it replaced (the baseline), on a quiet machine and with one core kept
    busy by a process the benchmark starts and stops: rate, sensor-to-command latency
-   p50/p99/max, late and missed cycles (the rig's own diagnostics); and the paper's belt drive
-   (mode two_mass) in real time: how many of 8 moves end within one count, for each loop;
+   p50/p99/max, late and missed cycles (the rig's own diagnostics), beside the machine's floor
+   (the deadline loop alone, no work: the cycles any sleeping loop misses); and the belt drive
+   (mode two_mass) in real time, and the carriage (smc) in the bringup fed and through the
+   topics: how many of 8 moves end within one count;
 3. sim core: the fixed-step plant (compiled kernels), one machine and batches, against scipy
    solve_ivp (Radau, LSODA) at matched accuracy on the LuGre stick-slip case, and against the
    same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled); and the live
@@ -58,6 +60,8 @@ from stickslip_ros.params import with_changes
 from stickslip_ros.rig.config import RigConfig
 from stickslip_ros.rig.operating_point import operating_point
 from stickslip_ros.rig.sim import SimRig
+from stickslip_ros.ros.deadline_loop import DeadlineLoop
+from stickslip_ros.ros.loop_timing import LoopTiming
 from stickslip_ros.testing.harness import Harness, make_executor
 from stickslip_ros.theory.monitor import StickSlipMonitor, levels
 
@@ -251,37 +255,63 @@ def realtime(setup: str, loop: str, load: str, seconds: float) -> dict:
     return out
 
 
-# m, the belt drive's moves in turn (as the lockstep test makes them)
-BELT_TARGETS = (5e-4, 3.5e-3)
-
-
-def belt_moves(loop: str, moves: int) -> dict:
+def wake_floor(load: str, seconds: float) -> dict:
     """
-    Return the paper's rig (config/*_belt.yaml, mode two_mass) as two processes in real time.
+    Return the machine's own floor: the rig's deadline loop with no work, SCHED_FIFO 50 if granted.
 
-    Of ``moves`` moves of 2.5 s, how many end within one count over their last second.
+    Its ticks counted as the rig counts its samples' (a tick more than 1.5 periods after the
+    previous one missed the cycles between). No loop that sleeps can miss fewer.
+    """
+    busy = (
+        [subprocess.Popen([sys.executable, '-c', 'while True: pass'])] if load != 'quiet' else []
+    )
+    timing = LoopTiming(1e-3)
+    loop = DeadlineLoop(1e-3, lambda missed: timing.tick(), priority=50, name='floor')
+    loop.start()
+    time.sleep(seconds)
+    loop.stop()
+    for p in busy:
+        p.terminate()
+        p.wait(timeout=20)
+    return {'ticks': loop.ticks, 'missed_cycles': timing.missed, 'sampling': loop.scheduling,
+            'worst_interval_ms': timing.worst_interval * 1e3}
+
+
+# the moves in real time: (the processes, each a module with its files and -p parameters; the
+# targets in turn, m), as test_two_processes makes them in lockstep
+MOVE_SETUPS = {
+    'belt drive, two processes': (
+        (('rig_node', ['rig_belt.yaml'], ['loop:={loop}']),
+         ('controller_node', ['controller_belt.yaml'], ['mode:=two_mass'])),
+        (5e-4, 3.5e-3),
+    ),
+    'carriage, bringup': (
+        (('bringup', ['rig.yaml', 'controller.yaml'], ['rig:loop:={loop}']),), (5e-4, 0.0)),
+    'carriage, bringup via topics': (
+        (('bringup --through-topics', ['rig.yaml', 'controller.yaml'], ['rig:loop:={loop}']),),
+        (5e-4, 0.0),
+    ),
+}
+
+
+def real_time_moves(setup: str, loop: str, moves: int) -> dict:
+    """
+    Return how many of ``moves`` real-time moves of 2.5 s end within one count.
+
+    Over their last second; ``setup`` one of :data:`MOVE_SETUPS` (the paper's rig,
+    config/*_belt.yaml in mode two_mass, or the carriage in smc), the rig's loop ``loop``.
     """
     config = Path(__file__).resolve().parents[1] / 'config'
-    procs = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                '-m',
-                f'stickslip_ros.ros.{m}',
-                '--ros-args',
-                '--params-file',
-                str(config / f'{name}_belt.yaml'),
-                '-p',
-                *args,
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        for m, name, args in (
-            ('rig_node', 'rig', [f'loop:={loop}']),
-            ('controller_node', 'controller', ['mode:=two_mass']),
-        )
-    ]
+    nodes, targets = MOVE_SETUPS[setup]
+    procs = []
+    for command, files, params in nodes:
+        module, *flags = command.split()
+        args = [sys.executable, '-m', f'stickslip_ros.ros.{module}', *flags, '--ros-args']
+        for f in files:
+            args += ['--params-file', str(config / f)]
+        for p in params:
+            args += ['-p', p.format(loop=loop)]
+        procs.append(subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node('bench_mover', context=ctx)
@@ -300,7 +330,7 @@ def belt_moves(loop: str, moves: int) -> dict:
     worst = []
     if spin_until(lambda: len(samples) > 1000 and ref.get_subscription_count() > 0):
         for k in range(moves):
-            target = BELT_TARGETS[k % len(BELT_TARGETS)]
+            target = targets[k % len(targets)]
             t0 = samples[-1][0]
             ref.publish(Float64(data=target))
             if not spin_until(lambda: samples[-1][0] >= t0 + 2.5):
@@ -532,8 +562,8 @@ def bag(n: int) -> dict:
     return out
 
 
-PARTS = ('lockstep', 'realtime', 'realtime_belt', 'sim_core', 'sim_core_uncompiled', 'bag',
-         'study')
+PARTS = ('lockstep', 'wake_floor', 'realtime', 'realtime_moves', 'sim_core', 'sim_core_uncompiled',
+         'bag', 'study')
 
 
 def run_part(part: str, quick: bool) -> dict:
@@ -552,8 +582,12 @@ def run_part(part: str, quick: bool) -> dict:
         return {f'{setup}, {loop}, {load}': realtime(setup, loop, load, 3.0 if quick else 30.0)
                 for setup in REALTIME_SETUPS for load in LOADS for loop in LOOPS
                 if setup != 'bringup via topics' or loop == 'thread'}
-    if part == 'realtime_belt':
-        return {loop: belt_moves(loop, 2 if quick else 8) for loop in LOOPS}
+    if part == 'wake_floor':
+        return {load: wake_floor(load, 3.0 if quick else 30.0) for load in LOADS}
+    if part == 'realtime_moves':   # the carriage's in the bringup with the thread only
+        return {f'{setup}, {loop}': real_time_moves(setup, loop, 2 if quick else 8)
+                for setup in MOVE_SETUPS for loop in LOOPS
+                if setup.startswith('belt') or loop == 'thread'}
     if part == 'study':
         return study_times(10 if quick else 40)
     if part == 'sim_core':
@@ -578,6 +612,16 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
         rows.append((f'  lockstep, aux topics 1 in 10, {kind}',
                      f'{r["decimated_steps_per_s"]:,.0f} steps/s',
                      f'every step {r["loop_steps_per_s"]:,.0f}', f'{r["decimated_ratio"]:.2f}'))
+    for load, r in results['wake_floor'].items():
+        rows.append(
+            (
+                f'real time 1 kHz, the deadline loop alone (the machine\'s floor), {load}',
+                f'{r["missed_cycles"]:.0f} missed',
+                f'of {r["ticks"] + r["missed_cycles"]:.0f} periods',
+                f'{r["missed_cycles"] / (r["ticks"] + r["missed_cycles"]):.2%} missed, worst '
+                f'{r["worst_interval_ms"]:.1f} ms',
+            )
+        )
     for name, r in results['realtime'].items():
         setup, loop, load = name.split(', ', 2)
         rows.append(
@@ -607,10 +651,11 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
                 f'{r["missed_cycles"] / r["samples"]:.2%} missed',
             )
         )
-    for loop, r in results['realtime_belt'].items():
+    for name, r in results['realtime_moves'].items():
+        setup, loop = name.rsplit(', ', 1)
         rows.append(
             (
-                f'belt drive, two processes, real time, {loop} loop',
+                f'{setup}, real time, {loop} loop',
                 f'{r["within_one_count"]} of ' f'{r["moves"]} moves within one count',
                 f'worst {r["worst_counts"]:.0f} counts',
                 f'{r["within_one_count"] / max(r["moves"], 1):.2f}',

@@ -9,13 +9,14 @@ the rig now rests 1 ms every 10 ms while free-running). With the parallel tests 
 late controller twice never answered: the rig ran on flat out past it while it ignored the samples
 queued from the free run, and it never caught up; the rig now runs on 50 ms at a time and waits.
 
-The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_belt), not a
+The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_moves), not a
 test: its loop holds one count only while the answers come within about two samples, and on a
-loaded 2-core VM a Python controller cannot promise that (it failed 2 to 6 runs in 8 here, the code
+loaded 2-core VM a Python controller cannot promise that (it failed 2 to 8 runs in 8 here, the code
 unchanged, as the machine's scheduling noise varied). In lockstep the same processes are judged
-deterministically. So is the bringup: in real time its one process (the rig's sampling thread
-beside the controller, one interpreter lock) failed about 1 run in 8 here, the same at the start of
-this work and after it; its real-time figures are ``bench/run.py``'s part realtime.
+deterministically. So is the bringup. In real time it now feeds the controller on the rig's
+sampling thread: its carriage moves ended within one count in 10 of 10 runs of this test's moves
+and 8 of 8 of the benchmark's, against 6 of 10 and 4 of 8 through the topics; still a benchmark
+figure, since a stall of the VM (a bare sleeping loop misses cycles here) can throw one.
 """
 
 import time
