@@ -54,6 +54,7 @@ class ControllerNode(Node):
         # (take_samples_from), the parameters and the other inputs on the executor's
         self.lock = threading.RLock()
         self.answer = None   # fed: hands each sample's force to the rig, N
+        self.feeder = None   # fed: the rig that feeds it
         self.params = ParameterBinding(self, ControllerConfig(), self._apply)
         cfg = self.params.config
         self.controller = Controller(cfg)
@@ -105,11 +106,17 @@ class ControllerNode(Node):
         command (ros2_control's read, update, write). The samples and commands still go out on
         their topics; the node no longer subscribes to ``joint_states`` and ``acceleration``.
         """
-        rig.feed_to(self.on_sample)
         for sub in self.sample_subscriptions:
             self.destroy_subscription(sub)
         self.sample_subscriptions = []
-        self.answer = rig.take_effort
+        self.answer, self.feeder = rig.take_effort, rig
+        rig.feed_to(self.on_sample)
+
+    def destroy_node(self):
+        if self.feeder is not None:   # no sample may come to a node torn down
+            self.feeder.stop_feeding(self.on_sample)
+            self.feeder = None
+        return super().destroy_node()
 
     def on_sample(self, msg: JointState, acceleration: float) -> None:
         """Step on one sample handed over in this process and hand the force back."""

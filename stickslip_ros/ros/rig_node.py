@@ -160,6 +160,12 @@ class RigNode(Node):
             raise ValueError('a lockstep rig is stepped by effort_command on the topic')
         self.consumers.append(consumer)
 
+    def stop_feeding(self, consumer) -> None:
+        """Hand ``consumer`` no more samples (from between two ticks on)."""
+        with self.clocking.lock:
+            if consumer in self.consumers:
+                self.consumers.remove(consumer)
+
     def feed(self) -> None:
         """Hand the samples published since the last call to the consumers, oldest first."""
         unfed, self.unfed = self.unfed, []
