@@ -164,13 +164,17 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
 
     It answers on the sampling thread; effort_command from the topic (7 N here) is not taken
     while it answers, and is once it is disabled (the identification's case), and not again when
-    it is enabled. Rig time only advances with samples, so a stall does not let the topic in.
+    it is enabled. Rig time only advances with samples, so a stall does not let the topic in by
+    itself; but the samples a stall delivers late are older than the controller's
+    measurement_timeout (0.1 s), and it answers none of them, so then the topic is taken (it
+    was, once in a loaded run, at that default). The controller here waits 10 s.
     """
     ctx = Context()
     rclpy.init(context=ctx)
     try:
         rig = RigNode(context=ctx, parameter_overrides=[Parameter('drive.mode', value='force')])
-        controller = ControllerNode(context=ctx)
+        controller = ControllerNode(
+            context=ctx, parameter_overrides=[Parameter('measurement_timeout', value=10.0)])
         controller.take_samples_from(rig)
         user = Node('user', context=ctx)
         samples, answers = [], []
