@@ -121,7 +121,7 @@ class ControllerNode(Node):
     def on_sample(self, msg: JointState, acceleration: float) -> None:
         """Step on one sample handed over in this process and hand the force back."""
         with self.lock:
-            self._on_acceleration(Float64(data=acceleration))
+            self._take_acceleration(acceleration)
             self._step(msg, self.answer)
 
     # --- parameters and inputs ----------------------------------------------------------
@@ -191,8 +191,12 @@ class ControllerNode(Node):
 
     def _on_acceleration(self, msg: Float64) -> None:
         with self.lock:
-            self.acceleration_new = self.acceleration_new or msg.data != self.acceleration
-            self.acceleration = msg.data
+            self._take_acceleration(msg.data)
+
+    def _take_acceleration(self, a: float) -> None:
+        """Keep the newest accelerometer reading (m/s^2), noting whether it changed."""
+        self.acceleration_new = self.acceleration_new or a != self.acceleration
+        self.acceleration = a
 
     def _on_reference(self, msg: Float64) -> None:
         why = self.params.config.trajectory.refuses(msg.data)

@@ -168,6 +168,8 @@ class RigNode(Node):
 
     def feed(self) -> None:
         """Hand the samples published since the last call to the consumers, oldest first."""
+        if not self.unfed:   # nobody fed (two processes, hardware): nothing to do at each tick
+            return
         unfed, self.unfed = self.unfed, []
         for msg, acceleration in unfed:
             for consumer in self.consumers:
