@@ -15,6 +15,7 @@
     belt_compensation: true    # cancel the measured belt pull on the carriage in pid_ff and smc (actuator on the carriage; off when the actuator drives the belt)
     bumpless_time: 0.05    # time constant that fades out the force step of a mode switch [s]
     publish_decimation: 1    # publish tracking_error, friction_compensation and reference_state on one answered sample in this many (effort_command on every one)
+    loop_priority: 40    # SCHED_FIFO priority asked for every thread of the controller_node process (its callbacks' and the middleware's) in real time where the OS permits it, below the rig's sampling thread; 0 keeps normal priority; none under use_sim_time
     gains:
       kp: 150000.0    # proportional gain [N/m]
       ki: 1500000.0    # integral gain [N/(m s)]

@@ -14,6 +14,7 @@
     belt_compensation: false    # the free drive leaves no steady belt pull to cancel
     bumpless_time: 0.05    # time constant that fades out the force step of a mode switch [s]
     publish_decimation: 1    # publish tracking_error, friction_compensation and reference_state on one answered sample in this many (effort_command on every one)
+    loop_priority: 40    # SCHED_FIFO priority asked for every thread of the controller_node process (its callbacks' and the middleware's) in real time where the OS permits it, below the rig's sampling thread; 0 keeps normal priority; none under use_sim_time
     gains:
       kp: 10000.0    # proportional gain, below the belt resonance [N/m]
       ki: 50000.0    # integral gain [N/(m s)]

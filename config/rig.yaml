@@ -11,7 +11,7 @@
     rate_hz: 1000.0         # the paper's NI DAQ loop, about 1 kHz
     lockstep: false         # true: publish /clock and wait for each command (sim only)
     loop: thread            # real time: a sampling thread at absolute deadlines; timer: the executor timer (baseline)
-    loop_priority: 50       # SCHED_FIFO priority of the sampling thread where permitted; 0: normal priority
+    loop_priority: 50       # SCHED_FIFO priority of the sampling thread and the process's other threads where permitted; 0: normal priority
     actuator: carriage      # auxiliary force actuator on the carriage (active-control case)
     command_timeout: 0.1    # s; a 100-sample silence is a dead controller
     publish_decimation: 1    # publish friction_force on one sample in this many (the sample topics on every one)

@@ -1,10 +1,13 @@
 """
 The rig's real-time sampling thread (issue 14).
 
-Absolute deadlines, a stall counted and the grid kept, and the state it shares with the executor's
-callbacks (commands, parameters) handed over whole.
+Absolute deadlines, a stall counted and the grid kept, the state it shares with the executor's
+callbacks (commands, parameters) handed over whole, and the real-time priorities the executables
+ask for.
 """
 
+import os
+import re
 import time
 
 import numpy as np
@@ -17,6 +20,8 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+
+from conftest import CONFIG, StderrLog, node_process, stop
 
 from stickslip_ros.ros.common import SAMPLES
 from stickslip_ros.ros.controller_node import ControllerNode
@@ -220,3 +225,56 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def policies(pid: int) -> dict[int, tuple[int, int]]:
+    """Return each thread of process ``pid``: (scheduling policy, priority), from the OS."""
+    out = {}
+    for tid in map(int, os.listdir(f'/proc/{pid}/task')):
+        try:
+            out[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+        except ProcessLookupError:   # a thread that has ended since the listing
+            pass
+    return out
+
+
+@pytest.mark.skipif(not hasattr(os, 'sched_getscheduler'), reason='Linux scheduling calls')
+def test_the_executables_ask_for_real_time_priority_in_real_time_and_say_what_they_got():
+    """
+    In real time every thread of both processes: the rig's sampling thread highest, the rest below.
+
+    Where the OS refuses SCHED_FIFO they say so and every thread keeps normal priority; a
+    controller under use_sim_time (lockstep) does not ask.
+    """
+    rig = node_process('rig_node', CONFIG / 'rig.yaml', 'drive.mode:=force')
+    controller = node_process('controller_node', CONFIG / 'controller.yaml')
+    lockstep = node_process('controller_node', 'use_sim_time:=true', 'enabled:=false')
+    logs = [StderrLog(p) for p in (rig, controller, lockstep)]
+    try:
+        deadline = time.monotonic() + 30.0
+        said = ('sampling: thread', 'scheduling: ', 'scheduling: ')
+        while not all(log.has(s) for log, s in zip(logs, said)) and time.monotonic() < deadline:
+            time.sleep(0.05)    # polls the logs; nothing waits on their timing
+        assert all(log.has(s) for log, s in zip(logs, said)), [str(log) for log in logs]
+        rig_threads, controller_threads = policies(rig.pid), policies(controller.pid)
+        lockstep_threads = policies(lockstep.pid)
+    finally:
+        codes = stop([lockstep, controller, rig])
+    assert codes == [0, 0, 0], [str(log) for log in logs]
+
+    def got(log) -> str:
+        return re.search(r'scheduling: (.*)', str(log)).group(1)
+    permitted = got(logs[1]).startswith('SCHED_FIFO')
+    if permitted:
+        assert got(logs[1]).startswith('SCHED_FIFO 40 (')
+        assert got(logs[0]).startswith('SCHED_FIFO 49 (')
+        assert set(controller_threads.values()) == {(os.SCHED_FIFO, 40)}
+        assert sorted(set(rig_threads.values())) == [(os.SCHED_FIFO, 49), (os.SCHED_FIFO, 50)]
+        assert list(rig_threads.values()).count((os.SCHED_FIFO, 50)) == 1   # the sampling thread
+        assert 'sampling: thread, SCHED_FIFO 50' in str(logs[0])
+    else:
+        assert 'not permitted' in got(logs[1]) and 'not permitted' in got(logs[0])
+        for threads in (rig_threads, controller_threads):
+            assert {policy for policy, _ in threads.values()} == {os.SCHED_OTHER}
+    assert got(logs[2]) == 'normal (use_sim_time)'
+    assert {policy for policy, _ in lockstep_threads.values()} == {os.SCHED_OTHER}

@@ -96,6 +96,16 @@ class ControllerConfig(NodeParameters):
         1,
         1000,
     )
+    loop_priority: int = param(
+        40,
+        '',
+        'SCHED_FIFO priority asked for every thread of the controller_node process (its '
+        "callbacks' and the middleware's) in real time where the OS permits it, below the rig's "
+        'sampling thread; 0 keeps normal priority; none under use_sim_time',
+        0,
+        99,
+        read_only=True,
+    )
     gains: PIDGains = nested(PIDGains)
     feedforward: FeedforwardParams = nested(FeedforwardParams)
     trajectory: TrajectoryLimits = nested(TrajectoryLimits)

@@ -56,7 +56,8 @@ class RigConfig(NodeParameters):
         50,
         '',
         'SCHED_FIFO priority asked for the sampling thread (real-time sim and '
-        'hardware backends) where the OS permits it; 0 keeps normal priority',
+        "hardware backends), and rig_node's other threads, where the OS permits it; "
+        '0 keeps normal priority',
         0,
         99,
         read_only=True,

@@ -37,6 +37,7 @@ from ..control.controller import Controller, ControllerConfig
 from ..model.measurement import Measurement
 from ..model.safety import ERROR, OK, WARN
 from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, passed, ros_time, seconds
+from .deadline_loop import raise_process_priority
 from .parameters import ParameterBinding
 from .runner import run
 from .stick_slip_watch import StickSlipWatch
@@ -95,6 +96,7 @@ class ControllerNode(Node):
         self.effort = 0.0
         self.error = 0.0
         self.conditions: dict[str, tuple[int, str]] = {}
+        self.scheduling = 'normal (a node in the process of another program)'
         self.get_logger().info(f'controller ready: mode {cfg.mode}, {cfg.rate_hz:g} Hz, '
                                f'effort limit {cfg.effort_limit:g} N')
 
@@ -111,6 +113,20 @@ class ControllerNode(Node):
         self.sample_subscriptions = []
         self.answer, self.feeder = rig.take_effort, rig
         rig.feed_to(self.on_sample)
+
+    def raise_priority(self) -> None:
+        """
+        Ask for ``loop_priority`` for the whole process, in real time (its executable does).
+
+        A sample waits for the middleware's threads as much as for the executor's. Under
+        use_sim_time (lockstep) the outcome does not depend on timing, and a process that runs
+        flat out there at a real-time priority would only take the CPU from the others.
+        """
+        if self.get_parameter('use_sim_time').value:
+            self.scheduling = 'normal (use_sim_time)'
+        else:
+            self.scheduling = raise_process_priority(self.params.config.loop_priority)
+        self.get_logger().info(f'scheduling: {self.scheduling}')
 
     def destroy_node(self):
         if self.feeder is not None:   # no sample may come to a node torn down
@@ -412,6 +428,7 @@ class ControllerNode(Node):
             'tracking_error_m': f'{self.error:.3e}',
             'reference_m': 'none' if self.reference is None else f'{self.reference:.9g}',
             'steps': str(self.steps),
+            'scheduling': self.scheduling,
         }
         if cfg.mode == 'active_damping':
             values['added_damping_Ns_per_m'] = f'{float(self.controller.damping.gain):.6g}'

@@ -18,6 +18,7 @@ deadlines through at 5 ms, 4982 at 0.1 ms).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import threading
@@ -32,17 +33,48 @@ SWITCH_INTERVAL = 1e-4
 
 def raise_priority(priority: int) -> str:
     """
-    Ask for SCHED_FIFO ``priority`` (1-99; 0: do not ask) for the calling thread.
+    Ask for SCHED_FIFO ``priority`` (1-99) for the calling thread; 0: normal priority.
 
-    What it got, in words.
+    Normal even where the thread that made it had a real-time priority. What it got, in words.
     """
     if priority <= 0:
+        with contextlib.suppress(AttributeError, OSError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         return 'normal (loop_priority 0)'
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))   # pid 0: this thread
     except (AttributeError, OSError):   # not Linux, or no CAP_SYS_NICE / rtprio limit
         return f'normal (SCHED_FIFO {priority} not permitted)'
     return f'SCHED_FIFO {priority}'
+
+
+def raise_process_priority(priority: int) -> str:
+    """
+    Ask for SCHED_FIFO ``priority`` (1-99; 0: do not ask) for every thread of this process.
+
+    The threads at normal priority only: the executor's and the middleware's (the DDS threads that
+    receive each sample; the executor's thread alone at SCHED_FIFO still lost 15 % of the samples
+    with one core busy, every thread none). A thread that already has a real-time priority (a
+    rig's sampling thread in the same process) keeps it; threads made later inherit their
+    maker's. What it got, in words.
+    """
+    if priority <= 0:
+        return 'normal (loop_priority 0)'
+    try:
+        tasks = [int(t) for t in os.listdir('/proc/self/task')]
+        raised = 0
+        for tid in tasks:
+            try:
+                if os.sched_getscheduler(tid) == os.SCHED_OTHER:
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                    raised += 1
+            except ProcessLookupError:   # a thread that has ended since the listing
+                pass
+    except (AttributeError, OSError):   # not Linux, or no CAP_SYS_NICE / rtprio limit
+        return f'normal (SCHED_FIFO {priority} not permitted)'
+    if not raised:
+        return 'unchanged (every thread has a real-time priority already)'
+    return f'SCHED_FIFO {priority} ({raised} threads)'
 
 
 class DeadlineLoop:

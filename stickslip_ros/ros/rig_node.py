@@ -27,6 +27,7 @@ from ..model import jit
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from .common import RELIABLE, SAMPLES, Diagnostics, imu, joint_states
+from .deadline_loop import raise_process_priority
 from .loop_timing import ANSWERING
 from .parameters import ConfigError, ParameterBinding
 from .rig_clocking import Hardware, Lockstep, RealTime
@@ -89,6 +90,7 @@ class RigNode(Node):
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_service(Trigger, '~/emergency_stop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        self.scheduling = 'normal'   # the process's other threads (raise_priority)
         self.clocking.begin()   # last: a sampling thread calls back into the whole node
         timing = (
             'lockstep'
@@ -201,6 +203,23 @@ class RigNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def raise_priority(self) -> None:
+        """
+        Ask for one below ``loop_priority`` for the process's other threads, in real time.
+
+        The sampling thread has the highest.
+
+        Its executable does, with the sampling thread (``loop: thread``) or a hardware backend.
+        The executor's thread and the middleware's take the commands, and they share the
+        interpreter lock with the sampling thread: preempted by a controller at a real-time
+        priority while they held it, they held up the sampling thread (8 % of the cycles missed,
+        none with them raised). In lockstep the rig runs flat out and keeps normal priority.
+        """
+        cfg = self.params.config
+        if self.hardware or (not cfg.lockstep and cfg.loop == 'thread'):
+            self.scheduling = raise_process_priority(max(cfg.loop_priority - 1, 0))
+            self.get_logger().info(f'scheduling: {self.scheduling}')
+
     def destroy_node(self):
         self.clocking.close()
         return super().destroy_node()
@@ -241,7 +260,8 @@ class RigNode(Node):
             values = {'applied_effort_N': f'{c.applied:.6g}', 'position_m': f'{c.position:.9f}',
                       'samples': str(self.samples), 'rejected_commands': str(c.guard.rejected)}
             if c.timing is not None:
-                values.update(c.timing.summary(), sampling=c.scheduling())
+                values.update(c.timing.summary(), sampling=c.scheduling(),
+                              scheduling=self.scheduling)
             self.diagnostics.publish(t, c.header(), cond, values)
 
 
