@@ -25,7 +25,7 @@ test: venv
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m 'not realtime' test
 	$(BIN)/python -m pytest -q -m realtime test
 
-bench: venv   # ratios against baselines, printed and in bench-results.json (about 15 minutes)
+bench: venv   # ratios against baselines, printed and in bench-results.json (about 18 minutes)
 	$(BIN)/python bench/run.py
 
 study: venv   # the controllers' closed-loop tables (about 8 minutes)

@@ -9,11 +9,13 @@ The benchmarks: every speed figure as a ratio against a baseline measured in the
    as stickslip_bringup (one process; the controller fed on the rig's sampling thread, and with
    ``--through-topics`` the loop through the topics, thread only), the rig's deadline thread and
    the executor timer it replaced (the baseline), on a quiet machine and with one core kept
-   busy by a process the benchmark starts and stops: rate, sensor-to-command latency
-   p50/p99/max, late and missed cycles (the rig's own diagnostics), beside the machine's floor
-   (the deadline loop alone, no work: the cycles any sleeping loop misses); and the belt drive
-   (mode two_mass) in real time, and the carriage (smc) in the bringup fed and through the
-   topics: how many of 8 moves end within one count;
+   busy by a process the benchmark starts and stops, and two processes with every thread at
+   normal priority (loop_priority 0: a machine that grants no SCHED_FIFO): rate,
+   sensor-to-command latency p50/p99/max, late and missed cycles (the rig's own diagnostics),
+   beside the machine's floor (the deadline loop alone, no work: the cycles any sleeping loop
+   misses); and the belt drive (mode two_mass) in real time, and the carriage (smc) as two
+   processes (quiet and busy, with and without the priorities) and in the bringup fed and
+   through the topics: how many of 8 moves end within one count;
 3. sim core: the fixed-step plant (compiled kernels), one machine and batches, against scipy
    solve_ivp (Radau, LSODA) at matched accuracy on the LuGre stick-slip case, and against the
    same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled); and the live
@@ -165,7 +167,11 @@ def lockstep(kind: str, seconds: float, decimation: int = 1) -> float:
 
 # --- 2. real time: two processes and the one-process bringup, thread and timer loops, quiet and
 # busy ----
-REALTIME_SETUPS = ('two processes', 'bringup', 'bringup via topics')
+# 'normal priority': every thread of both processes at normal priority (loop_priority 0), as
+# where the OS grants no SCHED_FIFO
+REALTIME_SETUPS = (
+    'two processes', 'two processes, normal priority', 'bringup', 'bringup via topics'
+)
 # the rig's deadline thread, and the executor timer it replaced (the baseline)
 LOOPS = ('thread', 'timer')
 LOADS = ('quiet', 'one core busy')
@@ -179,7 +185,9 @@ def realtime(setup: str, loop: str, load: str, seconds: float) -> dict:
     """
     config = Path(__file__).resolve().parents[1] / 'config'
     params = Path(tempfile.mkdtemp()) / 'loop.yaml'
-    params.write_text(f'/**/rig:\n  ros__parameters:\n    loop: {loop}\n')
+    priority = '    loop_priority: 0\n' if setup.endswith('normal priority') else ''
+    params.write_text(f'/**/rig:\n  ros__parameters:\n    loop: {loop}\n{priority}'
+                      + (f'/**/controller:\n  ros__parameters:\n{priority}' if priority else ''))
     files = [
         '--params-file',
         str(config / 'rig.yaml'),
@@ -280,6 +288,13 @@ def wake_floor(load: str, seconds: float) -> dict:
 # the moves in real time: (the processes, each a module with its files and -p parameters; the
 # targets in turn, m), as test_two_processes makes them in lockstep
 MOVE_SETUPS = {
+    'carriage, two processes': (
+        (('rig_node', ['rig.yaml'], ['loop:={loop}']),
+         ('controller_node', ['controller.yaml'], ['mode:=smc'])), (5e-4, 0.0)),
+    'carriage, two processes, normal priority': (
+        (('rig_node', ['rig.yaml'], ['loop:={loop}', 'loop_priority:=0']),
+         ('controller_node', ['controller.yaml'], ['mode:=smc', 'loop_priority:=0'])),
+        (5e-4, 0.0)),
     'belt drive, two processes': (
         (('rig_node', ['rig_belt.yaml'], ['loop:={loop}']),
          ('controller_node', ['controller_belt.yaml'], ['mode:=two_mass'])),
@@ -294,13 +309,17 @@ MOVE_SETUPS = {
 }
 
 
-def real_time_moves(setup: str, loop: str, moves: int) -> dict:
+def real_time_moves(setup: str, loop: str, moves: int, load: str = 'quiet') -> dict:
     """
     Return how many of ``moves`` real-time moves of 2.5 s end within one count.
 
     Over their last second; ``setup`` one of :data:`MOVE_SETUPS` (the paper's rig,
-    config/*_belt.yaml in mode two_mass, or the carriage in smc), the rig's loop ``loop``.
+    config/*_belt.yaml in mode two_mass, or the carriage in smc), the rig's loop ``loop``,
+    ``load`` one of :data:`LOADS`.
     """
+    busy = (
+        [subprocess.Popen([sys.executable, '-c', 'while True: pass'])] if load != 'quiet' else []
+    )
     config = Path(__file__).resolve().parents[1] / 'config'
     nodes, targets = MOVE_SETUPS[setup]
     procs = []
@@ -336,9 +355,9 @@ def real_time_moves(setup: str, loop: str, moves: int) -> dict:
             if not spin_until(lambda: samples[-1][0] >= t0 + 2.5):
                 break
             worst.append(max(abs(x - target) for t, x in samples if t > t0 + 1.5) / COUNT)
-    for p in procs:
+    for p in procs + busy:
         p.terminate()
-    for p in procs:
+    for p in procs + busy:
         p.wait(timeout=20)
     ex.shutdown()
     node.destroy_node()
@@ -581,13 +600,15 @@ def run_part(part: str, quick: bool) -> dict:
     if part == 'realtime':
         return {f'{setup}, {loop}, {load}': realtime(setup, loop, load, 3.0 if quick else 30.0)
                 for setup in REALTIME_SETUPS for load in LOADS for loop in LOOPS
-                if setup != 'bringup via topics' or loop == 'thread'}
+                if setup in ('two processes', 'bringup') or loop == 'thread'}
     if part == 'wake_floor':
         return {load: wake_floor(load, 3.0 if quick else 30.0) for load in LOADS}
-    if part == 'realtime_moves':   # the carriage's in the bringup with the thread only
-        return {f'{setup}, {loop}': real_time_moves(setup, loop, 2 if quick else 8)
-                for setup in MOVE_SETUPS for loop in LOOPS
-                if setup.startswith('belt') or loop == 'thread'}
+    if part == 'realtime_moves':   # the carriage's with the thread only, and loaded too
+        return {f'{setup}, {loop}, {load}': real_time_moves(setup, loop, 2 if quick else 8, load)
+                for setup in MOVE_SETUPS for loop in LOOPS for load in LOADS
+                if (setup.startswith('belt') and load == 'quiet')
+                or (setup.startswith('carriage') and loop == 'thread'
+                    and (load == 'quiet' or 'two processes' in setup))}
     if part == 'study':
         return study_times(10 if quick else 40)
     if part == 'sim_core':
@@ -623,7 +644,7 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
             )
         )
     for name, r in results['realtime'].items():
-        setup, loop, load = name.split(', ', 2)
+        setup, loop, load = name.rsplit(', ', 2)
         rows.append(
             (
                 f'real time 1 kHz, {setup}, {loop} '
@@ -652,10 +673,10 @@ def table(results: dict) -> list[tuple[str, str, str, str]]:
             )
         )
     for name, r in results['realtime_moves'].items():
-        setup, loop = name.rsplit(', ', 1)
+        setup, loop, load = name.rsplit(', ', 2)
         rows.append(
             (
-                f'{setup}, real time, {loop} loop',
+                f'{setup}, real time, {loop} loop, {load}',
                 f'{r["within_one_count"]} of ' f'{r["moves"]} moves within one count',
                 f'worst {r["worst_counts"]:.0f} counts',
                 f'{r["within_one_count"] / max(r["moves"], 1):.2f}',

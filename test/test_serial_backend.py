@@ -131,7 +131,9 @@ def hold_half_a_millimetre(rig_params, controller_params=()) -> np.ndarray:
     The second is the first that holds within a count, if one comes within 30 s of wall time,
     else the last: on a busy 2-core machine a stall of the real-time loop once threw the
     carriage 5-10 mm off before it came back (the loop's timing is issue 14's), which is not
-    what this test is about.
+    what this test is about. (In three fresh clones it never came back: the controller process,
+    at normal priority and starved, answered a sample in five and its smc chattered at the force
+    limit, 6 mm about the target; the executables now ask for SCHED_FIFO, test_realtime_loop.)
     """
     procs = [node_process('rig_node', CONFIG / 'rig.yaml', *rig_params),
              node_process('controller_node', CONFIG / 'controller.yaml', 'mode:=smc',
