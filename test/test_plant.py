@@ -3,9 +3,11 @@ import dataclasses as dc
 
 import numpy as np
 import pytest
+from conftest import CONFIG
 from scipy.integrate import solve_ivp
 
 from stickslip_ros.model.plant import Mechanics, Plant
+from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.rig.config import RigConfig
 from stickslip_ros.rig.operating_point import operating_point
 from stickslip_ros.theory import metrics
@@ -113,8 +115,11 @@ def test_rigid_end_stop_holds_the_carriage():
 
 
 KERNEL_CASES = '''
+import dataclasses
+import pathlib
 import sys
 import numpy as np
+from stickslip_ros import param_file
 from stickslip_ros.control.closed_loop import simulate
 from stickslip_ros.control.controller import ControllerConfig
 from stickslip_ros.model import jit
@@ -126,7 +131,19 @@ stick_slip = simulate(rig, None, 1.5, drive_velocity=v).velocity   # LuGre autov
 stribeck = rig.with_changes({'friction.model': 'stribeck'})
 smc = ControllerConfig().with_changes({'mode': 'smc'})
 move = simulate(stribeck, smc, 1.5, [(0.01, 2e-3)]).true_position   # Moreau update, closed loop
-np.savez(sys.argv[1], compiled=jit.COMPILED, stick_slip=stick_slip, move=move)
+# the paper's rig: the two-mass law's endgame state machine, one machine and a batch of three
+config = pathlib.Path(sys.argv[2])
+belt = RigConfig().with_changes({k: v for k, v in param_file.read(config / 'rig_belt.yaml', 'rig')
+                                 .items() if not k.startswith(('serial.', 'daq.'))})
+two_mass = ControllerConfig().with_changes(param_file.read(config / 'controller_belt.yaml',
+                                                           'controller'))
+steps = [(0.0, 5e-4), (1.0, 5.2e-4)]
+endgame = simulate(belt, two_mass, 2.0, steps).true_position
+machines = dataclasses.replace(belt, carriage=dataclasses.replace(belt.carriage,
+                                                                  mass=np.array([4.0, 5.0, 6.5])))
+endgames = simulate(machines, two_mass, 2.0, steps).true_position
+np.savez(sys.argv[1], compiled=jit.COMPILED, stick_slip=stick_slip, move=move, endgame=endgame,
+         endgames=endgames)
 '''
 
 
@@ -140,7 +157,7 @@ def test_compiled_and_uncompiled_kernels_give_the_same_trajectory(tmp_path):
     runs = {}
     for name, disable in (('compiled', '0'), ('python', '1')):
         out = tmp_path / f'{name}.npz'
-        subprocess.run([sys.executable, '-c', KERNEL_CASES, str(out)], check=True,
+        subprocess.run([sys.executable, '-c', KERNEL_CASES, str(out), str(CONFIG)], check=True,
                        env={**os.environ, 'NUMBA_DISABLE_JIT': disable})
         runs[name] = np.load(out)
     assert runs['compiled']['compiled'] and not runs['python']['compiled']
@@ -151,3 +168,8 @@ def test_compiled_and_uncompiled_kernels_give_the_same_trajectory(tmp_path):
     # last bit)
     assert np.abs(a['stick_slip'] - b['stick_slip']).max() <= 1e-9 * np.abs(a['stick_slip']).max()
     assert np.abs(a['move'] - b['move']).max() <= 1e-12
+    # the endgame's corrections end within a count, and bit for bit alike: no libm in them
+    assert np.abs(a['endgame'][-1] - 5.2e-4) <= COUNT
+    assert np.abs(a['endgames'][-1] - 5.2e-4).max() <= COUNT
+    for case in ('endgame', 'endgames'):
+        assert np.array_equal(a[case], b[case])

@@ -29,7 +29,8 @@ is a cascade with an endgame for the last microns:
   accelerometer, no drive encoder) there is no endgame: a correction under
   way ends at zero tension, and none starts until the readings are back.
 
-Every quantity is elementwise: a batch of machines runs one state machine each.
+A batch of machines runs one state machine each: the endgame is a compiled kernel
+(:mod:`..model.jit`) on one machine's floats, looped over a batch's.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.friction import FrictionParams
+from ..model.jit import kernel
 from ..model.measurement import Measurement
 from ..model.ops import backend_for
 from ..model.plant import BeltParams
@@ -126,6 +128,96 @@ class TwoMassParams:
         0.0,
         1.0,
     )
+
+
+@kernel
+def endgame(s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, breakaway,
+            release_speed, release_travel, stop_time, t_move, e, a, at_rest, complete,
+            breakaway_acceleration, settle, window, tolerance, wind_start, wind_rate, wind_max,
+            coast, learning_rate, dt):
+    """
+    One sample of one machine's endgame state machine; its new state.
+
+    State s (MOVE .. RELEASE), tension T* N, the counters (samples), the error sum m and mean
+    error m, the correction's direction (+-1), speed m/s and travel m since the break-away, the
+    aim m, the learned break-away force N and stopping time s, the speed and travel at the
+    release; ``t_move`` the outer loop's tension N, ``e`` the reading error m, ``a`` the
+    accelerometer m/s^2, ``at_rest`` whether the profile has ended, ``complete`` every reading
+    there. A state entered in this sample runs its own part of it too.
+    """
+    calm = abs(a) < breakaway_acceleration
+    # move: the outer loop owns the tension until the profile has ended and the carriage stands
+    if s == MOVE:
+        quiet = quiet + 1 if (at_rest and calm) else 0.0
+        T = t_move
+        if quiet > settle:
+            s, T, quiet, n, esum = HOLD, 0.0, 0.0, 0.0, 0.0
+    if not complete:   # no endgame without every reading: a correction under way lets go
+        if s == WIND or s == COAST or s == RELEASE:
+            s, T, quiet = HOLD, 0.0, 0.0
+        if s == HOLD:
+            n, esum = 0.0, 0.0
+    # hold: average the reading; a mean error beyond the tolerance starts a correction
+    if s == HOLD and complete:
+        esum, n = esum + e, n + 1
+        if n >= window:
+            mean = esum / max(n, 1.0)
+            esum, n = 0.0, 0.0
+            if abs(mean) > tolerance:
+                direction = 1.0 if mean > 0 else -1.0
+                s, T = WIND, direction * wind_start * breakaway
+                count, speed, travel = 0.0, 0.0, 0.0
+    # wind: raise the tension until the accelerometer says the carriage broke away
+    if s == WIND:
+        T = T + direction * wind_rate * dt
+        count = count + 1 if direction * a > breakaway_acceleration else 0.0
+        speed = speed + a * dt if count > 0 else 0.0
+        travel = travel + speed * dt if count > 0 else 0.0
+        if count >= 2:
+            breakaway = breakaway + learning_rate * (abs(T) - breakaway)
+            aim, s = mean, COAST
+        elif abs(T) > wind_max * breakaway:   # gives up
+            s, T, esum, n = HOLD, 0.0, 0.0, 0.0
+    # coast: keep the tension until the predicted stop lies on the target
+    if s == COAST:
+        speed = speed + a * dt
+        travel = travel + speed * dt
+        count = count + 1   # samples since the break-away
+        if (direction * (travel + speed * stop_time) >= direction * aim
+                or direction * speed < 0 or count > coast):
+            s, T, quiet = RELEASE, 0.0, 0.0
+            release_speed, release_travel = speed, travel
+    # release: zero tension until the carriage stands; learn the stopping time from the travel
+    # since
+    if s == RELEASE:
+        speed = speed + a * dt
+        travel = travel + speed * dt
+        quiet = quiet + 1 if calm else 0.0
+        T = 0.0
+        if quiet > settle:
+            if abs(release_speed) > 1e-5:
+                measured = (travel - release_travel) / release_speed
+                measured = min(max(measured, 0.0), 0.05)
+                stop_time = stop_time + learning_rate * (measured - stop_time)
+            s, esum, n = HOLD, 0.0, 0.0
+    return (s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, breakaway,
+            release_speed, release_travel, stop_time)
+
+
+@kernel
+def endgame_batch(s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, breakaway,
+                  release_speed, release_travel, stop_time, t_move, e, a, at_rest, complete,
+                  breakaway_acceleration, settle, window, tolerance, wind_start, wind_rate,
+                  wind_max, coast, learning_rate, dt):
+    """Run :func:`endgame` for each machine of a batch, its state arrays updated in place."""
+    for i in range(s.size):
+        (s[i], T[i], quiet[i], n[i], esum[i], mean[i], direction[i], count[i], speed[i],
+         travel[i], aim[i], breakaway[i], release_speed[i], release_travel[i], stop_time[i]) = (
+            endgame(s[i], T[i], quiet[i], n[i], esum[i], mean[i], direction[i], count[i],
+                    speed[i], travel[i], aim[i], breakaway[i], release_speed[i],
+                    release_travel[i], stop_time[i], t_move[i], e[i], a[i], at_rest[i], complete,
+                    breakaway_acceleration, settle, window, tolerance, wind_start, wind_rate,
+                    wind_max, coast, learning_rate, dt))
 
 
 class TwoMass:
@@ -241,134 +333,35 @@ class TwoMass:
               + self.carriage_mass * des.acceleration)
         t_move = self.outer.step(des, meas, ff)
         e = target - meas.position
-        a = meas.acceleration
-        calm = np.abs(a) < p.breakaway_acceleration
         at_rest = ((np.abs(des.velocity) < 1e-12) & (np.abs(des.acceleration) < 1e-12)
                    & (np.abs(des.position - target) < 1e-12))
-        s = np.broadcast_to(self.state, np.shape(e)).copy()
-        T, quiet = (
-            np.broadcast_to(self.tension, s.shape).copy(),
-            np.broadcast_to(self.quiet, s.shape).copy(),
-        )
+        state = (self.state, self.tension, self.quiet, self.n, self.error_sum, self.mean,
+                 self.direction, self.count, self.speed, self.travel, self.aim, self.breakaway,
+                 self.release_speed, self.release_travel, self.stop_time)
+        const = (p.breakaway_acceleration, self.settle, self.window, p.tolerance, p.wind_start,
+                 p.wind_rate, p.wind_max, self.coast, p.learning_rate, dt)
+        complete = bool(meas.complete)
+        if np.ndim(e) == 0 and np.ndim(self.state) == 0:   # one machine: the kernel on floats
+            state = endgame(int(self.state), *map(float, state[1:]), float(t_move), float(e),
+                            float(meas.acceleration), bool(at_rest), complete, *const)
+        else:   # a batch: the same kernel, machine by machine
+            shape = np.broadcast_shapes(np.shape(e), np.shape(t_move), np.shape(meas.acceleration),
+                                        *map(np.shape, state))
 
-        # move: the outer loop owns the tension until the profile has ended and the carriage stands
-        m = s == MOVE
-        quiet = np.where(m, np.where(at_rest & calm, quiet + 1, 0), quiet)
-        T = np.where(m, t_move, T)
-        done = m & (quiet > self.settle)
-        s, T, quiet = np.where(done, HOLD, s), np.where(done, 0.0, T), np.where(done, 0, quiet)
-        n = np.where(done, 0, self.n)
-        esum = np.where(done, 0.0, self.error_sum)
-
-        if not meas.complete:   # no endgame without every reading: a correction under way lets go
-            stop = (s == WIND) | (s == COAST) | (s == RELEASE)
-            s, T, quiet = np.where(stop, HOLD, s), np.where(stop, 0.0, T), np.where(stop, 0, quiet)
-            n, esum = np.where(s == HOLD, 0, n), np.where(s == HOLD, 0.0, esum)
-
-        # hold: average the reading; a mean error beyond the tolerance starts a correction
-        h = (s == HOLD) & meas.complete
-        esum, n = np.where(h, esum + e, esum), np.where(h, n + 1, n)
-        full = h & (n >= self.window)
-        mean = np.where(full, esum / np.maximum(n, 1), self.mean)
-        esum, n = np.where(full, 0.0, esum), np.where(full, 0, n)
-        go = full & (np.abs(mean) > p.tolerance)
-        direction = np.where(go, np.sign(mean), self.direction)
-        s = np.where(go, WIND, s)
-        T = np.where(go, direction * p.wind_start * self.breakaway, T)
-        count = np.where(go, 0, self.count)
-        speed, travel = np.where(go, 0.0, self.speed), np.where(go, 0.0, self.travel)
-
-        # wind: raise the tension until the accelerometer says the carriage broke away
-        w = s == WIND
-        T = np.where(w, T + direction * p.wind_rate * dt, T)
-        count = np.where(
-            w, np.where(direction * a > p.breakaway_acceleration, count + 1, 0), count
-        )
-        speed = np.where(w, np.where(count > 0, speed + a * dt, 0.0), speed)
-        travel = np.where(w, np.where(count > 0, travel + speed * dt, 0.0), travel)
-        broke = w & (count >= 2)
-        breakaway = np.where(
-            broke, self.breakaway + p.learning_rate * (np.abs(T) - self.breakaway), self.breakaway
-        )
-        aim = np.where(broke, mean, self.aim)
-        s = np.where(broke, COAST, s)
-        give_up = w & ~broke & (np.abs(T) > p.wind_max * self.breakaway)
-        s, T = np.where(give_up, HOLD, s), np.where(give_up, 0.0, T)
-        esum, n = np.where(give_up, 0.0, esum), np.where(give_up, 0, n)
-
-        # coast: keep the tension until the predicted stop lies on the target
-        c = s == COAST
-        speed = np.where(c, speed + a * dt, speed)
-        travel = np.where(c, travel + speed * dt, travel)
-        count = np.where(c, count + 1, count)   # samples since the break-away
-        let_go = c & (
-            (direction * (travel + speed * self.stop_time) >= direction * aim)
-            | (direction * speed < 0)
-            | (count > self.coast)
-        )
-        s, T, quiet = (
-            np.where(let_go, RELEASE, s),
-            np.where(let_go, 0.0, T),
-            np.where(let_go, 0, quiet),
-        )
-        release_speed = np.where(let_go, speed, self.release_speed)
-        release_travel = np.where(let_go, travel, self.release_travel)
-
-        # release: zero tension until the carriage stands; learn the stopping time from the travel
-        # since
-        r = s == RELEASE
-        speed = np.where(r, speed + a * dt, speed)
-        travel = np.where(r, travel + speed * dt, travel)
-        quiet = np.where(r, np.where(calm, quiet + 1, 0), quiet)
-        T = np.where(r, 0.0, T)
-        stood = r & (quiet > self.settle)
-        measured = (travel - release_travel) / np.where(
-            np.abs(release_speed) > 1e-5, release_speed, 1.0
-        )
-        learn = stood & (np.abs(release_speed) > 1e-5)
-        stop_time = np.where(
-            learn,
-            self.stop_time + p.learning_rate * (np.clip(measured, 0.0, 0.05) - self.stop_time),
-            self.stop_time,
-        )
-        s, esum, n = np.where(stood, HOLD, s), np.where(stood, 0.0, esum), np.where(stood, 0, n)
+            def flat(x, dtype=float):
+                return np.array(np.broadcast_to(x, shape), dtype=dtype).reshape(-1)
+            cols = [flat(state[0], np.int64)] + [flat(x) for x in state[1:]]
+            endgame_batch(*cols, flat(t_move), flat(e), flat(meas.acceleration),
+                          flat(at_rest, bool), complete, *const)
+            state = [c.reshape(shape) for c in cols]
+        (s, T, self.quiet, self.n, self.error_sum, self.mean, self.direction, self.count,
+         self.speed, self.travel, self.aim, self.breakaway, self.release_speed,
+         self.release_travel, self.stop_time) = state
+        self.state, self.tension = s, T
 
         moving = s == MOVE
         u = self._tension_loop(meas, T, vd, np.where(moving, des.acceleration, 0.0),
                                np.where(moving, des.velocity, 0.0))
         u = backend_for(u).clip(u, -self.limit, self.limit)
-        (
-            self.state,
-            self.tension,
-            self.quiet,
-            self.n,
-            self.error_sum,
-            self.mean,
-            self.direction,
-            self.count,
-            self.speed,
-            self.travel,
-            self.aim,
-            self.breakaway,
-            self.release_speed,
-            self.release_travel,
-            self.stop_time,
-        ) = (
-            s,
-            T,
-            quiet,
-            n,
-            esum,
-            mean,
-            direction,
-            count,
-            speed,
-            travel,
-            aim,
-            breakaway,
-            release_speed,
-            release_travel,
-            stop_time,
-        )
         self.u = u if np.ndim(u) else float(u)
         return self.u

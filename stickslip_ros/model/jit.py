@@ -36,7 +36,7 @@ if numba is None:
 
 def kernel(fn):
     """``fn`` compiled for the CPU (numba njit, disk cache); ``.py_func`` is ``fn`` itself."""
-    if numba is None:
+    if not COMPILED:   # numba's njit under NUMBA_DISABLE_JIT returns fn without a py_func
         fn.py_func = fn
         return fn
     return numba.njit(cache=True)(fn)
@@ -44,7 +44,7 @@ def kernel(fn):
 
 def parallel_kernel(fn):
     """As :func:`kernel`, with ``prange`` loops run across the cores."""
-    if numba is None:
+    if not COMPILED:
         fn.py_func = fn
         return fn
     return numba.njit(cache=True, parallel=True)(fn)
