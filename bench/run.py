@@ -13,9 +13,10 @@ The benchmarks: every speed figure as a ratio against a baseline measured in the
    normal priority (loop_priority 0: a machine that grants no SCHED_FIFO): rate,
    sensor-to-command latency p50/p99/max, late and missed cycles (the rig's own diagnostics),
    beside the machine's floor (the deadline loop alone, no work: the cycles any sleeping loop
-   misses); and the belt drive (mode two_mass) in real time, and the carriage (smc) as two
-   processes (quiet and busy, with and without the priorities) and in the bringup fed and
-   through the topics: how many of 8 moves end within one count;
+   misses); and the belt drive (mode two_mass) in real time as two processes and fed in the
+   bringup, and the carriage (smc) as two processes (quiet and busy, with and without the
+   priorities) and in the bringup fed and through the topics: how many of 8 moves end within
+   one count;
 3. sim core: the fixed-step plant (compiled kernels), one machine and batches, against scipy
    solve_ivp (Radau, LSODA) at matched accuracy on the LuGre stick-slip case, and against the
    same kernels uncompiled (NUMBA_DISABLE_JIT=1, part sim_core_uncompiled); and the live
@@ -298,6 +299,10 @@ MOVE_SETUPS = {
     'belt drive, two processes': (
         (('rig_node', ['rig_belt.yaml'], ['loop:={loop}']),
          ('controller_node', ['controller_belt.yaml'], ['mode:=two_mass'])),
+        (5e-4, 3.5e-3),
+    ),
+    'belt drive, bringup': (
+        (('bringup', ['rig_belt.yaml', 'controller_belt.yaml'], ['rig:loop:={loop}']),),
         (5e-4, 3.5e-3),
     ),
     'carriage, bringup': (
@@ -606,8 +611,8 @@ def run_part(part: str, quick: bool) -> dict:
     if part == 'realtime_moves':   # the carriage's with the thread only, and loaded too
         return {f'{setup}, {loop}, {load}': real_time_moves(setup, loop, 2 if quick else 8, load)
                 for setup in MOVE_SETUPS for loop in LOOPS for load in LOADS
-                if (setup.startswith('belt') and load == 'quiet')
-                or (setup.startswith('carriage') and loop == 'thread'
+                if (setup == 'belt drive, two processes' and load == 'quiet')
+                or (setup != 'belt drive, two processes' and loop == 'thread'
                     and (load == 'quiet' or 'two processes' in setup))}
     if part == 'study':
         return study_times(10 if quick else 40)
