@@ -13,8 +13,8 @@ The belt drive in real time is a benchmark figure (``bench/run.py``, part realti
 test: its loop holds one count only while the answers come within about two samples, and on a
 loaded 2-core VM a Python controller cannot promise that (it failed 2 to 8 runs in 8 here, the code
 unchanged, as the machine's scheduling noise varied; with its endgame compiled and the processes'
-priorities, 8 of 8 in the benchmark, fed and as two processes). In lockstep the same processes are judged
-deterministically. So is the bringup. In real time it now feeds the controller on the rig's
+priorities, 8 of 8 in the benchmark, fed and as two processes). In lockstep the same processes are
+judged deterministically. So is the bringup. In real time it now feeds the controller on the rig's
 sampling thread: its carriage moves ended within one count in 10 of 10 runs of this test's moves
 and 8 of 8 of the benchmark's, against 6 of 10 and 4 of 8 through the topics; still a benchmark
 figure, since a stall of the VM (a bare sleeping loop misses cycles here) can throw one.
