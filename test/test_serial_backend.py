@@ -26,6 +26,7 @@ from std_msgs.msg import Float64
 
 from stickslip_ros.backends.serial import protocol as proto
 from stickslip_ros.model.sensors import COUNT
+from stickslip_ros.ros.common import SAMPLES
 from stickslip_ros.testing.harness import make_executor
 from stickslip_ros.tools.serial_stress import stress
 
@@ -87,8 +88,9 @@ class User:
         rclpy.init(context=self.ctx)
         self.node = Node('user', context=self.ctx)
         self.samples, self.diag, self.stamps, self.commands = [], [], [], []
-        self.node.create_subscription(JointState, 'joint_states', self._sample,
-                                      qos_profile_sensor_data)
+        # every sample, as the recorder takes them: best effort, this process (at normal priority
+        # beside the rig and controller at SCHED_FIFO) once heard 460 of a second's 1000
+        self.node.create_subscription(JointState, 'joint_states', self._sample, SAMPLES)
         self.node.create_subscription(Float64, 'effort_command', self.commands.append,
                                       qos_profile_sensor_data)
         self.node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: self.diag.extend(

@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from stickslip_ros.model.sensors import COUNT
-from stickslip_ros.ros.common import passed
+from stickslip_ros.ros.common import SAMPLES, passed
 from stickslip_ros.testing.harness import make_executor
 
 CARRIAGE_MOVES = (('smc', 5e-4), ('pid_ff', 0.0))   # (mode, target m) in turn
@@ -85,7 +85,7 @@ def test_reference_steps_end_within_one_count(setup):
             lambda m: samples.append(
                 (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.position[0])
             ),
-            qos_profile_sensor_data,
+            SAMPLES,   # every sample is judged (best effort loses some beside SCHED_FIFO nodes)
         )
         user.create_subscription(
             Float64, 'effort_command', commands.append, qos_profile_sensor_data
