@@ -90,7 +90,10 @@ def identified(tmp_path_factory):
         ident = node_process('identification_node', 'autostart:=true', 'exit_when_done:=true',
                              f'output:={out}', 'use_sim_time:=true')
         procs.append(ident)
-        user.spin_until(lambda: ident.poll() is not None, limit=150.0)
+        # a guard against a hang only: the run is about a minute of rig time, in lockstep as fast
+        # as the machine goes (over 150 s of wall time once, on a slow hour beside the other
+        # worker's real-time processes)
+        user.spin_until(lambda: ident.poll() is not None, limit=400.0)
         assert ident.returncode == 0, ident.stderr.read()
         # the recorder writes what it received and closes the bag on SIGINT
         procs[1].send_signal(signal.SIGINT)
