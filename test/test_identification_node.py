@@ -95,6 +95,9 @@ def identified(tmp_path_factory):
         # worker's real-time processes)
         user.spin_until(lambda: ident.poll() is not None, limit=400.0)
         assert ident.returncode == 0, ident.stderr.read()
+        # its last status may still be on its way when the process has ended (once the newest
+        # taken was 'fitting')
+        user.spin_until(lambda: diag and 'identified' in diag[-1].message, limit=10.0)
         # the recorder writes what it received and closes the bag on SIGINT
         procs[1].send_signal(signal.SIGINT)
         assert procs[1].wait(timeout=20) == 0, str(log)
