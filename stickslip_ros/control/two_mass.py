@@ -270,6 +270,10 @@ class TwoMass:
         self.window = max(1, round(p.window / self.dt))
         self.settle = max(1, round(p.settle_time / self.dt))
         self.coast = max(1, round(p.coast_time / self.dt))
+        # the endgame kernel's settings, after its state and readings
+        self.endgame_constants = (p.breakaway_acceleration, self.settle, self.window, p.tolerance,
+                                  p.wind_start, p.wind_rate, p.wind_max, self.coast,
+                                  p.learning_rate, self.dt)
 
     def reset(self) -> None:
         """
@@ -327,7 +331,6 @@ class TwoMass:
 
         Along the desired motion ``des``.
         """
-        p, dt = self.p, self.dt
         vd = self._drive_speed(meas)
         ff = (friction_feedforward(self.friction, des, self.smooth_velocity)
               + self.carriage_mass * des.acceleration)
@@ -338,8 +341,7 @@ class TwoMass:
         state = (self.state, self.tension, self.quiet, self.n, self.error_sum, self.mean,
                  self.direction, self.count, self.speed, self.travel, self.aim, self.breakaway,
                  self.release_speed, self.release_travel, self.stop_time)
-        const = (p.breakaway_acceleration, self.settle, self.window, p.tolerance, p.wind_start,
-                 p.wind_rate, p.wind_max, self.coast, p.learning_rate, dt)
+        const = self.endgame_constants
         complete = bool(meas.complete)
         if np.ndim(e) == 0 and np.ndim(self.state) == 0:   # one machine: the kernel on floats
             state = endgame(int(self.state), *map(float, state[1:]), float(t_move), float(e),

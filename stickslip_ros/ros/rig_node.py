@@ -207,13 +207,12 @@ class RigNode(Node):
         """
         Ask for one below ``loop_priority`` for the process's other threads, in real time.
 
-        The sampling thread has the highest.
-
-        Its executable does, with the sampling thread (``loop: thread``) or a hardware backend.
-        The executor's thread and the middleware's take the commands, and they share the
-        interpreter lock with the sampling thread: preempted by a controller at a real-time
-        priority while they held it, they held up the sampling thread (8 % of the cycles missed,
-        none with them raised). In lockstep the rig runs flat out and keeps normal priority.
+        Its executable does, with the sampling thread (``loop: thread``, the highest) or a
+        hardware backend. The executor's thread and the middleware's take the commands, and they
+        share the interpreter lock with the sampling thread: preempted by a controller at a
+        real-time priority while they held it, they held up the sampling thread (8 % of the
+        cycles missed, 0.5 % with them raised). In lockstep the rig runs flat out and keeps
+        normal priority.
         """
         cfg = self.params.config
         if self.hardware or (not cfg.lockstep and cfg.loop == 'thread'):

@@ -128,7 +128,7 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
         for node in nodes:
             warn_unknown_overrides(node)
             executor.add_node(node)
-            # a real-time priority for the process, where a node asks for one (the controller)
+            # a real-time priority for the process, where a node asks for one (rig, controller)
             getattr(node, 'raise_priority', lambda: None)()
         gc.collect()
         gc.freeze()
