@@ -6,6 +6,7 @@ callbacks (commands, parameters) handed over whole, and the real-time priorities
 ask for.
 """
 
+import math
 import os
 import re
 import time
@@ -23,7 +24,7 @@ from std_msgs.msg import Float64
 
 from conftest import CONFIG, StderrLog, node_process, stop
 
-from stickslip_ros.ros.common import SAMPLES
+from stickslip_ros.ros.common import SAMPLES, seconds
 from stickslip_ros.ros.controller_node import ControllerNode
 from stickslip_ros.ros.deadline_loop import SPIN, DeadlineLoop
 from stickslip_ros.ros.rig_node import RigNode
@@ -172,7 +173,8 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
     it is enabled. Rig time only advances with samples, so a stall does not let the topic in by
     itself; but the samples a stall delivers late are older than the controller's
     measurement_timeout (0.1 s), and it answers none of them, so then the topic is taken (it
-    was, once in a loaded run, at that default). The controller here waits 10 s.
+    was, once in a loaded run, at that default). The controller here waits 10 s. Before its
+    first answer the topic is taken too.
     """
     ctx = Context()
     rclpy.init(context=ctx)
@@ -208,10 +210,14 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
             spin_until(future.done)
             assert future.result().results[0].successful
         assert client.wait_for_services(10.0)
+        # before its first answer nothing is fed yet and the topic is the rig's (a fresh clone once
+        # applied the rival's 7 N at the first ticks): judged from the tick after that answer
+        spin_until(lambda: rig.fed_answer > -math.inf)
+        first_fed = rig.fed_answer + rig.params.config.dt
         spin_until(lambda: controller.steps > 2000 and len(samples) > 2000)
         # fed, and the controller's forces told on the topic
         assert controller.sample_subscriptions == [] and sum(a.data != 7.0 for a in answers) > 1000
-        assert 7.0 not in applied(0)
+        assert 7.0 not in {m.effort[0] for m in samples if seconds(m.header.stamp) >= first_fed}
         enable(False)
         start = len(samples)
         spin_until(lambda: 7.0 in applied(start))
