@@ -50,4 +50,18 @@ def parallel_kernel(fn):
     return numba.njit(cache=True, parallel=True)(fn)
 
 
+def direct(fn, *args):
+    """
+    Return the compiled ``fn`` for the types of ``args``, called without numba's dispatch.
+
+    It skips the type check of every argument at every call: 0.7 of 1.4 us per call of the
+    plant's nine-argument kernel. Call it only with arguments of those types. Under
+    ``NUMBA_DISABLE_JIT`` or without numba it is ``fn``.
+    """
+    if not COMPILED:
+        return fn
+    fn(*args)   # compiled (or loaded from the disk cache) for these types now
+    return fn.get_overload(tuple(numba.typeof(a) for a in args))
+
+
 prange = numba.prange if numba is not None else range

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..params import check, param
 from .friction import FrictionParams, level_factor, stribeck_curve
-from .jit import kernel, parallel_kernel, prange
+from .jit import direct, kernel, parallel_kernel, prange
 
 DRIVE_MODES = ('velocity', 'force')
 ACTUATORS = ('drive', 'carriage')
@@ -104,7 +104,11 @@ class Mechanics:
 
 @dataclass
 class PlantState:
-    """Instantaneous state; floats for one machine, arrays for a batch."""
+    """
+    Instantaneous state; floats for one machine, arrays for a batch.
+
+    A snapshot: changing it changes nothing in the plant (:meth:`Plant.reset` sets the state).
+    """
 
     t: float = 0.0          # s
     x: object = 0.0         # carriage position, m
@@ -196,13 +200,13 @@ class Plant:
             mech.drive.mode == 'velocity',
             mech.actuator == 'carriage',
         )
-        self._advance = advance_parallel if n >= self.PARALLEL_FROM else advance
         if not hasattr(self, '_y'):
             self._y = np.zeros((n, len(STATE_COLUMNS)))
             self._u, self._w = np.zeros(n), np.zeros(n)
-            # load (or compile) the kernel now, not in the first sample: a rig that streams must
-            # not stall once
-            self._advance(self._y.copy(), self._p, self._u, self._w, 0, self.h, *self._flags)
+            self._row = self._y[0] if shape == () else None   # one machine's state row
+        # loaded (or compiled) now, not in the first sample: a rig that streams must not stall once
+        self._advance = direct(advance_parallel if n >= self.PARALLEL_FROM else advance,
+                               self._y.copy(), self._p, self._u, self._w, 0, self.h, *self._flags)
 
     def reset(self, x=0.0) -> None:
         """Carriage at rest at x (m), belt relaxed, bristles unloaded, t = 0."""
@@ -212,24 +216,24 @@ class Plant:
         self.state = self._state(0.0)
 
     def _state(self, t: float) -> PlantState:
+        if self._row is not None:
+            return PlantState(t, *self._row.tolist())   # Python floats, as float() gives
         y = self._y
-        if not self.batch:
-            return PlantState(t, *y[0].tolist())   # Python floats, as float() gives
         return PlantState(t, *(y[:, j].reshape(self.shape).copy() for j in range(y.shape[1])))
 
     def step(self, effort=0.0, drive_velocity=0.0) -> PlantState:
-        """Advance one sample with actuator force ``effort`` (N) and drive speed (m/s) held."""
-        s, y = self.state, self._y
-        if self.batch:
-            # the state as the caller may have set it
-            for j, value in enumerate((s.x, s.v, s.z, s.xd, s.vd)):
-                y[:, j] = _flat(value)
+        """
+        Advance one sample with actuator force ``effort`` (N) and drive speed (m/s) held.
+
+        Returns the new :attr:`state`, a snapshot: the plant's own state is set only by
+        :meth:`reset`.
+        """
+        if self._row is None:
             self._u[:], self._w[:] = _flat(effort), _flat(drive_velocity)
         else:
-            y[0, :5] = s.x, s.v, s.z, s.xd, s.vd
             self._u[0], self._w[0] = effort, drive_velocity
-        self._advance(y, self._p, self._u, self._w, self.n_sub, self.h, *self._flags)
-        self.state = self._state(s.t + self.dt)
+        self._advance(self._y, self._p, self._u, self._w, self.n_sub, self.h, *self._flags)
+        self.state = self._state(self.state.t + self.dt)
         return self.state
 
     def rhs(self, t: float, y, effort: float = 0.0, drive_velocity: float = 0.0):
@@ -285,13 +289,13 @@ def expm2(m11, m12, m21, m22, h):
     half = 0.5 * (m11 - m22)
     mu2 = half * half + m12 * m21
     w = math.sqrt(abs(mu2)) + 1e-300
-    et = math.exp(tau * h)
     # real eigenvalues: combine the exponentials so that a stiff mode cannot overflow
     if mu2 >= 0.0:
         ep, em = math.exp((tau + w) * h), math.exp((tau - w) * h)
         c = 0.5 * (ep + em)
-        s = et * h if w * h < 1e-6 else 0.5 * (ep - em) / w
+        s = math.exp(tau * h) * h if w * h < 1e-6 else 0.5 * (ep - em) / w
     else:
+        et = math.exp(tau * h)
         c = et * math.cos(w * h)
         s = et * h if w * h < 1e-6 else et * math.sin(w * h) / w
     return c + s * half, s * m12, s * m21, c - s * half
@@ -321,7 +325,8 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
             # belt force at mid-step, less its -c1 v part
             pull = k * (xd - x + 0.5 * h * (vd - v)) + c1 * vd
             d = sigma1 + viscous + c1  # all damping on the carriage, N s/m
-            s = level_factor(x, ripple, period, normal, nominal)
+            # s(x) without its sine where there is no ripple: the same value, 8 % of a sub-step
+            s = level_factor(x, ripple, period, normal, nominal) if ripple else normal / nominal
             vm = v                                               # speed at which a is frozen
             a, zs, dz, dv, vn = 0.0, 0.0, 0.0, 0.0, v
             e11, e12 = 1.0, 0.0
@@ -338,7 +343,7 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
         else:            # a static map with stiction: the set-valued (Moreau) update
             fb = k * (xd - x) + c1 * (vd - v)                    # belt force on the carriage, N
             stop = mass * v / h + fb + u_c  # friction that would stop it in this sub-step
-            s = level_factor(x, ripple, period, normal, nominal)
+            s = level_factor(x, ripple, period, normal, nominal) if ripple else normal / nominal
             if abs(stop) <= s * fs:
                 vn, ff = 0.0, stop
             else:
