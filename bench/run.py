@@ -50,6 +50,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from scipy.integrate import solve_ivp
 from sensor_msgs.msg import Imu, JointState
@@ -90,6 +91,7 @@ class Ping(Node):
     def __init__(self, context, steps, full: bool):
         super().__init__('ping', context=context)
         self.steps, self.done, self.full = steps, 0, full
+        self.finished = Future()   # spun to as the harness spins to its pause
         self.clock = self.create_publisher(Clock, '/bench_clock', QOS)
         self.joints = self.create_publisher(JointState, 'bench_joint_states', QOS)
         self.accel = self.create_publisher(Float64, 'bench_acceleration', QOS)
@@ -110,6 +112,8 @@ class Ping(Node):
         self.done += 1
         if self.done < self.steps:
             self.send()
+        else:
+            self.finished.set_result(True)
 
 
 class Pong(Node):
@@ -144,8 +148,7 @@ def ping_pong(kind: str, steps: int, full: bool) -> float:
         ex.spin_once(timeout_sec=0.01)
     t0 = time.perf_counter()
     ping.send()
-    while ping.done < steps:
-        ex.spin_once(timeout_sec=0.1)
+    ex.spin_until_future_complete(ping.finished)
     rate = steps / (time.perf_counter() - t0)
     ex.shutdown()
     ping.destroy_node()

@@ -72,7 +72,7 @@ def joint_states(s: Sample, t: TimeMsg) -> JointState:
     return js
 
 
-def imu(s: Sample, t: TimeMsg, noise: float) -> Imu:
+def imu(s: Sample, t: TimeMsg, noise: float, msg: Imu | None = None) -> Imu:
     """
     Return the accelerometer reading as ``imu``.
 
@@ -80,9 +80,10 @@ def imu(s: Sample, t: TimeMsg, noise: float) -> Imu:
 
     Frame ``carriage``; no orientation or rate (covariance -1, as REP-145
     has it for a quantity not measured); ``noise`` (m/s^2, one sigma) gives the
-    x variance.
+    x variance. ``msg``: a message to fill again rather than build (a new Imu with its three
+    covariance arrays costs about 19 us; a publisher serializes it at once).
     """
-    msg = Imu()
+    msg = Imu() if msg is None else msg
     msg.header.stamp, msg.header.frame_id = t, 'carriage'
     msg.orientation_covariance[0] = msg.angular_velocity_covariance[0] = -1.0
     msg.linear_acceleration.x = float(s.acceleration)

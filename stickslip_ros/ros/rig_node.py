@@ -75,6 +75,7 @@ class RigNode(Node):
         self.joint_pub = self.create_publisher(JointState, 'joint_states', SAMPLES)
         self.accel_pub = self.create_publisher(Float64, 'acceleration', SAMPLES)
         self.imu_pub = self.create_publisher(Imu, 'imu', SAMPLES)
+        self.imu_msg = Imu()   # filled again for every sample
         self.friction_pub = self.create_publisher(Float64, 'friction_force', SAMPLES)
         self.diagnostics = Diagnostics(self, 'rig: actuator', hardware_id=cfg.backend)
         self.stick_slip = StickSlipWatch(self, 'rig')
@@ -236,7 +237,9 @@ class RigNode(Node):
         """Publish one sample stamped ``t``; diagnostics when due."""
         # acceleration first: a controller stepping on joint_states then has this sample's reading
         self.accel_pub.publish(Float64(data=s.acceleration))
-        self.imu_pub.publish(imu(s, t, self.params.config.sensor.acceleration_noise))
+        self.imu_pub.publish(
+            imu(s, t, self.params.config.sensor.acceleration_noise, self.imu_msg)
+        )
         msg = joint_states(s, t)
         self.joint_pub.publish(msg)
         if self.consumers:

@@ -29,6 +29,7 @@ import rclpy
 from rclpy.serialization import deserialize_message
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
+from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -181,16 +182,16 @@ class PausingLockstep(Lockstep):
     def __init__(self, node, cfg):
         super().__init__(node, cfg)
         self.run_until = float('inf')   # s of rig time
-        self.paused = False
+        self.paused = Future()          # done once the rig time has reached run_until
 
     def start(self) -> None:
-        self.paused = False
+        self.paused = Future()
         super().start()
 
     def may_step(self) -> bool:
-        if self.sim.time >= self.run_until - 0.5 * self.sim.cfg.dt:
-            self.paused = True
-        return not self.paused
+        if self.sim.time >= self.run_until - 0.5 * self.sim.cfg.dt and not self.paused.done():
+            self.paused.set_result(True)
+        return not self.paused.done()
 
 
 class Harness:
@@ -289,11 +290,11 @@ class Harness:
         seconds = t_end - self.time
         self.lockstep.run_until = t_end
         self.lockstep.start()
-        deadline = time.monotonic() + self.timeout + seconds * 100
-        while not self.lockstep.paused:
-            self.executor.spin_once(timeout_sec=0.1)
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'harness: sim time stuck at {self.time:.4f} s')
+        self.executor.spin_until_future_complete(
+            self.lockstep.paused, timeout_sec=self.timeout + seconds * 100
+        )
+        if not self.lockstep.paused.done():
+            raise TimeoutError(f'harness: sim time stuck at {self.time:.4f} s')
         n, friction = self.rig.samples, self.rig.friction_sent
         c = self.controller
         aux, commands = (c.aux_sent, c.commands_sent) if c is not None else (0, 0)
