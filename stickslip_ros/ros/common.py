@@ -60,14 +60,17 @@ def passed(node: Node, t: float, period: float) -> bool:
     return node.get_clock().ros_time_is_active and ros_time(node) - t > 0.5 * period
 
 
-def joint_states(s: Sample, t: TimeMsg) -> JointState:
-    """Return the ``joint_states`` message of a rig sample: joints ``carriage`` and ``drive``."""
-    js = JointState(
-        name=['carriage', 'drive'],
-        position=[s.position, s.drive_position],
-        velocity=[s.velocity, s.drive_velocity],
-        effort=[s.carriage_effort, s.drive_effort],
-    )
+def joint_states(s: Sample, t: TimeMsg, msg: JointState | None = None) -> JointState:
+    """
+    Return the ``joint_states`` message of a rig sample: joints ``carriage`` and ``drive``.
+
+    ``msg``: a message to fill again rather than build (8 us against 2 us), where nobody keeps
+    it past its publication.
+    """
+    js = JointState(name=['carriage', 'drive']) if msg is None else msg
+    js.position = [s.position, s.drive_position]
+    js.velocity = [s.velocity, s.drive_velocity]
+    js.effort = [s.carriage_effort, s.drive_effort]
     js.header.stamp = t
     return js
 
@@ -112,18 +115,17 @@ def sample_of(msg: JointState, acceleration: float) -> Sample:
     )
 
 
-def desired_state(desired, t: TimeMsg) -> JointState:
+def desired_state(desired, t: TimeMsg, msg: JointState | None = None) -> JointState:
     """
     Return the ``reference_state`` message of a desired state.
 
-    Desired position m, velocity m/s, and acceleration m/s^2 in the effort field.
+    Desired position m, velocity m/s, and acceleration m/s^2 in the effort field. ``msg``: a
+    message to fill again, as for :func:`joint_states`.
     """
-    js = JointState(
-        name=['carriage'],
-        position=[float(desired.position)],
-        velocity=[float(desired.velocity)],
-        effort=[float(desired.acceleration)],
-    )
+    js = JointState(name=['carriage']) if msg is None else msg
+    js.position = [float(desired.position)]
+    js.velocity = [float(desired.velocity)]
+    js.effort = [float(desired.acceleration)]
     js.header.stamp = t
     return js
 
@@ -154,7 +156,8 @@ class Diagnostics:
             t >= self.next
             or self.published is None
             or len(conditions) != len(self.published)
-            or any(self.published.get(k, -1) != level for k, (level, _) in conditions.items())
+            or bool(conditions)
+            and any(self.published.get(k, -1) != level for k, (level, _) in conditions.items())
         )
 
     def publish(self, t: float, header: TimeMsg, conditions: dict, values: dict[str, str],

@@ -62,6 +62,7 @@ class ControllerNode(Node):
         # one message per sample each, a second of history: a recorder that lags loses none
         self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
         self.state_pub = self.create_publisher(JointState, 'reference_state', SAMPLES)
+        self.state_msg = JointState(name=['carriage'])   # filled again at each step, under lock
         self.error_pub = self.create_publisher(Float64, 'tracking_error', SAMPLES)
         self.comp_pub = self.create_publisher(Float64, 'friction_compensation', SAMPLES)
         self.diagnostics = Diagnostics(self, 'controller')
@@ -346,7 +347,7 @@ class ControllerNode(Node):
         self.steps += 1
         self.error = float(out.error)
         if (self.steps - 1) % self.params.config.publish_decimation == 0:
-            self.state_pub.publish(desired_state(out.desired, msg.header.stamp))
+            self.state_pub.publish(desired_state(out.desired, msg.header.stamp, self.state_msg))
             self.error_pub.publish(Float64(data=self.error))
             self.comp_pub.publish(Float64(data=float(out.friction_compensation)))
             self.aux_sent += 1

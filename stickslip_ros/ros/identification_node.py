@@ -125,6 +125,7 @@ class IdentificationNode(Node):
         self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
         self.drive_pub = self.create_publisher(Float64, 'drive_velocity', SAMPLES)
         self.state_pub = self.create_publisher(JointState, 'reference_state', SAMPLES)
+        self.state_msg = JointState(name=['carriage'])   # filled again for every command
         self.diagnostics = Diagnostics(self, 'identification')
         # reliable and deep: every sample and reading is data (the rig publishes both reliably)
         self.create_subscription(Float64, 'acceleration', self._on_acceleration, SAMPLES)
@@ -281,7 +282,7 @@ class IdentificationNode(Node):
     def _command(self, cmd: Command, stamp) -> None:
         self.effort_pub.publish(Float64(data=cmd.effort))
         self.drive_pub.publish(Float64(data=cmd.drive_velocity))
-        self.state_pub.publish(desired_state(cmd.desired, stamp))
+        self.state_pub.publish(desired_state(cmd.desired, stamp, self.state_msg))
 
     def _abort(self, reason: str) -> None:
         self._command(Command(), self.get_clock().now().to_msg())

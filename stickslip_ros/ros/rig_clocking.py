@@ -298,6 +298,7 @@ class Lockstep(Simulated):
     def __init__(self, node, cfg: RigConfig):
         super().__init__(node, cfg)
         self.clock_pub = node.create_publisher(ClockMsg, '/clock', RELIABLE)
+        self.clock_msg = ClockMsg()   # filled again at each step
         self.awaiting = False
         self.waited_since = 0.0
         self.free_run = False
@@ -419,7 +420,8 @@ class Lockstep(Simulated):
             return
         s = self.sample()
         t = stamp(s.t)
-        self.clock_pub.publish(ClockMsg(clock=t))
+        self.clock_msg.clock = t
+        self.clock_pub.publish(self.clock_msg)
         self.node.publish_sample(s, t)
         commander = self.node.count_publishers('effort_command') > 0
         if commander and not self.free_run:

@@ -75,7 +75,7 @@ class RigNode(Node):
         self.joint_pub = self.create_publisher(JointState, 'joint_states', SAMPLES)
         self.accel_pub = self.create_publisher(Float64, 'acceleration', SAMPLES)
         self.imu_pub = self.create_publisher(Imu, 'imu', SAMPLES)
-        self.imu_msg = Imu()   # filled again for every sample
+        self.imu_msg, self.joint_msg = Imu(), JointState(name=['carriage', 'drive'])  # refilled
         self.friction_pub = self.create_publisher(Float64, 'friction_force', SAMPLES)
         self.diagnostics = Diagnostics(self, 'rig: actuator', hardware_id=cfg.backend)
         self.stick_slip = StickSlipWatch(self, 'rig')
@@ -240,7 +240,8 @@ class RigNode(Node):
         self.imu_pub.publish(
             imu(s, t, self.params.config.sensor.acceleration_noise, self.imu_msg)
         )
-        msg = joint_states(s, t)
+        # a fed consumer keeps the message until the tick's samples are out: a new one each then
+        msg = joint_states(s, t, None if self.consumers else self.joint_msg)
         self.joint_pub.publish(msg)
         if self.consumers:
             self.unfed.append((msg, s.acceleration))
