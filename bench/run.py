@@ -148,7 +148,7 @@ def ping_pong(kind: str, steps: int, full: bool) -> float:
         ex.spin_once(timeout_sec=0.01)
     t0 = time.perf_counter()
     ping.send()
-    ex.spin_until_future_complete(ping.finished)
+    ex.spin_until_future_complete(ping.finished, timeout_sec=600.0)   # none: may spin for ever
     rate = steps / (time.perf_counter() - t0)
     ex.shutdown()
     ping.destroy_node()

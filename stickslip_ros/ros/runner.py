@@ -4,19 +4,23 @@ The one ``main()`` every executable shares.
 Init, build the node(s), spin, shut down in ``finally``.
 
 SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
-the loop to stop after the callback that runs (nothing is torn down under a
-running callback, no callback is cut off with a traceback); before, it raises
-KeyboardInterrupt. Every node's ``destroy_node`` (which flushes, e.g. the bag
-recorder) runs. A process that has not ended ``SHUTDOWN_LIMIT`` seconds after
-the signal prints every thread's stack to stderr and exits 1: a node that
-hangs on its way out (one controller_node did, once, in the tests) says where,
-and never outlives its launcher.
+the loop to stop, which it does within ``STOP_CHECK`` and between two callbacks
+(nothing is torn down under a running callback, no callback is cut off with a
+traceback); before, it raises KeyboardInterrupt. Every node's ``destroy_node``
+(which flushes, e.g. the bag recorder) runs. A process that has not ended
+``SHUTDOWN_LIMIT`` seconds after the signal prints every thread's stack to
+stderr and exits 1: a node that hangs on its way out (one controller_node did,
+once, in the tests) says where, and never outlives its launcher.
 
 Once the nodes are built, everything allocated so far (the imports, numba's
 compiler, the nodes) is moved out of the garbage collector's reach
 (``gc.freeze``): a full collection then scans only what the running loop
 allocates. Before, a full collection in ``controller_node`` took up to 50 ms,
 50 samples without a command at 1 kHz.
+
+The executor spins in its own loop (``spin_until_future_complete``), not in a
+Python loop of ``spin_once``: two lockstep processes (rig and smc controller)
+ran 640-690 steps/s that way, 960 this way, on 30 % less CPU per step.
 
 The executor is rclpy's EventsExecutor (it sustains the rig's 1 kHz loop
 here where the SingleThreadedExecutor does not; ``bench/`` compares them), or
@@ -36,15 +40,18 @@ from typing import Callable
 
 import rclpy
 import yaml
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from .parameters import ConfigError
 
 _stop = {'spinning': False, 'requested': False}
 SHUTDOWN_LIMIT = 5.0   # s from SIGINT or SIGTERM to the process's end
+STOP_CHECK = 0.1       # s between two looks for a signal or a finished node
 
 
 def _interrupt(signum, frame):
@@ -130,15 +137,24 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
             executor.add_node(node)
             # a real-time priority for the process, where a node asks for one (rig, controller)
             getattr(node, 'raise_priority', lambda: None)()
+        ended = Future()   # the exit code, once a signal came or a node has finished its job
+
+        def look() -> None:
+            codes = [getattr(node, 'exit_code', None) for node in nodes]
+            code = next((c for c in codes if c is not None), 0 if _stop['requested'] else None)
+            if code is not None and not ended.done():
+                ended.set_result(code)
+        # a signal's handler runs at the next Python callback: this one, if nothing else runs
+        nodes[0].create_timer(STOP_CHECK, look, clock=Clock(clock_type=ClockType.STEADY_TIME))
         gc.collect()
         gc.freeze()
         _stop['spinning'] = True
-        while nodes[0].context.ok() and not _stop['requested']:  # a signal lands between callbacks
-            executor.spin_once(timeout_sec=0.1)
-            for node in nodes:
-                # a node that has finished its job
-                if getattr(node, 'exit_code', None) is not None:
-                    return node.exit_code
+        # spun in the executor's own loop, not a Python loop of spin_once(). With a timeout:
+        # rclpy 7's EventsExecutor spins for ever without one, whatever the future
+        while not ended.done() and nodes[0].context.ok():
+            executor.spin_until_future_complete(ended, timeout_sec=1.0)
+        if ended.done():
+            return ended.result()
     except ConfigError as e:
         print(f'{program}: {e}', file=sys.stderr)
         return 2
