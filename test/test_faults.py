@@ -267,8 +267,12 @@ sys.exit(runner.run(Hangs, 'hangs', []))
 def test_a_node_that_hangs_on_its_way_out_prints_where_and_exits_1():
     proc = subprocess.Popen([sys.executable, '-c', HANGS_ON_EXIT], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    assert proc.stdout.readline() == 'spinning\n', proc.stderr.read()
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=30)
+    try:
+        assert proc.stdout.readline() == 'spinning\n', proc.stderr.read()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:   # a runner that ignored the signal kept this spinning on a core for half an hour
+        proc.kill()
+        proc.wait()
     assert proc.returncode == 1, err
     assert 'in destroy_node' in err, err   # the stack of the thread that hung
