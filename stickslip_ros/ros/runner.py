@@ -4,9 +4,9 @@ The one ``main()`` every executable shares.
 Init, build the node(s), spin, shut down in ``finally``.
 
 SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
-the loop to stop, which it does within ``STOP_CHECK`` and between two callbacks
-(nothing is torn down under a running callback, no callback is cut off with a
-traceback); before, it raises KeyboardInterrupt. Every node's ``destroy_node``
+the loop to stop after the callback that runs, or within ``STOP_CHECK`` while
+none runs (nothing is torn down under a running callback, no callback is cut
+off with a traceback); before, it raises KeyboardInterrupt. Every node's ``destroy_node``
 (which flushes, e.g. the bag recorder) runs. A process that has not ended
 ``SHUTDOWN_LIMIT`` seconds after the signal prints every thread's stack to
 stderr and exits 1: a node that hangs on its way out (one controller_node did,
@@ -49,7 +49,8 @@ from rclpy.task import Future
 
 from .parameters import ConfigError
 
-_stop = {'spinning': False, 'requested': False}
+# 'ended': the spin's future; a signal completes it (the spin stops after the running callback)
+_stop = {'spinning': False, 'requested': False, 'ended': None}
 SHUTDOWN_LIMIT = 5.0   # s from SIGINT or SIGTERM to the process's end
 STOP_CHECK = 0.1       # s between two looks for a signal or a finished node
 
@@ -60,6 +61,8 @@ def _interrupt(signum, frame):
     _stop['requested'] = True
     if not _stop['spinning']:
         raise KeyboardInterrupt
+    if not _stop['ended'].done():
+        _stop['ended'].set_result(0)
 
 
 def check_params_files(argv: list[str]) -> None:
@@ -148,7 +151,7 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
         nodes[0].create_timer(STOP_CHECK, look, clock=Clock(clock_type=ClockType.STEADY_TIME))
         gc.collect()
         gc.freeze()
-        _stop['spinning'] = True
+        _stop['ended'], _stop['spinning'] = ended, True
         # spun in the executor's own loop, not a Python loop of spin_once(). With a timeout:
         # rclpy 7's EventsExecutor spins for ever without one, whatever the future
         while not ended.done() and nodes[0].context.ok():
