@@ -24,6 +24,7 @@ All functions are plain numerics on floats; units are SI.
 
 from __future__ import annotations
 
+import functools
 import math
 
 from scipy.optimize import brentq
@@ -91,12 +92,14 @@ def _excess_exact(a_c: float, al: float) -> float:
     return -math.log(val) if val > 0 else -math.inf
 
 
+@functools.lru_cache(maxsize=1024)
 def critical_a_published(alpha_: float) -> float:
     """A_c(alpha) from eq. (4) as printed (small-damping form), dimensionless."""
     _beta(alpha_)
     return brentq(_excess_published, 1e-9, _A_MAX, args=(alpha_,), xtol=1e-14, rtol=1e-13)
 
 
+@functools.lru_cache(maxsize=1024)
 def critical_a(alpha_: float, exact: bool = False) -> float:
     """
     Critical stick-slip number A_c of eq. (4), dimensionless.
@@ -104,6 +107,9 @@ def critical_a(alpha_: float, exact: bool = False) -> float:
     ``exact=False`` solves eq. (4) as published; ``exact=True`` solves the exact
     condition (the first velocity minimum of the sliding solution touches zero,
     with the damped frequency). Continuous sliding needs A < A_c.
+
+    Both are remembered per alpha: a rig's stick-slip monitor asks again at every new drive
+    speed (once a sample while the identification sweeps it), with the same alpha.
     """
     if not exact:
         return critical_a_published(alpha_)
