@@ -11,6 +11,7 @@ sensor-data QoS, those that record every sample with :data:`SAMPLES`.
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -58,6 +59,20 @@ def passed(node: Node, t: float, period: float) -> bool:
     commander 98 ms behind, every answer to a sample 98 samples old).
     """
     return node.get_clock().ros_time_is_active and ros_time(node) - t > 0.5 * period
+
+
+def publish_heard(pub, make: Callable[[], object]) -> bool:
+    """
+    Publish ``make()`` on ``pub`` if anyone subscribes now; whether it did.
+
+    For the topics a loop does not need: built and published to nobody, a message cost 8-19 us
+    a sample for nothing (the subscriber count, 2 us). A subscriber that comes later (a recorder,
+    ``ros2 topic echo``) gets the messages from then on, as it would anyway.
+    """
+    if pub.get_subscription_count() == 0:
+        return False
+    pub.publish(make())
+    return True
 
 
 def joint_states(s: Sample, t: TimeMsg, msg: JointState | None = None) -> JointState:

@@ -36,7 +36,9 @@ from std_msgs.msg import Float64
 from ..control.controller import Controller, ControllerConfig
 from ..model.measurement import Measurement
 from ..model.safety import ERROR, OK, WARN
-from .common import RELIABLE, SAMPLES, Diagnostics, desired_state, passed, ros_time, seconds
+from .common import (
+    RELIABLE, SAMPLES, Diagnostics, desired_state, passed, publish_heard, ros_time, seconds
+)
 from .deadline_loop import raise_process_priority
 from .parameters import ParameterBinding
 from .runner import run
@@ -92,7 +94,7 @@ class ControllerNode(Node):
         self.timed_out = False
         self.reference: float | None = None
         self.steps = 0
-        self.aux_sent = 0   # tracking_error (and the other auxiliary topics) published
+        self.aux_sent = 0   # tracking_error messages published (one per decimation, if heard)
         self.commands_sent = 0   # effort_command published
         self.effort = 0.0
         self.error = 0.0
@@ -347,10 +349,12 @@ class ControllerNode(Node):
         self.steps += 1
         self.error = float(out.error)
         if (self.steps - 1) % self.params.config.publish_decimation == 0:
-            self.state_pub.publish(desired_state(out.desired, msg.header.stamp, self.state_msg))
-            self.error_pub.publish(Float64(data=self.error))
-            self.comp_pub.publish(Float64(data=float(out.friction_compensation)))
-            self.aux_sent += 1
+            stamp, state = msg.header.stamp, self.state_msg
+            publish_heard(self.state_pub, lambda: desired_state(out.desired, stamp, state))
+            self.aux_sent += publish_heard(self.error_pub, lambda: Float64(data=self.error))
+            publish_heard(
+                self.comp_pub, lambda: Float64(data=float(out.friction_compensation))
+            )
         limit = self.params.config.effort_limit
         if abs(effort) >= limit:
             self._flag('saturation', WARN, f'force at its limit {limit:g} N')

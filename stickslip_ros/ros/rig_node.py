@@ -26,7 +26,7 @@ from ..backends import BackendError, backend_class, builtin_prefixes
 from ..model import jit
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
-from .common import RELIABLE, SAMPLES, Diagnostics, imu, joint_states
+from .common import RELIABLE, SAMPLES, Diagnostics, imu, joint_states, publish_heard
 from .deadline_loop import raise_process_priority
 from .loop_timing import ANSWERING
 from .parameters import ConfigError, ParameterBinding
@@ -62,7 +62,7 @@ class RigNode(Node):
         self.hardware = cls is not None
         self.drive_speed = 0.0
         self.samples = 0
-        self.friction_sent = 0   # friction_force messages published (one per decimation)
+        self.friction_sent = 0   # friction_force messages published (one per decimation, if heard)
         # in one process (stickslip_bringup, real time): each sample handed to the controller in
         # the sampling thread, its force handed back, as ros2_control updates between read and
         # write; rig time (s) of the last force handed back
@@ -237,16 +237,18 @@ class RigNode(Node):
         """Publish one sample stamped ``t``; diagnostics when due."""
         # acceleration first: a controller stepping on joint_states then has this sample's reading
         self.accel_pub.publish(Float64(data=s.acceleration))
-        self.imu_pub.publish(
-            imu(s, t, self.params.config.sensor.acceleration_noise, self.imu_msg)
-        )
+        publish_heard(self.imu_pub, lambda: imu(
+            s, t, self.params.config.sensor.acceleration_noise, self.imu_msg))
         # a fed consumer keeps the message until the tick's samples are out: a new one each then
         msg = joint_states(s, t, None if self.consumers else self.joint_msg)
         self.joint_pub.publish(msg)
         if self.consumers:
             self.unfed.append((msg, s.acceleration))
-        if not self.hardware and (self.samples - 1) % self.params.config.publish_decimation == 0:
-            self.friction_pub.publish(Float64(data=s.friction))
+        if (
+            not self.hardware
+            and (self.samples - 1) % self.params.config.publish_decimation == 0
+            and publish_heard(self.friction_pub, lambda: Float64(data=s.friction))
+        ):
             self.friction_sent += 1
         now = self.clocking.now()
         self.stick_slip.update(now, s.position, s.velocity)
