@@ -116,12 +116,14 @@ def identified(tmp_path_factory):
 
 def test_identified_parameters_are_the_rigs_within_tolerance(identified):
     """
-    m, Fc and Fs within 3 %, sigma2 within three times the error the file states.
+    m, Fc and Fs within 3 %, sigma2 within four times the error the file states.
 
     The rig runs free until the identification starts, so the suite meets the sensor noise
-    wherever its sequence stands then. sigma2 is noise-limited: over 60 noise seeds of the
-    simulated suite it came out within 0.9 % RMS of the truth, with 1.1 % stated, and within 2.3
-    of its stated errors in all 60 (with an equal-weight map, 3.6: a failure in eight clones).
+    wherever its sequence stands then. sigma2 is noise-limited: over 313 noise seeds of the
+    simulated suite its error was 1.04 of the stated one RMS (1.0 % of the truth RMS, 1.1 %
+    stated), beyond three stated errors in 2 (largest 3.88), beyond four in none. At three this
+    one draw failed about one run in 150: a fresh clone's run came out 3.1 off (2.897 +- 0.033),
+    its lockstep whole, every sample answered. (With an equal-weight map: 3.6 in 60 seeds.)
     """
     got, errors, bound, _, _, _, diag = identified
     truth = {'mass': TRUTH.carriage.mass, 'friction.coulomb': TRUTH.friction.coulomb,
@@ -129,7 +131,7 @@ def test_identified_parameters_are_the_rigs_within_tolerance(identified):
     for name, true in truth.items():   # 3 %, with the noise and 5 um quantisation on
         assert got[name] == pytest.approx(true, rel=0.03), name
     viscous = got['friction.viscous'] - TRUTH.friction.viscous
-    assert abs(viscous) < 3 * errors['friction.viscous'], (viscous, errors['friction.viscous'])
+    assert abs(viscous) < 4 * errors['friction.viscous'], (viscous, errors['friction.viscous'])
     assert got['friction.sigma0'] == pytest.approx(TRUTH.friction.sigma0, rel=0.25)
     # vs: the data hold no steady sliding where the curve falls, so only a bound, and it is one
     assert bound and got['friction.stribeck_velocity'] > TRUTH.friction.stribeck_velocity
