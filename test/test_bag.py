@@ -232,9 +232,16 @@ def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     # hold every one
     start = max(published[0], recorded[0])
     assert start - published[0] < 1.0, (published[0], recorded[0])  # it did start recording
-    kept, sent = recorded[recorded >= start - 1e-6], published[published >= start - 1e-6]
+    # to the listener's last sample: the rig's very last one, published as it exits, may reach the
+    # recorder and not the listener (a fresh clone: 1,770 kept against 1,769 heard)
+    end = published[-1] + 1e-6
+    kept = recorded[(recorded >= start - 1e-6) & (recorded <= end)]
+    sent = published[published >= start - 1e-6]
     assert sent.size > 200 and kept.size == sent.size, (kept.size, sent.size, start - published[0])
     np.testing.assert_allclose(kept, sent, rtol=0, atol=1e-6)  # none lost, none extra
+    after = recorded[recorded > end]   # only the rig's last few samples, one 1 ms period apart
+    steps = np.diff(np.r_[published[-1], after])
+    assert after.size <= 5 and np.allclose(steps, 1e-3, atol=1e-5), steps
 
 
 @pytest.mark.realtime
