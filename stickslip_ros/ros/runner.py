@@ -6,10 +6,10 @@ Init, build the node(s), spin, shut down in ``finally``.
 SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
 the loop to stop after the callback that runs, or within ``STOP_CHECK`` while
 none runs (nothing is torn down under a running callback, no callback is cut
-off with a traceback); before, it raises KeyboardInterrupt. Every node's ``destroy_node``
-(which flushes, e.g. the bag recorder) runs. A process that has not ended
-``SHUTDOWN_LIMIT`` seconds after the signal prints every thread's stack to
-stderr and exits 1: a node that hangs on its way out (one controller_node did,
+off with a traceback); before, it raises KeyboardInterrupt. Every node's
+``destroy_node`` (which flushes, e.g. the bag recorder) runs. A process that has
+not ended ``SHUTDOWN_LIMIT`` seconds after the signal prints every thread's stack
+to stderr and exits 1: a node that hangs on its way out (one controller_node did,
 once, in the tests) says where, and never outlives its launcher.
 
 Once the nodes are built, everything allocated so far (the imports, numba's
@@ -49,8 +49,9 @@ from rclpy.task import Future
 
 from .parameters import ConfigError
 
-# 'ended': the spin's future; a signal completes it (the spin stops after the running callback)
-_stop = {'spinning': False, 'requested': False, 'ended': None}
+# 'ended': the spin's future while it spins; a signal completes it (the spin stops after the
+# running callback)
+_stop = {'requested': False, 'ended': None}
 SHUTDOWN_LIMIT = 5.0   # s from SIGINT or SIGTERM to the process's end
 STOP_CHECK = 0.1       # s between two looks for a signal or a finished node
 
@@ -59,7 +60,7 @@ def _interrupt(signum, frame):
     if not _stop['requested']:
         faulthandler.dump_traceback_later(SHUTDOWN_LIMIT, exit=True)
     _stop['requested'] = True
-    if not _stop['spinning']:
+    if _stop['ended'] is None:
         raise KeyboardInterrupt
     if not _stop['ended'].done():
         _stop['ended'].set_result(0)
@@ -142,16 +143,16 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
             getattr(node, 'raise_priority', lambda: None)()
         ended = Future()   # the exit code, once a signal came or a node has finished its job
 
-        def look() -> None:
+        def look() -> None:   # a node that has finished its job
             codes = [getattr(node, 'exit_code', None) for node in nodes]
-            code = next((c for c in codes if c is not None), 0 if _stop['requested'] else None)
+            code = next((c for c in codes if c is not None), None)
             if code is not None and not ended.done():
                 ended.set_result(code)
-        # a signal's handler runs at the next Python callback: this one, if nothing else runs
+        # also a Python callback for a signal's handler to run in while nothing else runs
         nodes[0].create_timer(STOP_CHECK, look, clock=Clock(clock_type=ClockType.STEADY_TIME))
         gc.collect()
         gc.freeze()
-        _stop['ended'], _stop['spinning'] = ended, True
+        _stop['ended'] = ended
         # spun in the executor's own loop, not a Python loop of spin_once(). With a timeout:
         # rclpy 7's EventsExecutor spins for ever without one, whatever the future
         while not ended.done() and nodes[0].context.ok():

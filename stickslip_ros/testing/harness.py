@@ -29,11 +29,11 @@ import rclpy
 from rclpy.serialization import deserialize_message
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
-from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
