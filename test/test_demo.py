@@ -1,9 +1,10 @@
 """
 stickslip-demo writes a report whose numbers are the ones it measured.
 
-Two of its parts, for time.
+Two of its parts, for time, shared between two processes and then run in one.
 """
 
+import os
 import re
 
 import pytest
@@ -14,8 +15,16 @@ from stickslip_ros.tools import demo
 
 
 def test_demo_report_of_stick_slip_and_active_damping(tmp_path):
-    assert demo.main(['--parts', 'stickslip', 'damping', '-o', str(tmp_path)]) == 0
+    env = dict(os.environ)
+    assert demo.main(['--parts', 'stickslip', 'damping', '--jobs', '2', '-o', str(tmp_path)]) == 0
+    assert dict(os.environ) == env   # the harnesses' isolation is undone for what runs next
     report = (tmp_path / 'report.md').read_text()
+    assert 'on 2 processes' in report
+    # in one process, the same report: the two harnesses, at once, did not hear each other
+    assert demo.main(['--parts', 'stickslip', 'damping', '--jobs', '1',
+                      '-o', str(tmp_path / 'serial')]) == 0
+    serial = (tmp_path / 'serial' / 'report.md').read_text()
+    assert serial.splitlines()[3:] == report.splitlines()[3:]   # all but the wall times
     for png in ('stickslip.png', 'stability_chart.png'):
         assert (tmp_path / png).stat().st_size > 10000 and png in report
     # the 0.5 v_c row: cycles seen, the measured jump close to the exact one the theory gives
@@ -33,3 +42,11 @@ def test_demo_report_of_stick_slip_and_active_damping(tmp_path):
     # with the optimum active damping the stick phases are gone
     damp = re.search(r'without / with \| (\d+) / (\d+) \|', report)
     assert int(damp.group(1)) > 5 and int(damp.group(2)) == 0
+
+
+def test_the_identification_and_what_needs_it_run_on_one_process_the_rest_beside_it():
+    lanes = demo.share(demo.chains(demo.PARTS), 2)
+    assert lanes[0] == [['identification', 'controllers (identified)', 'bag']]
+    assert sorted(lanes[1]) == [['belt'], ['controllers'], ['damping'], ['stickslip']]
+    assert demo.share(demo.chains(['controllers', 'belt']), 1) == [
+        [['controllers'], ['belt'], ['controllers (identified)']]]

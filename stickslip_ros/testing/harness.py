@@ -20,9 +20,11 @@ object. Used by the tests, the demo and the benchmarks.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 import rclpy
@@ -44,6 +46,30 @@ from ..ros.runner import make_executor
 
 RUN_PIECE = 2.0   # s of rig time the harness runs between two deliveries of every message
 PROBE_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@contextlib.contextmanager
+def isolated() -> Iterator[None]:
+    """
+    Keep the ROS traffic of every context initialised inside to that context.
+
+    A harness started inside (and a process started inside, which inherits the environment)
+    discovers no other participant: its simulated rig cannot reach the user's ROS graph, and two
+    harnesses in two processes cannot hear each other's ``/clock``. It sets
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE=OFF`` and unsets ``ROS_LOCALHOST_ONLY``, which Jazzy still
+    honours over the range when it is 1. The environment is as it was afterwards.
+    """
+    saved = {k: os.environ.get(k) for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY')}
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def overrides(params: dict[str, Any] | None) -> list[Parameter]:

@@ -16,17 +16,22 @@ stickslip-demo: the paper's story on the simulated rig, through the real nodes, 
 
 Every number in the report is measured in the run. The nodes run in the
 launch-free harness (lockstep sim time), so the result is the same on any
-machine; about 3 minutes on 2 cores.
+machine. The parts are shared among two processes (``--jobs``), each harness
+isolated from the machine's ROS graph and from the other's; about 75 s on 2
+cores, 2 minutes in one process (``--jobs 1``), with the same report.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
+import os
 import shutil
 import sys
 import time
-from dataclasses import dataclass, field
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -40,16 +45,23 @@ from ..theory import metrics
 from ..theory.monitor import levels
 
 PARTS = ('stickslip', 'identification', 'controllers', 'belt', 'damping', 'bag')
+# the steps of the parts, in the report's order, with their rough wall time in s on 2 cores (by
+# which they are shared among the processes); the controllers part is two steps, one of them
+# with the identified parameters
+STEPS = {'stickslip': 6.0, 'identification': 42.0, 'controllers': 29.0,
+         'controllers (identified)': 10.0, 'belt': 20.0, 'damping': 4.0, 'bag': 5.0}
+CONTROLLERS = ('pid', 'pid_ff (identified)', 'adaptive_ff', 'smc')   # in the report's order
+POPULATION = ('pid_ff (identified)', 'smc')      # also on a Monte-Carlo population of machines
 
 
 class Progress:
-    """One line per step on stderr, with the elapsed time."""
+    """One line per step on stderr, with the time since ``t0`` (``time.monotonic``, s)."""
 
-    def __init__(self):
-        self.t0 = time.perf_counter()
+    def __init__(self, t0: float | None = None):
+        self.t0 = time.monotonic() if t0 is None else t0
 
     def __call__(self, text: str) -> None:
-        print(f'[{time.perf_counter() - self.t0:6.1f} s] {text}', file=sys.stderr, flush=True)
+        print(f'[{time.monotonic() - self.t0:6.1f} s] {text}', file=sys.stderr, flush=True)
 
 
 @dataclass
@@ -70,11 +82,34 @@ class Results:
     belt_traces: dict = field(default_factory=dict)
     belt_machines: object = None                        # two_mass worst errors per machine, counts
     damping: object = None                              # DampingResult
-    damping_sticks: tuple = ()  # (without, with) stick phases through the topics
     damping_gain: float = math.nan                      # the controller's added damping, N s/m
     offline: object = None                              # Identification from the bag
     bag: Path | None = None
-    timings: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)         # step -> wall time, s
+    wall: float = math.nan                              # the steps' wall time in all, s
+    processes: int = 1                                  # the steps were shared among them
+
+    def sticks(self, trace: str) -> int | None:
+        """Stick phases after the first second of a trace (None if it was not run)."""
+        if trace not in self.traces:
+            return None
+        t, speed, v = self.traces[trace]
+        return len(metrics.stick_phases(speed[t > 1.0], 0.05 * v))
+
+    def merge(self, other: Results) -> None:
+        """Take in what another process's steps measured (on the same rig)."""
+        for f in fields(self):
+            theirs = getattr(other, f.name)
+            if f.name in ('rig', 'seed', 'wall', 'processes'):
+                continue
+            if isinstance(theirs, dict):
+                getattr(self, f.name).update(theirs)
+            elif isinstance(theirs, list):
+                getattr(self, f.name).extend(theirs)
+            elif theirs is not None and not (isinstance(theirs, float) and math.isnan(theirs)):
+                setattr(self, f.name, theirs)
+        self.controllers = {k: self.controllers[k] for k in CONTROLLERS if k in self.controllers}
+        self.timings = {k: self.timings[k] for k in STEPS if k in self.timings}
 
 
 def _harness(**kw):
@@ -179,17 +214,26 @@ def identification(res: Results, say: Progress, folder: Path) -> None:
     res.ident_seconds = time.perf_counter() - t0
 
 
-def controllers(res: Results, say: Progress, moves: int = 6, machines: int = 40) -> None:
-    """Part 3: the four position controllers through the topics, slow tracking, Monte Carlo."""
+def _mode(name: str, res: Results) -> dict:
+    """controller_node parameters of a controller of the report."""
     from . import control_study as study
-    identified = res.identification.parameters() if res.identification is not None else {}
-    modes = {'pid': study.PID_BASELINE, 'pid_ff (identified)': {'mode': 'pid_ff', **identified},
-             'adaptive_ff': {'mode': 'adaptive_ff'}, 'smc': {'mode': 'smc'}}
+    if name == 'pid':
+        return study.PID_BASELINE
+    if name == 'pid_ff (identified)':
+        identified = res.identification.parameters() if res.identification is not None else {}
+        return {'mode': 'pid_ff', **identified}
+    return {'mode': name}
+
+
+def controllers(res: Results, say: Progress, names=CONTROLLERS, moves: int = 6,
+                machines: int = 40) -> None:
+    """Part 3: position controllers through the topics, slow tracking, Monte Carlo."""
+    from . import control_study as study
     steps = study.moves(moves)
-    for name, mode in modes.items():
+    for name in names:
         say(f'controllers: {name}, {moves} point-to-point moves through the topics')
-        results = study.point_to_point(mode, 'carriage', steps)
-        rms, sticks = study.slow_tracking(mode, 18.0 / 60e3)
+        results = study.point_to_point(_mode(name, res), 'carriage', steps)
+        rms, sticks = study.slow_tracking(_mode(name, res), 18.0 / 60e3)
         settle = [r.settle for r in results]
         res.controllers[name] = {
             'ok': sum(r.ok for r in results),
@@ -200,13 +244,13 @@ def controllers(res: Results, say: Progress, moves: int = 6, machines: int = 40)
             'rms': rms / COUNT,
             'sticks': sticks,
         }
-    for name in ('pid_ff (identified)', 'smc'):
+    for name in (n for n in POPULATION if n in names):
         say(
             f'controllers: {name} on {machines} machines with +-30 % spread (batched core '
             'simulation)'
         )
         _, worst = study.monte_carlo(
-            modes[name], 'carriage', machines=machines, steps=study.moves(4), seed=res.seed
+            _mode(name, res), 'carriage', machines=machines, steps=study.moves(4), seed=res.seed
         )
         res.monte_carlo[name] = worst
 
@@ -252,22 +296,15 @@ def damping(res: Results, say: Progress, seconds: float = 3.0) -> None:
         rec = h.record()
         gain = float(h.controller.controller.damping.gain)
     res.traces['active damping'] = (rec.t, rec.velocity, v)
-    without = _sticks(*res.traces['no control']) if 'no control' in res.traces else None
-    res.damping_sticks = (without, _sticks(rec.t, rec.velocity, v))
     say('active damping: least gain by bisection in simulation')
     res.damping = study.active_damping(tolerance=0.03)
     op = operating_point(cfg, v)
     k, m = cfg.belt.stiffness, cfg.carriage.mass
     alpha_with = theory.alpha(cfg.belt.damping + gain, op.c2, k, m)
     res.chart_points.append(
-        (alpha_with, op.a, res.damping_sticks[1] > 0, '0.5 v_c, active damping')
+        (alpha_with, op.a, res.sticks('active damping') > 0, '0.5 v_c, active damping')
     )
     res.damping_gain = gain
-
-
-def _sticks(t, speed, v) -> int:
-    """Stick phases after the first second: speed under 5 % of the drive speed v."""
-    return len(metrics.stick_phases(speed[t > 1.0], 0.05 * v))
 
 
 def bag(res: Results, say: Progress) -> None:
@@ -286,6 +323,58 @@ def true_values(cfg: RigConfig) -> dict:
     return out
 
 
+def chains(parts) -> list[list[str]]:
+    """
+    Return the steps of the chosen parts, in chains.
+
+    A step may use what the steps before it in its chain measured: the identified parameters and
+    the bag come after the identification. The chains need nothing from one another.
+    """
+    head = ['identification'] if 'identification' in parts else []
+    after = [s for s, p in (('controllers (identified)', 'controllers'), ('bag', 'bag'))
+             if p in parts]
+    out = [head + after] if head or after else []
+    return out + [[p] for p in ('controllers', 'belt', 'stickslip', 'damping') if p in parts]
+
+
+def share(work: list[list[str]], lanes: int) -> list[list[list[str]]]:
+    """Share the chains among ``lanes`` processes: the longest first, each to the least loaded."""
+    out, load = [[] for _ in range(lanes)], [0.0] * lanes
+    for chain in sorted(work, key=lambda c: -sum(STEPS[s] for s in c)):
+        i = load.index(min(load))
+        out[i].append(chain)
+        load[i] += sum(STEPS[s] for s in chain)
+    return out
+
+
+def run_chains(work: list[list[str]], seed: int, folder: Path, machines: int,
+               t0: float) -> list[tuple[int, Results]]:
+    """
+    Run chains of steps one after another here; return each chain's Results and rank.
+
+    The rank is the first step's place in :data:`STEPS`, the order the results are merged in.
+    """
+    say = Progress(t0)
+    out = []
+    for chain in work:
+        res = Results(RigConfig().with_changes({'sim.seed': seed}), seed)
+        for step in chain:
+            t = time.monotonic()
+            {'stickslip': lambda: stick_slip(res, say),
+             'identification': lambda: identification(res, say, folder),
+             'controllers': lambda: controllers(
+                 res, say, [n for n in CONTROLLERS if n != 'pid_ff (identified)'],
+                 machines=machines),
+             'controllers (identified)': lambda: controllers(
+                 res, say, ['pid_ff (identified)'], machines=machines),
+             'belt': lambda: belt(res, say, machines=machines),
+             'damping': lambda: damping(res, say),
+             'bag': lambda: bag(res, say)}[step]()
+            res.timings[step] = time.monotonic() - t
+        out.append((list(STEPS).index(chain[0]), res))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='stickslip-demo', description=__doc__.splitlines()[0])
     ap.add_argument('--parts', nargs='+', choices=PARTS, default=list(PARTS),
@@ -295,24 +384,29 @@ def main(argv=None) -> int:
     ap.add_argument(
         '--machines', type=int, default=40, help='machines in the Monte-Carlo population'
     )
+    ap.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1),
+                    help='processes to share the parts among (default: 2, or 1 on one core); '
+                    'the report is the same')
     args = ap.parse_args(argv)
     if 'bag' in args.parts and 'identification' not in args.parts:
         ap.error('the bag part identifies the bag of the identification part: add identification')
+    if args.jobs < 1:
+        ap.error(f'--jobs {args.jobs}: at least one process runs the parts')
+    from ..testing.harness import isolated
     folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
     say = Progress()
     res = Results(RigConfig().with_changes({'sim.seed': args.seed}), args.seed)
-    steps = {'stickslip': lambda: stick_slip(res, say),
-             'identification': lambda: identification(res, say, folder),
-             'controllers': lambda: controllers(res, say, machines=args.machines),
-             'belt': lambda: belt(res, say, machines=args.machines),
-             'damping': lambda: damping(res, say),
-             'bag': lambda: bag(res, say)}
-    for part in PARTS:
-        if part in args.parts:
-            t0 = time.perf_counter()
-            steps[part]()
-            res.timings[part] = time.perf_counter() - t0
+    here, *others = [lane for lane in share(chains(args.parts), args.jobs) if lane]
+    common = (args.seed, folder, args.machines, say.t0)
+    with isolated(), ProcessPoolExecutor(
+        max(len(others), 1), mp_context=multiprocessing.get_context('spawn')
+    ) as pool:
+        elsewhere = [pool.submit(run_chains, lane, *common) for lane in others]
+        done = run_chains(here, *common) + [r for f in elsewhere for r in f.result()]
+    for _, part in sorted(done, key=lambda d: d[0]):
+        res.merge(part)
+    res.wall, res.processes = time.monotonic() - say.t0, 1 + len(others)
     from .report import write_report
     path = write_report(res, folder, true_values(res.rig))
     say(f'report written: {path}')

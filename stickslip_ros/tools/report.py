@@ -211,7 +211,7 @@ def plot_belt(res, path: Path) -> None:
 
 def damping_section(res) -> str:
     d = res.damping
-    without, with_ = res.damping_sticks
+    without, with_ = res.sticks('no control'), res.sticks('active damping')
     return (
         '## 5. Optimum active damping at 0.5 v_c\n\n'
         + markdown_table(
@@ -361,9 +361,10 @@ def write_report(res, folder: Path, truth: dict) -> Path:
         '# stickslip_ros demo report\n',
         f'Default simulated rig (`config/rig.yaml`), sensor seed {res.seed}; every number below '
         'was measured '
-        f'in this run. Wall time per part: '
+        f'in this run. Wall time per step: '
         + ', '.join(f'{k} {v:.0f} s' for k, v in res.timings.items())
-        + '.\n',
+        + f'; {res.wall:.0f} s in all on {res.processes} process'
+        + ('es' if res.processes > 1 else '') + '.\n',
     ]
     if res.stickslip:
         plot_stickslip(res, folder / 'stickslip.png')
