@@ -47,18 +47,21 @@ def ros_time(node: Node) -> float:
     return node.get_clock().now().nanoseconds * 1e-9
 
 
-def passed(node: Node, t: float, period: float) -> bool:
+def passed(node: Node, t: float, period: float, now: float | None = None) -> bool:
     """
     Whether a lockstep rig has gone on past the sample stamped ``t`` (s).
 
-    ``period``: the sample period, s. Under sim time the newest ``/clock`` is the
+    ``period``: the sample period, s; ``now``: the node's ROS time (s), if the caller has it
+    already. Under sim time the newest ``/clock`` is the
     rig's newest sample, so a sample more than half a period behind it is one
     the rig ran past without waiting for its answer. A commander answers only
     the sample the rig waits on: each answer steps the rig, so answering the
     older ones would keep the commander that far behind for good (measured: a
     commander 98 ms behind, every answer to a sample 98 samples old).
     """
-    return node.get_clock().ros_time_is_active and ros_time(node) - t > 0.5 * period
+    if not node.get_clock().ros_time_is_active:
+        return False
+    return (ros_time(node) if now is None else now) - t > 0.5 * period
 
 
 def publish_heard(pub, make: Callable[[], object]) -> bool:

@@ -303,7 +303,7 @@ class ControllerNode(Node):
         ``answer(force N)``, if given, gets the force as soon as it is decided (before the
         auxiliary topics and diagnostics).
         """
-        self.last_seen = ros_time(self)
+        now = self.last_seen = ros_time(self)
         # another node owns the actuator: silent, ready to restart
         if not self.params.config.enabled:
             self.holding = True
@@ -311,7 +311,7 @@ class ControllerNode(Node):
             self._publish_diagnostics()
             return
         self.conditions.pop('disabled', None)
-        stale = self._stale(msg)
+        stale = self._stale(msg, now)
         if stale:   # history: never a force from it; the next fresh sample starts a new profile
             self._flag('stale', *stale)
             self.holding = True
@@ -362,11 +362,11 @@ class ControllerNode(Node):
             self.conditions.pop('saturation', None)
         self._publish_diagnostics()
 
-    def _stale(self, msg: JointState) -> tuple[int, str] | None:
+    def _stale(self, msg: JointState, now: float) -> tuple[int, str] | None:
         """
         Why the sample is too old to act on, with a level (None when it is not).
 
-        Notes a hole before it.
+        ``now``: the node's ROS time, s. Notes a hole before it.
 
         Old: its stamp is more than ``measurement_timeout`` behind the node's
         clock (ERROR: the controller stalled, the link lags, or the machines'
@@ -379,13 +379,13 @@ class ControllerNode(Node):
         stamp = seconds(msg.header.stamp)
         previous, self.sample_stamp = self.sample_stamp, stamp
         timeout = self.params.config.measurement_timeout
-        age = ros_time(self) - stamp
+        age = now - stamp
         if age > timeout:
             return ERROR, (
                 f'joint_states {age * 1e3:.0f} ms old (the controller stalled, the link lags or '
                 'the clocks differ): ignored, a new profile from where the carriage is'
             )
-        if passed(self, stamp, 1.0 / self.params.config.rate_hz):
+        if passed(self, stamp, 1.0 / self.params.config.rate_hz, now):
             return WARN, (
                 f'joint_states {age * 1e3:.0f} ms behind the lockstep rig: skipped up to its '
                 'newest sample, a new profile from where the carriage is'

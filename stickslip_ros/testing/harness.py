@@ -168,8 +168,8 @@ class Probe(Node):
            'friction_compensation': Float64}
 
     def __init__(self, context: Context):
-        super().__init__('harness_probe', context=context,
-                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        # on wall time: it reads no clock, and a /clock subscription cost the loop 5 %
+        super().__init__('harness_probe', context=context)
         self.raw: dict[str, list[bytes]] = {topic: [] for topic in self.RAW}
         self.diagnostics: list[DiagnosticArray] = []
         self.stick_slip: list[Float64MultiArray] = []   # the rig's live stick-slip monitor
