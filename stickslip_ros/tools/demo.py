@@ -28,9 +28,9 @@ import math
 import multiprocessing
 import os
 import shutil
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -399,11 +399,16 @@ def main(argv=None) -> int:
     res = Results(RigConfig().with_changes({'sim.seed': args.seed}), args.seed)
     here, *others = [lane for lane in share(chains(args.parts), args.jobs) if lane]
     common = (args.seed, folder, args.machines, say.t0)
-    with isolated(), ProcessPoolExecutor(
-        max(len(others), 1), mp_context=multiprocessing.get_context('spawn')
-    ) as pool:
-        elsewhere = [pool.submit(run_chains, lane, *common) for lane in others]
-        done = run_chains(here, *common) + [r for f in elsewhere for r in f.result()]
+    try:
+        # the other processes leave Ctrl-C to this one, which ends them (the pool's exit)
+        with isolated(), multiprocessing.get_context('spawn').Pool(
+            max(len(others), 1), signal.signal, (signal.SIGINT, signal.SIG_IGN)
+        ) as pool:
+            elsewhere = [pool.apply_async(run_chains, (lane, *common)) for lane in others]
+            done = run_chains(here, *common) + [r for f in elsewhere for r in f.get()]
+    except KeyboardInterrupt:
+        print('stickslip-demo: interrupted; no report written', file=sys.stderr)
+        return 130
     for _, part in sorted(done, key=lambda d: d[0]):
         res.merge(part)
     res.wall, res.processes = time.monotonic() - say.t0, 1 + len(others)
