@@ -54,6 +54,10 @@ CONTROLLERS = ('pid', 'pid_ff (identified)', 'adaptive_ff', 'smc')   # in the re
 POPULATION = ('pid_ff (identified)', 'smc')      # also on a Monte-Carlo population of machines
 
 
+class PartFailed(Exception):
+    """A part could not measure what the report gives (the reason in the message)."""
+
+
 class Progress:
     """One line per step on stderr, with the time since ``t0`` (``time.monotonic``, s)."""
 
@@ -209,7 +213,7 @@ def identification(res: Results, say: Progress, folder: Path) -> None:
                 say(f'identification: {phase} (sim time {h.time:.0f} s)')
                 last = phase
         if node.state != 'done':
-            raise RuntimeError(f'identification failed: {node.message}')
+            raise PartFailed(f'identification failed: {node.message}')
         res.identification = node.result
     res.ident_seconds = time.perf_counter() - t0
 
@@ -409,6 +413,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print('stickslip-demo: interrupted; no report written', file=sys.stderr)
         return 130
+    except PartFailed as e:
+        print(f'stickslip-demo: {e}; no report written', file=sys.stderr)
+        return 1
     for _, part in sorted(done, key=lambda d: d[0]):
         res.merge(part)
     res.wall, res.processes = time.monotonic() - say.t0, 1 + len(others)
