@@ -204,9 +204,17 @@ class Plant:
             self._y = np.zeros((n, len(STATE_COLUMNS)))
             self._u, self._w = np.zeros(n), np.zeros(n)
             self._row = self._y[0] if shape == () else None   # one machine's state row
-        # loaded (or compiled) now, not in the first sample: a rig that streams must not stall once
-        self._advance = direct(advance_parallel if n >= self.PARALLEL_FROM else advance,
-                               self._y.copy(), self._p, self._u, self._w, 0, self.h, *self._flags)
+        # loaded (or compiled) now, not in the first sample: a rig that streams must not stall
+        # once. One machine goes by its row and two floats, not four arrays: 0.2-0.3 of 5.7 us a
+        # sample
+        if self._row is not None:
+            self._prow = self._p[0]
+            self._advance = direct(advance_machine, self._row.copy(), self._prow, 0.0, 0.0, 0,
+                                   self.h, *self._flags)
+        else:
+            self._advance = direct(advance_parallel if n >= self.PARALLEL_FROM else advance,
+                                   self._y.copy(), self._p, self._u, self._w, 0, self.h,
+                                   *self._flags)
 
     def reset(self, x=0.0) -> None:
         """Carriage at rest at x (m), belt relaxed, bristles unloaded, t = 0."""
@@ -230,9 +238,10 @@ class Plant:
         """
         if self._row is None:
             self._u[:], self._w[:] = _flat(effort), _flat(drive_velocity)
+            self._advance(self._y, self._p, self._u, self._w, self.n_sub, self.h, *self._flags)
         else:
-            self._u[0], self._w[0] = effort, drive_velocity
-        self._advance(self._y, self._p, self._u, self._w, self.n_sub, self.h, *self._flags)
+            self._advance(self._row, self._prow, float(effort), float(drive_velocity),
+                          self.n_sub, self.h, *self._flags)
         self.state = self._state(self.state.t + self.dt)
         return self.state
 
