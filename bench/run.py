@@ -376,6 +376,7 @@ def real_time_moves(setup: str, loop: str, moves: int, load: str = 'quiet') -> d
 
 # --- 3. simulation core against solve_ivp ---------------------------------------------------
 T_SIM = 1.2
+REPEATS = 3   # timings of the plant against the solvers: the best of this many
 V_DRIVE = 0.5 * operating_point(RigConfig(), 1e-3).critical_velocity
 
 
@@ -433,7 +434,8 @@ def batch_rate(m: int) -> float:
 
 def sim_core(batch_sizes=(100, 10000)) -> dict:
     _, p_ref = solve('Radau', 1e-10)
-    rate, wall, vv = plant_rate()
+    # each side timed at its best of three: on this shared VM one run of either swung 30 %
+    rate, wall, vv = min((plant_rate() for _ in range(REPEATS)), key=lambda r: r[1])
     el = wall * T_SIM
     ours_err = abs(period(np.arange(vv.size) * 1e-3, vv) / p_ref - 1)
     out = {'plant_steps_per_s': rate, 'plant_period_error': ours_err, 'plant_s_per_sim_s': wall}
@@ -443,6 +445,7 @@ def sim_core(batch_sizes=(100, 10000)) -> dict:
             el_ivp, p = solve(method, rtol)
             if abs(p / p_ref - 1) <= ours_err:
                 break
+        el_ivp = min([el_ivp] + [solve(method, rtol)[0] for _ in range(REPEATS - 1)])
         out[f'{method}_rtol'] = rtol
         out[f'{method}_period_error'] = abs(p / p_ref - 1)
         out[f'{method}_s_per_sim_s'] = el_ivp / T_SIM
