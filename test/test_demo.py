@@ -6,6 +6,7 @@ Two of its parts, for time, shared between two processes and then run in one.
 
 import os
 import re
+import time
 
 import pytest
 
@@ -50,3 +51,10 @@ def test_the_identification_and_what_needs_it_run_on_one_process_the_rest_beside
     assert sorted(lanes[1]) == [['belt'], ['controllers'], ['damping'], ['stickslip']]
     assert demo.share(demo.chains(['controllers', 'belt']), 1) == [
         [['controllers'], ['belt'], ['controllers (identified)']]]
+
+
+def test_a_process_of_the_demo_that_dies_is_a_failed_part_not_a_hang(tmp_path):
+    proc, results = demo._start([['belt']], (0, tmp_path, 40, time.monotonic()))
+    proc.kill()
+    with pytest.raises(demo.PartFailed, match=r'exit code -9\) before it sent its results'):
+        demo._collect(proc, results)

@@ -31,6 +31,7 @@ import shutil
 import signal
 import sys
 import time
+import traceback
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -379,6 +380,39 @@ def run_chains(work: list[list[str]], seed: int, folder: Path, machines: int,
     return out
 
 
+def _lane(results, work, *common) -> None:
+    """In another process: run the chains and send back their results, or what stopped them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        results.send((True, run_chains(work, *common)))
+    except Exception as e:   # handed to the main process, which raises it
+        results.send((False, e if isinstance(e, PartFailed) else PartFailed(
+            f'{type(e).__name__}: {e}\n{traceback.format_exc()}')))
+
+
+def _start(work, common) -> tuple:
+    """Start a process on some chains; the process and the end of the pipe its results come by."""
+    ctx = multiprocessing.get_context('spawn')   # a fresh interpreter: no rclpy state forked
+    mine, theirs = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_lane, args=(theirs, work, *common), daemon=True)
+    proc.start()
+    theirs.close()
+    return proc, mine
+
+
+def _collect(proc, results) -> list:
+    """Wait for a process's results; a process that died without them is a failed part."""
+    try:
+        ok, value = results.recv()   # the pipe closes if the process dies
+    except EOFError:
+        proc.join()
+        raise PartFailed(f'the process running part of the demo ended (exit code {proc.exitcode}) '
+                         'before it sent its results') from None
+    if not ok:
+        raise value
+    return value
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='stickslip-demo', description=__doc__.splitlines()[0])
     ap.add_argument('--parts', nargs='+', choices=PARTS, default=list(PARTS),
@@ -404,12 +438,16 @@ def main(argv=None) -> int:
     here, *others = [lane for lane in share(chains(args.parts), args.jobs) if lane]
     common = (args.seed, folder, args.machines, say.t0)
     try:
-        # the other processes leave Ctrl-C to this one, which ends them (the pool's exit)
-        with isolated(), multiprocessing.get_context('spawn').Pool(
-            max(len(others), 1), signal.signal, (signal.SIGINT, signal.SIG_IGN)
-        ) as pool:
-            elsewhere = [pool.apply_async(run_chains, (lane, *common)) for lane in others]
-            done = run_chains(here, *common) + [r for f in elsewhere for r in f.get()]
+        with isolated():
+            away = [_start(lane, common) for lane in others]
+            try:
+                done = run_chains(here, *common)
+                for proc, results in away:
+                    done += _collect(proc, results)
+            finally:   # the others leave Ctrl-C to this process, which ends them
+                for proc, _ in away:
+                    proc.terminate()
+                    proc.join()
     except KeyboardInterrupt:
         print('stickslip-demo: interrupted; no report written', file=sys.stderr)
         return 130
