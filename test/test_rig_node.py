@@ -93,6 +93,11 @@ def test_parameters_valid_change_applies_invalid_refused_unchanged():
         assert not bad[0].successful
         ro = set_params(h, backend='sim')                      # read-only while running
         assert not ro[0].successful
+        # a frictionless LuGre contact: its bristle rate sigma0 |v| / g(v) is 1/0 (it had been
+        # taken, and the rig's next sample raised ZeroDivisionError)
+        bad = set_params(h, **{'friction.normal_force': 0.0})
+        assert not bad[0].successful and 'lugre model needs friction' in bad[0].reason
+        h.run(0.01)
         assert (
             h.lockstep.sim.cfg.friction.static == 9.0
             and h.lockstep.sim.cfg.belt.stiffness == 2.0e4

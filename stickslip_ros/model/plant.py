@@ -99,6 +99,14 @@ class Mechanics:
         self.friction.validate()
         if np.any(np.asarray(self.carriage.travel_min) >= np.asarray(self.carriage.travel_max)):
             raise ValueError('carriage.travel_min must be below carriage.travel_max')
+        f = self.friction
+        if f.model == 'lugre' and (np.any(np.asarray(f.coulomb) <= 0)
+                                   or np.any(np.asarray(f.normal_force) <= 0)):
+            # the bristles relax at sigma0 |v| / g(v), and g is s Fc at speed
+            raise ValueError(
+                'the lugre model needs friction: friction.coulomb and friction.normal_force must '
+                'be above 0 (a frictionless contact: model coulomb or stribeck)'
+            )
         return self
 
 
