@@ -97,6 +97,9 @@ def test_parameters_valid_change_applies_invalid_refused_unchanged():
         # taken, and the rig's next sample raised ZeroDivisionError)
         bad = set_params(h, **{'friction.normal_force': 0.0})
         assert not bad[0].successful and 'lugre model needs friction' in bad[0].reason
+        # the lightest carriage: an overdamped belt (alpha 7), no stick-slip threshold (the
+        # stick-slip monitor's A_c had raised inside the parameter callback)
+        assert set_params(h, **{'carriage.mass': 1e-3})[0].successful
         h.run(0.01)
         assert (
             h.lockstep.sim.cfg.friction.static == 9.0

@@ -75,6 +75,16 @@ def test_least_added_damping_is_the_threshold_in_simulation():
     assert theory.least_added_damping(DF, 2 * v / 0.5, K, M, c1) == 0.0
 
 
-def test_bad_alpha_is_refused_with_reason():
-    with pytest.raises(ValueError, match='alpha'):
-        theory.critical_a(-0.1)
+def test_the_threshold_beyond_light_damping_is_every_speed_or_none():
+    # no net damping: the sliding oscillation never decays, stick-slip at every speed
+    for al in (-0.1, 0.0):
+        assert theory.critical_a(al, True) == theory.critical_a_published(al) == 0.0
+        assert theory.critical_velocity(DF, al, K, M, exact=True) == math.inf
+    # overdamped, or A_c past 10^6 (alpha 0.98; it had raised from brentq): sliding at every speed
+    for al in (0.98, 1.0, 7.0):
+        assert theory.critical_a(al, True) == math.inf
+        assert theory.critical_velocity(DF, al, K, M, exact=True) == 0.0
+    assert theory.critical_a_published(1.0) == math.inf
+    # a slip, which needs an oscillating sliding motion, is refused with the reason
+    with pytest.raises(ValueError, match='alpha must lie in'):
+        theory.jump(DF, K, M, 1.2, 1e-3)

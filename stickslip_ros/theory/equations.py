@@ -62,9 +62,25 @@ def a_number(delta_f: float, velocity: float, stiffness: float, mass: float) -> 
 
 
 def _beta(a: float) -> float:
-    if not 0.0 < a < 1.0:
-        raise ValueError(f'alpha must lie in (0, 1) for stick-slip to have a threshold, got {a}')
+    if not -1.0 < a < 1.0:
+        raise ValueError(f'alpha must lie in (-1, 1) for the sliding motion to oscillate, got {a}')
     return math.sqrt(1.0 - a * a)
+
+
+def _critical(excess, alpha_: float) -> float:
+    """
+    Return the root A_c of ``excess`` (eq. 4 in one of its forms) at damping ratio ``alpha_``.
+
+    Undamped or negatively damped (alpha <= 0), the sliding oscillation never decays: stick-slip
+    at every speed, A_c = 0. From alpha = 1 on, or with A_c beyond 10^6 (alpha above about
+    0.975; v_c under 10^-6 dF / sqrt(k m), nanometres a second on a lab rig), it is taken as
+    infinite: continuous sliding at every speed.
+    """
+    if alpha_ <= 0.0:
+        return 0.0
+    if alpha_ >= 1.0 or (excess(1e-9, alpha_) > 0) == (excess(_A_MAX, alpha_) > 0):
+        return math.inf
+    return brentq(excess, 1e-9, _A_MAX, args=(alpha_,), xtol=1e-14, rtol=1e-13)
 
 
 def _theta_min(a_c: float, al: float, beta: float) -> float:
@@ -94,9 +110,8 @@ def _excess_exact(a_c: float, al: float) -> float:
 
 @functools.lru_cache(maxsize=1024)
 def critical_a_published(alpha_: float) -> float:
-    """A_c(alpha) from eq. (4) as printed (small-damping form), dimensionless."""
-    _beta(alpha_)
-    return brentq(_excess_published, 1e-9, _A_MAX, args=(alpha_,), xtol=1e-14, rtol=1e-13)
+    """A_c(alpha) from eq. (4) as printed (small-damping form), dimensionless; see _critical."""
+    return _critical(_excess_published, alpha_)
 
 
 @functools.lru_cache(maxsize=1024)
@@ -108,13 +123,14 @@ def critical_a(alpha_: float, exact: bool = False) -> float:
     condition (the first velocity minimum of the sliding solution touches zero,
     with the damped frequency). Continuous sliding needs A < A_c.
 
-    Both are remembered per alpha: a rig's stick-slip monitor asks again at every new drive
-    speed (once a sample while the identification sweeps it), with the same alpha.
+    0 for alpha <= 0 (stick-slip at every speed), infinite from alpha = 1 on (continuous
+    sliding at every speed); see :func:`_critical`. Both are remembered per alpha: a rig's
+    stick-slip monitor asks again at every new drive speed (once a sample while the
+    identification sweeps it), with the same alpha.
     """
     if not exact:
         return critical_a_published(alpha_)
-    _beta(alpha_)
-    return brentq(_excess_exact, 1e-9, _A_MAX, args=(alpha_,), xtol=1e-14, rtol=1e-13)
+    return _critical(_excess_exact, alpha_)
 
 
 def critical_velocity(delta_f: float, alpha: float, stiffness: float, mass: float,
@@ -123,9 +139,11 @@ def critical_velocity(delta_f: float, alpha: float, stiffness: float, mass: floa
     Critical drive speed v_c = dF / (A_c sqrt(k m)) of eq. (5), in m/s.
 
     Below v_c the carriage stick-slips. delta_f = Fo - F in N, stiffness in
-    N/m, mass in kg; ``exact`` selects the exact A_c instead of eq. (4).
+    N/m, mass in kg; ``exact`` selects the exact A_c instead of eq. (4). Infinite without
+    damping (alpha <= 0), 0 from alpha = 1 on.
     """
-    return delta_f / (critical_a(alpha, exact) * math.sqrt(stiffness * mass))
+    a_c = critical_a(alpha, exact)
+    return math.inf if a_c == 0.0 else delta_f / (a_c * math.sqrt(stiffness * mass))
 
 
 def slip_velocity(t, velocity: float, alpha_: float, a: float, omega: float,

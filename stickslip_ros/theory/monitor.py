@@ -192,7 +192,8 @@ def prediction(
     if a > a_c and v > 0:
         jump = theory.jump(delta_f, stiffness, mass, alpha, v)
         period = jump / v
-    return Prediction(v, a, a_c, theory.critical_a_published(alpha), a_c / a, jump, period)
+    margin = math.inf if math.isinf(a_c) else a_c / a   # sliding at every speed, even at rest
+    return Prediction(v, a, a_c, theory.critical_a_published(alpha), margin, jump, period)
 
 
 def level(monitor: StickSlipMonitor, predicted: Prediction, t: float) -> int:
