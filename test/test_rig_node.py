@@ -13,6 +13,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from stickslip_ros.model.sensors import COUNT
 from stickslip_ros.rig.config import RigConfig
 from stickslip_ros.rig.operating_point import operating_point
 from stickslip_ros.testing.harness import Harness, float64s, joint_arrays
@@ -188,3 +189,24 @@ def test_imu_carries_each_samples_acceleration_with_its_stamp():
         m = stamps[(int(t), int(round((t - int(t)) * 1e9)))]
         assert m.linear_acceleration.x == a and m.header.frame_id == 'carriage'
         assert m.orientation_covariance[0] == -1.0
+
+
+def test_a_diverging_simulation_is_an_error_at_rest_not_a_crash():
+    # a drive of 0.1 g on the default belt: its explicit update diverges at the default 50 us
+    # sub-step (2 h (c1 + bd) / md = 65, where 4 is its bound; the sensors had then raised on a NaN
+    # position, ending the rig)
+    with Harness(rig={'drive.mode': 'force', 'drive.mass': 1e-4},
+                 controller={'mode': 'smc'}) as h:
+        h.reference(1e-3)
+        h.run(0.3)
+        r = h.record()
+        assert np.all(np.isfinite(r.position)) and h.time == pytest.approx(0.3)
+        errors = [s.message for d in r.diagnostics for s in d.status if s.level == b'\x02']
+        assert errors and 'diverged' in errors[-1] and 'lower sim.max_substep' in errors[-1]
+        # below the bound: 2 h 65 / 1e-4 = 2.6 at 2 us
+        assert set_params(h, **{'sim.max_substep': 2e-6})[0].successful
+        h.run(0.3)
+        r = h.record()
+        rig = [s for d in r.diagnostics for s in d.status if s.name == 'rig: actuator']
+        # no longer put back at rest: the move ends on its 1 mm target, within a count
+        assert rig[-1].level == b'\x00' and abs(r.position[-1] - 1e-3) <= COUNT

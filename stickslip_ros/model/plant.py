@@ -224,12 +224,12 @@ class Plant:
                                    self._y.copy(), self._p, self._u, self._w, 0, self.h,
                                    *self._flags)
 
-    def reset(self, x=0.0) -> None:
-        """Carriage at rest at x (m), belt relaxed, bristles unloaded, t = 0."""
+    def reset(self, x=0.0, t: float = 0.0) -> None:
+        """Carriage at rest at x (m), belt relaxed, bristles unloaded, at time t (s)."""
         self._y[:] = 0.0
         self._y[:, 0] = np.broadcast_to(np.asarray(x, dtype=float), self.shape).reshape(-1)
         self._y[:, 3] = self._y[:, 0]
-        self.state = self._state(0.0)
+        self.state = self._state(t)
 
     def _state(self, t: float) -> PlantState:
         if self._row is not None:

@@ -8,11 +8,16 @@ the identification suite's simulation and the serial board emulator.
 
 from __future__ import annotations
 
+import math
+
 from ..model.plant import Plant
-from ..model.safety import ActuatorGuard
+from ..model.safety import ERROR, ActuatorGuard
 from ..model.sensors import Sensors
 from .config import RigConfig
 from .sample import Sample
+
+# m/s: no 1-DOF rig moves its carriage or drive this fast; a plant that did has diverged
+RUNAWAY = 1e3
 
 
 class SimRig:
@@ -35,10 +40,12 @@ class SimRig:
         self.guard = ActuatorGuard(cfg.limits, cfg.command_timeout)
         self.applied = 0.0
         self.drive_speed = 0.0
+        self.diverged = ''   # why the plant was put back at rest, until a reset or new settings
 
     def configure(self, cfg: RigConfig) -> None:
         """Apply a new validated parameter set between samples (rate and backend stay)."""
         self.cfg = cfg
+        self.diverged = ''
         self.plant.set_mechanics(cfg.mechanics())
         self.plant.set_substep(cfg.sim.max_substep)
         self.sensors.set_params(cfg.sensor)
@@ -57,7 +64,12 @@ class SimRig:
     def close(self) -> None:
         """Nothing to release."""
 
+    def faults(self) -> dict:
+        """Return the simulation's own condition: ERROR once the plant diverged."""
+        return {'simulation': (ERROR, self.diverged)} if self.diverged else {}
+
     def reset(self) -> None:
+        self.diverged = ''
         self.plant.reset()
         self.sensors.reset()
         self.guard.reset()
@@ -87,7 +99,17 @@ class SimRig:
 
         The new sample.
         """
-        self.plant.step(self.applied, self.drive_speed)
+        s = self.plant.step(self.applied, self.drive_speed)
+        if not self.plant.batch and not (abs(s.v) <= RUNAWAY and abs(s.vd) <= RUNAWAY
+                                         and math.isfinite(s.x) and math.isfinite(s.xd)):
+            # the explicit belt and drive updates are stable only for steps short enough
+            # against the belt's stiffness and damping over the masses
+            self.diverged = (
+                f'the simulated plant diverged at t = {s.t:.3f} s (sim.max_substep '
+                f'{self.cfg.sim.max_substep:g} s is too long for this stiff or damped a belt on '
+                'these masses): put back at rest; lower sim.max_substep'
+            )
+            self.plant.reset(t=s.t)
         return self.read()
 
     def decide(self, drive_velocity: float, now: float):

@@ -93,7 +93,7 @@ class Simulated:
         self.sim.configure(cfg)
 
     def faults(self) -> dict:
-        return {}
+        return self.sim.faults()
 
     def begin(self) -> None:
         """
@@ -219,7 +219,7 @@ class RealTime(Simulated):
         own conditions.
         """
         health = self.timing.health()
-        out = {'loop': health} if health else {}
+        out = {**super().faults(), **({'loop': health} if health else {})}
         if self.loop is not None and self.loop.failure:
             out['sampling'] = (ERROR, f'the sampling thread stopped: {self.loop.failure}')
         return out
@@ -336,7 +336,7 @@ class Lockstep(Simulated):
         return stamp(self.sim.time)
 
     def faults(self) -> dict:
-        return self.clock_fault
+        return {**super().faults(), **self.clock_fault}
 
     def start(self) -> None:
         """Begin or resume stepping."""
