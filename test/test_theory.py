@@ -4,6 +4,7 @@ import math
 import pytest
 
 from stickslip_ros.theory import equations as theory
+from stickslip_ros.theory import monitor
 from stickslip_ros.theory import reference
 
 M, K, DF = 5.0, 2.0e4, 2.0
@@ -73,6 +74,11 @@ def test_least_added_damping_is_the_threshold_in_simulation():
     assert slides > 0 > sticks
     # above v_c: nothing needed
     assert theory.least_added_damping(DF, 2 * v / 0.5, K, M, c1) == 0.0
+    # A beyond A_c(0.95) (10^5 times the drop): damping to critical; a drop too small for the
+    # search: none. Both had raised, ending controller_node in active_damping mode
+    assert theory.least_added_damping(1e5 * DF, v, K, M, c1) == pytest.approx(
+        2 * math.sqrt(K * M) - c1)
+    assert theory.least_added_damping(1e-5 * DF, v, K, M, c1) == 0.0
 
 
 def test_the_threshold_beyond_light_damping_is_every_speed_or_none():
@@ -85,6 +91,11 @@ def test_the_threshold_beyond_light_damping_is_every_speed_or_none():
         assert theory.critical_a(al, True) == math.inf
         assert theory.critical_velocity(DF, al, K, M, exact=True) == 0.0
     assert theory.critical_a_published(1.0) == math.inf
+    # the live monitor's margin v / v_c: infinite with nothing to stick-slip with (no stiction
+    # drop; a controller's model with its normal force at 0 had raised ZeroDivisionError), or
+    # overdamped even at rest
+    assert monitor.prediction(0.0, K, M, 0.1, 2e-3).margin == math.inf
+    assert monitor.prediction(DF, K, M, 7.0, 0.0).margin == math.inf
     # a slip, which needs an oscillating sliding motion, is refused with the reason
     with pytest.raises(ValueError, match='alpha must lie in'):
         theory.jump(DF, K, M, 1.2, 1e-3)

@@ -236,8 +236,12 @@ def worst_position_error(delta_f: float, stiffness: float) -> float:
 
 
 def alpha_for_critical_a(a: float, exact: bool = True) -> float:
-    """Smallest damping ratio alpha whose A_c(alpha) equals ``a`` (A_c rises with alpha)."""
-    if a <= 0:
+    """
+    Smallest damping ratio alpha whose A_c(alpha) equals ``a`` (A_c rises with alpha).
+
+    0 where ``a`` is at most A_c(10^-6) (0.0035): the answer lies below 10^-6.
+    """
+    if a <= critical_a(1e-6, exact):
         return 0.0
     top = critical_a(_ALPHA_MAX, exact)
     if a >= top:
@@ -254,8 +258,10 @@ def least_added_damping(delta_f: float, velocity: float, stiffness: float, mass:
 
     The "optimum active control": the smallest added c such that
     A_c((c1 + c - c2) / (2 sqrt(k m))) >= (1 + margin) A at this speed.
-    Zero when the speed is already above v_c with that margin.
+    Zero when the speed is already above v_c with that margin. Where A is beyond A_c(0.95)
+    (a slow drive with a large stiction drop), it is the damping to alpha = 1, which keeps every
+    speed sliding; the least lies between.
     """
     target = (1.0 + margin) * a_number(delta_f, velocity, stiffness, mass)
-    needed = alpha_for_critical_a(target, exact)
+    needed = alpha_for_critical_a(target, exact) if target < critical_a(_ALPHA_MAX, exact) else 1.0
     return max(0.0, 2.0 * math.sqrt(stiffness * mass) * needed - (c1 - c2))

@@ -192,7 +192,8 @@ def prediction(
     if a > a_c and v > 0:
         jump = theory.jump(delta_f, stiffness, mass, alpha, v)
         period = jump / v
-    margin = math.inf if math.isinf(a_c) else a_c / a   # sliding at every speed, even at rest
+    # sliding at every speed (even at rest), or no stiction drop to stick-slip with
+    margin = math.inf if math.isinf(a_c) or a == 0.0 else a_c / a
     return Prediction(v, a, a_c, theory.critical_a_published(alpha), margin, jump, period)
 
 
