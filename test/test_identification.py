@@ -467,3 +467,11 @@ def test_a_map_from_too_few_steady_speeds_for_the_curve_is_the_straight_line_and
     assert got['friction.viscous'] == pytest.approx(rig.friction.viscous, rel=0.03)
     assert result.stribeck_bound
     assert got['friction.stribeck_velocity'] > rig.friction.stribeck_velocity
+
+
+@pytest.mark.parametrize('change', [{'mass_speed': 0.0}, {'mass_amplitude': 0.0}])
+def test_an_inertia_run_with_nothing_to_scale_is_not_sized_up(change):
+    # both are in range; the second inertia run's sizing divided by them (ZeroDivisionError in
+    # the middle of the suite)
+    data, end = simulate_suite(RigConfig(), ExperimentParams(**change).validate())
+    assert end == 'done' and data.position.size > 10000

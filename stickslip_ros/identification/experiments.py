@@ -515,10 +515,11 @@ class ExperimentSuite:
         ``max_speed``), then the frequency (up to ``MASS_BELT_SHARE`` of the belt resonance at
         the first mass estimate), within ``max_effort`` and the travel left that way (the
         staircase after it goes the other way first and comes back). None as well when that
-        leaves less than half a run.
+        leaves less than half a run, or when the first had no mean speed or no oscillation to
+        scale (``mass_speed`` or ``mass_amplitude`` 0).
         """
         p, kn = self.params, self.knowns
-        if first is None or not first.mass > 0:
+        if first is None or not first.mass > 0 or not (p.mass_speed > 0 and p.mass_amplitude > 0):
             return None
         precision = first.stderr / first.mass
         if precision <= MASS_PRECISION:
