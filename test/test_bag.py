@@ -237,7 +237,11 @@ def test_recorder_beside_rig_node_holds_what_the_rig_published(tmp_path):
     end = published[-1] + 1e-6
     kept = recorded[(recorded >= start - 1e-6) & (recorded <= end)]
     sent = published[published >= start - 1e-6]
-    assert sent.size > 200 and kept.size == sent.size, (kept.size, sent.size, start - published[0])
+    # (a fresh clone: 1,962 kept against 1,963 heard; the rig now waits at exit until its readers
+    # have acknowledged what it sent)
+    missing = np.setdiff1d(np.round(sent * 1e6), np.round(kept * 1e6)) * 1e-6 - start
+    assert sent.size > 200 and kept.size == sent.size, (kept.size, sent.size, missing[:5],
+                                                        published[-1] - start)
     np.testing.assert_allclose(kept, sent, rtol=0, atol=1e-6)  # none lost, none extra
     after = recorded[recorded > end]   # only the rig's last few samples, one 1 ms period apart
     steps = np.diff(np.r_[published[-1], after])

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import sys
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
@@ -222,6 +223,10 @@ class RigNode(Node):
 
     def destroy_node(self):
         self.clocking.close()
+        # the samples still on their way reach every reader before the writers go (a recorder
+        # beside the rig had lacked the last one the rig sent, heard by another subscriber)
+        for pub in (self.joint_pub, self.accel_pub, self.imu_pub):
+            pub.wait_for_all_acked(Duration(seconds=0.2))
         return super().destroy_node()
 
     # --- output -------------------------------------------------------------------------
