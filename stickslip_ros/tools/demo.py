@@ -17,8 +17,8 @@ stickslip-demo: the paper's story on the simulated rig, through the real nodes, 
 Every number in the report is measured in the run. The nodes run in the
 launch-free harness (lockstep sim time), so the result is the same on any
 machine. The parts are shared among two processes (``--jobs``), each harness
-isolated from the machine's ROS graph and from the other's; about 75 s on 2
-cores, 2 minutes in one process (``--jobs 1``), with the same report.
+isolated from the machine's ROS graph and from the other's; about a minute on 2
+cores, a minute and a half in one process (``--jobs 1``), with the same report.
 """
 
 from __future__ import annotations
@@ -51,8 +51,9 @@ PARTS = ('stickslip', 'identification', 'controllers', 'belt', 'damping', 'bag')
 # with the identified parameters
 STEPS = {'stickslip': 6.0, 'identification': 42.0, 'controllers': 29.0,
          'controllers (identified)': 10.0, 'belt': 20.0, 'damping': 4.0, 'bag': 5.0}
-CONTROLLERS = ('pid', 'pid_ff (identified)', 'adaptive_ff', 'smc')   # in the report's order
-POPULATION = ('pid_ff (identified)', 'smc')      # also on a Monte-Carlo population of machines
+IDENTIFIED = 'pid_ff (identified)'   # the controller that needs the identification's result
+CONTROLLERS = ('pid', IDENTIFIED, 'adaptive_ff', 'smc')   # in the report's order
+POPULATION = (IDENTIFIED, 'smc')      # also on a Monte-Carlo population of machines
 
 
 class PartFailed(Exception):
@@ -224,7 +225,7 @@ def _mode(name: str, res: Results) -> dict:
     from . import control_study as study
     if name == 'pid':
         return study.PID_BASELINE
-    if name == 'pid_ff (identified)':
+    if name == IDENTIFIED:
         identified = res.identification.parameters() if res.identification is not None else {}
         return {'mode': 'pid_ff', **identified}
     return {'mode': name}
@@ -368,10 +369,10 @@ def run_chains(work: list[list[str]], seed: int, folder: Path, machines: int,
             {'stickslip': lambda: stick_slip(res, say),
              'identification': lambda: identification(res, say, folder),
              'controllers': lambda: controllers(
-                 res, say, [n for n in CONTROLLERS if n != 'pid_ff (identified)'],
+                 res, say, [n for n in CONTROLLERS if n != IDENTIFIED],
                  machines=machines),
              'controllers (identified)': lambda: controllers(
-                 res, say, ['pid_ff (identified)'], machines=machines),
+                 res, say, [IDENTIFIED], machines=machines),
              'belt': lambda: belt(res, say, machines=machines),
              'damping': lambda: damping(res, say),
              'bag': lambda: bag(res, say)}[step]()
