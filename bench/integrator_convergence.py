@@ -45,7 +45,7 @@ print(f'Radau rtol 1e-10: period {p_ref * 1e3:.4f} ms, peak {pk_ref * 1e3:.4f} m
 print(
     f'{"substep us":>10} {"period err":>10} {"peak err":>9} {"us/sample":>9} {"x Radau speed":>13}'
 )
-for sub in (2e-4, 1e-4, 5e-5, 2e-5):
+for sub in (2e-4, 1e-4, 5e-5, 4e-5, 2e-5):
     p = Plant(mech, 1e-3, sub)
     n = int(T / 1e-3)
     vv = np.zeros(n + 1)

@@ -440,8 +440,10 @@ def sim_core(batch_sizes=(100, 10000)) -> dict:
     ours_err = abs(period(np.arange(vv.size) * 1e-3, vv) / p_ref - 1)
     out = {'plant_steps_per_s': rate, 'plant_period_error': ours_err, 'plant_s_per_sim_s': wall}
     for method in ('Radau', 'LSODA'):
-        # the loosest that is as accurate as ours
-        for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9):
+        # the loosest that is as accurate as ours, on two tolerances a decade (on one a decade,
+        # the plant's 2.8e-4 of 2026-12-17 met Radau at 1e-5 where 3e-5 was as accurate and
+        # 15 % faster)
+        for rtol in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 1e-8, 1e-9):
             el_ivp, p = solve(method, rtol)
             if abs(p / p_ref - 1) <= ours_err:
                 break

@@ -13,8 +13,8 @@ from stickslip_ros.rig.operating_point import operating_point
 from stickslip_ros.theory import metrics
 
 
-def run(mech, v, seconds, max_substep=5e-5, effort=0.0):
-    p = Plant(mech, 1e-3, max_substep)
+def run(mech, v, seconds, effort=0.0):
+    p = Plant(mech, 1e-3)   # the default sub-step
     n = int(round(seconds / 1e-3))
     out = np.empty((n + 1, 2))
     out[0] = 0.0

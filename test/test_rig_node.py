@@ -192,8 +192,8 @@ def test_imu_carries_each_samples_acceleration_with_its_stamp():
 
 
 def test_a_diverging_simulation_is_an_error_at_rest_not_a_crash():
-    # a drive of 0.1 g on the default belt: its explicit update diverges at the default 50 us
-    # sub-step (2 h (c1 + bd) / md = 65, where 4 is its bound; the sensors had then raised on a NaN
+    # a drive of 0.1 g on the default belt: its explicit update diverges at the default 40 us
+    # sub-step (2 h (c1 + bd) / md = 52, where 4 is its bound; the sensors had then raised on a NaN
     # position, ending the rig)
     with Harness(rig={'drive.mode': 'force', 'drive.mass': 1e-4},
                  controller={'mode': 'smc'}) as h:

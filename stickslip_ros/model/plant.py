@@ -20,12 +20,14 @@ card does) and the sample is cut into equal sub-steps of at most
 ``max_substep``. In each sub-step the belt and drive advance by semi-implicit
 (symplectic) Euler, and friction is taken implicitly in the new carriage
 speed. LuGre: the bristle deflection z and the carriage speed v form a linear
-2x2 system once the bristle relaxation rate is frozen over the sub-step (a
-predictor and a corrector at the mid-step speed) and the belt input is held;
-it is solved exactly by its matrix exponential, so the stiff bristle mode
-cannot ring or blow up. Static maps with stiction: the set-valued (Moreau)
-update, which sticks exactly. The scheme converges to scipy's Radau (see the
-tests and ``bench/``).
+2x2 system once the bristle relaxation rate is frozen over the sub-step at the
+mid-step speed and the belt input is held; it is solved exactly by its matrix
+exponential, so the stiff bristle mode cannot ring or blow up. The mid-step
+speed comes from a predictor and a corrector in a sample's first sub-step
+(the input jumps there) and after an end stop, else from the last sub-step's
+acceleration: second order either way. Static maps with stiction: the
+set-valued (Moreau) update, which sticks exactly. The scheme converges to
+scipy's Radau (see the tests and ``bench/``).
 
 Every parameter may be a numpy array of per-machine values: the plant then
 advances a whole batch of machines at once.
@@ -166,7 +168,7 @@ class Plant:
 
     PARALLEL_FROM = 512   # machines from which a batch is advanced across the cores
 
-    def __init__(self, mech: Mechanics, dt: float = 1e-3, max_substep: float = 5e-5):
+    def __init__(self, mech: Mechanics, dt: float = 1e-3, max_substep: float = 4e-5):
         if not dt > 0 or not max_substep > 0:
             raise ValueError('dt and max_substep must be positive')
         self.dt = float(dt)
@@ -335,6 +337,7 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
     if velocity_source:
         vd = drive_velocity
     accel, ff = 0.0, 0.0
+    fresh = True   # no sub-step yet since the input or the motion jumped (sample start, a stop)
     for _ in range(n_sub):
         if model == 2:   # LuGre
             # (z, v) as a linear system with the bristle rate a frozen and the
@@ -344,10 +347,13 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
             d = sigma1 + viscous + c1  # all damping on the carriage, N s/m
             # s(x) without its sine where there is no ripple: the same value, 8 % of a sub-step
             s = level_factor(x, ripple, period, normal, nominal) if ripple else normal / nominal
-            vm = v                                               # speed at which a is frozen
+            # a is frozen at the mid-step speed: after a jump, by a predictor and a corrector,
+            # else extrapolated from the last sub-step's acceleration: one curve and one
+            # exponential, not two (the frozen rate's own error dominates either way)
+            vm = v if fresh else v + 0.5 * h * accel
             a, zs, dz, dv, vn = 0.0, 0.0, 0.0, 0.0, v
             e11, e12 = 1.0, 0.0
-            for _ in range(2):   # predictor, then corrector with a at the mid-step speed
+            for _ in range(2 if fresh else 1):
                 a = sigma0 * abs(vm) / stribeck_curve(vm, s, fc, fs, vs, delta, False)
                 zs = (pull + u_c) / (sigma0 + a * (viscous + c1))   # frozen equilibrium
                 e11, e12, e21, e22 = expm2(-a, 1.0, (sigma1 * a - sigma0) / mass, -d / mass, h)
@@ -371,12 +377,14 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
         accel = (vn - v) / h
         x = x + 0.5 * h * (v + vn)
         v = vn
+        fresh = False
         if not velocity_source:
             vd = vd + h * (u_d - fb - bd * vd) / md
         xd = xd + h * vd
         if x > hi or x < lo:   # rigid end stops: an inelastic impact stops the carriage
             x = min(max(x, lo), hi)
             v = 0.0
+            fresh = True
     y[0], y[1], y[2], y[3], y[4], y[5], y[6] = x, v, z, xd, vd, accel, ff
     y[7] = k * (xd - x) + c1 * (vd - v) if velocity_source else u_d
 

@@ -24,7 +24,7 @@ class SimParams:
     """Settings of the simulated backend."""
 
     max_substep: float = param(
-        5e-5, 's', 'longest integrator sub-step inside one sample', 1e-7, 1e-2
+        4e-5, 's', 'longest integrator sub-step inside one sample', 1e-7, 1e-2
     )
     seed: int = param(0, '', 'seed of the sensor noise', 0, 2**31 - 1)
 
