@@ -11,4 +11,5 @@ import sys
 
 from stickslip_ros.tools.control_study import main
 
-sys.exit(main())
+if __name__ == '__main__':   # a Dask worker starts by loading this file again
+    sys.exit(main())

@@ -38,3 +38,28 @@ def test_pep257_ament_convention():
     assert len(files) > 50   # the walk sees the package
     errors = [str(e) for e in pydocstyle.check(files, ignore=AMENT_PEP257_IGNORE)]
     assert not errors, '\n'.join(errors)
+
+
+def _runs_at_import(tree) -> list[str]:
+    """Return the top-level statements of a module that do work when it is loaded."""
+    import ast
+    quiet = (ast.Import, ast.ImportFrom, ast.FunctionDef, ast.ClassDef, ast.Assign, ast.AnnAssign)
+    found = []
+    for node in tree.body:
+        docstring = isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant)
+        guard = isinstance(node, ast.If) and ast.unparse(node.test) == "__name__ == '__main__'"
+        if not (isinstance(node, quiet) or docstring or guard):
+            found.append(f'line {node.lineno}: {ast.unparse(node).splitlines()[0]}')
+    return found
+
+
+def test_scripts_do_nothing_when_a_child_process_loads_them():
+    # a process that multiprocessing or a Dask worker spawns loads the parent's main file again
+    # (as __mp_main__): `make study` ran the whole study again in each worker, whose harnesses then
+    # talked to the parent's, and failed
+    import ast
+    scripts = sorted((ROOT / 'bench').glob('*.py')) + sorted(
+        (ROOT / 'stickslip_ros' / 'tools').glob('*.py'))
+    assert len(scripts) > 10
+    bad = {p.name: found for p in scripts if (found := _runs_at_import(ast.parse(p.read_text())))}
+    assert not bad, bad

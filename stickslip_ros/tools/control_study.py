@@ -149,12 +149,14 @@ def point_to_point(mode: dict, rig: str = 'carriage', steps=None) -> list[MoveRe
 
     rig_node (lockstep) and controller_node in the harness.
     """
-    from ..testing.harness import Harness  # ROS only here: the rest of the module is core
+    # ROS only here: the rest of the module is core
+    from ..testing.harness import Harness, isolated
     steps = moves() if steps is None else steps
     params = {**SETTINGS[rig], **mode}
     ctrl = ControllerConfig().with_changes(params)
     starts, targets, ends = [], [], []
-    with Harness(rig=RIGS[rig], controller=params) as h:
+    # isolated: the simulated rig's /clock reaches no other node on the machine
+    with isolated(), Harness(rig=RIGS[rig], controller=params) as h:
         h.run(0.05)
         x = 0.0
         for d in steps:
