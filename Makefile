@@ -28,7 +28,7 @@ test: venv
 bench: venv   # ratios against baselines, printed and in bench-results.json (about 18 minutes)
 	$(BIN)/python bench/run.py
 
-study: venv   # the controllers' closed-loop tables (about 8 minutes)
+study: venv   # the controllers' closed-loop tables (about 6 minutes)
 	$(BIN)/python bench/control_study.py
 
 clean:

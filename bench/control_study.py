@@ -4,7 +4,7 @@ The closed-loop studies of the controllers (the README's closed-loop tables).
 See stickslip_ros.tools.control_study.
 
 Run: python bench/control_study.py [--quick] [--only p2p machines damping tracking]
-About 8 minutes on 2 cores (the parts run one after the other here).
+About 6 minutes on 2 cores (the population parts on a local Dask cluster).
 """
 
 import sys
