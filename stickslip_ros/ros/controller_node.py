@@ -63,6 +63,7 @@ class ControllerNode(Node):
         self.controller = Controller(cfg)
         # one message per sample each, a second of history: a recorder that lags loses none
         self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+        self.effort_msg = Float64()
         self.state_pub = self.create_publisher(JointState, 'reference_state', SAMPLES)
         self.state_msg = JointState(name=['carriage'])   # filled again at each step, under lock
         self.error_pub = self.create_publisher(Float64, 'tracking_error', SAMPLES)
@@ -308,7 +309,7 @@ class ControllerNode(Node):
         if not self.params.config.enabled:
             self.holding = True
             self._flag('disabled', OK, 'disabled: publishing no effort_command')
-            self._publish_diagnostics()
+            self._publish_diagnostics(now=now)
             return
         self.conditions.pop('disabled', None)
         stale = self._stale(msg, now)
@@ -316,7 +317,7 @@ class ControllerNode(Node):
             self._flag('stale', *stale)
             self.holding = True
             self.controller.suspend()
-            self._publish_diagnostics()
+            self._publish_diagnostics(now=now)
             return
         self.conditions.pop('stale', None)
         if self.timed_out:
@@ -328,7 +329,7 @@ class ControllerNode(Node):
             self._publish_effort(0.0, answer)
             self.controller.suspend()
             self.holding = True
-            self._publish_diagnostics()
+            self._publish_diagnostics(now=now)
             return
         if self.holding:   # (re)start: a new profile from where the carriage is to the last target
             self.controller.hold(meas.position)
@@ -360,7 +361,7 @@ class ControllerNode(Node):
             self._flag('saturation', WARN, f'force at its limit {limit:g} N')
         else:
             self.conditions.pop('saturation', None)
-        self._publish_diagnostics()
+        self._publish_diagnostics(now=now)
 
     def _stale(self, msg: JointState, now: float) -> tuple[int, str] | None:
         """
@@ -399,7 +400,8 @@ class ControllerNode(Node):
         if self.params.config.enabled:
             if answer is not None:
                 answer(effort)
-            self.effort_pub.publish(Float64(data=effort))
+            self.effort_msg.data = effort   # filled again: the publisher serializes it at once
+            self.effort_pub.publish(self.effort_msg)
             self.commands_sent += 1
 
     def _watchdog(self) -> None:
@@ -422,8 +424,9 @@ class ControllerNode(Node):
         elif self.timed_out:
             self._publish_diagnostics()
 
-    def _publish_diagnostics(self, force: bool = False) -> None:
-        t = ros_time(self)
+    def _publish_diagnostics(self, force: bool = False, now: float | None = None) -> None:
+        """Publish the status when due; ``now``: the node's ROS time (s), if the caller has it."""
+        t = ros_time(self) if now is None else now
         if not force and not self.diagnostics.due(t, self.conditions):
             return
         cfg = self.params.config

@@ -402,7 +402,7 @@ class Lockstep(Simulated):
             if now - self.catching_up_since < RUN_ON_WAIT:
                 return self._pause(self.settle)
             self.run_on_end = self.sim.time + RUN_ON   # still silent: run on again
-        elif not self.free_run and self.node.count_publishers('effort_command') > 0:
+        elif not self.free_run and self.node.commanders() > 0:
             self.settling_since = self.settling_since or now
             if now - self.last_command < SETTLE_QUIET and now - self.settling_since < SETTLE_MAX:
                 return self._pause(self.settle)
@@ -423,7 +423,7 @@ class Lockstep(Simulated):
         self.clock_msg.clock = t
         self.clock_pub.publish(self.clock_msg)
         self.node.publish_sample(s, t)
-        commander = self.node.count_publishers('effort_command') > 0
+        commander = self.node.commanders() > 0
         if commander and not self.free_run:
             self.kick.cancel()
             self.awaiting = True

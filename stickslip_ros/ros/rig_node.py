@@ -77,6 +77,7 @@ class RigNode(Node):
         self.accel_pub = self.create_publisher(Float64, 'acceleration', SAMPLES)
         self.imu_pub = self.create_publisher(Imu, 'imu', SAMPLES)
         self.imu_msg, self.joint_msg = Imu(), JointState(name=['carriage', 'drive'])  # refilled
+        self.accel_msg = Float64()
         self.friction_pub = self.create_publisher(Float64, 'friction_force', SAMPLES)
         self.diagnostics = Diagnostics(self, 'rig: actuator', hardware_id=cfg.backend)
         self.stick_slip = StickSlipWatch(self, 'rig')
@@ -88,7 +89,8 @@ class RigNode(Node):
             self.clocking = Hardware(self, cfg, backend)
         else:
             self.clocking = RealTime(self, cfg)
-        self.create_subscription(Float64, 'effort_command', self._on_effort, RELIABLE)
+        self.effort_sub = self.create_subscription(
+            Float64, 'effort_command', self._on_effort, RELIABLE)
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_service(Trigger, '~/emergency_stop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
@@ -238,10 +240,20 @@ class RigNode(Node):
         """
         return name.split('.')[0] in builtin_prefixes()
 
+    def commanders(self) -> int:
+        """
+        Return how many ``effort_command`` publishers reach the rig.
+
+        Those its subscription has matched: a commander whose QoS it cannot take sends nothing
+        (and counting them in the graph, name expansion and all, cost 3 % of a lockstep step).
+        """
+        return self.effort_sub.get_publisher_count()
+
     def publish_sample(self, s: Sample, t) -> None:
         """Publish one sample stamped ``t``; diagnostics when due."""
         # acceleration first: a controller stepping on joint_states then has this sample's reading
-        self.accel_pub.publish(Float64(data=s.acceleration))
+        self.accel_msg.data = s.acceleration
+        self.accel_pub.publish(self.accel_msg)
         publish_heard(self.imu_pub, lambda: imu(
             s, t, self.params.config.sensor.acceleration_noise, self.imu_msg))
         # a fed consumer keeps the message until the tick's samples are out: a new one each then
