@@ -47,3 +47,27 @@ def test_validation_names_the_parameter():
         FrictionParams(model='dahl').validate()
     with pytest.raises(ValueError, match='finite'):
         FrictionParams(viscous=float('nan')).validate()
+
+
+def test_past_the_kinetic_speed_the_stribeck_curve_is_its_kinetic_level_bit_for_bit():
+    # the plant takes s Fc there without the power and the exponential: it must be the same number
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(300):
+        fc = 10 ** rng.uniform(-3, 3)
+        fs = fc * (1 + 10 ** rng.uniform(-6, 1))
+        vs, delta = 10 ** rng.uniform(-6, -1), rng.uniform(0.1, 10.0)
+        s = rng.uniform(0.5, 1.5)
+        v_kin = fr.kinetic_from(fc, fs, vs, delta)
+        # a real bound, not an infinite one that skips nothing: at most 60^(1/delta) vs
+        assert v_kin <= vs * 60 ** (1 / delta)
+        beyond = np.concatenate([np.array([1e-12, 1e-9]), 10 ** rng.uniform(-6, 2, 20)])
+        for v in v_kin * (1 + beyond):
+            for sv in (v, -v):
+                assert fr.stribeck_curve(sv, s, fc, fs, vs, delta, False) == s * fc
+                checked += 1
+        # and the term is not nothing well below it
+        assert fr.stribeck_curve(0.5 * v_kin, s, fc, fs, vs, delta, False) > s * fc or v_kin == 0
+    assert checked == 300 * 44
+    assert fr.kinetic_from(0.0, 1.0, 1e-3, 2.0) == np.inf    # no level: always the curve
+    assert fr.kinetic_from(1.0, 1.0, 1e-3, 2.0) == 0.0       # no stiction drop: always Fc

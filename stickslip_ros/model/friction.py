@@ -22,6 +22,7 @@ guide.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,6 +98,27 @@ def stribeck_curve(v, s, coulomb, static, stribeck_velocity, stribeck_exponent, 
     return s * (
         coulomb + (static - coulomb) * np.exp(-np.abs(v / stribeck_velocity) ** stribeck_exponent)
     )
+
+
+@kernel
+def kinetic_from(coulomb, static, stribeck_velocity, stribeck_exponent):
+    """
+    Return the speed in m/s beyond which the Stribeck curve is s Fc to the last bit.
+
+    There (Fs - Fc) exp(-|v/vs|^delta) is below a quarter of the last bit of Fc, so adding it
+    rounds to Fc: the plant need not take the power and the exponential. Infinite when Fc is
+    not above 0 (no level to round to).
+    """
+    if not coulomb > 0.0:
+        return math.inf
+    if not static > coulomb:
+        return 0.0
+    # |v/vs|^delta beyond this: the term below Fc 2^-55 (half a bit is at least Fc 2^-54), with
+    # e^-1 to spare for the rounding of the power and the quotient
+    exponent = math.log((static - coulomb) / (coulomb * 2.0 ** -55)) + 1.0
+    if exponent <= 0.0:
+        return 0.0
+    return stribeck_velocity * exponent ** (1.0 / stribeck_exponent) * (1.0 + 1e-9)
 
 
 def scale(p: FrictionParams, x=0.0):

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import check, param
-from .friction import FrictionParams, level_factor, stribeck_curve
+from .friction import FrictionParams, kinetic_from, level_factor, stribeck_curve
 from .jit import direct, kernel, parallel_kernel, prange
 
 DRIVE_MODES = ('velocity', 'force')
@@ -333,6 +333,9 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
     ripple, period, normal, nominal = p[14], p[15], p[16], p[17]
     u_c = effort if on_carriage else 0.0
     u_d = 0.0 if on_carriage else effort
+    # past this speed the Stribeck curve is s Fc, bit for bit: no power and exponential while
+    # sliding (a fifth of a sub-step)
+    v_kinetic = kinetic_from(fc, fs, vs, delta)
     x, v, z, xd, vd = y[0], y[1], y[2], y[3], y[4]
     if velocity_source:
         vd = drive_velocity
@@ -354,7 +357,9 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
             a, zs, dz, dv, vn = 0.0, 0.0, 0.0, 0.0, v
             e11, e12 = 1.0, 0.0
             for _ in range(2 if fresh else 1):
-                a = sigma0 * abs(vm) / stribeck_curve(vm, s, fc, fs, vs, delta, False)
+                g = s * fc if abs(vm) > v_kinetic else stribeck_curve(
+                    vm, s, fc, fs, vs, delta, False)
+                a = sigma0 * abs(vm) / g
                 zs = (pull + u_c) / (sigma0 + a * (viscous + c1))   # frozen equilibrium
                 e11, e12, e21, e22 = expm2(-a, 1.0, (sigma1 * a - sigma0) / mass, -d / mass, h)
                 dz, dv = z - zs, v - a * zs
@@ -370,7 +375,8 @@ def advance_machine(y, p, effort, drive_velocity, n_sub, h, model, velocity_sour
             if abs(stop) <= s * fs:
                 vn, ff = 0.0, stop
             else:
-                g = stribeck_curve(v, s, fc, fs, vs, delta, model == 0)
+                g = (s * fc if model != 0 and abs(v) > v_kinetic
+                     else stribeck_curve(v, s, fc, fs, vs, delta, model == 0))
                 sg = 1.0 if stop > 0.0 else -1.0
                 vn = sg * (abs(stop) - g) / (mass / h + viscous)
                 ff = sg * g + viscous * vn
