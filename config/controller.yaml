@@ -29,10 +29,12 @@
       friction_gain: 1.0    # share of the modelled friction fed forward
       inertia_gain: 1.0    # share of mass times desired acceleration fed forward
     trajectory:
-      max_velocity: 0.05    # largest desired speed of a move [m/s]
-      max_acceleration: 0.5    # largest desired acceleration of a move [m/s^2]
-      position_min: -0.2    # lowest reference accepted (the rig's soft travel limit) [m]
-      position_max: 0.2    # highest reference accepted (the rig's soft travel limit) [m]
+      max_velocity: 0.05    # largest desired speed of a move (a joint_trajectory faster is refused) [m/s]
+      max_acceleration: 0.5    # largest desired acceleration of a move (a joint_trajectory beyond it is refused) [m/s^2]
+      position_min: -0.2    # lowest reference or trajectory position accepted (the rig's soft travel limit) [m]
+      position_max: 0.2    # highest reference or trajectory position accepted (the rig's soft travel limit) [m]
+      same_target: 2.5e-06    # a reference within this of the target followed is the same target: re-sent (a streaming setpoint), it changes nothing (half a count) [m]
+      max_points: 1000    # most points a joint_trajectory may have
     friction:
       model: lugre    # friction model
       coulomb: 8.0    # kinetic (Coulomb) friction Fc [N]

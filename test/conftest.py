@@ -12,9 +12,11 @@ os.environ['ROS_DOMAIN_ID'] = str(int(_run) + _worker)
 os.environ.setdefault('ROS_LOCALHOST_ONLY', '1')
 sys.path.insert(0, os.path.dirname(__file__))   # test helpers (pins) import as modules
 
+import contextlib  # noqa: E402
 import pathlib  # noqa: E402
 import subprocess  # noqa: E402
 import threading  # noqa: E402
+import time  # noqa: E402
 
 CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
 
@@ -51,6 +53,39 @@ def stop(procs) -> list[int]:
             p.kill()
             codes.append(p.wait())
     return codes
+
+
+@contextlib.contextmanager
+def user_node(procs: list, describe=lambda: ''):
+    """
+    Yield (node, spin_until): a node of the test's own, on an executor, beside node processes.
+
+    ``spin_until(cond, limit=60)`` spins until ``cond()``, failing with the processes' exit codes
+    (None: running) and ``describe()`` after ``limit`` s. ``procs`` is read at each failure, so
+    processes added later are in it; they are not stopped here (:func:`stop`).
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from stickslip_ros.testing.harness import make_executor
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = Node('user', context=ctx)
+        ex = make_executor('events', ctx)
+        ex.add_node(node)
+
+        def spin_until(cond, limit=60.0):
+            end = time.monotonic() + limit
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert cond(), ([p.poll() for p in procs], describe())
+        yield node, spin_until
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
 
 
 class StderrLog:

@@ -232,16 +232,44 @@ def test_samples_a_lockstep_rig_went_on_past_get_no_answer():
         assert ctrl.commands_sent == 2
 
 
-def test_an_accelerometer_that_goes_quiet_is_named_frozen():
+@pytest.mark.parametrize('reading, step, alarm', [
+    (None, 0.0, 'no acceleration reading for 50 samples'),
+    (0.0, 0.0, ''),
+    (0.0, 1e-6, 'acceleration frozen at 0 m/s^2 for 50 samples while the carriage moved'),
+])
+def test_an_accelerometer_that_stops_or_freezes_is_named_and_an_ideal_one_is_not(
+        reading, step, alarm):
     """
-    No new acceleration reading for 50 samples (a real one always has noise).
+    WARN when readings stop coming, or repeat while the carriage moves (a stuck sensor).
 
-    WARN, and the measurement is incomplete (two_mass makes no correction without it).
+    The measurement is then incomplete (two_mass makes no correction without it). An ideal
+    accelerometer (a benchmark rig's, no noise) reads 0 for as long as the carriage stands: no
+    alarm, however long.
     """
     with fed_controller() as (ctrl, feed, spin_until):
-        for k in range(60):   # joint_states only: the acceleration topic stays silent
+        accel = feed.create_publisher(Float64, 'acceleration', 100)
+        spin_until(lambda: accel.get_subscription_count() > 0)
+        for k in range(60):
+            if reading is not None:   # the reading first, then its sample
+                accel.publish(Float64(data=reading + (k == 0)))   # changes once, then repeats
+                spin_until(lambda: ctrl.acceleration_came)
             n = len(feed.efforts)
-            feed.sample(0.0)
+            feed.sample(k * step)
             spin_until(lambda: len(feed.efforts) > n)
-        spin_until(lambda: any(s.level == b'\x01' and 'acceleration frozen' in s.message
-                               for d in feed.diags for s in d.status))
+        if alarm:
+            spin_until(lambda: any(s.level == b'\x01' and alarm in s.message
+                                   for d in feed.diags for s in d.status))
+        else:
+            assert 'measurement' not in ctrl.conditions, ctrl.conditions
+            assert not any('acceleration' in s.message for d in feed.diags for s in d.status)
+
+
+def test_a_controller_waiting_for_its_first_sample_warns_once_and_commands_nothing():
+    """Started before the rig (or while discovering it): a WARN after 1 s, no ERROR, no force."""
+    with fed_controller() as (ctrl, feed, spin_until):
+        spin_until(lambda: any(s.level == b'\x01' and 'no joint_states yet' in s.message
+                               for d in feed.diags for s in d.status), limit=3.0)
+        assert not feed.efforts
+        assert not any(s.level == b'\x02' for d in feed.diags for s in d.status)
+        feed.sample(0.0)   # the first sample clears it
+        spin_until(lambda: len(feed.efforts) == 1 and 'waiting' not in ctrl.conditions)

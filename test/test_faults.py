@@ -183,14 +183,20 @@ def test_loop_health_warns_at_one_late_in_a_thousand_or_a_missed_cycle_errs_abov
     assert timing.late > 63 + ANSWERING and timing.health(t) is None
 
 
-def test_a_second_clock_publisher_is_named_by_the_lockstep_rig():
+def test_a_second_clock_publisher_is_named_by_the_lockstep_rig_and_stops_the_harness():
+    """
+    The rig names the other /clock publisher (WARN); the harness stops with that reason.
+
+    Two clocks would interleave in the harness's nodes: it says which node and what to do.
+    """
     def intruder(context, parameter_overrides):
         node = Node('other_sim', context=context)
         node.create_publisher(ClockMsg, '/clock', 10)
         return node
     with Harness(nodes=[intruder]) as h:
         h.spin_until(lambda: 'clock' in h.lockstep.faults())   # the rig's 0.1 s check of the graph
-        h.run(0.6)                                             # a status goes out with it
+        with pytest.raises(RuntimeError, match='other_sim.*isolated'):
+            h.run(0.6)                                         # a status goes out with it
         rec = h.record()
     warned = [s.message for d in rec.diagnostics for s in d.status if s.level == bytes([WARN])]
     assert any('/other_sim' in m and 'ROS_DOMAIN_ID' in m for m in warned), warned

@@ -16,6 +16,11 @@ sample in the selected ``mode``:
 - ``idle``: zero force, the actuator at rest (an auxiliary damper waiting for
   stick-slip: ``controller_node``'s ``active_damping.auto``).
 
+The motion followed is the ``reference``'s trapezoid (:meth:`Controller.set_reference`) or the
+timed points of a ``joint_trajectory`` (:meth:`Controller.follow`), whichever came last; a
+reference within ``trajectory.same_target`` of the target followed changes nothing, so a
+setpoint streamed at any rate is one move.
+
 A mode switch is bumpless: the force difference between the old and the new
 law at the switch is faded out over ``bumpless_time``. Measurements may be
 arrays (a batch of machines): every law is elementwise.
@@ -43,7 +48,7 @@ from .feedforward import (
 )
 from .pid import PID, PIDGains
 from .sliding_mode import SlidingMode, SlidingModeParams
-from .trajectory import Desired, TrajectoryLimits, Trapezoid
+from .trajectory import Desired, Points, PointTrajectory, TrajectoryLimits, Trapezoid
 from .two_mass import TwoMass, TwoMassParams
 
 MODES = ('pid', 'pid_ff', 'adaptive_ff', 'smc', 'active_damping', 'two_mass', 'idle')
@@ -139,7 +144,9 @@ class Controller:
     def __init__(self, cfg: ControllerConfig, position: float = 0.0):
         self.cfg = cfg.validate()
         dt, lim = cfg.dt, cfg.effort_limit
-        self.trajectory = Trapezoid(cfg.trajectory, dt, position)
+        self.trapezoid = Trapezoid(cfg.trajectory, dt, position)
+        # the motion followed: the reference's trapezoid or a joint_trajectory's points
+        self.trajectory: Trapezoid | PointTrajectory = self.trapezoid
         self.pid = PID(cfg.gains, dt, lim)
         self.smc = SlidingMode(cfg.smc, cfg.gains, cfg.mass, dt, lim)
         self.adaptive = AdaptiveFeedforward(cfg.adaptive, cfg.gains, cfg.trajectory,
@@ -164,7 +171,7 @@ class Controller:
     def configure(self, cfg: ControllerConfig) -> None:
         """Apply a validated parameter set between samples; a changed mode switches bumplessly."""
         lim = cfg.effort_limit
-        self.trajectory.set_limits(cfg.trajectory)
+        self.trapezoid.set_limits(cfg.trajectory)
         self.pid.configure(cfg.gains, lim)
         self.smc.configure(cfg.smc, cfg.gains, cfg.mass, lim)
         self.adaptive.configure(
@@ -183,7 +190,7 @@ class Controller:
         if cfg.mode != self.mode:
             # the old target is stale: position control starts in place
             if self.mode == 'active_damping':
-                self.trajectory.reset(
+                self._stand(
                     self.trajectory.current.position
                     if self.last_position is None
                     else float(np.mean(self.last_position))
@@ -192,14 +199,45 @@ class Controller:
             self.fresh = True
         self.cfg = cfg
 
-    def set_reference(self, target: float) -> None:
-        """Move to ``target`` (m) along the trapezoidal profile."""
-        self.trajectory.plan(target)
+    def set_reference(self, target: float) -> bool:
+        """
+        Move to ``target`` (m) along the trapezoidal profile, from the desired state now.
+
+        A target within ``trajectory.same_target`` of the one followed (a setpoint re-sent)
+        changes nothing, the endgame of ``two_mass`` included. Whether a move started.
+        """
+        if abs(target - self.trajectory.target) <= self.cfg.trajectory.same_target:
+            return False
+        self.trapezoid.plan(target, self.trajectory.current)
+        self.trajectory = self.trapezoid
         self.two_mass.set_reference()
+        return True
+
+    def follow(self, points: Points) -> str:
+        """
+        Follow timed ``points`` from the desired state now; '' or why they are refused.
+
+        Refused, whole (points that do not fit together, or a path outside the travel or the
+        speed and acceleration limits), nothing changes.
+        """
+        why = points.refuses(self.cfg.trajectory)
+        if why:
+            return why
+        path = PointTrajectory(points, self.trajectory.current, self.cfg.dt)
+        why = path.refuses(self.cfg.trajectory)
+        if not why:
+            self.trajectory = path
+            self.two_mass.set_reference()
+        return why
+
+    def _stand(self, position: float) -> None:
+        """Follow the trapezoid at rest at ``position`` (m) from now on."""
+        self.trapezoid.reset(position)
+        self.trajectory = self.trapezoid
 
     def hold(self, position) -> None:
         """Stand still at ``position`` (m): the trajectory restarts there, laws start afresh."""
-        self.trajectory.reset(float(np.mean(position)))
+        self._stand(float(np.mean(position)))
         self.suspend()
 
     def suspend(self) -> None:

@@ -11,6 +11,10 @@ once, so the bag holds exactly what came in up to the signal, and closes it
 with its metadata. It never overwrites a bag; with ``split_duration`` or
 ``split_size`` the output folder holds consecutive complete bags
 ``part_000``, ``part_001``, ...
+
+The receive times are the node's clock: wall time, or with ``use_sim_time`` the
+``/clock`` of a lockstep rig. On wall time beside a ``/clock`` publisher it says
+once that the bag's times will not be the rig's (the message stamps are).
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ TOPIC_TYPES = {
     'effort_command': 'std_msgs/msg/Float64',
     'drive_velocity': 'std_msgs/msg/Float64',
     'reference': 'std_msgs/msg/Float64',
+    'joint_trajectory': 'trajectory_msgs/msg/JointTrajectory',
     'reference_state': 'sensor_msgs/msg/JointState',
     'tracking_error': 'std_msgs/msg/Float64',
     'friction_compensation': 'std_msgs/msg/Float64',
@@ -110,6 +115,7 @@ class BagRecorder(Node):
         self.recording_subs: list = []   # (topic, subscription)
         self.received = 0
         self.heard: set[str] = set()   # topics with a message recorded: each is logged once
+        self.clock_told = False   # whether it said that it records on wall time beside a /clock
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         try:
             self.writer = self._open()
@@ -140,6 +146,13 @@ class BagRecorder(Node):
 
     def _discover(self) -> None:
         known = dict(self.get_topic_names_and_types())
+        if '/clock' in known and not self.clock_told and not self.get_clock().ros_time_is_active:
+            self.clock_told = True
+            self.get_logger().warning(
+                'a node publishes /clock (a lockstep rig?) and this recorder is on wall time: '
+                'the bag\'s receive times are wall time, its messages\' stamps sim time '
+                '(record with --ros-args -p use_sim_time:=true for one clock)'
+            )
         for topic in self.wanted:
             if topic in self.types or topic not in known:
                 continue
@@ -187,13 +200,16 @@ class BagRecorder(Node):
         Straight from each subscription's queue, without spinning: it ends at the
         first message received later, or when the queue is empty.
         """
+        # on sim time the bag's times are /clock's: the last one stands for the queue's
+        sim = self.get_clock().now().nanoseconds if self.get_clock().ros_time_is_active else None
         for topic, sub in self.recording_subs:
             while True:
                 with sub.handle:
                     taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 if taken is None or taken[1]['received_timestamp'] > until:
                     break
-                self.writer.write(topic, taken[1]['received_timestamp'], taken[0])
+                self.writer.write(
+                    topic, taken[1]['received_timestamp'] if sim is None else sim, taken[0])
                 self.received += 1
 
     def destroy_node(self):

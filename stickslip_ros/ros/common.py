@@ -11,11 +11,13 @@ sensor-data QoS, those that record every sample with :data:`SAMPLES`.
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 
@@ -62,6 +64,64 @@ def passed(node: Node, t: float, period: float, now: float | None = None) -> boo
     if not node.get_clock().ros_time_is_active:
         return False
     return (ros_time(node) if now is None else now) - t > 0.5 * period
+
+
+def publishers_of(node: Node, topic: str, but: tuple[str, str] | None = None) -> list[str]:
+    """
+    Return the full names of the nodes that publish ``topic`` (sorted, each once).
+
+    ``but``: (name, namespace) of a node to leave out. A participant discovered before its node
+    names shows as 'a node not yet named'.
+    """
+    names = set()
+    for i in node.get_publishers_info_by_topic(topic):
+        if (i.node_name, i.node_namespace) == but:
+            continue
+        names.add('a node not yet named' if i.node_name.startswith('_NODE_NAME_UNKNOWN')
+                  else f'{i.node_namespace.rstrip("/")}/{i.node_name}')
+    return sorted(names)
+
+
+WALL_TIME_GAP = 3600.0   # s: a sample stamped this far behind a wall clock was not stamped on one
+
+
+class ClockFollower:
+    """
+    Makes a node on wall time that is fed a lockstep rig's samples follow the rig's ``/clock``.
+
+    A lockstep rig stamps its samples with its simulated time, which starts at 0: on a node's
+    wall clock they are decades old, and a node that judged them by age would answer none while
+    the rig waited for it. A stamp more than ``WALL_TIME_GAP`` behind the wall clock is no
+    wall-clock stamp; with a ``/clock`` publisher in the graph the node sets its own
+    ``use_sim_time`` (as ``-p use_sim_time:=true`` would have) and says so in one line. The graph
+    is asked at most every ``LOOK_PERIOD`` of wall time, and never while the node is on sim time
+    or its samples are fresh.
+    """
+
+    LOOK_PERIOD = 0.5   # s of wall time between two looks for a /clock publisher
+
+    def __init__(self, node: Node, topic: str = 'joint_states'):
+        self.node, self.topic = node, topic
+        self.next_look = 0.0   # monotonic s
+
+    def follow(self, stamp_s: float, now_s: float) -> bool:
+        """Whether the node, handed a sample stamped ``stamp_s`` at ``now_s`` (s), switched now."""
+        if now_s - stamp_s < WALL_TIME_GAP or time.monotonic() < self.next_look:
+            return False   # the fast path of every sample: one subtraction
+        self.next_look = time.monotonic() + self.LOOK_PERIOD
+        if self.node.get_clock().ros_time_is_active:
+            return False
+        clocks = publishers_of(self.node, '/clock')
+        if not clocks:
+            return False
+        self.node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        self.node.get_logger().warning(
+            f'{self.topic} is stamped in the sim time on /clock ({stamp_s:.3f} s, from '
+            f'{", ".join(clocks)}) '
+            f'and this node was on wall time: it follows /clock from now on '
+            f'(start it with --ros-args -p use_sim_time:=true to say so)'
+        )
+        return True
 
 
 def publish_heard(pub, make: Callable[[], object]) -> bool:

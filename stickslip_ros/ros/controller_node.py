@@ -2,8 +2,12 @@
 controller_node: position and autovibration control of the rig, one step per ``joint_states``.
 
 Subscribes ``joint_states`` (joint ``carriage``; ``drive`` for its speed) and
-``acceleration`` with sensor-data QoS, and ``reference`` (target carriage
-position, m). Publishes ``effort_command`` (N), ``reference_state`` (joint
+``acceleration`` with sensor-data QoS, ``reference`` (target carriage
+position, m; the same target re-sent changes nothing) and ``joint_trajectory``
+(trajectory_msgs/JointTrajectory for the joint ``carriage``: timed points,
+followed as joint_trajectory_controller does, the last one held; refused whole,
+with the reason on ``diagnostics``, when they do not fit). Publishes
+``effort_command`` (N), ``reference_state`` (joint
 ``carriage``: desired position m, velocity m/s, and desired acceleration m/s^2
 in the effort field, as JointState has no acceleration), ``tracking_error``
 (m), ``friction_compensation`` (N) and ``diagnostics``. The law is
@@ -19,6 +23,10 @@ acceleration is replaced (position difference, zero) and reported; no
 ``joint_states`` for ``measurement_timeout`` (ROS time) publishes zero force
 and an ERROR; when samples return, a new profile starts from where the
 carriage is found to the last reference.
+
+Clocks: beside a lockstep rig a node on wall time would find every sample decades old;
+started without ``use_sim_time`` it follows the rig's ``/clock`` from its first sample and says
+so (:class:`~.common.ClockFollower`).
 """
 
 from __future__ import annotations
@@ -27,25 +35,33 @@ import math
 import sys
 import threading
 
+import numpy as np
+
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 
 from ..control.controller import Controller, ControllerConfig
+from ..control.trajectory import Points
 from ..model.measurement import Measurement
 from ..model.safety import ERROR, OK, WARN
 from .common import (
-    RELIABLE, SAMPLES, Diagnostics, desired_state, passed, publish_heard, ros_time, seconds
+    RELIABLE, SAMPLES, ClockFollower, Diagnostics, desired_state, passed, publish_heard, ros_time,
+    seconds
 )
-from .deadline_loop import raise_process_priority
+from .deadline_loop import lower_process_priority, raise_process_priority
 from .parameters import ParameterBinding
 from .runner import run
 from .stick_slip_watch import StickSlipWatch
 
 WATCHDOG_PERIOD = 0.02     # s (ROS time) between measurement-timeout checks
-FROZEN_SAMPLES = 50   # samples of an unchanged acceleration reading that make it frozen (or gone)
+FROZEN_SAMPLES = 50   # samples without a new acceleration reading that make it gone, or frozen
+# m: the span of position readings over those samples that says the carriage moved meanwhile (two
+# counts of the 5 um transducer: a standing carriage's reading dithers by one at most)
+FROZEN_MOTION = 1e-5
 
 
 class ControllerNode(Node):
@@ -82,18 +98,30 @@ class ControllerNode(Node):
             ),
         ]
         self.create_subscription(Float64, 'reference', self._on_reference, RELIABLE)
+        self.create_subscription(
+            JointTrajectory, 'joint_trajectory', self._on_joint_trajectory, RELIABLE
+        )
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.acceleration = 0.0
-        self.acceleration_new = False        # an acceleration reading came since the last sample
-        self.acceleration_same = 0  # samples in a row with no new or a bit-identical acceleration
+        self.acceleration_came = False       # an acceleration reading came since the last sample
+        self.acceleration_new = False        # one that differs from the reading before
+        self.acceleration_missing = 0        # samples in a row with no reading
+        # samples in a row with the same reading, and the span of positions (m) over them
+        self.acceleration_same = 0
+        self.same_span = (math.inf, -math.inf)
+        self.clock = ClockFollower(self)
         self.last_position: float | None = None
         self.last_stamp: float | None = None
         self.last_seen: float | None = None   # ROS time of the last joint_states, s
+        self.waiting_since: float | None = None   # ROS time it began to wait for the first one
         self.sample_stamp: float | None = None   # its stamp, s
         self.holding = True  # the next valid sample starts the trajectory where it is
         self.timed_out = False
-        self.reference: float | None = None
+        self.reference: float | None = None   # the target followed, m (a trajectory's last point)
+        self.trajectories = 0   # joint_trajectory messages handled (followed or refused)
+        self.refused = ''       # why the last one was refused ('' when it is followed)
+        self.references = 0     # reference messages handled (followed, re-sent or refused)
         self.steps = 0
         self.aux_sent = 0   # tracking_error messages published (one per decimation, if heard)
         self.commands_sent = 0   # effort_command published
@@ -215,10 +243,12 @@ class ControllerNode(Node):
 
     def _take_acceleration(self, a: float) -> None:
         """Keep the newest accelerometer reading (m/s^2), noting whether it changed."""
+        self.acceleration_came = True
         self.acceleration_new = self.acceleration_new or a != self.acceleration
         self.acceleration = a
 
     def _on_reference(self, msg: Float64) -> None:
+        self.references += 1
         why = self.params.config.trajectory.refuses(msg.data)
         if why:
             with self.lock:
@@ -231,6 +261,48 @@ class ControllerNode(Node):
             self.conditions.pop('reference', None)
             self.reference = msg.data
             self.controller.set_reference(msg.data)
+
+    def _on_joint_trajectory(self, msg: JointTrajectory) -> None:
+        """Follow the trajectory's points for the carriage, or refuse it whole with the reason."""
+        with self.lock:
+            why = self.refused = self._follow(msg)
+            self.trajectories += 1
+            if why:
+                self._flag('reference', WARN, f'joint_trajectory refused: {why}; the target stays')
+                self.get_logger().warning(
+                    f'joint_trajectory refused: {why}; the target stays',
+                    throttle_duration_sec=1.0,
+                )
+                self._publish_diagnostics(force=True)   # a refusal is news at once
+            else:
+                self.conditions.pop('reference', None)
+                self.reference = self.controller.trajectory.target
+
+    def _follow(self, msg: JointTrajectory) -> str:
+        """Hand the controller the points of ``msg``; '' or why they are refused."""
+        names = list(msg.joint_names)
+        if names != ['carriage']:
+            return (f'joints {names}: the controller moves the joint carriage, and it alone '
+                    '(joint_names [carriage])')
+        if not self.params.config.enabled:
+            return 'the controller is disabled (another node owns the actuator)'
+        if self.holding:
+            return 'no carriage position yet (no joint_states since the controller started)'
+        limit = self.params.config.trajectory.max_points
+        if len(msg.points) > limit:   # refused before the points are read
+            return f'{len(msg.points)} points, more than trajectory.max_points = {limit}'
+        try:
+            times = np.array([seconds(p.time_from_start) for p in msg.points], float)
+            fields = [np.array([v for p in msg.points for v in getattr(p, f)], float)
+                      for f in ('positions', 'velocities', 'accelerations')]
+        except (TypeError, ValueError) as e:
+            return f'unreadable points: {e}'
+        if (msg.header.stamp.sec, msg.header.stamp.nanosec) != (0, 0):   # 0: start at once
+            times = times + seconds(msg.header.stamp) - ros_time(self)
+        if fields[0].size != times.size:
+            return f'{fields[0].size} positions for {times.size} points (one joint)'
+        return self.controller.follow(Points(
+            times, fields[0], *(f if f.size else None for f in fields[1:])))
 
     def _flag(self, key: str, level: int, message: str) -> None:
         self.conditions[key] = (level, message)
@@ -259,16 +331,25 @@ class ControllerNode(Node):
             v = (x - self.last_position) / dt if dt > 0 else 0.0
             problems.append('carriage speed from position differences')
         a = self.acceleration
-        self.acceleration_same = 0 if self.acceleration_new else self.acceleration_same + 1
-        self.acceleration_new = False
+        self.acceleration_missing = 0 if self.acceleration_came else self.acceleration_missing + 1
+        if self.acceleration_new:
+            self.acceleration_same, self.same_span = 0, (x, x)
+        else:
+            self.acceleration_same += 1
+            self.same_span = (min(self.same_span[0], x), max(self.same_span[1], x))
+        self.acceleration_came = self.acceleration_new = False
         if not math.isfinite(a):
             a = 0.0
             problems.append('acceleration taken as zero')
-        # a real accelerometer's noise never repeats a value
-        elif self.acceleration_same >= FROZEN_SAMPLES:
+        elif self.acceleration_missing >= FROZEN_SAMPLES:
+            problems.append(f'no acceleration reading for {self.acceleration_missing} samples')
+        # a standing carriage may read the same acceleration for ever (an ideal accelerometer of a
+        # benchmark rig reads 0); a moving one that reads the same value is a stuck sensor
+        elif (self.acceleration_same >= FROZEN_SAMPLES
+              and self.same_span[1] - self.same_span[0] > FROZEN_MOTION):
             problems.append(
-                f'acceleration frozen at {a:g} m/s^2 (or not coming) for {self.acceleration_same} '
-                f'samples'
+                f'acceleration frozen at {a:g} m/s^2 for {self.acceleration_same} samples while '
+                f'the carriage moved {(self.same_span[1] - self.same_span[0]) * 1e6:.0f} um'
             )
         vd, xd = 0.0, x   # without a drive joint: no belt pull
         if 'drive' in msg.name:
@@ -304,7 +385,14 @@ class ControllerNode(Node):
         ``answer(force N)``, if given, gets the force as soon as it is decided (before the
         auxiliary topics and diagnostics).
         """
-        now = self.last_seen = ros_time(self)
+        now = ros_time(self)
+        if self.clock.follow(seconds(msg.header.stamp), now):   # a lockstep rig's sample
+            self.scheduling = f'{lower_process_priority()} (use_sim_time)'
+            self.diagnostics.next = -math.inf   # due on the new clock
+            now = ros_time(self)
+        if self.last_seen is None:   # the first sample
+            self.conditions.pop('waiting', None)
+        self.last_seen = now
         # another node owns the actuator: silent, ready to restart
         if not self.params.config.enabled:
             self.holding = True
@@ -412,7 +500,17 @@ class ControllerNode(Node):
         now = ros_time(self)
         timeout = self.params.config.measurement_timeout
         if self.last_seen is None:
-            self.last_seen = now
+            # no force commanded yet, so none to take back: waiting for a rig is no fault (a
+            # controller started first, or still discovering the rig), but it is said once
+            if self.waiting_since is None:
+                self.waiting_since = now
+            elif now - self.waiting_since > 1.0 and 'waiting' not in self.conditions:
+                self._flag('waiting', WARN, 'no joint_states yet: zero force until they come')
+                self.get_logger().warning(
+                    f'no {self.resolve_topic_name("joint_states")} yet: zero force until they come'
+                )
+                self._publish_diagnostics(force=True)
+            return
         if not self.timed_out and now - self.last_seen > timeout and self.params.config.enabled:
             self.timed_out = True
             self.holding = True

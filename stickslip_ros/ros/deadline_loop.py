@@ -77,6 +77,27 @@ def raise_process_priority(priority: int) -> str:
     return f'SCHED_FIFO {priority} ({raised} threads)'
 
 
+def lower_process_priority() -> str:
+    """
+    Put every SCHED_FIFO thread of this process back to normal priority; what it did, in words.
+
+    For a process that turns out to run in lockstep sim time (:func:`raise_process_priority`
+    says why it should not keep a real-time priority there).
+    """
+    try:
+        lowered = 0
+        for tid in (int(t) for t in os.listdir('/proc/self/task')):
+            try:
+                if os.sched_getscheduler(tid) == os.SCHED_FIFO:
+                    os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+                    lowered += 1
+            except ProcessLookupError:
+                pass
+    except (AttributeError, OSError):
+        return 'normal'
+    return f'normal ({lowered} threads back from SCHED_FIFO)' if lowered else 'normal'
+
+
 class DeadlineLoop:
     """
     Calls ``work(missed)`` once per period ``T`` (s) on its own thread, at absolute deadlines.

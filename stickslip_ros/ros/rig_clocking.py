@@ -38,7 +38,7 @@ from ..model.safety import ERROR, WARN, ActuatorGuard
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
 from ..rig.sim import SimRig
-from .common import RELIABLE, SAMPLES, ros_time, stamp, stamp_ns
+from .common import RELIABLE, SAMPLES, publishers_of, ros_time, stamp, stamp_ns
 from .deadline_loop import DeadlineLoop, raise_priority
 from .loop_timing import LoopTiming
 
@@ -437,12 +437,8 @@ class Lockstep(Simulated):
             self._run()
 
     def _watchdog(self) -> None:
-        me = (self.node.get_name(), self.node.get_namespace())
-        others = sorted(
-            f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-            for i in self.node.get_publishers_info_by_topic('/clock')
-            if (i.node_name, i.node_namespace) != me
-        )
+        others = publishers_of(self.node, '/clock',
+                               but=(self.node.get_name(), self.node.get_namespace()))
         if others and not self.clock_fault:
             why = (
                 f'another node publishes /clock ({", ".join(others)}): sim time jumps between two '

@@ -38,6 +38,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..ros.controller_node import ControllerNode
 from ..ros.rig_clocking import Lockstep
@@ -156,6 +157,24 @@ def joint_arrays(raw: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return t, *(np.array([getattr(m, f) for m in msgs]) for f in fields)
 
 
+def trajectory_message(points: list[tuple]) -> JointTrajectory:
+    """
+    Return a JointTrajectory for the joint ``carriage``, stamped 0 (start on receipt).
+
+    ``points``: ``(time s, position m[, velocity m/s[, acceleration m/s^2]])`` each.
+    """
+    msg = JointTrajectory(joint_names=['carriage'])
+    for t, *values in points:
+        p = JointTrajectoryPoint(positions=[float(values[0])])
+        p.time_from_start.sec, p.time_from_start.nanosec = divmod(int(round(t * 1e9)), 10**9)
+        if len(values) > 1:
+            p.velocities = [float(values[1])]
+        if len(values) > 2:
+            p.accelerations = [float(values[2])]
+        msg.points.append(p)
+    return msg
+
+
 class Probe(Node):
     """
     Collects the rig's topics and publishes the user's inputs.
@@ -183,6 +202,7 @@ class Probe(Node):
         )
         self.drive_pub = self.create_publisher(Float64, 'drive_velocity', PROBE_QOS)
         self.reference_pub = self.create_publisher(Float64, 'reference', PROBE_QOS)
+        self.trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', PROBE_QOS)
         self._effort_pub = None
 
     def effort_pub(self):
@@ -279,6 +299,24 @@ class Harness:
                 self.started = True
             self.spin_until(lambda: self.controller.reference == float(x) or not np.isfinite(x))
 
+    def joint_trajectory(self, msg: JointTrajectory | list[tuple]) -> str:
+        """
+        Publish a ``joint_trajectory`` and wait until the controller has handled it.
+
+        ``msg``: the message, or points ``(time s, position m[, velocity m/s[, acceleration
+        m/s^2]])`` for the joint ``carriage``. Returns why the controller refused it ('' when it
+        follows it).
+        """
+        if not isinstance(msg, JointTrajectory):
+            msg = trajectory_message(msg)
+        if not self.started:
+            self._wait_for_graph()
+            self.started = True
+        handled = self.controller.trajectories
+        self.probe.trajectory_pub.publish(msg)
+        self.spin_until(lambda: self.controller.trajectories > handled)
+        return self.controller.refused
+
     def set_parameters(self, node: str, values: dict[str, Any]) -> list:
         """
         Set parameters of ``node`` through its parameter services, as ``ros2 param set`` does.
@@ -321,6 +359,11 @@ class Harness:
         )
         if not self.lockstep.paused.done():
             raise TimeoutError(f'harness: sim time stuck at {self.time:.4f} s')
+        if self.lockstep.clock_fault:   # another lockstep rig or a bag player on this graph
+            raise RuntimeError(
+                'harness: ' + self.lockstep.clock_fault['clock'][1]
+                + ' (or start the harness inside testing.harness.isolated())'
+            )
         n, friction = self.rig.samples, self.rig.friction_sent
         c = self.controller
         aux, commands = (c.aux_sent, c.commands_sent) if c is not None else (0, 0)
