@@ -21,6 +21,18 @@ import time  # noqa: E402
 CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
 
 
+def yaml_params(name: str, node: str) -> dict:
+    """Return a config file's parameters for ``node``, without the hardware backends' own."""
+    from stickslip_ros import param_file
+    return {k: v for k, v in param_file.read(CONFIG / name, node).items()
+            if not k.startswith(('serial.', 'daq.'))}
+
+
+# the paper's rig as config/*_belt.yaml ship it: the motor the only actuator, mode two_mass
+BELT_RIG, BELT_CONTROLLER = yaml_params('rig_belt.yaml', 'rig'), yaml_params(
+    'controller_belt.yaml', 'controller')
+
+
 def node_process(module: str, *params) -> subprocess.Popen:
     """
     Return a node of ``stickslip_ros.ros`` as a process.

@@ -16,13 +16,12 @@ import math
 
 import numpy as np
 import pytest
-from conftest import CONFIG, StderrLog, node_process, stop, user_node
+from conftest import BELT_CONTROLLER, BELT_RIG, CONFIG, StderrLog, node_process, stop, user_node
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from stickslip_ros import param_file
 from stickslip_ros.control.closed_loop import simulate
 from stickslip_ros.control.controller import ControllerConfig
 from stickslip_ros.control.trajectory import Desired, Points, PointTrajectory, TrajectoryLimits
@@ -35,16 +34,6 @@ from stickslip_ros.tools.control_study import RIGS, SETTINGS, move_duration
 DT = 1e-3
 # three points for the carriage: up, further up, back (m); velocities at the points (m/s)
 THREE = [(0.4, 3e-4, 1.5e-3), (0.8, 8e-4, 0.0), (1.2, 5e-4, 0.0)]
-
-
-def yaml_params(name: str, node: str) -> dict:
-    """Return a config file's parameters for ``node``, without the hardware backends' own."""
-    return {k: v for k, v in param_file.read(CONFIG / name, node).items()
-            if not k.startswith(('serial.', 'daq.'))}
-
-
-BELT_RIG, BELT_CONTROLLER = yaml_params('rig_belt.yaml', 'rig'), yaml_params(
-    'controller_belt.yaml', 'controller')
 
 
 def follow(points: Points, start: Desired = Desired(), seconds: float = 1.5):

@@ -22,6 +22,8 @@ COLUMNS = (
     'effort',
     'acceleration',
     'desired_acceleration',
+    'drive_effort',
+    'desired_velocity',
 )
 
 
@@ -30,7 +32,9 @@ class ExperimentData:
     """
     Samples of an experiment run as the topics carry them (SI), one row per ``joint_states``.
 
-    ``desired_acceleration`` is NaN where no trajectory was published.
+    ``desired_acceleration`` and ``desired_velocity`` are NaN where no trajectory was published;
+    ``drive_effort`` (the motor force of a rig whose actuator is on the drive) is 0 where it was
+    not recorded.
     """
 
     t: np.ndarray                  # s
@@ -41,8 +45,15 @@ class ExperimentData:
     effort: np.ndarray             # actuator force at the carriage, N
     acceleration: np.ndarray       # accelerometer, m/s^2
     desired_acceleration: np.ndarray
+    drive_effort: np.ndarray | None = None      # actuator force at the drive (the motor), N
+    desired_velocity: np.ndarray | None = None  # of the carriage, m/s
 
     def __post_init__(self):
+        n = np.size(self.t)
+        if self.drive_effort is None:
+            self.drive_effort = np.zeros(n)
+        if self.desired_velocity is None:
+            self.desired_velocity = np.full(n, np.nan)
         for name in COLUMNS:
             setattr(self, name, np.asarray(getattr(self, name), float))
 
@@ -52,7 +63,12 @@ class ExperimentData:
 
 @dataclass(frozen=True)
 class Knowns:
-    """What identification takes as given: the belt (from its data sheet) and the transducer."""
+    """
+    What identification takes as given: the belt (from its data sheet) and the transducers.
+
+    The carriage-actuator experiments take the belt as known; the experiments through the motor
+    identify it and use the encoders' counts and noise instead.
+    """
 
     belt_stiffness: float = 2.0e4          # k, N/m
     belt_damping: float = 60.0             # c1, N s/m
@@ -63,6 +79,11 @@ class Knowns:
     breakaway_distance: float = 1.5e-5     # a slip this far (m) ...
     # a slip of breakaway_distance within this time (s) ends a break-away ramp (as the suite's)
     breakaway_window: float = 0.02
+    # through the motor (:mod:`.motor_suite`): the drive encoder's count and the noise of both
+    # position readings before quantisation, m (the rig's sensor.drive_resolution and
+    # sensor.position_noise)
+    drive_resolution: float = COUNT
+    position_noise: float = 1e-6
 
     def belt_force(self, position, velocity, drive_position, drive_velocity):
         """Pull of the belt on the carriage, N: k (xd - x) + c1 (vd - v) (m, m/s; or arrays)."""
@@ -90,11 +111,12 @@ class ExperimentRecorder:
     def __len__(self) -> int:
         return len(self.rows)
 
-    def add(self, s: Sample, desired_acceleration: float) -> None:
+    def add(self, s: Sample, desired_acceleration: float,
+            desired_velocity: float = np.nan) -> None:
         """
         One sample as ``joint_states`` and ``acceleration`` carry it.
 
-        With the desired acceleration in m/s^2.
+        With the desired acceleration in m/s^2 and the desired speed in m/s.
         """
         self.rows.append(
             (
@@ -106,6 +128,8 @@ class ExperimentRecorder:
                 s.carriage_effort,
                 s.acceleration,
                 desired_acceleration,
+                s.drive_effort,
+                desired_velocity,
             )
         )
 

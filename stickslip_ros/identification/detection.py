@@ -166,10 +166,15 @@ def _relative_stderr(pull: np.ndarray, d: ExperimentData, i: int, j: int) -> flo
 
 
 def breakaway(
-    d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, dt: float
+    d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, dt: float,
+    rest: np.ndarray | None = None, peak=None,
 ) -> tuple[float, float, float]:
     """
     Fs in + and - direction (N): the largest pull of each slow force ramp with the drive at rest.
+
+    ``rest``: where a ramp may lie (default: the drive, a speed source, at rest; through the
+    motor the drive moves as the belt stretches, and the caller says). ``peak(i, k, sign,
+    lag)``: the break-away force of the ramp over samples i..k (default :func:`ramp_peak`).
 
     The third value is the force the ramps rose over the break-away window, N (how well the
     moment of break-away is known: the slip shows within the window).
@@ -184,7 +189,7 @@ def breakaway(
     """
     found = {1.0: [], -1.0: []}
     rises = []   # N the ramp rose over the break-away window
-    rest = np.abs(d.drive_velocity) <= AT_REST
+    rest = np.abs(d.drive_velocity) <= AT_REST if rest is None else rest
     ramping = (rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0))
                & (np.abs(du) < RAMP_MAX_STEP * RAMP_CATCH_UP))
     # the suite compares each reading with the oldest of the window's: window - 1 periods back
@@ -206,7 +211,8 @@ def breakaway(
         far = np.flatnonzero(sign * (x - d.position[max(i - 1, 0)]) >= FAR * reach)
         ends = [int(m[0]) for m in (fast, far) if m.size]
         if ends:
-            found[sign].append(ramp_peak(d, pull, i, i + min(ends), sign, kn, lag))
+            found[sign].append(ramp_peak(d, pull, i, i + min(ends), sign, kn, lag)
+                               if peak is None else peak(i, i + min(ends), sign, lag))
             rises.append(np.sum(rise) / (j - i) * lag)
     if not found[1.0] or not found[-1.0]:
         missing = ' and '.join(n for s, n in ((1.0, '+'), (-1.0, '-')) if not found[s])
@@ -279,12 +285,13 @@ def friction_points(
     Mean friction at each steady speed where the carriage slid steadily along.
 
     Returns (speeds m/s, mean forces N, their weights, rejected speeds m/s, positions and
-    forces of each accepted step for the ripple). A weight is the square root of the step's
-    samples, as a mean's error went with one over it: 1.1-1.8 mN over a 2 s step and 2.9-4.0 mN
-    over 0.45 s on the default rig (40 noise seeds). An equal-weight fit had stated sigma2's
-    error 20 % low, since the short fast steps are the ones that set sigma2.
+    forces of each accepted step for the ripple, and the accepted steps' [i, j)). A weight is
+    the square root of the step's samples, as a mean's error went with one over it: 1.1-1.8 mN
+    over a 2 s step and 2.9-4.0 mN over 0.45 s on the default rig (40 noise seeds). An
+    equal-weight fit had stated sigma2's error 20 % low, since the short fast steps are the
+    ones that set sigma2.
     """
-    speeds, forces, weights, rejected, xs, fs = [], [], [], [], [], []
+    speeds, forces, weights, rejected, xs, fs, accepted = [], [], [], [], [], [], []
     for i, j in steady:
         vd = float(np.median(d.drive_velocity[i:j]))
         tt = d.t[i:j] - d.t[i]
@@ -304,7 +311,8 @@ def friction_points(
         weights.append(math.sqrt(j - i))
         xs.append(d.position[i:j])
         fs.append(friction)
-    return np.array(speeds), np.array(forces), np.array(weights), rejected, xs, fs
+        accepted.append((i, j))
+    return np.array(speeds), np.array(forces), np.array(weights), rejected, xs, fs, accepted
 
 
 def friction_map(
@@ -540,7 +548,8 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     # low on soft belts, 7 times the count's share: 0.01 N on 8.7 kN/m)
     static_stderr = max(abs(fs_plus - fs_minus) / 2.0,
                         kn.belt_stiffness * kn.resolution / np.sqrt(12.0), window_rise)
-    speeds, forces, weights, rejected, xs, fs = friction_points(d, pull, steady, mass, kn, dt)
+    speeds, forces, weights, rejected, xs, fs, _ = friction_points(d, pull, steady, mass, kn,
+                                                                   dt)
     fit, bounded = friction_map(speeds, forces, weights, static, rejected, kn,
                                 float(static_stderr))
     plus, minus = one_way_maps(speeds, forces, weights, fit, static, kn)

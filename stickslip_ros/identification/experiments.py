@@ -45,6 +45,7 @@ from ..rig.config import RigConfig
 from ..rig.sim import SimRig
 from .data import ExperimentData, ExperimentRecorder, Knowns
 from .estimators import MassFit, estimate_mass
+from .rig_facts import SETS
 
 
 def _libm(fn, x: np.ndarray) -> np.ndarray:
@@ -169,6 +170,26 @@ class ExperimentParams:
     )
     mass_frequency: float = param(3.0, 'Hz', 'frequency of the inertia experiment', 0.01, 100.0)
     mass_duration: float = param(2.0, 's', 'length of the inertia experiment', 0.0, 60.0)
+    set: str = param(
+        'auto', '',
+        'which experiments: carriage (an actuator on the carriage, the drive a speed source), '
+        "motor (the motor on the drive the only actuator, the paper's rig), or auto, chosen "
+        "from the rig's own parameters", choices=SETS)
+    # through the motor (identification.motor_suite): the rig's only actuator drives the belt
+    resonance_share: float = param(
+        0.15, '',
+        'motor set: amplitude of the random-step motor force with the carriage stuck, as a share '
+        'of the smaller break-away force (the belt force peaks at three times it at most)',
+        1e-3, 0.3)
+    resonance_duration: float = param(
+        2.0, 's', 'motor set: length of the excitation with the carriage stuck', 0.1, 60.0)
+    perturbation_share: float = param(
+        0.3, '',
+        'motor set: random-step motor force added to the inertia run, as a share of the smaller '
+        'break-away force (it rings the drive and the carriage against each other)', 0.0, 2.0)
+    drive_bandwidth: float = param(
+        20.0, 'Hz', 'motor set: bandwidth of the drive servo that carries the inertia run',
+        1.0, 200.0)
 
     def validate(self) -> 'ExperimentParams':
         check(self, 'experiment.')
@@ -256,9 +277,82 @@ class ExperimentAborted(RuntimeError):
     """An experiment cannot go on; the suite commands zero force from then on."""
 
 
-class ExperimentSuite:
+class Schedule:
     """
-    The experiments, stepped once per sample: ``step(measurement)`` returns the :class:`Command`.
+    A suite of experiments stepped once per sample: ``step(measurement)`` returns the Command.
+
+    The common part of the two suites (:class:`ExperimentSuite`, and through the motor
+    :class:`~.motor_suite.MotorSuite`): the plan is a generator of one :class:`Command` per
+    sample (``_suite()``); ``done`` turns True at its end; ``aborted`` holds the reason when a
+    limit stopped it (force and drive speed zero from then on). Every command's force is kept
+    within ``limit``, N.
+    """
+
+    def __init__(self, params: ExperimentParams, dt: float, knowns: Knowns = Knowns()):
+        self.params = params.validate()
+        self.dt, self.knowns = dt, knowns
+        self.limit = params.max_effort
+        self.sized: dict[str, object] = {}   # what the suite sized from its estimates, for the log
+        self.done = False
+        self.aborted: str | None = None
+        self.phase = 'idle'
+        self.start: float | None = None
+        self._meas = Measurement()
+
+    def _stop(self, meas: Measurement) -> str | None:
+        """Why the experiments must stop at this sample, or None: the travel and the speed."""
+        p = self.params
+        if abs(meas.position - self.start) > p.travel:
+            return f'the carriage left its start by more than experiment.travel = {p.travel:g} m'
+        if abs(meas.velocity) > p.max_speed:
+            return f'the carriage ran faster than experiment.max_speed = {p.max_speed:g} m/s'
+        return None
+
+    def step(self, meas: Measurement) -> Command:
+        if self.start is None:
+            self.start = meas.position
+            self._plan = self._suite()
+        self._meas = meas
+        if self.done:
+            return Command(phase=self.phase)
+        why = self._stop(meas)
+        if why:
+            return self._abort(why)
+        try:
+            cmd = next(self._plan)
+        except StopIteration:
+            self.done, self.phase = True, 'done'
+            return Command(phase='done')
+        except ExperimentAborted as e:
+            return self._abort(str(e))
+        cmd.effort = SCALAR.clip(float(cmd.effort), -self.limit, self.limit)
+        self.phase = cmd.phase
+        return cmd
+
+    def _abort(self, reason: str) -> Command:
+        self.done, self.aborted, self.phase = True, reason, 'aborted'
+        return Command(phase='aborted')
+
+    def _samples(self, duration: float) -> range:
+        return range(int(round(duration / self.dt)))
+
+    def _rest(self, duration: float):
+        for _ in self._samples(duration):
+            yield Command(phase='rest')
+
+    def _ramp(self, v0: float, v1: float, duration: float) -> np.ndarray:
+        """Speeds from v0 to v1 (m/s) along a half cosine: no step in the desired acceleration."""
+        n = max(1, int(round(duration / self.dt)))
+        s = np.arange(1, n + 1) / n
+        return v0 + (v1 - v0) * 0.5 * (1.0 - _libm(math.cos, math.pi * s))
+
+    def _suite(self):
+        raise NotImplementedError
+
+
+class ExperimentSuite(Schedule):
+    """
+    The carriage set, stepped once per sample: ``step(measurement)`` returns the :class:`Command`.
 
     ``done`` turns True at the end; ``aborted`` holds the reason when a safety
     limit stopped it (force and drive speed zero from then on).
@@ -272,44 +366,9 @@ class ExperimentSuite:
         takes the belt's pull off the contact, and a second inertia run and the tracking loop are
         sized with the belt's resonance and damping.
         """
-        self.params = params.validate()
-        self.dt = dt
-        self.knowns = knowns
+        super().__init__(params, dt, knowns)
         self.pid = self._tracking(params.tracking_kd)
-        self.sized: dict[str, object] = {}   # what the suite sized from its estimates, for the log
         self.breakaway = math.inf   # N: the least ramp force at which the carriage broke away
-        self.done = False
-        self.aborted: str | None = None
-        self.phase = 'idle'
-        self.start: float | None = None
-        self._plan = self._suite()
-        self._meas = Measurement()
-
-    def step(self, meas: Measurement) -> Command:
-        if self.start is None:
-            self.start = meas.position
-        self._meas = meas
-        if self.done:
-            return Command(phase=self.phase)
-        p = self.params
-        if abs(meas.position - self.start) > p.travel:
-            return self._abort(
-                f'the carriage left its start by more than experiment.travel = {p.travel:g} m'
-            )
-        if abs(meas.velocity) > p.max_speed:
-            return self._abort(
-                f'the carriage ran faster than experiment.max_speed = {p.max_speed:g} m/s'
-            )
-        try:
-            cmd = next(self._plan)
-        except StopIteration:
-            self.done, self.phase = True, 'done'
-            return Command(phase='done')
-        except ExperimentAborted as e:
-            return self._abort(str(e))
-        cmd.effort = SCALAR.clip(float(cmd.effort), -p.max_effort, p.max_effort)
-        self.phase = cmd.phase
-        return cmd
 
     def describe_sizing(self) -> str:
         """Say what the suite sized from its estimates (wave, second inertia run, tracking kd)."""
@@ -323,10 +382,6 @@ class ExperimentSuite:
         if 'tracking_kd' in self.sized:
             parts.append(f'tracking_kd {self.sized["tracking_kd"]:.4g} N s/m')
         return ', '.join(parts)
-
-    def _abort(self, reason: str) -> Command:
-        self.done, self.aborted, self.phase = True, reason, 'aborted'
-        return Command(phase='aborted')
 
     # --- the experiments, as generators yielding one Command per sample ------------------
     def _tracking(self, kd: float) -> PID:
@@ -365,13 +420,6 @@ class ExperimentSuite:
         if kd > self.params.tracking_kd:
             self.pid = self._tracking(kd)
             self.sized['tracking_kd'] = kd
-
-    def _samples(self, duration: float) -> range:
-        return range(int(round(duration / self.dt)))
-
-    def _rest(self, duration: float):
-        for _ in self._samples(duration):
-            yield Command(phase='rest')
 
     def _breakaway(self, sign: float):
         """
@@ -441,12 +489,6 @@ class ExperimentSuite:
                 desired=des,
                 phase=phase,
             )
-
-    def _ramp(self, v0: float, v1: float, duration: float) -> np.ndarray:
-        """Speeds from v0 to v1 (m/s) along a half cosine: no step in the desired acceleration."""
-        n = max(1, int(round(duration / self.dt)))
-        s = np.arange(1, n + 1) / n
-        return v0 + (v1 - v0) * 0.5 * (1.0 - _libm(math.cos, math.pi * s))
 
     def _staircase(self, sign: float):
         pieces, v = [], 0.0

@@ -44,6 +44,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
+from ..control.commissioning import two_mass_concerns
 from ..control.controller import Controller, ControllerConfig
 from ..control.trajectory import Points
 from ..model.measurement import Measurement
@@ -131,6 +132,7 @@ class ControllerNode(Node):
         self.scheduling = 'normal (a node in the process of another program)'
         self.get_logger().info(f'controller ready: mode {cfg.mode}, {cfg.rate_hz:g} Hz, '
                                f'effort limit {cfg.effort_limit:g} N')
+        self._check_commissioning(cfg)
 
     def take_samples_from(self, rig) -> None:
         """
@@ -177,9 +179,27 @@ class ControllerNode(Node):
         with self.lock:
             self.controller.configure(cfg)
             self._watch(cfg)
+            self._check_commissioning(cfg)
             # the user chose a mode meanwhile
             if self.auto_from is not None and cfg.mode != 'active_damping':
                 self.auto_from = None
+
+    def _check_commissioning(self, cfg: ControllerConfig) -> None:
+        """
+        Say (WARN, once per change) where two_mass's settings cannot serve its model's machine.
+
+        :func:`~stickslip_ros.control.commissioning.two_mass_concerns`; other modes: nothing.
+        """
+        said = self.conditions.get('commissioning', (OK, ''))[1]
+        concerns = '; '.join(two_mass_concerns(
+            cfg.mass, cfg.two_mass.drive_mass, cfg.belt.stiffness, cfg.friction.static,
+            cfg.two_mass.wind_max, cfg.two_mass.inner_bandwidth, cfg.effort_limit, cfg.dt)
+        ) if cfg.mode == 'two_mass' else ''
+        if not concerns:
+            self.conditions.pop('commissioning', None)
+        elif concerns != said:
+            self._flag('commissioning', WARN, f'two_mass: {concerns}')
+            self.get_logger().warning(f'two_mass: {concerns}')
 
     def _watch(self, cfg: ControllerConfig) -> None:
         """

@@ -2,11 +2,20 @@
 identification_node: runs the identification experiments on the rig and hands the result on.
 
 On ``identification/run`` (std_srvs/Trigger), or at start with ``autostart``,
-it drives the rig through its topics (``effort_command`` N on the carriage,
-``drive_velocity`` m/s, and the desired motion on ``reference_state``) with
-:class:`~stickslip_ros.identification.experiments.ExperimentSuite`, one command per
-``joint_states`` sample, inside the ``experiment.*`` limits. Then
-:func:`~stickslip_ros.core.identification.identify` fits the samples, the
+it first reads the rig's own parameters (``rig_node``, through its parameter
+services) and chooses the experiments for it (``experiment.set``,
+:func:`~stickslip_ros.identification.rig_facts.choose_set`): with an actuator on
+the carriage and the drive a speed source the carriage set
+(:class:`~stickslip_ros.identification.experiments.ExperimentSuite`,
+``effort_command`` N on the carriage and ``drive_velocity`` m/s); with the motor
+on the drive as the only actuator, the paper's rig, the motor set
+(:class:`~stickslip_ros.identification.motor_suite.MotorSuite`,
+``effort_command`` the motor force), which identifies the two-mass model too. A rig
+neither can serve is refused before any force, with the reason. It drives the rig
+one command per ``joint_states`` sample, inside the ``experiment.*`` limits, with
+the desired motion on ``reference_state``. Then the samples are fitted
+(:func:`~stickslip_ros.identification.detection.identify`,
+:func:`~stickslip_ros.identification.motor_detection.identify_motor`), the
 result goes to ``output`` as a parameter file for the controller
 (``controller_name``, loadable with ``--params-file``), and with
 ``target_node`` set into that running node through its parameter services.
@@ -30,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
@@ -40,7 +49,10 @@ from ..bag.reader import ScalarSeries
 from ..identification.data import ExperimentRecorder, Knowns
 from ..identification.detection import identify
 from ..identification.experiments import Command, ExperimentParams, ExperimentSuite
-from ..identification.result import Identification, parameter_file
+from ..identification.motor_detection import identify_motor
+from ..identification.motor_suite import MotorSuite, duration as motor_duration
+from ..identification.result import Identification, MotorIdentification, parameter_file
+from ..identification.rig_facts import RIG_PARAMETERS, RigFacts, choose_set
 from ..model.plant import BeltParams
 from ..model.safety import ERROR, OK, WARN
 from ..model.sensors import COUNT
@@ -58,6 +70,7 @@ RIG_SILENCE = 1.0
 SAMPLE_GAP = 0.1          # s between the stamps of two samples that is a hole in the data: abort
 LATE_ANSWER = 0.01        # s: an answer this old is late (the suite's tracking holds up to 20 ms)
 LATE_SHARE = 0.01  # share of late answers at which a failure names the loop as its likely cause
+RIG_REPLY = 2.0    # s (steady clock) the rig's parameter services have to answer
 
 
 @dataclass(frozen=True)
@@ -90,11 +103,20 @@ class IdentificationConfig(NodeParameters):
         '',
         'running controller to disable during the run and push the result into; ' 'empty: none',
     )
+    rig_node: str = param(
+        'rig', '',
+        "the rig node whose parameters choose the experiments (experiment.set auto) and give "
+        'its counts, noise, motor limit and travel limits; empty: none (the counts below)')
     stribeck_exponent: float = param(
         2.0, '', 'Stribeck exponent delta taken as known; 0 fits it', 0.0, 10.0
     )
     position_resolution: float = param(
-        COUNT, 'm', 'transducer count (break-away detection)', 1e-9, 1e-2
+        COUNT, 'm', "transducer count (break-away detection), where the rig's parameters are "
+        'not read', 1e-9, 1e-2
+    )
+    drive_resolution: float = param(
+        COUNT, 'm', "motor set: the drive encoder's count, where the rig's parameters are not "
+        'read', 1e-9, 1e-2
     )
     belt: BeltParams = nested(BeltParams)
     experiment: ExperimentParams = nested(ExperimentParams)
@@ -112,7 +134,13 @@ class IdentificationConfig(NodeParameters):
             self.stribeck_exponent,
             breakaway_distance=self.experiment.breakaway_distance,
             breakaway_window=self.experiment.breakaway_window,
+            drive_resolution=self.drive_resolution,
         )
+
+    def facts(self) -> RigFacts:
+        """Return what this node's own parameters say of the rig (its parameters not read)."""
+        return RigFacts(resolution=self.position_resolution,
+                        drive_resolution=self.drive_resolution)
 
 
 class IdentificationNode(Node):
@@ -134,7 +162,12 @@ class IdentificationNode(Node):
         self.create_service(Trigger, 'identification/run', self._on_run)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.acceleration = 0.0
-        self.suite: ExperimentSuite | None = None
+        self.suite: ExperimentSuite | MotorSuite | None = None
+        self.which = ''                       # the experiment set of the run: carriage, motor
+        self.facts = RigFacts()               # what the rig's parameters said
+        self.rig_client: AsyncParameterClient | None = None
+        self.reading = None                   # the rig's parameters on their way
+        self.reading_since = 0.0              # monotonic s it was asked
         self.recorder = ExperimentRecorder()
         self.received: list[float] = []               # receive time of each sample, s (monotonic)
         self.accel_log: list[tuple[float, float]] = []  # (receive time s, acceleration m/s^2)
@@ -144,11 +177,12 @@ class IdentificationNode(Node):
         # per experiment: age of each sample when answered, s
         self.ages: dict[str, list[float]] = {}
         self.late = 0                                 # answers older than LATE_ANSWER
-        # idle, waiting (for the controller to yield), running, fitting, done, failed
+        # idle, reading (the rig's parameters), waiting (for the controller to yield), running,
+        # fitting, pushing, done, failed
         self.state = 'idle'
         self.message = 'idle: call identification/run'
         self.level = OK
-        self.result: Identification | None = None
+        self.result: Identification | MotorIdentification | None = None
         self.exit_code: int | None = None
         self.last_seen: float | None = None    # ROS time of the last joint_states, s
         self.last_seen_steady = 0.0            # and the steady clock's (time.monotonic), s
@@ -165,8 +199,13 @@ class IdentificationNode(Node):
         return response
 
     def start(self) -> tuple[bool, str]:
-        """Begin a run; (False, reason) when one is in progress or the actuator is taken."""
-        if self.state in ('waiting', 'running', 'fitting', 'pushing'):
+        """
+        Begin a run; (False, reason) when one is in progress or the actuator is taken.
+
+        First the rig's parameters are read (:meth:`_chosen` takes it from there): the run
+        refused on what they say is a failed run with the reason, before any force.
+        """
+        if self.state in ('reading', 'waiting', 'running', 'fitting', 'pushing'):
             return False, f'a run is in progress ({self.state})'
         cfg = self.params.config
         if cfg.target_node:
@@ -178,8 +217,6 @@ class IdentificationNode(Node):
                         f'target_node {cfg.target_node!r} has no parameter services (is it '
                         'running?)',
                     )
-            self.pending = self.client.set_parameters([Parameter('enabled', value=False)])
-            self._set('waiting', OK, f'asking {cfg.target_node} to hand over the actuator')
         else:
             others = self.count_publishers('effort_command') - 1
             if others > 0:
@@ -187,13 +224,60 @@ class IdentificationNode(Node):
                     f'{others} other node(s) publish effort_command: stop the controller, or set '
                     f'target_node so it is disabled during the run'
                 )
-            self._begin()
+        if cfg.rig_node:
+            self.rig_client = AsyncParameterClient(self, cfg.rig_node)
+            if self.rig_client.services_are_ready() or self.rig_client.wait_for_services(0.0):
+                self.reading = self.rig_client.get_parameters(list(RIG_PARAMETERS.values()))
+                self.reading_since = time.monotonic()
+                self._set('reading', OK, f'reading the parameters of {cfg.rig_node}')
+                return True, 'identification started: reading the rig\'s parameters'
+        if cfg.experiment.set == 'auto':
+            return False, (f'experiment.set auto chooses the experiments from the rig\'s '
+                           f'parameters, and rig_node {cfg.rig_node!r} has no parameter services: '
+                           f'start the rig, name it in rig_node, or set experiment.set')
+        self._chosen(cfg.facts())
         return True, 'identification started'
 
+    def _chosen(self, facts: RigFacts) -> None:
+        """Choose the experiments for the rig of ``facts``, then take the actuator."""
+        cfg = self.params.config
+        try:
+            self.which = choose_set(cfg.experiment.set, facts)
+        except ValueError as e:
+            return self._finish(False, f'refused: {e}')
+        self.facts = facts
+        if cfg.target_node:
+            self.pending = self.client.set_parameters([Parameter('enabled', value=False)])
+            self._set('waiting', OK, f'asking {cfg.target_node} to hand over the actuator')
+        else:
+            self._begin()
+
+    def _read_rig(self) -> None:
+        """Take the rig's parameters once they came (or its own, after ``RIG_REPLY``)."""
+        if self.reading is not None and self.reading.done():
+            reply, self.reading = self.reading.result(), None
+            values = ({name: parameter_value_to_python(v)
+                       for name, v in zip(RIG_PARAMETERS.values(), reply.values)}
+                      if reply is not None else {})
+            return self._chosen(RigFacts.from_parameters(values))
+        if time.monotonic() - self.reading_since > RIG_REPLY:
+            self.reading = None
+            cfg = self.params.config
+            if cfg.experiment.set == 'auto':
+                return self._finish(False, f'refused: rig_node {cfg.rig_node!r} did not answer '
+                                    f'for its parameters within {RIG_REPLY:g} s')
+            self._chosen(cfg.facts())
+
     def _begin(self) -> None:
-        self.suite = ExperimentSuite(
-            self.params.config.experiment, self.params.config.dt, self.params.config.knowns()
-        )
+        cfg = self.params.config
+        knowns = self.facts.knowns(cfg.knowns())
+        try:
+            self.suite = (
+                MotorSuite(cfg.experiment, cfg.dt, knowns, self.facts.effort_limit,
+                           (self.facts.position_min, self.facts.position_max))
+                if self.which == 'motor' else ExperimentSuite(cfg.experiment, cfg.dt, knowns))
+        except ValueError as e:
+            return self._finish(False, f'refused: {e}')
         self.recorder, self.received, self.accel_log, self.ages, self.late = (
             ExperimentRecorder(),
             [],
@@ -235,6 +319,8 @@ class IdentificationNode(Node):
             ok, why = self.start()
             if not ok:
                 self._finish(False, why)
+        if self.state == 'reading':
+            self._read_rig()
         if self.state == 'waiting':
             self._poll_handover()
         if self.state != 'running':
@@ -262,11 +348,12 @@ class IdentificationNode(Node):
                 f'a hole of {self.last_stamp - stamp:.3g} s in the samples from the rig '
                 f'(in experiment "{self.suite.phase}")'
             )
-        cmd = self.suite.step(s.measurement())
+        cmd = (self.suite.step(s.measurement(), s.drive_effort) if self.which == 'motor'
+               else self.suite.step(s.measurement()))
         age = ros_time(self) - self.last_stamp
         self.ages.setdefault(cmd.phase, []).append(age)
         self.late += age > LATE_ANSWER
-        self.recorder.add(s, cmd.desired.acceleration)
+        self.recorder.add(s, cmd.desired.acceleration, cmd.desired.velocity)
         self.received.append(time.monotonic())
         self.stamps.append((msg.header.stamp.sec, msg.header.stamp.nanosec))
         if not passed(self, self.last_stamp, self.params.config.dt):   # see common.passed
@@ -292,7 +379,7 @@ class IdentificationNode(Node):
     def _fit(self) -> None:
         self._command(Command(), self.get_clock().now().to_msg())
         self._set('fitting', OK, f'experiments done ({len(self.recorder)} samples): fitting')
-        if self.suite.sized:
+        if self.suite.describe_sizing():
             self.get_logger().info(f'experiments sized to the rig: {self.suite.describe_sizing()}')
         # each sample's accelerometer reading: the imu message with its stamp; from a rig without
         # imu, the acceleration reading paired by order, as stickslip-identify pairs an old bag's
@@ -306,9 +393,12 @@ class IdentificationNode(Node):
             paired = ScalarSeries(t_acc, values).paired(np.array(self.received))
             data.acceleration = np.where(np.isfinite(paired), paired, data.acceleration)
 
+        knowns, facts = self.facts.knowns(self.params.config.knowns()), self.facts
+
         def work():
             try:
-                self.result = identify(data, self.params.config.knowns())
+                self.result = (identify_motor(data, knowns, facts.effort_limit)
+                               if self.which == 'motor' else identify(data, knowns))
             except ValueError as e:
                 self.fit_error = str(e)
             except Exception as e:   # a defect, not the data: reported, not lost in the thread
@@ -416,6 +506,8 @@ class IdentificationNode(Node):
             and not self.fit_thread.is_alive()
         ):
             self._after_fit()
+        if self.state == 'reading':
+            self._read_rig()
         if self.state in ('waiting', 'pushing'):
             self._poll_handover()
         if (
@@ -433,9 +525,11 @@ class IdentificationNode(Node):
         t = ros_time(self)
         if not force and not self.diagnostics.due(t, {}):
             return
-        values = {'state': self.state}
+        values = {'state': self.state, 'experiments': self.which or 'none chosen'}
         if self.suite is not None:
-            total = self.params.config.experiment.duration(self.params.config.dt)
+            cfg = self.params.config
+            total = (motor_duration(cfg.experiment, cfg.dt) if self.which == 'motor'
+                     else cfg.experiment.duration(cfg.dt))
             values.update(
                 phase=self.suite.phase,
                 samples=str(len(self.recorder)),

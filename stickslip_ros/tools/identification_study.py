@@ -14,6 +14,11 @@ unless ``--seeds`` says otherwise; ``--draw SEED`` another draw of rigs) and pri
 completed, stopped at a stated limit (``experiment.max_effort`` and the like, named by the suite)
 or failed, and per parameter the worst and mean error, the runs within tolerance, the runs that
 do not resolve it and, for vs and sigma0, the runs that only bound it.
+
+``--rig belt`` does the same for the paper's own rig, identified through the motor alone
+(:mod:`~stickslip_ros.identification.motor_suite`): the population of
+:data:`BELT_POPULATION` around config/rig_belt.yaml, the two-mass model checked besides the
+friction (:data:`BELT_CHECKED`).
 """
 
 from __future__ import annotations
@@ -28,8 +33,11 @@ import numpy as np
 from ..identification.data import Knowns
 from ..identification.detection import identify
 from ..identification.experiments import ExperimentParams, simulate_suite
+from ..identification.motor_detection import identify_motor
+from ..identification.motor_suite import simulate_motor_suite
 from ..identification.result import RESOLVED
 from ..params import iter_specs
+from .control_study import RIGS
 from ..rig.config import RigConfig
 from .cluster import ClusterError, run_jobs
 from .tables import markdown_table
@@ -107,8 +115,91 @@ def draw_population(n: int, seed: int = 0) -> list[dict]:
     return rigs
 
 
+# The paper's rig through the motor: carriage, drive, belt (its damping as on the default rig,
+# carriage-side damping ratio 0.095), friction and the drive encoder, log-uniform but the ratio;
+# the drive's damping 5 N s/m per kg of it, the bristles as POPULATION's; the motor limit as above
+BELT_POPULATION = {
+    'carriage.mass': (2.0, 20.0, True),
+    'drive.mass': (0.3, 3.0, True),
+    'belt.stiffness': (5e3, 2e5, True),
+    'friction.coulomb': (2.0, 25.0, True),
+    'static_ratio': (1.05, 1.6, False),
+    'friction.stribeck_velocity': (5e-5, 2e-3, True),
+    'friction.viscous': (0.5, 30.0, True),
+    'sensor.drive_resolution': (1e-6, 2e-5, True),
+}
+# name in the result, rig parameter of the truth (None: the carriage mass, mass less the drive's),
+# tolerance
+BELT_CHECKED = [
+    ('mass', 'moved', 0.03),
+    ('carriage', 'carriage.mass', 0.03),
+    ('two_mass.drive_mass', 'drive.mass', 0.03),
+    ('belt.stiffness', 'belt.stiffness', 0.03),
+    ('friction.coulomb', 'friction.coulomb', 0.03),
+    ('friction.static', 'friction.static', 0.03),
+    ('friction.viscous', 'friction.viscous', 0.05),
+    ('friction.stribeck_velocity', 'friction.stribeck_velocity', 0.15),
+]
+
+
+def draw_belt_population(n: int, seed: int = 0) -> list[dict]:
+    """``n`` rigs' changes to the default rig, the motor the only actuator (as rig_belt.yaml)."""
+    rng = np.random.default_rng(seed)
+    rigs = []
+    for _ in range(n):
+        v = {k: float(np.exp(rng.uniform(np.log(lo), np.log(hi))) if log else rng.uniform(lo, hi))
+             for k, (lo, hi, log) in BELT_POPULATION.items()}
+        m, md, k, fc = (v['carriage.mass'], v['drive.mass'], v['belt.stiffness'],
+                        v['friction.coulomb'])
+        sigma0 = 3.75e6 * fc
+        rigs.append({**RIGS['belt drive'], 'carriage.mass': m, 'drive.mass': md,
+                     'drive.damping': 5.0 * md,
+                     'belt.stiffness': k, 'belt.damping': 0.19 * np.sqrt(k * m),
+                     'friction.coulomb': fc, 'friction.static': fc * v['static_ratio'],
+                     'friction.stribeck_velocity': v['friction.stribeck_velocity'],
+                     'friction.viscous': v['friction.viscous'], 'friction.sigma0': sigma0,
+                     'friction.sigma1': 0.2 * np.sqrt(sigma0 * m),
+                     'sensor.drive_resolution': v['sensor.drive_resolution'],
+                     'limits.max_effort': POPULATION_ACTUATOR})
+    return rigs
+
+
 def truth(changes: dict, seed: int) -> RigConfig:
     return RigConfig().with_changes({**changes, 'sim.seed': seed})
+
+
+def belt_run(changes: dict, seed: int, label: str = '',
+             max_effort: float = POPULATION_EFFORT) -> dict | str:
+    """
+    Return one identification through the motor: errors by name, as :func:`one_run`, or why not.
+
+    Besides them ``identified``: the parameter file's values (the control study commissions
+    ``two_mass`` with them).
+    """
+    rig = truth(changes, seed)
+    label = f'{label} seed {seed}'
+    data, end, _ = simulate_motor_suite(rig, ExperimentParams(max_effort=max_effort))
+    if end != 'done':
+        return f'{label}: the suite stopped: {end}'
+    s = rig.sensor
+    try:
+        result = identify_motor(data, Knowns(resolution=s.position_resolution,
+                                             drive_resolution=s.drive_resolution,
+                                             position_noise=s.position_noise),
+                                rig.limits.max_effort)
+    except ValueError as e:
+        return f'{label}: {e}'
+    got, stderr, loose = result.parameters(), result.uncertainties(), result.unresolved()
+    got['carriage'] = result.carriage_mass
+    stderr['carriage'] = result.model.stderr['carriage_mass']
+    flat = {k: v for k, v, _ in iter_specs(rig)}
+    flat['moved'] = rig.carriage.mass + rig.drive.mass
+    return {**{key: got[key] / flat[src] - 1.0 for key, src, _ in BELT_CHECKED},
+            **{'z.' + key: (got[key] - flat[src]) / stderr.get(key, math.nan)
+               for key, src, _ in BELT_CHECKED},
+            **{'u.' + key: key in loose for key, _, _ in BELT_CHECKED},
+            'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': False,
+            'rig_time': float(data.t[-1]), 'identified': result.parameters()}
 
 
 def one_run(changes: dict, seed: int, label: str = '',
@@ -142,7 +233,7 @@ def one_run(changes: dict, seed: int, label: str = '',
             'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': bool(result.sigma0_bound)}
 
 
-def population_table(results: list) -> str:
+def population_table(results: list, checked: list = CHECKED) -> str:
     """
     Return the population's outcome counts and, per parameter, the completed runs' errors.
 
@@ -157,7 +248,7 @@ def population_table(results: list) -> str:
     # the bounds: vs from above (the truth below it is honest), sigma0 from below
     bounds = {'friction.stribeck_velocity': ('vs_bound', 'below', 1.0),
               'friction.sigma0': ('sigma0_bound', 'above', -1.0)}
-    for key, _, tol in CHECKED:
+    for key, _, tol in checked:
         flag, side, sign = bounds.get(key, (None, '', 0.0))
         e = np.array([r[key] for r in done])
         bound = np.array([bool(flag and r.get(flag, False)) for r in done], bool)
@@ -209,11 +300,15 @@ def main(argv=None) -> int:
                     help='N rigs drawn across POPULATION instead of the 3 sets (3 seeds each)')
     ap.add_argument('--draw', type=int, default=0, metavar='SEED',
                     help='seed of the population draw (default 0: the rigs of the docs)')
+    ap.add_argument('--rig', choices=('carriage', 'belt'), default='carriage',
+                    help="belt: the paper's rig identified through the motor (BELT_POPULATION)")
     ap.add_argument('--workers', type=int, help='local Dask workers (default: one per core)')
     ap.add_argument('--scheduler', help='address of a running Dask scheduler')
     ap.add_argument('--serial', action='store_true', help='no Dask: one run after another')
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if args.rig == 'belt':
+        return belt_main(args, t0)
     seeds = args.seeds or (3 if args.population else 10)
     sets = ({f'rig {i} (m {c["carriage.mass"]:.1f} kg, k {c["belt.stiffness"] / 1e3:.0f} kN/m, '
              f'Fc {c["friction.coulomb"]:.1f} N, Fs {c["friction.static"]:.1f} N)': c
@@ -247,6 +342,37 @@ def main(argv=None) -> int:
         f'\n{len(results) - len(failed)} of {len(results)} runs identified'
         + ''.join(f'\n  failed: {f}' for f in failed)
     )
+    print(f'\n({time.perf_counter() - t0:.0f} s)')
+    return 0
+
+
+def belt_population(n: int, seeds: int, draw: int = 0, **cluster) -> tuple[list, list]:
+    """Return the jobs and results of ``n`` belt rigs x ``seeds`` (:func:`belt_run`)."""
+    jobs = [(changes, seed, f'rig {i}') for i, changes in
+            enumerate(draw_belt_population(n, draw)) for seed in range(seeds)]
+    return jobs, run_jobs(belt_run, jobs, label='runs', **cluster)
+
+
+def belt_main(args, t0: float) -> int:
+    """``--rig belt``: the population through the motor (``--population``, default 20)."""
+    n, seeds = args.population or 20, args.seeds or 3
+    try:
+        jobs, results = belt_population(n, seeds, args.draw, scheduler=args.scheduler,
+                                        workers=args.workers, serial=args.serial)
+    except ClusterError as e:
+        print(f'identification_study: {e}', file=sys.stderr)
+        return 2
+    print(f"Identification through the motor across {n} rigs of the paper's kind (draw "
+          f'{args.draw}) drawn in '
+          + ', '.join(f'{k} {lo:g}..{hi:g}' for k, (lo, hi, _) in BELT_POPULATION.items())
+          + f', {seeds} seeds each\n')
+    print(population_table(results, BELT_CHECKED))
+    times = [r['rig_time'] for r in results if isinstance(r, dict)]
+    if times:
+        print(f'\nrig time of a run: median {np.median(times):.0f} s, longest {max(times):.0f} s')
+    for r in results:
+        if isinstance(r, str):
+            print(f'  {r}')
     print(f'\n({time.perf_counter() - t0:.0f} s)')
     return 0
 

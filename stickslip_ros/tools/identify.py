@@ -7,14 +7,17 @@ The bags (mcap or sqlite3, from ``bag_recorder`` or ``ros2 bag record``, a
 split recording's folder for its parts) must hold ``joint_states`` (joints
 ``carriage`` and ``drive``) and ``acceleration`` of an experiment run such
 as ``identification_node``'s; ``reference_state`` adds the mass from the
-desired acceleration. Exit codes: 0 done, 2 bad arguments, 3 a topic or joint
-is missing, 4 too little excitation (the message names the experiment),
-5 a corrupt or unreadable bag.
+desired acceleration (and, through the motor, tells the experiments apart).
+``--set`` says which experiments the run was (``auto``: the motor set where the
+force was on the drive joint alone). Exit codes: 0 done, 2 bad arguments, 3 a
+topic or joint is missing, 4 too little excitation (the message names the
+experiment), 5 a corrupt or unreadable bag.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -24,7 +27,8 @@ from ..bag.reader import BagData, StampedSeries, read_bag
 from ..bag.writer import BagError
 from ..identification.data import ExperimentData, Knowns, TooLittleExcitation
 from ..identification.detection import identify
-from ..identification.result import Identification, parameter_file
+from ..identification.motor_detection import identify_motor
+from ..identification.result import Identification, MotorIdentification, parameter_file
 from . import plots
 
 EXIT_MISSING_TOPIC, EXIT_EXCITATION, EXIT_CORRUPT = 3, 4, 5
@@ -74,6 +78,11 @@ def experiment_data(
         if ref is not None
         else np.full(n, np.nan)
     )
+    desired_velocity = (
+        StampedSeries(ref.t, ref.stamp, ref.velocity).at_stamps(c.stamp[:n])
+        if ref is not None
+        else np.full(n, np.nan)
+    )
     acc = (bag.stamped[imu].at_stamps(c.stamp[:n]) if imu in bag.stamped else
            bag.scalars[acceleration].paired(c.t[:n]))
     # samples recorded before or after the accelerometer topic are left out
@@ -87,6 +96,8 @@ def experiment_data(
         c.effort[:n][keep],
         acc[keep],
         desired[keep],
+        d.effort[:n][keep],
+        desired_velocity[keep],
     )
 
 
@@ -101,7 +112,7 @@ def _bar(done: int, total: int | None) -> None:
     sys.stderr.flush()
 
 
-def summary(result: Identification) -> str:
+def summary(result: Identification | MotorIdentification) -> str:
     values, errors, caveats = result.parameters(), result.uncertainties(), result.caveats()
     lines = []
     for name, value in values.items():
@@ -112,6 +123,10 @@ def summary(result: Identification) -> str:
         if name in caveats:
             text += f' ({caveats[name]})'
         lines.append(f'  {name:28s} {text}')
+    if isinstance(result, MotorIdentification):
+        m = result.model
+        lines.append(f'  {"carriage mass (mass less drive)":28s} {m.carriage_mass:.6g} +- '
+                     f'{m.stderr["carriage_mass"]:.2g}')
     if result.mass_desired is not None:
         lines.append(f'  {"mass (desired acceleration)":28s} {result.mass_desired.mass:.6g} +- '
                      f'{result.mass_desired.stderr:.2g}')
@@ -162,6 +177,15 @@ def main(argv=None) -> int:
     )
     ap.add_argument('--stribeck-exponent', type=float, default=Knowns.stribeck_exponent,
                     help='delta taken as known; 0 fits it')
+    ap.add_argument('--set', choices=('auto', 'carriage', 'motor'), default='auto',
+                    help='the experiments of the run (auto: motor where the force was on the '
+                    'drive alone)')
+    ap.add_argument('--drive-resolution', type=float, default=Knowns.drive_resolution,
+                    help='motor set: drive encoder count, m')
+    ap.add_argument('--position-noise', type=float, default=Knowns.position_noise,
+                    help='motor set: noise of both position readings before quantisation, m')
+    ap.add_argument('--effort-limit', type=float, default=math.inf,
+                    help="motor set: the rig's motor limit, N, written as the controller's")
     ap.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
     args = ap.parse_args(argv)
     truth = None
@@ -187,8 +211,13 @@ def main(argv=None) -> int:
         data = experiment_data(
             bag, args.joint_states, args.acceleration, args.reference_state, args.imu
         )
-        result = identify(data, Knowns(args.belt_stiffness, args.belt_damping, args.resolution,
-                                       args.stribeck_exponent))
+        knowns = Knowns(args.belt_stiffness, args.belt_damping, args.resolution,
+                        args.stribeck_exponent, drive_resolution=args.drive_resolution,
+                        position_noise=args.position_noise)
+        motor = args.set == 'motor' or (args.set == 'auto' and not np.any(data.effort)
+                                        and np.any(data.drive_effort))
+        result = (identify_motor(data, knowns, args.effort_limit) if motor
+                  else identify(data, knowns))
     except MissingTopic as e:
         print(f'stickslip-identify: {e}', file=sys.stderr)
         return EXIT_MISSING_TOPIC

@@ -1,0 +1,86 @@
+"""
+The ``two_mass`` settings derived from an identified drive, by stated rules: commissioning.
+
+An identification through the motor (:mod:`stickslip_ros.identification.motor_suite`) gives the
+two-mass model and the friction levels; :func:`two_mass_settings` turns them, with the rig's
+counts, its accelerometer noise, the motor limit and the sample period, into the ``two_mass.*``
+parameters, so that the identified file alone configures the controller. Each rule says why it
+is so. :func:`two_mass_concerns` says where a rule cannot serve a machine, for the controller to
+say at start.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+# the tension loop: a tenth of the sample rate's angular Nyquist band, 60 Hz at 1 kHz (the
+# closed-loop study's setting on the paper's rig); its delay of a sample and a half then costs
+# 32 degrees at its crossover
+INNER_SHARE = 0.06       # inner bandwidth over the sample rate
+INNER_MAX = 60.0         # Hz
+# the carriage loop of a move: a sixth of the tension loop at most, so the tension it commands is
+# there within its own period
+OUTER_SHARE = 1.0 / 6.0
+OUTER_MAX = 10.0         # Hz
+DRIVE_OBSERVER_SHARE = 2.5   # the drive speed observer's bandwidth over the tension loop's
+# the break-away seen on the accelerometer: this many standard deviations of its noise (0.08
+# m/s^2 on the 0.01 m/s^2 accelerometer of the paper's rig), two samples in a row
+BREAKAWAY_SIGMAS = 8.0
+WIND_TIME = 0.025        # s the endgame takes to wind the belt from naught to break-away
+MOTOR_MARGIN = 1.5       # the motor limit over the largest tension a correction may wind
+
+
+@dataclass(frozen=True)
+class Drive:
+    """An identified drive as the rules take it (SI)."""
+
+    moved_mass: float          # carriage and drive, kg
+    drive_mass: float          # kg
+    belt_stiffness: float      # N/m
+    coulomb: float             # N
+    static: float              # break-away, N
+    resolution: float          # carriage transducer count, m
+    acceleration_noise: float  # accelerometer noise std, m/s^2
+    effort_limit: float        # the motor's force limit, N
+    dt: float                  # sample period, s
+
+
+def two_mass_settings(d: Drive) -> dict:
+    """Return the ``two_mass.*`` parameters (ROS names) the rules give for the drive ``d``."""
+    inner = min(INNER_MAX, INNER_SHARE / d.dt)
+    return {
+        'two_mass.inner_bandwidth': inner,
+        'two_mass.drive_observer_bandwidth': DRIVE_OBSERVER_SHARE * inner,
+        'two_mass.outer_bandwidth': min(OUTER_MAX, OUTER_SHARE * inner),
+        'two_mass.breakaway_acceleration': max(BREAKAWAY_SIGMAS * d.acceleration_noise, 1e-4),
+        'two_mass.tolerance': 0.5 * d.resolution,
+        'two_mass.wind_rate': max(d.static / WIND_TIME, 1.0),
+    }
+
+
+def two_mass_concerns(moved_mass: float, drive_mass: float, belt_stiffness: float, static: float,
+                      wind_max: float, inner_bandwidth: float, effort_limit: float,
+                      dt: float) -> list[str]:
+    """
+    Say where ``two_mass`` cannot serve a machine with these settings (one sentence each).
+
+    Masses kg, stiffness N/m, the break-away force N, the tension loop's bandwidth Hz, the motor
+    limit N, the sample period s.
+    """
+    out = []
+    if drive_mass >= moved_mass:
+        out.append(f'two_mass.drive_mass {drive_mass:g} kg is not below mass {moved_mass:g} kg '
+                   '(the carriage is mass less the drive)')
+    if effort_limit < MOTOR_MARGIN * wind_max * static:
+        out.append(f'the motor limit {effort_limit:g} N is below {MOTOR_MARGIN:g} times the '
+                   f'largest tension a correction winds ({wind_max:g} x break-away '
+                   f'{static:g} N): corrections may not break the carriage away')
+    drive_ring = math.sqrt(belt_stiffness / drive_mass) / (2 * math.pi)
+    if inner_bandwidth > 0.2 / dt:
+        out.append(f'two_mass.inner_bandwidth {inner_bandwidth:g} Hz is above a fifth of the '
+                   f'sample rate {1 / dt:g} Hz: the tension loop rings')
+    if drive_ring > 0.45 / dt:
+        out.append(f'the drive rings on the belt at {drive_ring:.0f} Hz, near the Nyquist '
+                   f'frequency {0.5 / dt:g} Hz: the tension loop cannot see it')
+    return out
