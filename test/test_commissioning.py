@@ -212,7 +212,8 @@ def test_the_papers_rig_is_commissioned_through_the_nodes(tmp_path):
         assert abs(got[key] / value - 1) <= 0.03, (key, got[key], value)
     written = param_file.read(out, 'controller')
     assert written['belt.stiffness'] == pytest.approx(got['belt.stiffness'])
-    assert {'two_mass.inner_bandwidth', 'two_mass.wind_rate', 'effort_limit'} <= set(written)
+    assert {'two_mass.inner_bandwidth', 'two_mass.breakaway_acceleration', 'effort_limit'} <= set(
+        written)
     # the controller from the shipped belt file and the identified file, nothing else
     controller = {**param_file.read(CONFIG / 'controller_belt.yaml', 'controller'), **written}
     with isolated(), Harness(rig=rig, controller=controller) as h:

@@ -27,7 +27,6 @@ DRIVE_OBSERVER_SHARE = 2.5   # the drive speed observer's bandwidth over the ten
 # the break-away seen on the accelerometer: this many standard deviations of its noise (0.08
 # m/s^2 on the 0.01 m/s^2 accelerometer of the paper's rig), two samples in a row
 BREAKAWAY_SIGMAS = 8.0
-WIND_TIME = 0.025        # s the endgame takes to wind the belt from naught to break-away
 MOTOR_MARGIN = 1.5       # the motor limit over the largest tension a correction may wind
 
 
@@ -47,7 +46,16 @@ class Drive:
 
 
 def two_mass_settings(d: Drive) -> dict:
-    """Return the ``two_mass.*`` parameters (ROS names) the rules give for the drive ``d``."""
+    """
+    Return the ``two_mass.*`` parameters (ROS names) the rules give for the drive ``d``.
+
+    The loops' gains follow from the model in :class:`~.two_mass.TwoMass` (the tension loop's
+    md w^2, the carriage loop's m w^2); these are their bandwidths and the endgame's thresholds.
+    The endgame's wind rate stays the default 400 N/s: scaled to the break-away force (Fs over
+    25 ms), a 3 N contact was wound at 127 N/s, crept instead of breaking away, and 3 of 20 rigs
+    of the identification study's population ended a move 2 counts off that ended within one at
+    400 N/s, as did a 20 N one wound at 816 N/s.
+    """
     inner = min(INNER_MAX, INNER_SHARE / d.dt)
     return {
         'two_mass.inner_bandwidth': inner,
@@ -55,7 +63,6 @@ def two_mass_settings(d: Drive) -> dict:
         'two_mass.outer_bandwidth': min(OUTER_MAX, OUTER_SHARE * inner),
         'two_mass.breakaway_acceleration': max(BREAKAWAY_SIGMAS * d.acceleration_noise, 1e-4),
         'two_mass.tolerance': 0.5 * d.resolution,
-        'two_mass.wind_rate': max(d.static / WIND_TIME, 1.0),
     }
 
 

@@ -122,9 +122,19 @@ class ControllerConfig(NodeParameters):
     two_mass: TwoMassParams = nested(TwoMassParams)
 
     def validate(self) -> 'ControllerConfig':
+        """
+        Check the whole set; ValueError with the reason.
+
+        The sliding-mode law's discrete stability (its speed gain against the mass) only binds
+        where it runs: an identified file gives a light rig's mass, under which the shipped smc
+        settings chatter, and two_mass must not be refused for a law it does not use.
+        """
         check(self)
         self.friction.validate()
-        self.smc.validate(self.dt, self.mass)
+        if self.mode == 'smc':
+            self.smc.validate(self.dt, self.mass)
+        else:
+            check(self.smc, 'smc.')
         return self
 
 

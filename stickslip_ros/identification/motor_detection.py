@@ -18,6 +18,7 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from ..control.commissioning import Drive, two_mass_settings
 from .data import ExperimentData, Knowns, TooLittleExcitation
@@ -115,10 +116,24 @@ def inertia_run(d: ExperimentData, steady: list[tuple[int, int]]) -> slice:
 
 
 def dominant_frequency(v: np.ndarray, dt: float) -> float:
-    """Return the frequency (Hz) of the strongest component of ``v`` (its mean taken off)."""
-    spectrum = np.abs(np.fft.rfft(v - np.mean(v)))
+    """
+    Return the frequency (Hz) of the strongest sinusoid in ``v`` (its mean taken off).
+
+    The FFT's peak bin, then the frequency whose sine and cosine explain most of ``v`` near it:
+    a run of 6.2 cycles had its bin at 3.23 Hz for 3 Hz, and the rigid-body mass projected at
+    that frequency came out 5 times too small.
+    """
+    x = v - np.mean(v)
+    spectrum = np.abs(np.fft.rfft(x))
     spectrum[0] = 0.0
-    return float(np.fft.rfftfreq(v.size, dt)[int(np.argmax(spectrum))])
+    f0 = float(np.fft.rfftfreq(x.size, dt)[int(np.argmax(spectrum))])
+    t = np.arange(x.size) * dt
+
+    def unexplained(f: float) -> float:
+        basis = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t)])
+        return float(np.sum((x - basis @ np.linalg.lstsq(basis, x, rcond=None)[0]) ** 2))
+    return float(minimize_scalar(unexplained, bounds=(0.7 * f0, 1.3 * f0),
+                                 method='bounded').x)
 
 
 def static_drive_damping(model: TwoMassModel, d: ExperimentData, steps: list[tuple[int, int]],
@@ -144,7 +159,8 @@ def static_drive_damping(model: TwoMassModel, d: ExperimentData, steps: list[tup
     # k's own error moves every step's belt force in proportion: its share of bd's error
     k_share = model.stderr['belt_stiffness'] * abs(np.polyfit(speeds, stretch, 1)[0])
     err = math.hypot(math.sqrt(abs(cov[0, 0])), k_share)
-    return dataclasses.replace(model, drive_damping=float(coef[0]),
+    # a damping below naught is noise about a small one: naught, its error stated
+    return dataclasses.replace(model, drive_damping=max(float(coef[0]), 0.0),
                                stderr={**model.stderr, 'drive_damping': err})
 
 

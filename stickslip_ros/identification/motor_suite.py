@@ -84,7 +84,7 @@ SLIP_SIGMAS = 10.0
 # white noise of a count / sqrt(12) (6 counts had pulled md 1.7 % off at a stated 0.2 %); below,
 # it only starts the fit
 MIN_COUNTS = 10.0
-SERVO_MASS_FLOOR = 0.1     # kg: the drive mass the servo is sized for when the ring says none
+SERVO_MASS_FLOOR = 0.1     # kg: the drive mass the servo is sized for without a ring
 SERVO_DAMPING = 0.9        # damping ratio of the drive servo
 SERVO_INTEGRAL = 5.0       # rad/s: the servo's integral corner, under its bandwidth
 DRIVE_SPEED_FACTOR = 4.0   # the drive may run this many times experiment.max_speed
@@ -355,7 +355,8 @@ class MotorSuite(Schedule):
         it is sized for bounds); it does not cancel the belt, whose model it does not yet have.
         """
         p = self.params
-        servo_mass = self.resonance.drive_mass if self.resonance else SERVO_MASS_FLOOR
+        # the ring's drive mass, resolved or not (within a factor of two at two counts)
+        servo_mass = self.ring.drive_mass if self.ring else SERVO_MASS_FLOOR
         self.sized['servo_mass'] = servo_mass
         w = 2.0 * math.pi * p.drive_bandwidth
         kx, kv = servo_mass * w * w, 2.0 * SERVO_DAMPING * w * servo_mass

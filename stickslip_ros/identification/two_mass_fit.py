@@ -297,12 +297,20 @@ def fit_two_mass(effort, position, velocity, drive_position, drive_velocity, acc
                           - y_stuck) / noise.drive_position)
         return np.concatenate(parts)
 
-    q0 = np.concatenate([np.log(values), [start.coulomb, 0.0, 0.0], np.zeros(4 * n_seg)])
-    lo = np.concatenate([q0[:6] - FIT_SPAN, [0.0, -100.0, -100.0], np.full(4 * n_seg, -100.0)])
-    hi = np.concatenate([q0[:6] + FIT_SPAN, [3.0 * start.coulomb + 1.0, 100.0, 100.0],
-                         np.full(4 * n_seg, 100.0)])
-    scale = np.concatenate([np.ones(6), [max(start.coulomb, 1.0), 1.0, 1.0], np.ones(4 * n_seg)])
-    sol = least_squares(residual, q0, bounds=(lo, hi), x_scale=scale, max_nfev=400)
+    def solve(values):
+        q0 = np.concatenate([np.log(values), [start.coulomb, 0.0, 0.0], np.zeros(4 * n_seg)])
+        lo = np.concatenate([q0[:6] - FIT_SPAN, [0.0, -100.0, -100.0],
+                             np.full(4 * n_seg, -100.0)])
+        hi = np.concatenate([q0[:6] + FIT_SPAN, [3.0 * start.coulomb + 1.0, 100.0, 100.0],
+                             np.full(4 * n_seg, 100.0)])
+        scale = np.concatenate([np.ones(6), [max(start.coulomb, 1.0), 1.0, 1.0],
+                                np.ones(4 * n_seg)])
+        return least_squares(residual, q0, bounds=(lo, hi), x_scale=scale, max_nfev=400)
+    # the carriage's acceleration answers the motor alike with the two masses swapped: without
+    # the stuck ring to tell them apart, the fit starts from either and keeps the better (from
+    # the one start alone it had ended at md 4.7 kg for 2.8, the carriage 0.9 for 2.8)
+    tries = [values] if stuck is not None else [values, [values[1], values[0]] + values[2:]]
+    sol = min((solve(v) for v in tries), key=lambda s_: s_.cost)
     cov = covariance(sol.jac, sol.fun)
     theta, fc, *_ = unpack(sol.x)
     err = np.sqrt(np.abs(np.diag(cov)))

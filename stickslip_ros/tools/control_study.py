@@ -16,6 +16,8 @@ counts; targets lie on whole counts. ``python -m stickslip_ros.tools.control_stu
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -116,6 +118,7 @@ class MoveResult:
     settle: float  # s from the move's start until the reading stays within 1 count (inf: never)
     worst: float         # largest |error| over the last 1 s, counts
     hunting: float       # peak-to-peak error over the last 1 s, counts
+    true_worst: float = math.nan   # the same for the true position (simulated runs), counts
 
     @property
     def ok(self) -> bool:
@@ -256,6 +259,33 @@ def population_moves(
         true_worst = np.maximum(true_worst, np.abs(xt - run.true_position[w]).max(axis=0) / COUNT)
         force = np.maximum(force, np.ptp(run.effort[w], axis=0))
     return Population(worst, true_worst, force)
+
+
+def commissioned_moves(rig_changes: dict, identified: dict, seed: int = 0,
+                       steps=None) -> list[MoveResult]:
+    """
+    Return the moves of ``two_mass`` commissioned by an identification, on its own rig.
+
+    ``rig_changes``: the rig (changes to the default one, the motor the only actuator);
+    ``identified``: the parameter file's values an identification through the motor wrote for
+    it. The controller is config/controller_belt.yaml's (the study's belt-drive settings and
+    mode two_mass) with those values over it, nothing else; the core closed loop, 8 moves from
+    10 um to 20 mm both ways by default. Each result also carries the true position's worst
+    over the last second (:attr:`MoveResult.true_worst`).
+    """
+    steps = moves(8) if steps is None else steps
+    ctrl = ControllerConfig().with_changes({**SETTINGS['belt drive'], 'mode': 'two_mass',
+                                            **identified})
+    rig = RigConfig().with_changes({**RIGS['belt drive'], **rig_changes, 'sim.seed': seed})
+    refs, ends = move_schedule(steps, ctrl)
+    run = simulate(rig, ctrl, ends[-1] + 1e-9, refs)
+    out = []
+    for r, (t0, x), t1 in zip(judge(run.t, run.position, steps, [t for t, _ in refs],
+                                    [x for _, x in refs], ends), refs, ends):
+        last = (run.t > t1 - 1.0) & (run.t <= t1)
+        true = float(np.abs(x - run.true_position[last]).max() / COUNT)
+        out.append(dataclasses.replace(r, true_worst=true))
+    return out
 
 
 def monte_carlo(
