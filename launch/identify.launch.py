@@ -2,8 +2,11 @@
 Identification on the rig, recorded: ``ros2 launch stickslip_ros identify.launch.py``.
 
 rig_node, identification_node (starts at once, writes ``output`` and exits)
-and bag_recorder (``bag``: the bag folder, empty for a dated name). Arguments:
-``rig_params``, ``output``, ``bag``, ``namespace``.
+and bag_recorder (``bag``: the bag folder, empty for a dated name; every topic of the
+package). Arguments: ``rig`` (``carriage``: config/rig.yaml, an actuator on the carriage;
+``belt``: config/rig_belt.yaml, the paper's rig, identified through the motor alone),
+``rig_params`` (a parameter file in place of the one ``rig`` names), ``output``, ``bag``,
+``namespace``.
 """
 
 from launch_ros.actions import Node
@@ -12,7 +15,7 @@ from launch_ros.substitutions import FindPackageShare
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 
 
 def generate_launch_description():
@@ -20,10 +23,19 @@ def generate_launch_description():
     return LaunchDescription(
         [
             DeclareLaunchArgument(
+                'rig',
+                default_value='carriage',
+                choices=['carriage', 'belt'],
+                description='carriage: config/rig.yaml; belt: config/rig_belt.yaml (motor only)',
+            ),
+            DeclareLaunchArgument(
                 'rig_params',
-                default_value=PathJoinSubstitution(
-                    [FindPackageShare('stickslip_ros'), 'config', 'rig.yaml']
-                ),
+                default_value=PathJoinSubstitution([
+                    FindPackageShare('stickslip_ros'), 'config',
+                    PythonExpression(["'rig_belt.yaml' if '", arg('rig'),
+                                      "' == 'belt' else 'rig.yaml'"]),
+                ]),
+                description='rig_node parameter file (default: the one rig names)',
             ),
             DeclareLaunchArgument(
                 'output', default_value='identified.yaml', description='parameter file written'
@@ -45,20 +57,7 @@ def generate_launch_description():
                 executable='bag_recorder',
                 name='bag_recorder',
                 namespace=arg('namespace'),
-                parameters=[
-                    {
-                        'output': ParameterValue(arg('bag'), value_type=str),
-                        'topics': [
-                            'joint_states',
-                            'imu',
-                            'acceleration',
-                            'reference_state',
-                            'effort_command',
-                            'drive_velocity',
-                            'diagnostics',
-                        ],
-                    }
-                ],
+                parameters=[{'output': ParameterValue(arg('bag'), value_type=str)}],
                 output='screen',
             ),
             Node(

@@ -237,3 +237,25 @@ def test_the_papers_rig_is_commissioned_through_the_nodes(tmp_path):
                 'friction.static'):
         assert abs(again[key] - got[key]) <= 0.5 * err[key], key
     assert read_bag(bag).counts['/joint_states'] > 40000
+
+
+def test_a_rig_in_real_time_is_answered_for_as_long_as_a_fit_runs():
+    """
+    The suite's hold for a fit: fixed, then waited (lockstep), or on until the fit is done.
+
+    A rig in real time waits for nobody: the hold goes on, sample by sample, while the fit runs.
+    """
+    import threading
+    from stickslip_ros.identification.motor_suite import _Background
+    suite = MotorSuite(ExperimentParams(), 1e-3)
+    release = threading.Event()
+    suite.wait_for_fits = False
+    fit = _Background(release.wait)
+    hold = suite._while_fitting(fit, 0.01)
+    for _ in range(500):   # 10 held samples, and on while it runs (StopIteration: it stopped)
+        next(hold)
+    release.set()
+    fit.result()
+    assert len(list(hold)) <= 1   # and ends once the fit is done
+    suite.wait_for_fits = True   # lockstep: the 10 samples of the hold, then the fit waited for
+    assert len(list(suite._while_fitting(_Background(lambda: None), 0.01))) == 10

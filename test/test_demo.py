@@ -47,10 +47,13 @@ def test_demo_report_of_stick_slip_and_active_damping(tmp_path):
 
 def test_the_identification_and_what_needs_it_run_on_one_process_the_rest_beside_it():
     lanes = demo.share(demo.chains(demo.PARTS), 2)
-    assert lanes[0] == [['identification', 'controllers (identified)', 'bag']]
-    assert sorted(lanes[1]) == [['belt'], ['controllers'], ['damping'], ['stickslip']]
+    assert lanes[0][0] == ['identification', 'controllers (identified)', 'bag']
+    # the belt rig's commissioned two_mass after its own identification, in one chain
+    assert ['belt identification', 'belt'] in lanes[1]
+    assert sorted(c for lane in lanes for c in lane[1:]) == sorted(
+        [['controllers'], ['damping'], ['stickslip']])
     assert demo.share(demo.chains(['controllers', 'belt']), 1) == [
-        [['controllers'], ['belt'], ['controllers (identified)']]]
+        [['belt identification', 'belt'], ['controllers'], ['controllers (identified)']]]
 
 
 def test_a_process_of_the_demo_that_dies_is_a_failed_part_not_a_hang(tmp_path):

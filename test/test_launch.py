@@ -36,3 +36,11 @@ def test_launch_file_starts_the_packages_executables(file, executables):
         e.name for e in description.entities if isinstance(e, launch.actions.DeclareLaunchArgument)
     }
     assert 'namespace' in arguments
+
+
+def test_identify_launch_takes_the_belt_rig_as_an_argument():
+    description = get_launch_description_from_python_launch_file(
+        str(LAUNCH / 'identify.launch.py'))
+    rig = next(e for e in description.entities
+               if isinstance(e, launch.actions.DeclareLaunchArgument) and e.name == 'rig')
+    assert rig.choices == ['carriage', 'belt'] and rig.default_value[0].text == 'carriage'

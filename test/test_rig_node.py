@@ -1,6 +1,8 @@
 """rig_node through its topics, parameter services and services, in the launch-free harness."""
+import math
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -210,3 +212,38 @@ def test_a_diverging_simulation_is_an_error_at_rest_not_a_crash():
         rig = [s for d in r.diagnostics for s in d.status if s.name == 'rig: actuator']
         # no longer put back at rest: the move ends on its 1 mm target, within a count
         assert rig[-1].level == b'\x00' and abs(r.position[-1] - 1e-3) <= COUNT
+
+
+def test_a_lockstep_rig_waits_on_a_busy_commander_in_the_loop_while_it_is_there():
+    """
+    A commander that answered sample by sample and then goes quiet (busy in a fit) holds the rig.
+
+    For as long as its publisher is there, well past LOCKSTEP_WAIT: a run-on would hand it samples
+    it never answered (the identification through the motor, in two processes, then aborted on
+    a hole in its samples). Once the publisher is gone the rig runs on by itself.
+    """
+    from stickslip_ros.ros.common import SAMPLES
+    from stickslip_ros.ros.rig_clocking import LOCKSTEP_WAIT
+
+    class Commander(Node):
+        def __init__(self, **kw):
+            super().__init__('commander', **kw)
+            self.quiet = False
+            self.pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+            self.create_subscription(JointState, 'joint_states', self.answer, SAMPLES)
+
+        def answer(self, msg):
+            if not self.quiet:
+                self.pub.publish(Float64(data=0.0))
+    with Harness(nodes=[Commander]) as h:
+        commander = h.nodes[0]
+        h.run(0.05)   # 50 samples answered, each stepping the rig
+        commander.quiet = True
+        samples = h.rig.samples
+        h.lockstep.run_until = math.inf
+        h.lockstep.start()
+        end = time.monotonic() + 3 * LOCKSTEP_WAIT
+        h.spin_until(lambda: time.monotonic() > end)
+        assert h.rig.samples <= samples + 1   # the sample it waits on, and no more
+        commander.destroy_publisher(commander.pub)
+        h.spin_until(lambda: h.rig.samples > samples + 100)   # gone: the rig runs on

@@ -89,6 +89,7 @@ SERVO_DAMPING = 0.9        # damping ratio of the drive servo
 SERVO_INTEGRAL = 5.0       # rad/s: the servo's integral corner, under its bandwidth
 DRIVE_SPEED_FACTOR = 4.0   # the drive may run this many times experiment.max_speed
 FIT_TIME = 2.0             # s of rig time the servo holds the drive while the model is fitted
+RING_FIT_TIME = 0.5        # s of rig time the drive rests while its ring is fitted
 
 
 class _Background:
@@ -104,6 +105,10 @@ class _Background:
             self._out.append((True, fn(*args)))
         except Exception as e:   # raised in result(), on the suite's thread
             self._out.append((False, e))
+
+    @property
+    def done(self) -> bool:
+        return not self._thread.is_alive()
 
     def result(self):
         self._thread.join()
@@ -208,6 +213,10 @@ class MotorSuite(Schedule):
         self.notes: list[str] = []
         self.rest_accel: list[float] = []
         self._applied = 0.0
+        # True: a fit not done after its fixed hold is waited for (the same samples every run,
+        # where the rig waits for the answer: simulation, lockstep); False: the hold goes on
+        # until it is (a rig in real time, which waits for nobody)
+        self.wait_for_fits = True
 
     # --- stepping -------------------------------------------------------------------------
     def step(self, meas: Measurement, applied: float = 0.0) -> Command:
@@ -335,8 +344,11 @@ class MotorSuite(Schedule):
             yield Command(phase='resonance')
             u_log.append(self._applied)
             xd_log.append(self._meas.drive_position)
+        fit = _Background(drive_resonance, np.array(u_log), np.array(xd_log), self.dt, noise)
+        for _ in self._while_fitting(fit, RING_FIT_TIME):
+            yield Command(phase='resonance')
         try:
-            self.ring = ring = drive_resonance(np.array(u_log), np.array(xd_log), self.dt, noise)
+            self.ring = ring = fit.result()
         except ValueError as e:
             self.notes.append(f'no ring to fit ({e})')
             return
@@ -382,15 +394,24 @@ class MotorSuite(Schedule):
             rows.append((self._applied, m.position, m.velocity, m.drive_position,
                          m.drive_velocity, m.acceleration))
             previous = v
-        # the fit on a thread of its own while the servo holds the drive where it is for a fixed
-        # time, then waited for: the same samples every run, and none answered late while a fit
-        # of a second or two runs on a rig in real time
+        # the fit on a thread of its own while the servo holds the drive where it is
         fit = _Background(self._fit, np.array(rows))
-        for _ in self._samples(max(self.params.settle, FIT_TIME)):
+        for _ in self._while_fitting(fit, max(self.params.settle, FIT_TIME)):
             error = x_ref - self._meas.drive_position
             yield Command(effort=kx * error + integral - kv * self._meas.drive_velocity,
                           phase='mass')
         self.model = fit.result()
+
+    def _while_fitting(self, fit: _Background, hold: float):
+        """
+        Yield once per sample of the hold of ``hold`` s while ``fit`` runs on its thread.
+
+        Then, unless :attr:`wait_for_fits`, on until the fit is done: a rig in real time is
+        answered every sample however long the fit takes on the machine.
+        """
+        yield from self._samples(hold)
+        while not (self.wait_for_fits or fit.done):
+            yield None
 
     def _fit(self, rows: np.ndarray) -> TwoMassModel:
         u, x, v, xd, vd, a = rows.T

@@ -38,7 +38,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import Imu, JointState
@@ -57,11 +59,13 @@ from ..model.plant import BeltParams
 from ..model.safety import ERROR, OK, WARN
 from ..model.sensors import COUNT
 from ..params import NodeParameters, check, nested, param
-from .common import SAMPLES, Diagnostics, desired_state, passed, ros_time, sample_of, seconds
+from .common import (
+    SAMPLES, ClockFollower, Diagnostics, desired_state, passed, ros_time, sample_of, seconds,
+)
 from .parameters import ParameterBinding
 from .runner import run
 
-WATCHDOG_PERIOD = 0.05    # s (ROS time) between checks for missing samples
+WATCHDOG_PERIOD = 0.05    # s (steady) between checks for missing samples, a fit's end, ...
 # s without joint_states, in ROS time and on the steady clock both: the rig is gone, the
 # experiments abort. Both, because under sim time a reader that lags a fast rig gets /clock ahead
 # of the samples still queued (a jump of more than 1 s, with the rig well alive), and a harness
@@ -69,6 +73,7 @@ WATCHDOG_PERIOD = 0.05    # s (ROS time) between checks for missing samples
 RIG_SILENCE = 1.0
 SAMPLE_GAP = 0.1          # s between the stamps of two samples that is a hole in the data: abort
 LATE_ANSWER = 0.01        # s: an answer this old is late (the suite's tracking holds up to 20 ms)
+RELEASE_DELAY = 0.2   # s of wall time the last zero force has before the actuator's topics go
 LATE_SHARE = 0.01  # share of late answers at which a failure names the loop as its likely cause
 RIG_REPLY = 2.0    # s (steady clock) the rig's parameter services have to answer
 
@@ -149,9 +154,11 @@ class IdentificationNode(Node):
     def __init__(self, **kwargs):
         super().__init__('identification', **kwargs)
         self.params = ParameterBinding(self, IdentificationConfig(), lambda cfg: None)
-        # one message per sample each, a second of history: a recorder that lags loses none
-        self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
-        self.drive_pub = self.create_publisher(Float64, 'drive_velocity', SAMPLES)
+        # the actuator's topics exist only while a run holds it (:meth:`_take_actuator`)
+        self.effort_pub: Publisher | None = None
+        self.drive_pub: Publisher | None = None
+        self.release_at: float | None = None   # monotonic s at which they go after a run
+        self.clock = ClockFollower(self)
         self.state_pub = self.create_publisher(JointState, 'reference_state', SAMPLES)
         self.state_msg = JointState(name=['carriage'])   # filled again for every command
         self.diagnostics = Diagnostics(self, 'identification')
@@ -160,7 +167,9 @@ class IdentificationNode(Node):
         self.create_subscription(Imu, 'imu', self._on_imu, SAMPLES)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, SAMPLES)
         self.create_service(Trigger, 'identification/run', self._on_run)
-        self.create_timer(WATCHDOG_PERIOD, self._watchdog)
+        # on the steady clock: a lockstep rig's time stands while it waits on this node's fit
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.acceleration = 0.0
         self.suite: ExperimentSuite | MotorSuite | None = None
         self.which = ''                       # the experiment set of the run: carriage, motor
@@ -218,7 +227,7 @@ class IdentificationNode(Node):
                         'running?)',
                     )
         else:
-            others = self.count_publishers('effort_command') - 1
+            others = self.count_publishers('effort_command') - (self.effort_pub is not None)
             if others > 0:
                 return False, (
                     f'{others} other node(s) publish effort_command: stop the controller, or set '
@@ -287,7 +296,28 @@ class IdentificationNode(Node):
         )
         self.imu_log, self.stamps = {}, []
         self.result = None
+        self._take_actuator()
         self._set('running', OK, 'experiments running')
+
+    def _take_actuator(self) -> None:
+        """
+        Create the actuator's publishers for a run (none while no run holds the actuator).
+
+        One message per sample each, a second of history: a recorder that lags loses none. A
+        lockstep rig waits on a commander that is there; between runs this node is none.
+        """
+        self.release_at = None
+        if self.effort_pub is None:
+            self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+            self.drive_pub = self.create_publisher(Float64, 'drive_velocity', SAMPLES)
+
+    def _release_actuator(self) -> None:
+        """Destroy the actuator's publishers, once the last zero has had ``RELEASE_DELAY``."""
+        if self.effort_pub is not None:
+            self.destroy_publisher(self.effort_pub)
+            self.destroy_publisher(self.drive_pub)
+            self.effort_pub = self.drive_pub = None
+        self.release_at = None
 
     def _set(self, state: str, level: int, message: str) -> None:
         self.state, self.level, self.message = state, level, message
@@ -313,7 +343,10 @@ class IdentificationNode(Node):
             )
 
     def _on_joint_states(self, msg: JointState) -> None:
-        self.last_seen, self.last_seen_steady = ros_time(self), time.monotonic()
+        now = ros_time(self)
+        if self.clock.follow(seconds(msg.header.stamp), now):   # a lockstep rig's sample
+            now = ros_time(self)
+        self.last_seen, self.last_seen_steady = now, time.monotonic()
         stamp, self.last_stamp = self.last_stamp, seconds(msg.header.stamp)
         if self.state == 'idle' and self.params.config.autostart:
             ok, why = self.start()
@@ -348,8 +381,12 @@ class IdentificationNode(Node):
                 f'a hole of {self.last_stamp - stamp:.3g} s in the samples from the rig '
                 f'(in experiment "{self.suite.phase}")'
             )
-        cmd = (self.suite.step(s.measurement(), s.drive_effort) if self.which == 'motor'
-               else self.suite.step(s.measurement()))
+        if self.which == 'motor':
+            # a lockstep rig waits while a fit runs; a rig in real time is answered throughout
+            self.suite.wait_for_fits = self.get_clock().ros_time_is_active
+            cmd = self.suite.step(s.measurement(), s.drive_effort)
+        else:
+            cmd = self.suite.step(s.measurement())
         age = ros_time(self) - self.last_stamp
         self.ages.setdefault(cmd.phase, []).append(age)
         self.late += age > LATE_ANSWER
@@ -367,6 +404,8 @@ class IdentificationNode(Node):
             self._publish_diagnostics()
 
     def _command(self, cmd: Command, stamp) -> None:
+        if self.effort_pub is None:   # no run holds the actuator
+            return
         self.effort_pub.publish(Float64(data=cmd.effort))
         self.drive_pub.publish(Float64(data=cmd.drive_velocity))
         self.state_pub.publish(desired_state(cmd.desired, stamp, self.state_msg))
@@ -475,6 +514,8 @@ class IdentificationNode(Node):
             # give the actuator back
             self.client.set_parameters([Parameter('enabled', value=True)])
         self.suite = None
+        if self.effort_pub is not None:
+            self.release_at = time.monotonic() + RELEASE_DELAY
         self._set('done' if ok else 'failed', OK if ok else ERROR, message)
         if self.params.config.exit_when_done:
             self.exit_code = 0 if ok else 1
@@ -500,6 +541,8 @@ class IdentificationNode(Node):
             self._done()
 
     def _watchdog(self) -> None:
+        if self.release_at is not None and time.monotonic() >= self.release_at:
+            self._release_actuator()
         if (
             self.state == 'fitting'
             and self.fit_thread is not None

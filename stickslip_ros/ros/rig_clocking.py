@@ -15,7 +15,10 @@ sample, so a change lands between two samples, never inside one.
   while nobody publishes commands (in bursts of ``FREE_RUN_BURST`` with a
   rest between, so that discovery keeps up); after ``LOCKSTEP_WAIT`` without
   an answer it runs on past the commander by ``RUN_ON`` of rig time at a time,
-  with ``RUN_ON_WAIT`` between for the commander to catch up.
+  with ``RUN_ON_WAIT`` between for the commander to catch up; but never past a
+  commander in the loop (``IN_LOOP`` samples answered in a row) that is still
+  there (its publisher matched): that one is busy, and waited for however long
+  it takes.
 - :class:`RealTime` (sim): samples at ``rate_hz`` on the wall clock and
   applies the latest command at the next sample: on a thread of its own at
   absolute deadlines (``loop: thread``, :mod:`.deadline_loop`) or on an
@@ -43,6 +46,7 @@ from .deadline_loop import DeadlineLoop, raise_priority
 from .loop_timing import LoopTiming
 
 LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its command
+IN_LOOP = 10               # samples answered in a row that make a commander one the rig waits for
 LOCKSTEP_AUTOSTART = 1.0   # s of wall time for discovery before the first lockstep sample
 FREE_RUN_BURST = 0.01      # s of wall time the rig free-runs between two rests
 FREE_RUN_REST = 1e-3       # s of wall time the executor idles after each burst
@@ -305,6 +309,10 @@ class Lockstep(Simulated):
         self.clock_fault: dict = {}
         self.burst_end = 0.0   # monotonic s at which the current free-running burst ends
         self.last_command = -float('inf')   # monotonic s of the newest effort_command
+        # samples answered in a row, each stepping the rig: past IN_LOOP a commander is in the
+        # loop, and the rig never runs on past it while it is there (a slow one, not a silent one)
+        self.answered = 0
+        self.slow_logged = False   # the current wait on such a commander has been said
         self.settling_since: float | None = None
         self.run_on_end = 0.0   # s of rig time at which the current run-on past a commander ends
         self.catching_up_since: float | None = None   # monotonic s the rig began to wait after it
@@ -349,7 +357,8 @@ class Lockstep(Simulated):
     def command(self) -> None:
         self.last_command = time.monotonic()
         if self.awaiting:
-            self.awaiting = False
+            self.answered += 1
+            self.awaiting = self.slow_logged = False
             self.step()
         elif self.free_run:   # a commander answers again: the next free step waits on it
             self.free_run = False
@@ -450,12 +459,22 @@ class Lockstep(Simulated):
         elif not others:
             self.clock_fault = {}
         if self.awaiting and time.monotonic() - self.waited_since > LOCKSTEP_WAIT:
+            if self.answered >= IN_LOOP and self.node.commanders() > 0:
+                # a commander in the loop is busy (a fit, say) and answers this sample when
+                # done; a run-on would feed it samples it never saw
+                if not self.slow_logged:
+                    self.node.get_logger().info(
+                        f'sample {self.node.samples} waits on its effort_command longer than '
+                        f'{LOCKSTEP_WAIT} s: a lockstep rig waits for a commander that is there')
+                    self.slow_logged = True
+                return
             self.node.get_logger().warn(
                 f'no effort_command answered sample {self.node.samples} within '
                 f'{LOCKSTEP_WAIT} s: running on without waiting until one arrives'
             )
             self.awaiting = False
             self.free_run = True
+            self.answered = 0
             self.run_on_end = self.sim.time + RUN_ON
             self._run()
 

@@ -8,11 +8,14 @@ stickslip-demo: the paper's story on the simulated rig, through the real nodes, 
 3. the controllers on point-to-point moves and slow tracking (``pid``,
    ``pid_ff`` with the identified parameters, ``adaptive_ff``, ``smc``), and
    a Monte-Carlo population of machines;
-4. the optimum active damping below v_c: stick-slip gone, its gain against
+4. the paper's own rig, the motor the only actuator: identified through the motor
+   (``identification_node``), ``two_mass`` commissioned from that file alone beside the
+   hand-written model;
+5. the optimum active damping below v_c: stick-slip gone, its gain against
    the least gain;
-5. ``stickslip-identify``'s estimators on the bag of part 2 against the
+6. ``stickslip-identify``'s estimators on the bag of part 2 against the
    online result;
-6. a report folder: ``report.md`` with the tables and the PNG plots.
+7. a report folder: ``report.md`` with the tables and the PNG plots.
 
 Every number in the report is measured in the run. The nodes run in the
 launch-free harness (lockstep sim time), so the result is the same on any
@@ -50,9 +53,12 @@ PARTS = ('stickslip', 'identification', 'controllers', 'belt', 'damping', 'bag')
 # which they are shared among the processes); the controllers part is two steps, one of them
 # with the identified parameters
 STEPS = {'stickslip': 6.0, 'identification': 42.0, 'controllers': 29.0,
-         'controllers (identified)': 10.0, 'belt': 20.0, 'damping': 4.0, 'bag': 5.0}
+         'controllers (identified)': 10.0, 'belt identification': 30.0, 'belt': 26.0,
+         'damping': 4.0, 'bag': 5.0}
 IDENTIFIED = 'pid_ff (identified)'   # the controller that needs the identification's result
 CONTROLLERS = ('pid', IDENTIFIED, 'adaptive_ff', 'smc')   # in the report's order
+COMMISSIONED = 'two_mass (commissioned)'   # the belt rig's controller from its identification
+BELT_MODES = ('pid_ff', 'two_mass', COMMISSIONED)  # the belt part's, in the report's order
 POPULATION = (IDENTIFIED, 'smc')      # also on a Monte-Carlo population of machines
 
 
@@ -87,6 +93,9 @@ class Results:
     # mode -> (t s, carriage reading m) of a 0.5 mm move
     belt_traces: dict = field(default_factory=dict)
     belt_machines: object = None                        # two_mass worst errors per machine, counts
+    belt_identification: object = None                  # MotorIdentification of the belt rig
+    belt_ident_seconds: float = math.nan                # its wall time, s
+    belt_ident_rig_time: float = math.nan               # its rig time, s
     damping: object = None                              # DampingResult
     damping_gain: float = math.nan                      # the controller's added damping, N s/m
     offline: object = None                              # Identification from the bag
@@ -115,6 +124,7 @@ class Results:
             elif theirs is not None and not (isinstance(theirs, float) and math.isnan(theirs)):
                 setattr(self, f.name, theirs)
         self.controllers = {k: self.controllers[k] for k in CONTROLLERS if k in self.controllers}
+        self.belt = {k: self.belt[k] for k in BELT_MODES if k in self.belt}
         self.timings = {k: self.timings[k] for k in STEPS if k in self.timings}
 
 
@@ -261,22 +271,59 @@ def controllers(res: Results, say: Progress, names=CONTROLLERS, moves: int = 6,
         res.monte_carlo[name] = worst
 
 
-def belt(res: Results, say: Progress, moves: int = 6, machines: int = 40) -> None:
+def belt_identification(res: Results, say: Progress, folder: Path) -> None:
     """
-    Part 4: the paper's own rig (its Fig. 7).
+    Part 4a: the belt rig identified through the motor alone, as a user commissions it.
 
-    Positioning through the belt, the motor the only actuator.
+    ``identification_node`` against ``rig_node`` with the motor the only actuator; it writes
+    ``identified_belt.yaml`` in the report folder, the file the commissioned two_mass runs on.
     """
+    from ..ros.identification_node import IdentificationNode
+    from ..testing.harness import overrides
+    from . import control_study as study
+    out = folder / 'identified_belt.yaml'
+
+    def ident(context, parameter_overrides):
+        return IdentificationNode(context=context, parameter_overrides=parameter_overrides
+                                  + overrides({'autostart': True, 'output': str(out)}))
+    t0 = time.perf_counter()
+    with _harness(rig={**study.RIGS['belt drive'], 'sim.seed': res.seed}, nodes=[ident]) as h:
+        node, last = h.nodes[0], ''
+        while node.state not in ('done', 'failed'):
+            h.run(1.0)
+            phase = node.suite.phase if node.suite is not None else node.state
+            if phase != last:
+                say(f'belt identification through the motor: {phase} (sim time {h.time:.0f} s)')
+                last = phase
+        if node.state != 'done':
+            raise PartFailed(f'identification through the motor failed: {node.message}')
+        res.belt_identification, res.belt_ident_rig_time = node.result, h.time
+    res.belt_ident_seconds = time.perf_counter() - t0
+
+
+def belt(res: Results, say: Progress, folder: Path, moves: int = 6, machines: int = 40) -> None:
+    """
+    Part 4b: the paper's own rig (its Fig. 7).
+
+    Positioning through the belt, the motor the only actuator: pid_ff and two_mass on the
+    hand-written model of config/controller_belt.yaml, and two_mass with the identified file of
+    part 4a over it, nothing else.
+    """
+    from .. import param_file
     from . import control_study as study
     steps = study.moves(moves)
-    for name in ('pid_ff', 'two_mass'):
+    modes = {'pid_ff': {'mode': 'pid_ff'}, 'two_mass': {'mode': 'two_mass'}}
+    if res.belt_identification is not None:
+        modes[COMMISSIONED] = {'mode': 'two_mass',
+                               **param_file.read(folder / 'identified_belt.yaml', 'controller')}
+    for name, mode in modes.items():
         say(f'belt drive: {name}, {moves} point-to-point moves through the topics')
-        results = study.point_to_point({'mode': name}, 'belt drive', steps)
+        results = study.point_to_point(mode, 'belt drive', steps)
         res.belt[name] = {'ok': sum(r.ok for r in results), 'moves': len(results),
                           'worst': max(r.worst for r in results),
                           'settle': float(np.median([r.settle for r in results]))}
         with _harness(
-            rig=study.RIGS['belt drive'], controller={**study.SETTINGS['belt drive'], 'mode': name}
+            rig=study.RIGS['belt drive'], controller={**study.SETTINGS['belt drive'], **mode}
         ) as h:
             h.run(0.05)
             h.reference(5e-4)
@@ -340,7 +387,9 @@ def chains(parts) -> list[list[str]]:
     after = [s for s, p in (('controllers (identified)', 'controllers'), ('bag', 'bag'))
              if p in parts]
     out = [head + after] if head or after else []
-    return out + [[p] for p in ('controllers', 'belt', 'stickslip', 'damping') if p in parts]
+    if 'belt' in parts:   # two_mass commissioned from the belt rig's own identification
+        out.append(['belt identification', 'belt'])
+    return out + [[p] for p in ('controllers', 'stickslip', 'damping') if p in parts]
 
 
 def share(work: list[list[str]], lanes: int) -> list[list[list[str]]]:
@@ -373,7 +422,8 @@ def run_chains(work: list[list[str]], seed: int, folder: Path, machines: int,
                  machines=machines),
              'controllers (identified)': lambda: controllers(
                  res, say, [IDENTIFIED], machines=machines),
-             'belt': lambda: belt(res, say, machines=machines),
+             'belt identification': lambda: belt_identification(res, say, folder),
+             'belt': lambda: belt(res, say, folder, machines=machines),
              'damping': lambda: damping(res, say),
              'bag': lambda: bag(res, say)}[step]()
             res.timings[step] = time.monotonic() - t

@@ -159,6 +159,45 @@ def controllers_section(res) -> str:
     )
 
 
+# the two-mass model identified through the motor: name in the parameter file, the rig's truth
+BELT_TRUTH = [
+    ('mass', 'moved mass m + md [kg]', lambda r: r.carriage.mass + r.drive.mass),
+    ('two_mass.drive_mass', 'drive mass md [kg]', lambda r: r.drive.mass),
+    ('two_mass.drive_damping', 'drive damping bd [N s/m]', lambda r: r.drive.damping),
+    ('belt.stiffness', 'belt stiffness k [N/m]', lambda r: r.belt.stiffness),
+    ('belt.damping', 'belt damping c1 [N s/m]', lambda r: r.belt.damping),
+    ('friction.coulomb', 'Fc [N]', lambda r: r.friction.coulomb),
+    ('friction.static', 'Fs [N]', lambda r: r.friction.static),
+    ('friction.viscous', 'sigma2 [N s/m]', lambda r: r.friction.viscous),
+    ('friction.stribeck_velocity', 'vs [m/s]', lambda r: r.friction.stribeck_velocity),
+]
+
+
+def belt_identification_table(res) -> str:
+    """Return the two-mass model of the belt rig (part 4a), identified against true."""
+    r = res.belt_identification
+    got, err, bounds, loose = r.parameters(), r.uncertainties(), r.bounds(), r.unresolved()
+    rows = []
+    for name, text, true in BELT_TRUTH:
+        t, e = true(res.rig), err.get(name, math.nan)
+        note = (' (upper bound)' if name in bounds else ' (not resolved)' if name in loose
+                else '')
+        rows.append([text, f'{t:.5g}', f'{got[name]:.5g}{note}',
+                     f'{e:.2g}' if np.isfinite(e) else '-', f'{100 * (got[name] / t - 1):+.1f} %'])
+    model = {n for n, _, _ in BELT_TRUTH}
+    derived = ', '.join(f'`{k}` {v:.4g}' for k, v in got.items()
+                        if k.startswith('two_mass.') and k not in model)
+    return (
+        f'Identified through the motor alone (`identification_node`, the drive encoder, the '
+        f'carriage transducer and the accelerometer; nothing from a data sheet) in '
+        f'{res.belt_ident_rig_time:.0f} s of rig time, {res.belt_ident_seconds:.0f} s of wall '
+        f'time; the file is `identified_belt.yaml` beside this report. Carriage mass '
+        f'{r.carriage_mass:.4g} kg (true {res.rig.carriage.mass:.4g}).\n\n'
+        + markdown_table(['parameter', 'true', 'identified', 'std. error', 'error'], rows)
+        + f'\n\nGains derived from it by the commissioning rules: {derived}.\n\n'
+    )
+
+
 def belt_section(res) -> str:
     rows = [
         [
@@ -178,13 +217,17 @@ def belt_section(res) -> str:
         'as in the paper\'s Fig. 5; the paper\'s Fig. 7 is positioning on it without and with the '
         'controller. pid_ff through the belt meets the eq. (8) slip at every break-away; two_mass '
         'sets the '
-        'belt tension from the motor and finishes each move with its break-away endgame.\n\n'
+        'belt tension from the motor and finishes each move with its break-away endgame. '
+        'two_mass runs on the hand-written model of config/controller_belt.yaml and, '
+        '"commissioned", on that file with the identified one over it, nothing else.\n\n'
+        + (belt_identification_table(res) if res.belt_identification is not None else '')
         + markdown_table(
             ['mode', 'within 1 count', 'max |e| last 1 s [counts]', 'median settle [s]'], rows
         )
         + (
-            f'\n\ntwo_mass on {w.size} machines with +-30 % spread (4 moves each): '
-            f'{100 * np.mean(w <= 1 + 1e-6):.0f} % within 1 count, worst {w.max():.0f} counts.'
+            f'\n\ntwo_mass (hand-written model) on {w.size} machines with +-30 % spread (4 moves '
+            f'each): {100 * np.mean(w <= 1 + 1e-6):.0f} % within 1 count, worst {w.max():.0f} '
+            'counts.'
             if w is not None
             else ''
         )
