@@ -66,6 +66,9 @@ SETTINGS = {
     },
 }
 PARTS = ['p2p', 'machines', 'sensitivity', 'damping', 'tracking']
+# two_mass commissioned from an identification through the motor on each machine: a run of the
+# identification per machine, about 40 s of CPU each, so not among the default parts
+COMMISSIONED = 'commissioned'
 MODES = {
     'pid (baseline)': PID_BASELINE,
     'pid + deadband, reset': {'mode': 'pid'},
@@ -173,13 +176,14 @@ def point_to_point(mode: dict, rig: str = 'carriage', steps=None) -> list[MoveRe
     return judge(rec.t, rec.position, steps, starts, targets, ends)
 
 
-def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | None = None,
-               also: tuple[str, ...] = ()) -> RigConfig:
+def population_changes(n: int, spread: float = 0.3, seed: int = 0,
+                       base: RigConfig | None = None, also: tuple[str, ...] = ()) -> dict:
     """
-    ``n`` machines, each of mass, Fc, Fs, vs, sigma0 and k drawn uniformly within +-spread.
+    ``n`` machines' mass, Fc, Fs, vs, sigma0 and k, drawn uniformly within +-spread of ``base``.
 
-    Fs is kept at or above Fc (a contact never breaks away below its kinetic friction). ``also``:
-    more parameters (dotted names) drawn the same way, after those six (the six stay as they were).
+    By dotted name, an array of ``n`` values each. Fs is kept at or above Fc (a contact never
+    breaks away below its kinetic friction). ``also``: more parameters drawn the same way, after
+    those six (the six stay as they were).
     """
     base = base or RigConfig()
     rng = np.random.default_rng(seed)
@@ -199,7 +203,14 @@ def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | Non
     for name in also:
         group, leaf = name.split('.')
         changes[name] = draw(getattr(getattr(base, group), leaf))
-    return with_changes(base, changes)
+    return changes
+
+
+def population(n: int, spread: float = 0.3, seed: int = 0, base: RigConfig | None = None,
+               also: tuple[str, ...] = ()) -> RigConfig:
+    """``n`` machines drawn as :func:`population_changes` draws them, as one batched rig."""
+    base = base or RigConfig()
+    return with_changes(base, population_changes(n, spread, seed, base, also))
 
 
 # what else varies from machine to machine when the motor drives the belt
@@ -262,7 +273,7 @@ def population_moves(
 
 
 def commissioned_moves(rig_changes: dict, identified: dict, seed: int = 0,
-                       steps=None) -> list[MoveResult]:
+                       steps=None, **loop) -> list[MoveResult]:
     """
     Return the moves of ``two_mass`` commissioned by an identification, on its own rig.
 
@@ -270,15 +281,16 @@ def commissioned_moves(rig_changes: dict, identified: dict, seed: int = 0,
     ``identified``: the parameter file's values an identification through the motor wrote for
     it. The controller is config/controller_belt.yaml's (the study's belt-drive settings and
     mode two_mass) with those values over it, nothing else; the core closed loop, 8 moves from
-    10 um to 20 mm both ways by default. Each result also carries the true position's worst
-    over the last second (:attr:`MoveResult.true_worst`).
+    10 um to 20 mm both ways by default (``loop``: :func:`~..control.closed_loop.simulate`'s
+    ``delay``, ``accelerometer``). Each result also carries the true position's worst over the
+    last second (:attr:`MoveResult.true_worst`).
     """
     steps = moves(8) if steps is None else steps
     ctrl = ControllerConfig().with_changes({**SETTINGS['belt drive'], 'mode': 'two_mass',
                                             **identified})
     rig = RigConfig().with_changes({**RIGS['belt drive'], **rig_changes, 'sim.seed': seed})
     refs, ends = move_schedule(steps, ctrl)
-    run = simulate(rig, ctrl, ends[-1] + 1e-9, refs)
+    run = simulate(rig, ctrl, ends[-1] + 1e-9, refs, **loop)
     out = []
     for r, (t0, x), t1 in zip(judge(run.t, run.position, steps, [t for t, _ in refs],
                                     [x for _, x in refs], ends), refs, ends):
@@ -286,6 +298,21 @@ def commissioned_moves(rig_changes: dict, identified: dict, seed: int = 0,
         true = float(np.abs(x - run.true_position[last]).max() / COUNT)
         out.append(dataclasses.replace(r, true_worst=true))
     return out
+
+
+def commissioned_job(rig_changes: dict, seed: int, label: str = '', **loop) -> dict | str:
+    """
+    Identify a rig through the motor, then run ``two_mass`` commissioned from that file alone.
+
+    The identification's outcome (:func:`~.identification_study.belt_run`, without the file)
+    and ``moves``: the :class:`MoveResult` of each move; or why the identification stopped.
+    """
+    from .identification_study import belt_run   # it imports this module's rigs
+    run = belt_run(rig_changes, seed, label)
+    if isinstance(run, str):
+        return run
+    identified = run.pop('identified')
+    return {**run, 'moves': commissioned_moves(rig_changes, identified, seed, **loop)}
 
 
 def monte_carlo(
@@ -399,7 +426,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--machines', type=int, default=100)
     ap.add_argument('--quick', action='store_true', help='fewer moves and machines (a smoke run)')
-    ap.add_argument('--only', nargs='+', choices=PARTS, default=PARTS, help='which studies to run')
+    ap.add_argument('--only', nargs='+', choices=PARTS + [COMMISSIONED], default=PARTS,
+                    help='which studies to run (default: all but commissioned)')
+    ap.add_argument('--rigs', type=int, default=20,
+                    help='commissioned: rigs of the belt population (3 noise seeds each)')
+    ap.add_argument('--draw', type=int, default=0,
+                    help='commissioned: seed of the rigs drawn (a fresh draw checks the figures)')
+    ap.add_argument('--sensitivity-machines', type=int, default=5,
+                    help='commissioned: machines per row of the sensitivity rows')
     ap.add_argument('--scheduler', help='address of a running Dask scheduler for the population '
                     'studies (default: a local cluster, one worker per core)')
     ap.add_argument('--serial', action='store_true', help='no Dask: one job after another')
@@ -471,6 +505,11 @@ def _run(args, cluster: dict) -> int:
         print(damping_table())
     if 'tracking' in args.only:
         print(tracking_table())
+    if COMMISSIONED in args.only:
+        rigs, seeds = (4, 1) if args.quick else (args.rigs, 3)
+        print(commissioned_table(rigs, seeds, args.draw, **cluster))
+        print(commissioned_sensitivity_table(2 if args.quick else args.sensitivity_machines,
+                                             **cluster))
     print(f'\n({time.monotonic() - t0:.0f} s)')
     return 0
 
@@ -480,6 +519,7 @@ def _run(args, cluster: dict) -> int:
 SENSITIVITY = {
     'nominal': {},
     'drive encoder 1 um': {'sensor.drive_resolution': 1e-6},
+    'drive encoder 20 um': {'sensor.drive_resolution': 2e-5},
     'drive encoder 50 um': {'sensor.drive_resolution': 5e-5},
     'belt 10 kN/m': {'belt.stiffness': 1e4},
     'belt 5 kN/m': {'belt.stiffness': 5e3},
@@ -520,6 +560,83 @@ def sensitivity_table(machines: int, **cluster) -> str:
         ['rig', 'machines within 1 count', 'median worst |e| [counts]', 'max [counts]'],
         rows,
     )
+
+
+def _commissioned_row(name: str, runs: list) -> list[str]:
+    """Return a table row over runs of :func:`commissioned_job`: outcomes, the moves' figures."""
+    done = [r for r in runs if isinstance(r, dict)]
+    ms = [m for r in done for m in r['moves']]
+    if not ms:
+        return [name, f'{len(done)}/{len(runs)}', '-', '-', '-', '-', '-']
+    worst = np.array([m.worst for m in ms])
+    small = [m.settle for m in ms if abs(m.step) <= 1e-3 + 1e-12]
+    machines = np.mean([max(m.worst for m in r['moves']) <= 1 + 1e-6 for r in done])
+    return [name, f'{len(done)}/{len(runs)}', f'{np.mean(worst <= 1 + 1e-6) * 100:.1f} %',
+            f'{machines * 100:.0f} %', f'{worst.max():.0f}',
+            f'{max(m.true_worst for m in ms):.2f}',
+            f'{np.median(small):.3f}' if small else '-']
+
+
+COMMISSIONED_HEADER = ['rigs', 'identified', '(machine, move) within 1 count',
+                       'machines within 1 count', 'max |e| [counts]', 'max true |e| [counts]',
+                       'median settle, moves <= 1 mm [s]']
+
+
+def commissioned_table(rigs: int, seeds: int, draw: int = 0, **cluster) -> str:
+    """
+    Return two_mass commissioned from an identification through the motor, over the population.
+
+    The identification study's population (:data:`~.identification_study.BELT_POPULATION`,
+    ``draw`` its seed), ``seeds`` noise seeds each; rows for the whole and for its soft belts and
+    coarse drive encoders. A run whose identification stopped counts as not identified and has
+    no moves. ``cluster`` goes to :func:`~.cluster.run_jobs`.
+    """
+    from .identification_study import BELT_CHECKED, draw_belt_population, population_table
+    population = draw_belt_population(rigs, draw)
+    jobs = [(c, s, f'rig {i}') for i, c in enumerate(population) for s in range(seeds)]
+    runs = run_jobs(commissioned_job, jobs, label='commissioned', **cluster)
+    groups = [('all', lambda c: True),
+              ('belt 5-10 kN/m', lambda c: c['belt.stiffness'] <= 1e4),
+              ('drive encoder 10-20 um', lambda c: c['sensor.drive_resolution'] >= 1e-5)]
+    rows = [_commissioned_row(f'{name} ({sum(map(keep, population))} rigs)',
+                              [r for r, (c, _, _) in zip(runs, jobs) if keep(c)])
+            for name, keep in groups]
+    failed = [r for r in runs if isinstance(r, str)]
+    identified = [r if isinstance(r, str) else {k: v for k, v in r.items() if k != 'moves'}
+                  for r in runs]
+    return (_table(
+        f'two_mass commissioned through the motor: {rigs} rigs of the belt population (draw '
+        f'{draw}) x {seeds} noise seeds, identified, then 8 moves each with the identified file '
+        'alone', COMMISSIONED_HEADER, rows) + ''.join(f'\n  stopped: {r}' for r in failed)
+        + '\n\nThe identifications of those runs:\n\n'
+        + population_table(identified, BELT_CHECKED))
+
+
+def commissioned_sensitivity_table(machines: int, **cluster) -> str:
+    """
+    Return the sensitivity rows commissioned: each machine identified, two_mass on its own file.
+
+    ``machines`` per row, drawn +-30 % around the paper's rig with the row's one change.
+    """
+    jobs, names = [], []
+    for name, changes in SENSITIVITY.items():
+        loop = {k: v for k, v in changes.items() if k in ('delay', 'accelerometer')}
+        rig = {**RIGS['belt drive'], **{k: v for k, v in changes.items() if k not in loop}}
+        drawn = population_changes(machines, 0.3, 0, RigConfig().with_changes(rig),
+                                   SPREAD_ALSO['belt drive'])
+        for i in range(machines):
+            jobs.append(({**rig, **{k: float(v[i]) for k, v in drawn.items()}}, 0,
+                         f'{name} machine {i}', loop))
+            names.append(name)
+    runs = run_jobs(_sensitivity_commissioned, jobs, label='sensitivity commissioned', **cluster)
+    rows = [_commissioned_row(name, [r for r, n in zip(runs, names) if n == name])
+            for name in SENSITIVITY]
+    return _table(f'two_mass commissioned through the motor, {machines} machines per row, '
+                  '+-30 %, one change at a time', COMMISSIONED_HEADER, rows)
+
+
+def _sensitivity_commissioned(rig: dict, seed: int, label: str, loop: dict):
+    return commissioned_job(rig, seed, label, **loop)
 
 
 def damping_table() -> str:
