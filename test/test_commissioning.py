@@ -259,3 +259,25 @@ def test_a_rig_in_real_time_is_answered_for_as_long_as_a_fit_runs():
     assert len(list(hold)) <= 1   # and ends once the fit is done
     suite.wait_for_fits = True   # lockstep: the 10 samples of the hold, then the fit waited for
     assert len(list(suite._while_fitting(_Background(lambda: None), 0.01))) == 10
+
+
+def test_the_commissioning_rules_give_the_paper_rig_its_hand_written_settings():
+    """
+    On the default belt rig the rules give config/controller_belt.yaml's two_mass settings.
+
+    And a large break-away force gets a wind that reaches it within WIND_TIME at the wind rate.
+    """
+    from stickslip_ros.control.commissioning import WIND_TIME, Drive, two_mass_settings
+    from stickslip_ros.control.controller import ControllerConfig
+    belt = ControllerConfig().with_changes(param_file.read(CONFIG / 'controller_belt.yaml',
+                                                           'controller')).two_mass
+    rig = RigConfig().with_changes(BELT_RIG)
+    drive = Drive(rig.carriage.mass + rig.drive.mass, rig.drive.mass, rig.belt.stiffness,
+                  rig.friction.coulomb, rig.friction.static, COUNT, 0.01, 50.0, DT)
+    got = two_mass_settings(drive)
+    for name, value in got.items():
+        hand = getattr(belt, name.removeprefix('two_mass.'))
+        assert value == pytest.approx(hand, rel=0.03), (name, value, hand)
+    heavy = two_mass_settings(Drive(3.8, 1.3, 2e4, 12.5, 17.6, COUNT, 0.01, 120.0, DT))
+    wind = (1.0 - heavy['two_mass.wind_start']) * 17.6 / belt.wind_rate
+    assert wind == pytest.approx(WIND_TIME)

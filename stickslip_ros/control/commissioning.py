@@ -28,6 +28,11 @@ DRIVE_OBSERVER_SHARE = 2.5   # the drive speed observer's bandwidth over the ten
 # m/s^2 on the 0.01 m/s^2 accelerometer of the paper's rig), two samples in a row
 BREAKAWAY_SIGMAS = 8.0
 MOTOR_MARGIN = 1.5       # the motor limit over the largest tension a correction may wind
+WIND_RATE = 400.0        # N/s: two_mass.wind_rate, kept at its default (see two_mass_settings)
+# the longest a correction winds from its start to the break-away, s: from half of a large
+# break-away force at the wind rate, the contact creeps before it breaks
+WIND_TIME = 0.015
+WIND_START_MIN = 0.5     # the default share of the break-away force a correction starts from
 
 
 @dataclass(frozen=True)
@@ -54,7 +59,11 @@ def two_mass_settings(d: Drive) -> dict:
     The endgame's wind rate stays the default 400 N/s: scaled to the break-away force (Fs over
     25 ms), a 3 N contact was wound at 127 N/s, crept instead of breaking away, and 3 of 20 rigs
     of the identification study's population ended a move 2 counts off that ended within one at
-    400 N/s, as did a 20 N one wound at 816 N/s.
+    400 N/s, as did a 20 N one wound at 816 N/s. Its start rises instead, so that the wind to
+    break-away takes at most ``WIND_TIME``: a 2.6 kg carriage on a 17.6 N contact, wound from
+    half of it for 22 ms, ended a 90 um move 3 counts off with the true model as with the
+    identified one; from 0.66 of it, within a count (over two draws of the population, 99.4 ->
+    99.7 % of the moves, the worst true error 3.2 -> 1.1 counts; at 10 ms, 97 %).
     """
     inner = min(INNER_MAX, INNER_SHARE / d.dt)
     return {
@@ -63,6 +72,7 @@ def two_mass_settings(d: Drive) -> dict:
         'two_mass.outer_bandwidth': min(OUTER_MAX, OUTER_SHARE * inner),
         'two_mass.breakaway_acceleration': max(BREAKAWAY_SIGMAS * d.acceleration_noise, 1e-4),
         'two_mass.tolerance': 0.5 * d.resolution,
+        'two_mass.wind_start': max(WIND_START_MIN, 1.0 - WIND_RATE * WIND_TIME / d.static),
     }
 
 

@@ -88,7 +88,7 @@ POPULATION = {
     'friction.viscous': (0.5, 30.0, True),
 }
 # what a suite's abort names when the rig is beyond a limit the user set
-STATED_LIMITS = ('experiment.max_effort',)
+STATED_LIMITS = ('experiment.max_effort', 'experiment.max_speed')
 # N: the population's actuator (its guard's limits.max_effort) and the experiments' force limit
 # (experiment.max_effort): Fs reaches 64 N across POPULATION, so the defaults of the 8 N rig (50
 # and 30 N) would stop a fifth of the runs at the limit, as a user with such a rig would not
