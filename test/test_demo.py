@@ -47,11 +47,13 @@ def test_demo_report_of_stick_slip_and_active_damping(tmp_path):
 
 def test_the_identification_and_what_needs_it_run_on_one_process_the_rest_beside_it():
     lanes = demo.share(demo.chains(demo.PARTS), 2)
-    assert lanes[0][0] == ['identification', 'controllers (identified)', 'bag']
-    # the belt rig's commissioned two_mass after its own identification, in one chain
-    assert ['belt identification', 'belt'] in lanes[1]
-    assert sorted(c for lane in lanes for c in lane[1:]) == sorted(
-        [['controllers'], ['damping'], ['stickslip']])
+    chains = [c for lane in lanes for c in lane]
+    # what needs the identification after it in one chain, and the belt rig's commissioned
+    # two_mass after its own identification; the two longest chains on the two processes
+    assert sorted(chains) == sorted([['identification', 'controllers (identified)', 'bag'],
+                                     ['belt identification', 'belt'], ['controllers'],
+                                     ['damping'], ['stickslip']])
+    assert sorted(lane[0][0] for lane in lanes) == ['belt identification', 'identification']
     assert demo.share(demo.chains(['controllers', 'belt']), 1) == [
         [['belt identification', 'belt'], ['controllers'], ['controllers (identified)']]]
 

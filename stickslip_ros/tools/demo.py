@@ -20,8 +20,8 @@ stickslip-demo: the paper's story on the simulated rig, through the real nodes, 
 Every number in the report is measured in the run. The nodes run in the
 launch-free harness (lockstep sim time), so the result is the same on any
 machine. The parts are shared among two processes (``--jobs``), each harness
-isolated from the machine's ROS graph and from the other's; about a minute on 2
-cores, a minute and a half in one process (``--jobs 1``), with the same report.
+isolated from the machine's ROS graph and from the other's; about two minutes on 2
+cores, three and a half in one process (``--jobs 1``), with the same report.
 """
 
 from __future__ import annotations
@@ -52,9 +52,9 @@ PARTS = ('stickslip', 'identification', 'controllers', 'belt', 'damping', 'bag')
 # the steps of the parts, in the report's order, with their rough wall time in s on 2 cores (by
 # which they are shared among the processes); the controllers part is two steps, one of them
 # with the identified parameters
-STEPS = {'stickslip': 6.0, 'identification': 42.0, 'controllers': 29.0,
-         'controllers (identified)': 10.0, 'belt identification': 30.0, 'belt': 26.0,
-         'damping': 4.0, 'bag': 5.0}
+STEPS = {'stickslip': 5.0, 'identification': 56.0, 'controllers': 26.0,
+         'controllers (identified)': 12.0, 'belt identification': 58.0, 'belt': 34.0,
+         'damping': 5.0, 'bag': 4.0}
 IDENTIFIED = 'pid_ff (identified)'   # the controller that needs the identification's result
 CONTROLLERS = ('pid', IDENTIFIED, 'adaptive_ff', 'smc')   # in the report's order
 COMMISSIONED = 'two_mass (commissioned)'   # the belt rig's controller from its identification
