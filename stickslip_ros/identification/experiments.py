@@ -340,6 +340,27 @@ class Schedule:
         for _ in self._samples(duration):
             yield Command(phase='rest')
 
+    def _ramp_to_slip(self, sign: float, limit: float, refused: str):
+        """
+        Ramp the force ``sign``-wards at ``experiment.ramp_rate`` until the carriage slips.
+
+        A slip is a move of ``breakaway_distance`` within ``breakaway_window``, or ``FAR`` times
+        that from where the ramp began; return the force (N) it slipped at. Past ``limit`` (N):
+        ExperimentAborted with ``refused``.
+        """
+        p = self.params
+        window = max(1, int(round(p.breakaway_window / self.dt)))
+        recent, start, u = [self._meas.position], self._meas.position, 0.0
+        reach = p.breakaway_distance * (1 - 1e-6)
+        while (sign * (self._meas.position - recent[0]) < reach
+               and sign * (self._meas.position - start) < FAR * reach):
+            u += sign * p.ramp_rate * self.dt
+            if abs(u) > limit:
+                raise ExperimentAborted(refused)
+            yield Command(effort=u, phase='breakaway')
+            recent = (recent + [self._meas.position])[-window:]
+        return u
+
     def _ramp(self, v0: float, v1: float, duration: float) -> np.ndarray:
         """Speeds from v0 to v1 (m/s) along a half cosine: no step in the desired acceleration."""
         n = max(1, int(round(duration / self.dt)))
@@ -434,21 +455,9 @@ class ExperimentSuite(Schedule):
         with 166 kN/m and Fs 3.5 N no fast move came below 30 N; the far move
         came at 5.9 N, with the pull net of the belt at Fs.
         """
-        p = self.params
-        window = max(1, int(round(p.breakaway_window / self.dt)))
-        recent = [self._meas.position]
-        start = self._meas.position
-        u = 0.0
-        reach = p.breakaway_distance * (1 - 1e-6)
-        while (sign * (self._meas.position - recent[0]) < reach
-               and sign * (self._meas.position - start) < FAR * reach):
-            u += sign * p.ramp_rate * self.dt
-            if abs(u) > p.max_effort:
-                raise ExperimentAborted(
-                    f'no break-away below experiment.max_effort = {p.max_effort:g} N'
-                )
-            yield Command(effort=u, phase='breakaway')
-            recent = (recent + [self._meas.position])[-window:]
+        u = yield from self._ramp_to_slip(
+            sign, self.params.max_effort,
+            f'no break-away below experiment.max_effort = {self.params.max_effort:g} N')
         self.breakaway = min(self.breakaway, abs(u))
 
     def _presliding(self):

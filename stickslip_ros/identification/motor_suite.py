@@ -50,7 +50,6 @@ from ..rig.config import RigConfig
 from ..rig.sim import SimRig
 from .data import ExperimentData, ExperimentRecorder, Knowns
 from .experiments import (
-    FAR,
     Command,
     ExperimentAborted,
     ExperimentParams,
@@ -277,25 +276,10 @@ class MotorSuite(Schedule):
         yield from self._rest(self.params.settle)
 
     def _breakaway(self, sign: float):
-        """
-        Ramp the motor force until the carriage slips, as the carriage set's ramps do.
-
-        A slip is a move of ``breakaway_distance`` within ``breakaway_window``, or ``FAR`` times
-        that from where the ramp began.
-        """
-        p = self.params
-        window = max(1, int(round(p.breakaway_window / self.dt)))
-        recent, start, u = [self._meas.position], self._meas.position, 0.0
-        reach = p.breakaway_distance * (1 - 1e-6)
-        while (sign * (self._meas.position - recent[0]) < reach
-               and sign * (self._meas.position - start) < FAR * reach):
-            u += sign * p.ramp_rate * self.dt
-            if abs(u) > self.limit:
-                raise ExperimentAborted(
-                    f'no break-away through the belt below {self.limit_names} = '
-                    f'{self.limit:g} N')
-            yield Command(effort=u, phase='breakaway')
-            recent = (recent + [self._meas.position])[-window:]
+        """Ramp the motor force until the carriage slips, as the carriage set's ramps do."""
+        u = yield from self._ramp_to_slip(
+            sign, self.limit,
+            f'no break-away through the belt below {self.limit_names} = {self.limit:g} N')
         self.breakaway[sign] = abs(u)
         yield from self._release()
 

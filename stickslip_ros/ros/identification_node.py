@@ -297,7 +297,13 @@ class IdentificationNode(Node):
         self.imu_log, self.stamps = {}, []
         self.result = None
         self._take_actuator()
+        self._fits_waited()
         self._set('running', OK, 'experiments running')
+
+    def _fits_waited(self) -> None:
+        """Let the motor set wait for its fits in lockstep; in real time it answers throughout."""
+        if isinstance(self.suite, MotorSuite):
+            self.suite.wait_for_fits = self.get_clock().ros_time_is_active
 
     def _take_actuator(self) -> None:
         """
@@ -346,6 +352,7 @@ class IdentificationNode(Node):
         now = ros_time(self)
         if self.clock.follow(seconds(msg.header.stamp), now):   # a lockstep rig's sample
             now = ros_time(self)
+            self._fits_waited()
         self.last_seen, self.last_seen_steady = now, time.monotonic()
         stamp, self.last_stamp = self.last_stamp, seconds(msg.header.stamp)
         if self.state == 'idle' and self.params.config.autostart:
@@ -382,8 +389,6 @@ class IdentificationNode(Node):
                 f'(in experiment "{self.suite.phase}")'
             )
         if self.which == 'motor':
-            # a lockstep rig waits while a fit runs; a rig in real time is answered throughout
-            self.suite.wait_for_fits = self.get_clock().ros_time_is_active
             cmd = self.suite.step(s.measurement(), s.drive_effort)
         else:
             cmd = self.suite.step(s.measurement())

@@ -300,19 +300,21 @@ def commissioned_moves(rig_changes: dict, identified: dict, seed: int = 0,
     return out
 
 
-def commissioned_job(rig_changes: dict, seed: int, label: str = '', **loop) -> dict | str:
+def commissioned_job(rig_changes: dict, seed: int, label: str = '',
+                     loop: dict | None = None) -> dict | str:
     """
     Identify a rig through the motor, then run ``two_mass`` commissioned from that file alone.
 
     The identification's outcome (:func:`~.identification_study.belt_run`, without the file)
     and ``moves``: the :class:`MoveResult` of each move; or why the identification stopped.
+    ``loop``: :func:`commissioned_moves`'s closed-loop options.
     """
     from .identification_study import belt_run   # it imports this module's rigs
     run = belt_run(rig_changes, seed, label)
     if isinstance(run, str):
         return run
     identified = run.pop('identified')
-    return {**run, 'moves': commissioned_moves(rig_changes, identified, seed, **loop)}
+    return {**run, 'moves': commissioned_moves(rig_changes, identified, seed, **(loop or {}))}
 
 
 def monte_carlo(
@@ -529,10 +531,15 @@ SENSITIVITY = {
 }
 
 
+def _split(changes: dict) -> tuple[dict, dict]:
+    """Split a SENSITIVITY row's changes: (rig parameters, closed_loop.simulate's options)."""
+    loop = {k: v for k, v in changes.items() if k in ('delay', 'accelerometer')}
+    return {k: v for k, v in changes.items() if k not in loop}, loop
+
+
 def sensitivity_job(changes: dict, machines: int) -> Population:
     """two_mass through the belt on a population whose rig has ``changes`` (SENSITIVITY)."""
-    loop = {k: v for k, v in changes.items() if k in ('delay', 'accelerometer')}
-    rig_changes = {k: v for k, v in changes.items() if k not in loop}
+    rig_changes, loop = _split(changes)
     ctrl_changes = (
         {'belt.stiffness': changes['belt.stiffness']} if 'belt.stiffness' in changes else {}
     )
@@ -620,23 +627,19 @@ def commissioned_sensitivity_table(machines: int, **cluster) -> str:
     """
     jobs, names = [], []
     for name, changes in SENSITIVITY.items():
-        loop = {k: v for k, v in changes.items() if k in ('delay', 'accelerometer')}
-        rig = {**RIGS['belt drive'], **{k: v for k, v in changes.items() if k not in loop}}
+        rig_changes, loop = _split(changes)
+        rig = {**RIGS['belt drive'], **rig_changes}
         drawn = population_changes(machines, 0.3, 0, RigConfig().with_changes(rig),
                                    SPREAD_ALSO['belt drive'])
         for i in range(machines):
             jobs.append(({**rig, **{k: float(v[i]) for k, v in drawn.items()}}, 0,
                          f'{name} machine {i}', loop))
             names.append(name)
-    runs = run_jobs(_sensitivity_commissioned, jobs, label='sensitivity commissioned', **cluster)
+    runs = run_jobs(commissioned_job, jobs, label='sensitivity commissioned', **cluster)
     rows = [_commissioned_row(name, [r for r, n in zip(runs, names) if n == name])
             for name in SENSITIVITY]
     return _table(f'two_mass commissioned through the motor, {machines} machines per row, '
                   '+-30 %, one change at a time', COMMISSIONED_HEADER, rows)
-
-
-def _sensitivity_commissioned(rig: dict, seed: int, label: str, loop: dict):
-    return commissioned_job(rig, seed, label, **loop)
 
 
 def damping_table() -> str:

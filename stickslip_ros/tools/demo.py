@@ -180,6 +180,20 @@ def stick_slip(
             res.traces['no control'] = (rec.t, rec.velocity, v)
 
 
+def _identified(h, node, say: Progress, what: str):
+    """Run the harness ``h`` until identification_node ``node`` is done; return its result."""
+    last = ''
+    while node.state not in ('done', 'failed'):
+        h.run(1.0)
+        phase = node.suite.phase if node.suite is not None else node.state
+        if phase != last:
+            say(f'{what}: {phase} (sim time {h.time:.0f} s)')
+            last = phase
+    if node.state != 'done':
+        raise PartFailed(f'{what} failed: {node.message}')
+    return node.result
+
+
 def identification(res: Results, say: Progress, folder: Path) -> None:
     """Part 2: identification_node against rig_node, recorded by bag_recorder."""
     from ..ros.bag_recorder import BagRecorder
@@ -217,16 +231,7 @@ def identification(res: Results, say: Progress, folder: Path) -> None:
     with _harness(rig={'sim.seed': res.seed}, nodes=[recorder, ident]) as h:
         rec_node, node = h.nodes
         h.spin_until(lambda: {'/joint_states', '/acceleration'} <= set(rec_node.types))
-        last = ''
-        while node.state not in ('done', 'failed'):
-            h.run(1.0)
-            phase = node.suite.phase if node.suite is not None else node.state
-            if phase != last:
-                say(f'identification: {phase} (sim time {h.time:.0f} s)')
-                last = phase
-        if node.state != 'done':
-            raise PartFailed(f'identification failed: {node.message}')
-        res.identification = node.result
+        res.identification = _identified(h, node, say, 'identification')
     res.ident_seconds = time.perf_counter() - t0
 
 
@@ -288,16 +293,9 @@ def belt_identification(res: Results, say: Progress, folder: Path) -> None:
                                   + overrides({'autostart': True, 'output': str(out)}))
     t0 = time.perf_counter()
     with _harness(rig={**study.RIGS['belt drive'], 'sim.seed': res.seed}, nodes=[ident]) as h:
-        node, last = h.nodes[0], ''
-        while node.state not in ('done', 'failed'):
-            h.run(1.0)
-            phase = node.suite.phase if node.suite is not None else node.state
-            if phase != last:
-                say(f'belt identification through the motor: {phase} (sim time {h.time:.0f} s)')
-                last = phase
-        if node.state != 'done':
-            raise PartFailed(f'identification through the motor failed: {node.message}')
-        res.belt_identification, res.belt_ident_rig_time = node.result, h.time
+        res.belt_identification = _identified(h, h.nodes[0], say,
+                                              'identification through the motor')
+        res.belt_ident_rig_time = h.time
     res.belt_ident_seconds = time.perf_counter() - t0
 
 

@@ -99,20 +99,30 @@ POPULATION_EFFORT = 100.0
 def draw_population(n: int, seed: int = 0) -> list[dict]:
     """``n`` rigs' changes to the default rig, drawn uniformly (log-uniformly) in POPULATION."""
     rng = np.random.default_rng(seed)
-    rigs = []
-    for _ in range(n):
-        v = {k: float(np.exp(rng.uniform(np.log(lo), np.log(hi))) if log else rng.uniform(lo, hi))
-             for k, (lo, hi, log) in POPULATION.items()}
-        m, k, fc = v['carriage.mass'], v['belt.stiffness'], v['friction.coulomb']
-        sigma0 = 3.75e6 * fc
-        rigs.append({'carriage.mass': m, 'belt.stiffness': k,
-                     'belt.damping': 0.19 * np.sqrt(k * m),
-                     'friction.coulomb': fc, 'friction.static': fc * v['static_ratio'],
-                     'friction.stribeck_velocity': v['friction.stribeck_velocity'],
-                     'friction.viscous': v['friction.viscous'], 'friction.sigma0': sigma0,
-                     'friction.sigma1': 0.2 * np.sqrt(sigma0 * m),
-                     'limits.max_effort': POPULATION_ACTUATOR})
-    return rigs
+    return [_scaled(_draw(rng, POPULATION)) for _ in range(n)]
+
+
+def _draw(rng: np.random.Generator, ranges: dict) -> dict:
+    """Draw one value per name of ``ranges`` ((low, high, log-uniform?)), in their order."""
+    return {k: float(np.exp(rng.uniform(np.log(lo), np.log(hi))) if log else rng.uniform(lo, hi))
+            for k, (lo, hi, log) in ranges.items()}
+
+
+def _scaled(v: dict) -> dict:
+    """
+    Return the rig changes of drawn values ``v``: belt, friction, bristles as on the default rig.
+
+    The belt damping at a carriage-side damping ratio of 0.095, sigma0 3.75e6 per N of Fc (0.27 um
+    of pre-sliding), sigma1 at 0.1 of its critical damping; the population's actuator.
+    """
+    m, k, fc = v['carriage.mass'], v['belt.stiffness'], v['friction.coulomb']
+    sigma0 = 3.75e6 * fc
+    return {'carriage.mass': m, 'belt.stiffness': k, 'belt.damping': 0.19 * np.sqrt(k * m),
+            'friction.coulomb': fc, 'friction.static': fc * v['static_ratio'],
+            'friction.stribeck_velocity': v['friction.stribeck_velocity'],
+            'friction.viscous': v['friction.viscous'], 'friction.sigma0': sigma0,
+            'friction.sigma1': 0.2 * np.sqrt(sigma0 * m),
+            'limits.max_effort': POPULATION_ACTUATOR}
 
 
 # The paper's rig through the motor: carriage, drive, belt (its damping as on the default rig,
@@ -147,20 +157,10 @@ def draw_belt_population(n: int, seed: int = 0) -> list[dict]:
     rng = np.random.default_rng(seed)
     rigs = []
     for _ in range(n):
-        v = {k: float(np.exp(rng.uniform(np.log(lo), np.log(hi))) if log else rng.uniform(lo, hi))
-             for k, (lo, hi, log) in BELT_POPULATION.items()}
-        m, md, k, fc = (v['carriage.mass'], v['drive.mass'], v['belt.stiffness'],
-                        v['friction.coulomb'])
-        sigma0 = 3.75e6 * fc
-        rigs.append({**RIGS['belt drive'], 'carriage.mass': m, 'drive.mass': md,
-                     'drive.damping': 5.0 * md,
-                     'belt.stiffness': k, 'belt.damping': 0.19 * np.sqrt(k * m),
-                     'friction.coulomb': fc, 'friction.static': fc * v['static_ratio'],
-                     'friction.stribeck_velocity': v['friction.stribeck_velocity'],
-                     'friction.viscous': v['friction.viscous'], 'friction.sigma0': sigma0,
-                     'friction.sigma1': 0.2 * np.sqrt(sigma0 * m),
-                     'sensor.drive_resolution': v['sensor.drive_resolution'],
-                     'limits.max_effort': POPULATION_ACTUATOR})
+        v = _draw(rng, BELT_POPULATION)
+        rigs.append({**RIGS['belt drive'], **_scaled(v), 'drive.mass': v['drive.mass'],
+                     'drive.damping': 5.0 * v['drive.mass'],
+                     'sensor.drive_resolution': v['sensor.drive_resolution']})
     return rigs
 
 
