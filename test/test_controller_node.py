@@ -227,6 +227,8 @@ def test_samples_a_lockstep_rig_went_on_past_get_no_answer():
         feed.sample(0.0, age=2e-3)   # 2 periods behind: the rig went on without waiting
         spin_until(lambda: any(s.level == b'\x01' and 'behind the lockstep rig' in s.message
                                for d in feed.diags for s in d.status))
+        # the WARN goes out from the step that handled the stale sample, after any force of it
+        assert ctrl.commands_sent == 1
         feed.sample(0.0)
         spin_until(lambda: len(feed.efforts) == 2)
         assert ctrl.commands_sent == 2

@@ -10,7 +10,7 @@ from stickslip_ros.control.controller import Controller, ControllerConfig
 from stickslip_ros.control.pid import PID, PIDGains
 from stickslip_ros.control.sliding_mode import SlidingMode, SlidingModeParams
 from stickslip_ros.control.trajectory import Desired, TrajectoryLimits, Trapezoid
-from stickslip_ros.model.friction import FrictionParams, stiction_drop
+from stickslip_ros.model.friction import FrictionParams
 from stickslip_ros.model.measurement import Measurement
 from stickslip_ros.model.plant import BeltParams
 from stickslip_ros.params import with_changes
@@ -160,14 +160,26 @@ def test_adaptive_ff_learns_the_feedforward_of_a_frictionless_mass():
     assert rms['adaptive_ff'][1] < 0.2 * rms['pid'][1]            # to well below the PID alone
 
 
-def test_active_damping_gain_is_the_theory_least_gain():
-    p, f, b = ActiveDampingParams(margin=0.0), FrictionParams(), BeltParams()
+@pytest.mark.parametrize('margin', [0.0, 0.3])
+def test_active_damping_gain_is_the_theory_least_gain(margin):
+    """
+    With the gain added to the belt's damping, the drive speed is the critical one (eq. 8).
+
+    Less by a per cent and it stick-slips; the stiction drop is Fs - Fc, the friction's viscous
+    part counts against the damping (c2 = -sigma2), the boundary is the exact one. A margin puts
+    the speed a factor 1 + margin above the critical one (A is inverse in the speed).
+    """
+    p, f, b, m = ActiveDampingParams(margin=margin), FrictionParams(), BeltParams(), 5.0
     v = 2e-3
-    expected = theory.least_added_damping(
-        stiction_drop(f), v, b.stiffness, 5.0, b.damping, -f.viscous, 0.0
-    )
-    assert optimum_gain(p, f, b, 5.0, v) == pytest.approx(expected)
-    assert optimum_gain(p, f, b, 5.0, 1.0) == 0.0                 # above v_c: nothing to add
+    gain = optimum_gain(p, f, b, m, v)
+    assert gain > 0.0
+
+    def critical(c):   # the critical speed with c added, m/s
+        al = theory.alpha(b.damping + c, -f.viscous, b.stiffness, m)
+        return theory.critical_velocity(f.static - f.coulomb, al, b.stiffness, m, exact=True)
+    assert critical(gain) == pytest.approx(v / (1 + margin), rel=1e-6)
+    assert critical(0.99 * gain) > v / (1 + margin)
+    assert optimum_gain(p, f, b, m, 1.0) == 0.0                 # above v_c: nothing to add
 
 
 def test_active_damping_ends_stick_slip_on_the_stiction_rig():

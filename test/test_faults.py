@@ -205,12 +205,15 @@ def test_a_second_clock_publisher_is_named_by_the_lockstep_rig_and_stops_the_har
 @pytest.mark.realtime
 def test_a_stalled_controller_comes_back_without_overshoot():
     """
-    SIGSTOP the controller for 1 s at its target, SIGCONT.
+    SIGSTOP the controller for 1 s at its target, SIGCONT: it commands again and moves on.
 
     It ignores the samples that went stale and starts a new profile from where the carriage is,
-    with no integral from before (issue 17: 515-760 um against a 500 um target).
+    with no integral from before (issue 17: 515-760 um against a 500 um target): within 2 counts
+    of the target until a new one comes, then at the new one (a count) as the move continues.
+    Stiction alone holds a carriage within 2 counts; the commands after SIGCONT and the move to
+    the next target show the loop came back.
     """
-    target, count = 500e-6, 5e-6
+    target, after_stall, count = 500e-6, 600e-6, 5e-6
     rig = node_process('rig_node', CONFIG / 'rig.yaml', 'drive.mode:=force')
     ctrl = node_process('controller_node', CONFIG / 'controller.yaml')
     ctx = Context()
@@ -218,8 +221,11 @@ def test_a_stalled_controller_comes_back_without_overshoot():
     try:
         user = Node('user', context=ctx)
         xs: list[tuple[float, float]] = []    # (receive time s, carriage position m)
+        efforts: list[float] = []             # receive times of effort_command, s
         user.create_subscription(JointState, 'joint_states',
                                  lambda m: xs.append((time.monotonic(), m.position[0])), 100)
+        user.create_subscription(Float64, 'effort_command',
+                                 lambda m: efforts.append(time.monotonic()), 1000)
         ref = user.create_publisher(Float64, 'reference', 10)
         ex = make_executor('events', ctx)
         ex.add_node(user)
@@ -229,16 +235,22 @@ def test_a_stalled_controller_comes_back_without_overshoot():
             while not until() and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
             assert until(), (rig.poll(), ctrl.poll())
+
+        def settled_at(x):
+            return len(xs) > 300 and all(abs(p - x) <= count for _, p in xs[-300:])
         spin(lambda: ref.get_subscription_count() > 0 and len(xs) > 100)
         ref.publish(Float64(data=target))
-        # settled
-        spin(lambda: len(xs) > 1500 and all(abs(x - target) <= count for _, x in xs[-300:]))
+        spin(lambda: len(xs) > 1500 and settled_at(target))
         ctrl.send_signal(signal.SIGSTOP)
         stopped = time.monotonic()
         spin(lambda: time.monotonic() > stopped + 1.0)
         ctrl.send_signal(signal.SIGCONT)
         resumed = time.monotonic()
-        spin(lambda: time.monotonic() > resumed + 2.5)
+        spin(lambda: time.monotonic() > resumed + 1.5)
+        commanded = sum(t > resumed for t in efforts)
+        moved = time.monotonic()
+        ref.publish(Float64(data=after_stall))
+        spin(lambda: settled_at(after_stall) and xs[-300][0] > moved)
         ex.shutdown()
         user.destroy_node()
     finally:
@@ -247,9 +259,10 @@ def test_a_stalled_controller_comes_back_without_overshoot():
         for p in (ctrl, rig):
             p.send_signal(signal.SIGINT)
             p.wait(timeout=20)
-    after = np.array([x for t, x in xs if t > resumed])
-    assert after.size > 1000
-    assert np.max(np.abs(after - target)) <= 2 * count, np.max(np.abs(after - target)) / count
+    assert commanded > 1000    # 1.5 s at 1 kHz: the loop answers again
+    held = np.array([x for t, x in xs if resumed < t < moved])
+    assert held.size > 1000
+    assert np.max(np.abs(held - target)) <= 2 * count, np.max(np.abs(held - target)) / count
 
 
 HANGS_ON_EXIT = """

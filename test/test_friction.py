@@ -1,8 +1,12 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from stickslip_ros.model import friction as fr
 from stickslip_ros.model.friction import FrictionParams
+from stickslip_ros.model.plant import Plant
+from stickslip_ros.rig.config import RigConfig
 
 
 def test_stribeck_curve_limits_and_vectorised():
@@ -31,11 +35,27 @@ def test_position_ripple_and_normal_load_scale_friction():
     assert fr.breakaway(p, 0.0075) == pytest.approx(2 * 0.8 * p.static)
 
 
-def test_lugre_steady_state_is_the_stribeck_curve():
+@pytest.mark.parametrize('v', [-3e-4, -1e-4, 1e-4, 3e-4, 1e-3])
+def test_lugre_steady_state_is_the_stribeck_curve(v):
+    """
+    The plant's carriage, sliding at v on settled bristles and pushed by steady_state(v), stays.
+
+    The compiled plant's own bristle rate (sigma0 |v| / g(v)) and force, on both branches of the
+    curve: started at z = g(v) sign(v) / sigma0 with the drive (a velocity source) at v, so that
+    the belt stays relaxed, the speed, the deflection and the friction hold for 0.2 s. With
+    another bristle rate or level z would move off at once (about v per second).
+    """
     p = FrictionParams()
-    v = 3e-4
-    z = fr.level(p, v) / p.sigma0          # bristle deflection in steady sliding
-    assert fr.lugre_rate(p, v, z) == pytest.approx(0.0, abs=1e-12)
+    plant = Plant(replace(RigConfig().with_changes({'drive.mode': 'velocity'}).mechanics(),
+                          friction=p))
+    force = float(fr.steady_state(p, v))
+    z = float(np.sign(v) * fr.level(p, v) / p.sigma0)
+    plant.reset(0.0, 0.0, v, z)
+    for _ in range(200):
+        s = plant.step(force, v)
+    assert s.v == pytest.approx(v, rel=1e-6)
+    assert s.z == pytest.approx(z, rel=1e-6)
+    assert s.friction == pytest.approx(force, rel=1e-6)
 
 
 def test_validation_names_the_parameter():

@@ -12,13 +12,22 @@ def test_quantise_to_counts():
     assert quantise(12.6e-6, 5e-6) == pytest.approx(15e-6)
 
 
-def test_speed_observer_tracks_a_ramp_within_a_count_per_sample():
+def test_speed_observer_tracks_a_ramp_far_better_than_a_finite_difference():
+    """
+    On a 2 mm/s ramp the observer's scatter is a fraction of a bare position difference's.
+
+    The difference of two readings with 1 um noise on 5 um counts scatters by about
+    sqrt(2 (sigma^2 + q^2/12)) / dt = 2.6 mm/s; the observer, which also has the accelerometer,
+    must stay below a tenth of that (it gives 0.15 mm/s) and have no bias.
+    """
     s = Sensors(SensorParams(position_noise=1e-6, acceleration_noise=0.01), 1e-3, seed=1)
     v = 2e-3
-    est = [s.read(v * k * 1e-3, 0.0, 0.0)[1] for k in range(2000)]
-    err = np.array(est[500:]) - v
-    assert abs(err.mean()) < 1e-5
-    assert err.std() < 5e-6 / 1e-3     # far better than one count per sample
+    readings = [s.read(v * k * 1e-3, 0.0, 0.0) for k in range(2000)]
+    est = np.array([r[1] for r in readings[500:]])
+    difference = np.diff([r[0] for r in readings[499:]]) / 1e-3
+    assert abs(est.mean() - v) < 1e-5
+    assert difference.std() > 2e-3                  # the noise the observer has to beat
+    assert (est - v).std() < 0.1 * difference.std()
 
 
 def test_guard_refuses_nonfinite_saturates_and_times_out():

@@ -166,8 +166,3 @@ def steady_state(p: FrictionParams, v, x=0.0, smooth_velocity: float = 0.0):
     v = np.asarray(v, dtype=float)
     sgn = np.tanh(v / smooth_velocity) if smooth_velocity > 0 else np.sign(v)
     return sgn * level(p, v, x) + p.viscous * v
-
-
-def lugre_rate(p: FrictionParams, v, z, x=0.0):
-    """Return the LuGre bristle rate dz/dt in m/s: v - sigma0 |v| z / g(v) (deflection z in m)."""
-    return v - p.sigma0 * np.abs(v) * z / level(p, v, x)

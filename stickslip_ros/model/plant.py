@@ -226,10 +226,17 @@ class Plant:
                                    self._y.copy(), self._p, self._u, self._w, 0, self.h,
                                    *self._flags)
 
-    def reset(self, x=0.0, t: float = 0.0) -> None:
-        """Carriage at rest at x (m), belt relaxed, bristles unloaded, at time t (s)."""
+    def reset(self, x=0.0, t: float = 0.0, v=0.0, z=0.0) -> None:
+        """
+        Carriage at x (m) at time t (s), belt relaxed.
+
+        Moving at v (m/s) with the drive, its bristles deflected by z (m); at rest and unloaded by
+        default.
+        """
         self._y[:] = 0.0
-        self._y[:, 0] = np.broadcast_to(np.asarray(x, dtype=float), self.shape).reshape(-1)
+        for column, value in ((0, x), (1, v), (2, z), (4, v)):
+            self._y[:, column] = np.broadcast_to(np.asarray(value, dtype=float),
+                                                 self.shape).reshape(-1)
         self._y[:, 3] = self._y[:, 0]
         self.state = self._state(t)
 
