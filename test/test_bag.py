@@ -4,6 +4,7 @@ bag_recorder and the bag reader.
 Nothing lost, read back message for message, bad bags reported.
 """
 
+import re
 import signal
 import struct
 import subprocess
@@ -164,6 +165,85 @@ def test_bad_bags_give_clear_errors(tmp_path):
     (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: [')
     with pytest.raises(BagError):
         read_bag(bag)
+
+
+def full_disk_recording(tmp_path, storage: str, limit: int, flush_period: float):
+    """
+    Record joint_states at about 1 kHz into a bag_recorder whose files may not exceed ``limit`` B.
+
+    RLIMIT_FSIZE in the child: a write past it fails with EFBIG, as on a full disk. Publishes
+    until the recorder has stopped. Returns (bag, exit code, stderr, messages published).
+    """
+    import resource
+
+    def limited():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    bag = tmp_path / f'bag_{storage}_{limit}'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
+         f'output:={bag}', '-p', 'topics:=[joint_states]', '-p', f'storage:={storage}', '-p',
+         f'flush_period:={flush_period}'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=limited)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    sent = 0
+    try:
+        node = Publisher(ctx)
+        ex = make_executor('events', ctx)
+        ex.add_node(node)
+        end = time.monotonic() + 30
+        while node.pub.get_subscription_count() == 0 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        assert node.pub.get_subscription_count() == 1
+        time.sleep(0.3)   # the recorder's subscription matched both ways
+        t0 = time.monotonic()
+        while proc.poll() is None and time.monotonic() < t0 + 60:
+            js = JointState(name=['carriage'], position=[sent * 1e-6], velocity=[0.0],
+                            effort=[0.0])
+            node.pub.publish(js)
+            sent += 1
+            while time.monotonic() < t0 + sent * 1e-3:
+                pass
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=30)
+    return bag, proc.returncode, proc.stderr.read(), sent
+
+
+@pytest.mark.realtime
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_a_full_disk_stops_the_recording_with_every_flushed_message_in_a_closed_bag(
+        tmp_path, storage):
+    """
+    A file size limit at random points of a recording: one ERROR line and exit code 3.
+
+    The bag opens with rosbags, metadata.yaml and all, and holds exactly the first N messages
+    published, N as the line says: every one up to the last flush, none after it.
+    """
+    from rosbags.rosbag2 import Reader
+    from stickslip_ros.ros.bag_recorder import DISK_FULL
+    rng = np.random.default_rng(37 + len(storage))
+    for limit in rng.integers(40_000, 400_000, size=2):
+        bag, code, err, sent = full_disk_recording(tmp_path, storage, int(limit), 0.05)
+        assert code == DISK_FULL, err
+        assert 'Traceback' not in err, err
+        errors = [line for line in err.splitlines() if '[ERROR]' in line]
+        assert len(errors) == 1, err
+        # the OS's EFBIG, in mcap's words or sqlite3's
+        assert ('File too large' if storage == 'mcap' else 'disk I/O error') in errors[0]
+        assert 'closed there' in errors[0], errors[0]
+        written = int(re.search(r'recording stopped; (\d+) messages written', errors[0])[1])
+        assert 0 < written < sent
+        with Reader(bag) as reader:
+            assert reader.message_count == written
+            assert sum(1 for _ in reader.messages()) == written
+        data = read_bag(bag)
+        assert not data.recovered
+        np.testing.assert_array_equal(data.joint('carriage').position, np.arange(written) * 1e-6)
 
 
 def test_recorder_refuses_to_overwrite(tmp_path):

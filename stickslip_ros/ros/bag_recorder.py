@@ -12,6 +12,12 @@ with its metadata. It never overwrites a bag; with ``split_duration`` or
 ``split_size`` the output folder holds consecutive complete bags
 ``part_000``, ``part_001``, ...
 
+A bag that cannot be written (disk full, quota, a file size limit) stops the
+recording: the bag is left as it stood at its last flush, which the reader
+recovers (:meth:`~stickslip_ros.bag.writer.BagWriter.abandon`), and the node
+says in one ERROR line how many messages that holds and exits with code
+``DISK_FULL``.
+
 The receive times are the node's clock: wall time, or with ``use_sim_time`` the
 ``/clock`` of a lockstep rig. On wall time beside a ``/clock`` publisher it says
 once that the bag's times will not be the rig's (the message stamps are).
@@ -20,6 +26,7 @@ once that the bag's times will not be the rig's (the message stamps are).
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -52,6 +59,7 @@ TOPIC_TYPES = {
     'stick_slip': 'std_msgs/msg/Float64MultiArray',
 }
 DEFAULT_TOPICS = tuple(TOPIC_TYPES)
+DISK_FULL = 3   # exit code of a recording the disk (or a quota, a file size limit) stopped
 
 
 @dataclass(frozen=True)
@@ -114,9 +122,14 @@ class BagRecorder(Node):
         self.types: dict[str, str] = {}
         self.recording_subs: list = []   # (topic, subscription)
         self.received = 0
+        self.done = 0   # messages in the parts closed before the current one
+        self.exit_code: int | None = None
         self.heard: set[str] = set()   # topics with a message recorded: each is logged once
         self.clock_told = False   # whether it said that it records on wall time beside a /clock
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # a file size limit makes a write fail with EFBIG, not kill the process (SIGXFSZ)
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        self.writer = None
         try:
             self.writer = self._open()
         except BagError as e:
@@ -177,7 +190,12 @@ class BagRecorder(Node):
             cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)))
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+        if self.writer is None:   # stopped by a failed write: the queue's rest is not recorded
+            return
+        try:
+            self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+        except BagError as e:
+            return self._failed(e)
         self.received += 1
         if topic not in self.heard:   # a subscription in the graph is not yet data coming in
             self.heard.add(topic)
@@ -185,11 +203,41 @@ class BagRecorder(Node):
 
     def _flush(self) -> None:
         cfg = self.params.config
-        self.writer.flush()
-        if (cfg.split_duration > 0 and time.monotonic() - self.opened >= cfg.split_duration) or \
-                (cfg.split_size > 0 and self.writer.bytes >= cfg.split_size * 1e6):
-            self.writer.close()
-            self.writer = self._open()
+        if self.writer is None:
+            return
+        try:
+            self.writer.flush()
+            if (cfg.split_duration > 0 and time.monotonic() - self.opened >= cfg.split_duration) \
+                    or (cfg.split_size > 0 and self.writer.bytes >= cfg.split_size * 1e6):
+                self.writer.close()
+                self.done += sum(self.writer.counts.values())
+                self.writer = None
+                self.writer = self._open()
+        except (BagError, OSError) as e:
+            self._failed(e)
+
+    def _failed(self, e: Exception) -> None:
+        """
+        Stop recording after a failed write: the bag as at its last flush, one ERROR, exit code.
+
+        ``exit_code`` ends the node through its runner, with ``DISK_FULL``.
+        """
+        for _, sub in self.recording_subs:
+            self.destroy_subscription(sub)
+        self.recording_subs = []
+        kept, counts, closed = 0, '', 'closed there'
+        if self.writer is not None:
+            try:
+                self.writer.abandon()
+            except BagError as why:   # no room even for metadata.yaml
+                closed = str(why)
+            kept = sum(self.writer.counts.values())
+            counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.counts.items()))
+        self.writer = None
+        self.get_logger().error(
+            f'{e}: recording stopped; {self.done + kept} messages written, {kept} of them in '
+            f'{self.parts[-1]} up to its last flush ({counts or "none"}), {closed}')
+        self.exit_code = DISK_FULL
 
     def _take_queued(self, until: int) -> None:
         """
@@ -214,17 +262,27 @@ class BagRecorder(Node):
 
     def destroy_node(self):
         if getattr(self, 'writer', None) is not None:
-            self._take_queued(time.time_ns())
+            try:
+                self._take_queued(time.time_ns())
+                self.writer.flush()
+            except BagError as e:
+                self._failed(e)
+        if getattr(self, 'writer', None) is not None:
             for (
                 _,
                 sub,
             ) in self.recording_subs:  # stop means stop: nothing after the signal comes in
                 self.destroy_subscription(sub)
             self.recording_subs = []
-            self.writer.close()
-            counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.counts.items()))
-            self.get_logger().info(f'closed {self.parts[-1]}: {self.received} messages ({counts})')
-            self.writer = None
+            try:
+                self.writer.close()
+            except BagError as e:   # the summary or metadata.yaml found the disk full
+                self._failed(e)
+            else:
+                counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.counts.items()))
+                self.get_logger().info(
+                    f'closed {self.parts[-1]}: {self.received} messages ({counts})')
+                self.writer = None
         return super().destroy_node()
 
 

@@ -174,7 +174,8 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    # stopped by a signal: a node that failed on its way out (a recorder's last write) says so
+    return next((c for c in (getattr(n, 'exit_code', None) for n in nodes) if c), 0)
 
 
 def make_executor(kind: str, context: Context):
