@@ -8,6 +8,7 @@
   ros__parameters:
     mode: smc    # control law
     enabled: true    # false: publish no effort_command and hold (another node, e.g. identification, owns the actuator)
+    rig_node: rig    # the rig whose actuator and drive.mode the mode must fit (its parameter services, /parameter_events); '' not checked
     rate_hz: 1000.0    # sample rate the discrete laws are designed for (the rig rate) [Hz]
     effort_limit: 50.0    # largest force commanded [N]
     mass: 5.0    # moved mass m of the model (inertia feed-forward, smc, active damping) [kg]

@@ -7,6 +7,7 @@
   ros__parameters:
     mode: two_mass    # the belt-tension cascade with the break-away endgame, on the motor only
     enabled: true    # false: publish no effort_command and hold (another node, e.g. identification, owns the actuator)
+    rig_node: rig    # the rig whose actuator and drive.mode the mode must fit (its parameter services, /parameter_events); '' not checked
     rate_hz: 1000.0    # sample rate the discrete laws are designed for (the rig rate) [Hz]
     effort_limit: 50.0    # largest force commanded [N]
     mass: 6.0    # moved mass: the 5 kg carriage and the 1 kg drive on the belt [kg]

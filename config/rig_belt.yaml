@@ -8,6 +8,7 @@
     backend: sim            # sim (simulated plant), serial (I/O board), nidaqmx (NI DAQ): README, Hardware
     rate_hz: 1000.0         # the paper's NI DAQ loop, about 1 kHz
     lockstep: false         # true: publish /clock and wait for each command (sim only)
+    lockstep_start: commander  # lockstep: hold at t = 0 until a commander hears the samples (the same run every time); free: run free until then
     loop: thread            # real time: a sampling thread at absolute deadlines; timer: the executor timer (baseline)
     loop_priority: 50       # SCHED_FIFO priority of the sampling thread and the process's other threads where permitted; 0: normal priority
     actuator: drive         # the motor force on the belt drive: the only actuator (the servo case)

@@ -83,10 +83,10 @@ def identified(tmp_path_factory):
         user.node.create_subscription(
             DiagnosticArray, 'diagnostics',
             lambda m: diag.extend(s for s in m.status if s.name == 'identification'), 100)
-        # the recorder has the rig's samples coming in before the experiments start (its
-        # subscriptions in the graph are not yet data: once none came for a second)
+        # the recorder subscribes before the experiments start: the rig holds at t = 0 until its
+        # commander is there and every subscriber of its samples has matched
         log = StderrLog(procs[1])
-        user.spin_until(lambda: all(log.has(f'first message on {t}') for t in TOPICS[:3]))
+        user.spin_until(lambda: log.has('recording'))
         ident = node_process('identification_node', 'autostart:=true', 'exit_when_done:=true',
                              f'output:={out}', 'use_sim_time:=true')
         procs.append(ident)

@@ -143,10 +143,10 @@ def test_effort_command_is_applied_saturated_and_estop_latches():
 
 def test_command_timeout_zeroes_force():
     """
-    The rig runs on past a silent commander, and its watchdog zeroes the force.
+    The rig runs free once its commander has gone, and its watchdog zeroes the force.
 
     First the rig runs free for 3 s: that once stopped its watchdog (an EventsExecutor bug, in
-    rig_clocking), and a rig waiting on a silent commander then waited for ever (here: 37 s, until
+    rig_clocking), and a rig waiting on a commander then waited for ever (here: 37 s, until
     the watchdog's timer came round again).
     """
     with Harness(rig={'command_timeout': 0.01}, timeout=10.0) as h:
@@ -154,8 +154,9 @@ def test_command_timeout_zeroes_force():
         h.effort(5.0)
         h.run(0.005)
         assert h.record().effort[-1] == 5.0
+        h.effort(None)       # the commander goes without a last word: the rig runs free
         h.lockstep.run_until = float('inf')
-        h.run(0.05)          # the probe sends nothing more: the rig free-runs after its wait
+        h.run(0.05)
         rec = h.record()
         assert rec.effort[-1] == 0.0
         assert any('no effort_command' in s.message for d in rec.diagnostics for s in d.status)
@@ -247,3 +248,22 @@ def test_a_lockstep_rig_waits_on_a_busy_commander_in_the_loop_while_it_is_there(
         assert h.rig.samples <= samples + 1   # the sample it waits on, and no more
         commander.destroy_publisher(commander.pub)
         h.spin_until(lambda: h.rig.samples > samples + 100)   # gone: the rig runs on
+
+
+def test_a_lockstep_rig_started_for_its_commander_holds_at_zero_until_one_hears_it():
+    """
+    lockstep_start commander: no sample, no /clock, until a commander is there; then t = 1 ms.
+
+    So that a run from the start is the same every time, whenever the commander comes; once in
+    the loop every sample waits on its answer, one by one.
+    """
+    with Harness(rig={'lockstep_start': 'commander'}) as h:
+        h.lockstep.run_until = math.inf
+        h.lockstep.start()
+        end = time.monotonic() + 0.5
+        h.spin_until(lambda: time.monotonic() > end)
+        assert h.rig.samples == 0
+        h.effort(0.0)    # the probe commands: it answers every sample
+        h.spin_until(lambda: len(h.probe.raw['joint_states']) > 200)
+        t = h.record().t
+        assert t[0] == pytest.approx(1e-3) and np.allclose(np.diff(t), 1e-3)

@@ -288,7 +288,9 @@ def test_a_controller_on_wall_time_beside_a_lockstep_rig_follows_its_clock(tmp_p
     One line says it follows the rig's /clock, and a 0.5 mm move ends within a count. The recorder
     on wall time says in one line that its bag's times will not be the rig's.
     """
-    procs = [node_process('rig_node', CONFIG / 'rig.yaml', 'lockstep:=true')]
+    # a rig that runs free before its commander comes
+    procs = [node_process('rig_node', CONFIG / 'rig.yaml', 'lockstep:=true',
+                          'lockstep_start:=free')]
     samples, logs = [], []
     try:
         with user_node(procs, lambda: (len(samples), [str(g) for g in logs])) as (

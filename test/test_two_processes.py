@@ -72,7 +72,8 @@ def test_reference_steps_end_within_one_count(setup):
             )
         ]
     else:   # the controller comes once the rig runs free (below)
-        procs = [node_process('rig_node', CONFIG / 'rig_belt.yaml', 'lockstep:=true')]
+        procs = [node_process('rig_node', CONFIG / 'rig_belt.yaml', 'lockstep:=true',
+                              'lockstep_start:=free')]
         moves = BELT_MOVES
     ctx = Context()
     rclpy.init(context=ctx)
@@ -150,7 +151,7 @@ def test_a_lagging_commander_catches_up_with_a_free_running_lockstep_rig():
     the rig running on flat out past it after 0.5 s (about 3 samples per ms) it never caught up
     and never answered. Once it has, the rig waits on it again: every sample answered in turn.
     """
-    rig = node_process('rig_node', CONFIG / 'rig.yaml', 'lockstep:=true')
+    rig = node_process('rig_node', CONFIG / 'rig.yaml', 'lockstep:=true', 'lockstep_start:=free')
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -196,3 +197,63 @@ def test_a_lagging_commander_catches_up_with_a_free_running_lockstep_rig():
         rclpy.try_shutdown(context=ctx)
         rig.terminate()
         assert rig.wait(timeout=10) == 0, rig.stderr.read()
+
+
+def lockstep_samples(controller_first: bool, delay: float, n: int = 1500) -> list[tuple]:
+    """
+    Return the first ``n`` samples (stamp s, carriage reading m) of rig_node + controller_node.
+
+    Started as the README starts them, in lockstep, ``delay`` s of wall time apart, either order.
+    """
+    rig = lambda: node_process('rig_node', CONFIG / 'rig.yaml', 'lockstep:=true')  # noqa: E731
+    ctrl = lambda: node_process('controller_node', CONFIG / 'controller.yaml',  # noqa: E731
+                                'use_sim_time:=true')
+    first, second = (ctrl, rig) if controller_first else (rig, ctrl)
+    procs = [first()]
+    ctx = Context()
+    rclpy.init(context=ctx)
+    samples = []
+    try:
+        user = Node('user', context=ctx)
+        user.create_subscription(
+            JointState, 'joint_states',
+            lambda m: samples.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                                      m.position[0])), SAMPLES)
+        ex = make_executor('events', ctx)
+        ex.add_node(user)
+        started = time.monotonic()
+
+        def spin_until(cond, limit=60.0):
+            end = time.monotonic() + limit
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            assert cond(), [p.poll() for p in procs]
+        spin_until(lambda: time.monotonic() > started + delay)
+        procs.append(second())
+        spin_until(lambda: len(samples) >= n + 1)
+        ex.shutdown()
+        user.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        stop(procs)
+    # less a sample the rig sent again (its first to a new commander, unanswered for 0.5 s)
+    return [s for i, s in enumerate(samples) if i == 0 or s[0] != samples[i - 1][0]][:n - 1]
+
+
+def test_a_lockstep_run_started_as_the_readme_shows_is_the_same_every_time():
+    """
+    The rig holds at t = 0 until its controller hears it: the same samples however they start.
+
+    Rig first and the controller 1.5 s later, then the controller first: the same stamps from
+    1 ms on, one period apart, and the same readings (the transducer's noise drawn in the same
+    order). A rig that ran free until its commander came would have drawn a different share of
+    the noise by then.
+    """
+    a = lockstep_samples(controller_first=False, delay=1.5)
+    b = lockstep_samples(controller_first=True, delay=0.5)
+    ta, xa = np.array(a).T
+    tb, xb = np.array(b).T
+    assert ta[0] == pytest.approx(1e-3) and np.allclose(np.diff(ta), 1e-3)
+    np.testing.assert_array_equal(ta, tb)
+    np.testing.assert_array_equal(xa, xb)
+    assert np.ptp(xa) > 0.0   # noisy readings, not a constant that any start would give

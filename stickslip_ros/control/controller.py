@@ -54,6 +54,28 @@ from .two_mass import TwoMass, TwoMassParams
 MODES = ('pid', 'pid_ff', 'adaptive_ff', 'smc', 'active_damping', 'two_mass', 'idle')
 
 
+def plant_mismatch(mode: str, actuator: str, drive_mode: str) -> str:
+    """
+    Why the law ``mode`` cannot drive a rig of that ``actuator`` and ``drive_mode``; '' if it can.
+
+    ``two_mass`` pulls the carriage through the belt with the motor: the force must act on a
+    drive that is a mass (actuator drive, drive.mode force). ``active_damping`` adds damping at
+    the carriage: through the belt it would be a force on the motor instead. On a drive that is a
+    velocity source (actuator drive, drive.mode velocity) the force moves nothing at all.
+    """
+    rig = f'the rig has actuator {actuator}, drive.mode {drive_mode}'
+    if actuator == 'drive' and drive_mode == 'velocity' and mode != 'idle':
+        return (f'mode {mode} commands a force and the actuator is a velocity-source drive: '
+                f'no force reaches anything ({rig})')
+    if mode == 'two_mass' and (actuator, drive_mode) != ('drive', 'force'):
+        return (f'two_mass moves the carriage through the belt with the motor: it needs actuator '
+                f'drive and drive.mode force ({rig})')
+    if mode == 'active_damping' and actuator != 'carriage':
+        return (f'active_damping adds damping at the carriage: it needs actuator carriage, not a '
+                f'force on the motor behind the belt ({rig})')
+    return ''
+
+
 @dataclass(frozen=True)
 class ControllerConfig(NodeParameters):
     """All parameters of the controller node."""
@@ -65,6 +87,10 @@ class ControllerConfig(NodeParameters):
         'false: publish no effort_command and hold (another node, e.g. '
         'identification, owns the actuator)',
     )
+    rig_node: str = param(
+        'rig', '',
+        "the rig node whose actuator and drive.mode the mode must fit (read through its "
+        "parameter services, followed on /parameter_events); empty: not checked")
     rate_hz: float = param(
         1000.0,
         'Hz',

@@ -44,6 +44,14 @@ class RigConfig(NodeParameters):
     lockstep: bool = param(
         False, '', 'sim only: publish /clock and wait for each command', read_only=True
     )
+    lockstep_start: str = param(
+        'commander',
+        '',
+        'lockstep: hold at t = 0, publishing nothing, until a commander is there and hears the '
+        'samples (commander: the same run every time), or run free until then (free)',
+        choices=('commander', 'free'),
+        read_only=True,
+    )
     loop: str = param(
         'thread',
         '',

@@ -68,17 +68,17 @@ def passed(node: Node, t: float, period: float, now: float | None = None) -> boo
 
 def publishers_of(node: Node, topic: str, but: tuple[str, str] | None = None) -> list[str]:
     """
-    Return the full names of the nodes that publish ``topic`` (sorted, each once).
+    Return the full names of the nodes that publish ``topic``, one per publisher, sorted.
 
     ``but``: (name, namespace) of a node to leave out. A participant discovered before its node
-    names shows as 'a node not yet named'.
+    names shows as 'a node not yet named'; two nodes of one name show twice.
     """
-    names = set()
-    for i in node.get_publishers_info_by_topic(topic):
+    names = []
+    for i in node.get_publishers_info_by_topic(node.resolve_topic_name(topic)):
         if (i.node_name, i.node_namespace) == but:
             continue
-        names.add('a node not yet named' if i.node_name.startswith('_NODE_NAME_UNKNOWN')
-                  else f'{i.node_namespace.rstrip("/")}/{i.node_name}')
+        names.append('a node not yet named' if i.node_name.startswith('_NODE_NAME_UNKNOWN')
+                     else f'{i.node_namespace.rstrip("/")}/{i.node_name}')
     return sorted(names)
 
 

@@ -18,6 +18,19 @@ With ``enabled`` false it publishes no force at all (the identification
 node owns the actuator then) and starts a new profile from where the
 carriage is when enabled again.
 
+A mode must fit the rig (:func:`~stickslip_ros.control.controller.plant_mismatch`):
+the rig's ``actuator`` and ``drive.mode`` are read from ``rig_node`` and
+followed on ``/parameter_events``; a ``mode`` set that does not fit them is
+refused with the reason, and a rig changed under the running law, or a
+starting mode that does not fit, makes the controller hold (zero force, ERROR)
+until they fit again.
+
+One commander per actuator: it has an ``effort_command`` publisher only while
+it holds the actuator. Enabled, it takes the actuator when no other node
+publishes ``effort_command`` (asked of the graph every ``OWNERSHIP_PERIOD``),
+and until then stays silent with a WARN naming the holder; disabled, it
+gives its publisher up.
+
 Safety: a non-finite position makes the force zero; a non-finite speed or
 acceleration is replaced (position difference, zero) and reported; no
 ``joint_states`` for ``measurement_timeout`` (ROS time) publishes zero force
@@ -34,24 +47,28 @@ from __future__ import annotations
 import math
 import sys
 import threading
+import time
 
 import numpy as np
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_profile_parameter_events, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
 from ..control.commissioning import two_mass_concerns
-from ..control.controller import Controller, ControllerConfig
+from ..control.controller import Controller, ControllerConfig, plant_mismatch
 from ..control.trajectory import Points
 from ..model.measurement import Measurement
 from ..model.safety import ERROR, OK, WARN
 from .common import (
-    RELIABLE, SAMPLES, ClockFollower, Diagnostics, desired_state, passed, publish_heard, ros_time,
-    seconds
+    RELIABLE, SAMPLES, ClockFollower, Diagnostics, desired_state, passed, publish_heard,
+    publishers_of, ros_time, seconds
 )
 from .deadline_loop import lower_process_priority, raise_process_priority
 from .parameters import ParameterBinding
@@ -59,6 +76,12 @@ from .runner import run
 from .stick_slip_watch import StickSlipWatch
 
 WATCHDOG_PERIOD = 0.02     # s (ROS time) between measurement-timeout checks
+OWNERSHIP_PERIOD = 0.2     # s of wall time between two looks at who publishes effort_command
+# the laws that hold until the rig's parameters came: each fits one actuator only
+FITTED_MODES = ('two_mass', 'active_damping')
+HELD_ERROR = 0.4    # s of wall time after enabled is set that another node holding it is a WARN
+RIG_LOOK = 0.01     # s of wall time between two looks for rig_node's parameter services
+RIG_SILENT = 2.0    # s of wall time after which a rig that has not answered is said (WARN)
 FROZEN_SAMPLES = 50   # samples without a new acceleration reading that make it gone, or frozen
 # m: the span of position readings over those samples that says the carriage moved meanwhile (two
 # counts of the 5 um transducer: a standing carriage's reading dithers by one at most)
@@ -75,11 +98,21 @@ class ControllerNode(Node):
         self.lock = threading.RLock()
         self.answer = None   # fed: hands each sample's force to the rig, N
         self.feeder = None   # fed: the rig that feeds it
-        self.params = ParameterBinding(self, ControllerConfig(), self._apply)
+        # the rig's (actuator, drive.mode) once read from rig_node, and why the mode does not fit
+        self.rig_plant: tuple[str, str] | None = None
+        self.mismatch = ''
+        self.rig_client: tuple[str, AsyncParameterClient] | None = None   # (its node, client)
+        self.rig_reading = None   # the parameter-service future in flight
+        self.next_rig_look = 0.0  # monotonic s from which the rig's services may be looked for
+        self.born = time.monotonic()
+        self.params = ParameterBinding(self, ControllerConfig(), self._apply, refuse=self._refuse)
         cfg = self.params.config
         self.controller = Controller(cfg)
-        # one message per sample each, a second of history: a recorder that lags loses none
-        self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+        # one message per sample each, a second of history: a recorder that lags loses none; the
+        # actuator's publisher only while this node holds it (_claim)
+        self.effort_pub = None
+        self.enabled = cfg.enabled
+        self.enabled_at = -math.inf   # monotonic s enabled by a parameter (a handover back)
         self.effort_msg = Float64()
         self.state_pub = self.create_publisher(JointState, 'reference_state', SAMPLES)
         self.state_msg = JointState(name=['carriage'])   # filled again at each step, under lock
@@ -104,6 +137,11 @@ class ControllerNode(Node):
         )
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
+        self.create_timer(
+            OWNERSHIP_PERIOD, self._look, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self.create_subscription(ParameterEvent, '/parameter_events', self._on_parameter_event,
+                                 qos_profile_parameter_events)
         self.acceleration = 0.0
         self.acceleration_came = False       # an acceleration reading came since the last sample
         self.acceleration_new = False        # one that differs from the reading before
@@ -133,6 +171,136 @@ class ControllerNode(Node):
         self.get_logger().info(f'controller ready: mode {cfg.mode}, {cfg.rate_hz:g} Hz, '
                                f'effort limit {cfg.effort_limit:g} N')
         self._check_commissioning(cfg)
+        self._claim()
+
+    def _look(self) -> None:
+        """Who holds the actuator, and what the rig is, at a low rate on the steady clock."""
+        self._claim()
+        self._read_rig()
+
+    def _rig_name(self) -> str:
+        """Return the fully qualified name of ``rig_node``."""
+        name = self.params.config.rig_node
+        return name if name.startswith('/') else f'{self.get_namespace().rstrip("/")}/{name}'
+
+    def _read_rig(self) -> None:
+        """Ask ``rig_node`` for its actuator and drive.mode once its services are there."""
+        cfg = self.params.config
+        if not cfg.rig_node or self.rig_plant is not None:
+            return
+        if (cfg.mode in FITTED_MODES and 'plant' not in self.conditions
+                and time.monotonic() - self.born > RIG_SILENT):
+            why = (f'{self._rig_name()} has not said its actuator and drive.mode: {cfg.mode} '
+                   "holds until it does (name the rig in rig_node, or '' not to check)")
+            self._flag('plant', WARN, why)
+            self.get_logger().warning(why)
+        if self.rig_reading is None:
+            if time.monotonic() < self.next_rig_look:   # a graph query: not on every sample
+                return
+            self.next_rig_look = time.monotonic() + RIG_LOOK
+            name = self._rig_name()
+            if self.rig_client is None or self.rig_client[0] != name:
+                self.rig_client = (name, AsyncParameterClient(self, name))
+            if self.rig_client[1].services_are_ready():
+                self.rig_reading = self.rig_client[1].get_parameters(['actuator', 'drive.mode'])
+        elif self.rig_reading.done():
+            reply, self.rig_reading = self.rig_reading.result(), None
+            values = [parameter_value_to_python(v) for v in reply.values] if reply else []
+            if len(values) == 2 and all(isinstance(v, str) for v in values):
+                self._rig_is(*values)
+
+    def _on_parameter_event(self, msg: ParameterEvent) -> None:
+        """Follow the rig's actuator and drive.mode as they change."""
+        if self.rig_plant is None or msg.node != self._rig_name():
+            return
+        plant = dict(zip(('actuator', 'drive.mode'), self.rig_plant))
+        for p in (*msg.new_parameters, *msg.changed_parameters):
+            if p.name in plant:
+                plant[p.name] = parameter_value_to_python(p.value)
+        if tuple(plant.values()) != self.rig_plant:
+            self._rig_is(*plant.values())
+
+    def _rig_is(self, actuator: str, drive_mode: str) -> None:
+        with self.lock:
+            self.rig_plant = (actuator, drive_mode)
+            self._check_plant()
+
+    def _refuse(self, old: ControllerConfig, new: ControllerConfig) -> str:
+        """Refuse a new mode that does not fit the rig, once the rig is known."""
+        if self.rig_plant is None or new.mode == old.mode:
+            return ''
+        return plant_mismatch(new.mode, *self.rig_plant)
+
+    def _check_plant(self) -> None:
+        """Hold (ERROR) while the mode does not fit the rig, and say when it fits again."""
+        cfg = self.params.config
+        why = plant_mismatch(cfg.mode, *self.rig_plant) if self.rig_plant else ''
+        if why == self.mismatch and (why or self.conditions.get('plant', (OK,))[0] != WARN):
+            return
+        self.mismatch = why
+        if why:
+            self._flag('plant', ERROR, f'{why}: holding, zero force')
+            self.get_logger().error(f'{why}: holding, zero force')
+        else:
+            self.conditions.pop('plant', None)
+            self.get_logger().info(f'mode {cfg.mode} fits the rig '
+                                   f'(actuator {self.rig_plant[0]}, drive.mode '
+                                   f'{self.rig_plant[1]})')
+        self._publish_diagnostics(force=True)
+
+    def _claim(self) -> None:
+        """
+        Take the actuator when enabled and nobody else publishes effort_command; give it up.
+
+        Disabled: the publisher goes (the identification node's handover). Enabled without it: the
+        graph is asked who publishes the topic; anyone else holds the actuator, and this node
+        stays silent, with an ERROR naming them (a WARN for the first ``HELD_ERROR`` after
+        ``enabled`` was set: a handover coming back, the other's publisher still going). Enabled
+        with it: another publisher that appeared meanwhile is an ERROR, the rig applies zero force
+        until one remains.
+        """
+        with self.lock:
+            if not self.params.config.enabled:
+                if self.effort_pub is not None:
+                    self.destroy_publisher(self.effort_pub)
+                    self.effort_pub = None
+                self.conditions.pop('actuator', None)
+                return
+            mine = self.effort_pub is not None
+            me = (self.get_name(), self.get_namespace())
+            others = publishers_of(self, 'effort_command', but=me if mine else None)
+            if not others:
+                if self.conditions.pop('actuator', None) is not None:
+                    self.get_logger().info('the only publisher on effort_command now')
+                    self._publish_diagnostics(force=True)
+                if not mine:
+                    self._take()
+                return
+            name = self.get_fully_qualified_name()
+            if self.answer is not None:   # fed by the rig in this process: its actuator is ours
+                if not mine:
+                    self._take()
+                level, why = ERROR, (f'{", ".join(others)} also publish effort_command: the rig '
+                                     f'in this process takes only the forces of {name}')
+            elif mine:
+                level, why = ERROR, (f'{", ".join(others)} also publish effort_command beside '
+                                     f'{name}: the rig applies zero force until one stops')
+            else:
+                level = ERROR if time.monotonic() - self.enabled_at >= HELD_ERROR else WARN
+                why = (f'the actuator is held by {", ".join(others)} (effort_command): {name} '
+                       'publishes no force until it is free')
+            if self.conditions.get('actuator') != (level, why):
+                self._flag('actuator', level, why)
+                if level == ERROR:   # one call site per severity: rclpy insists
+                    self.get_logger().error(why)
+                else:
+                    self.get_logger().warning(why)
+                self._publish_diagnostics(force=True)
+
+    def _take(self) -> None:
+        """Create the actuator's publisher; the next sample starts from where the carriage is."""
+        self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+        self.holding = True
 
     def take_samples_from(self, rig) -> None:
         """
@@ -147,6 +315,7 @@ class ControllerNode(Node):
         self.sample_subscriptions = []
         self.answer, self.feeder = rig.take_effort, rig
         rig.feed_to(self.on_sample)
+        self._claim()   # the rig's own controller holds its actuator, whoever else publishes
 
     def raise_priority(self) -> None:
         """
@@ -178,6 +347,12 @@ class ControllerNode(Node):
     def _apply(self, cfg: ControllerConfig) -> None:
         with self.lock:
             self.controller.configure(cfg)
+            if cfg.enabled != self.enabled:
+                self.enabled = cfg.enabled
+                if cfg.enabled:
+                    self.enabled_at = time.monotonic()
+                self._claim()
+            self._check_plant()
             self._watch(cfg)
             self._check_commissioning(cfg)
             # the user chose a mode meanwhile
@@ -413,10 +588,13 @@ class ControllerNode(Node):
         if self.last_seen is None:   # the first sample
             self.conditions.pop('waiting', None)
         self.last_seen = now
+        if seconds(msg.header.stamp) == self.sample_stamp:   # a lockstep rig's resend: answered
+            return
         # another node owns the actuator: silent, ready to restart
-        if not self.params.config.enabled:
+        if not self.params.config.enabled or self.effort_pub is None:
             self.holding = True
-            self._flag('disabled', OK, 'disabled: publishing no effort_command')
+            if not self.params.config.enabled:
+                self._flag('disabled', OK, 'disabled: publishing no effort_command')
             self._publish_diagnostics(now=now)
             return
         self.conditions.pop('disabled', None)
@@ -428,6 +606,16 @@ class ControllerNode(Node):
             self._publish_diagnostics(now=now)
             return
         self.conditions.pop('stale', None)
+        if self.rig_plant is None and self.params.config.rig_node:
+            self._read_rig()
+        if self.mismatch or (   # the law does not fit the rig (or may not): hold
+                self.rig_plant is None and self.params.config.rig_node
+                and self.params.config.mode in FITTED_MODES):
+            self._publish_effort(0.0, answer)
+            self.controller.suspend()
+            self.holding = True
+            self._publish_diagnostics(now=now)
+            return
         if self.timed_out:
             self.timed_out = False
             self.conditions.pop('timeout', None)
@@ -505,7 +693,7 @@ class ControllerNode(Node):
 
     def _publish_effort(self, effort: float, answer=None) -> None:
         self.effort = effort
-        if self.params.config.enabled:
+        if self.params.config.enabled and self.effort_pub is not None:
             if answer is not None:
                 answer(effort)
             self.effort_msg.data = effort   # filled again: the publisher serializes it at once

@@ -22,8 +22,9 @@ result goes to ``output`` as a parameter file for the controller
 
 It owns the actuator only while the experiments run: with ``target_node`` it
 first sets that controller's ``enabled`` to false (and back to true at the
-end); without it, it refuses to start while another node publishes
-``effort_command``. Progress, outcome and the identified values are on
+end) and takes the actuator once no other node publishes ``effort_command``
+(within ``HANDOVER`` s); without it, it refuses to start while another node
+publishes it, and names them. Progress, outcome and the identified values are on
 ``diagnostics``. A non-finite or missing sample aborts the experiments with
 zero force.
 """
@@ -60,7 +61,8 @@ from ..model.safety import ERROR, OK, WARN
 from ..model.sensors import COUNT
 from ..params import NodeParameters, check, nested, param
 from .common import (
-    SAMPLES, ClockFollower, Diagnostics, desired_state, passed, ros_time, sample_of, seconds,
+    SAMPLES, ClockFollower, Diagnostics, desired_state, passed, publishers_of, ros_time,
+    sample_of, seconds,
 )
 from .parameters import ParameterBinding
 from .runner import run
@@ -76,6 +78,7 @@ LATE_ANSWER = 0.01        # s: an answer this old is late (the suite's tracking 
 RELEASE_DELAY = 0.2   # s of wall time the last zero force has before the actuator's topics go
 LATE_SHARE = 0.01  # share of late answers at which a failure names the loop as its likely cause
 RIG_REPLY = 2.0    # s (steady clock) the rig's parameter services have to answer
+HANDOVER = 2.0     # s (steady clock) the target_node's publisher has to go once it handed over
 
 
 @dataclass(frozen=True)
@@ -199,6 +202,8 @@ class IdentificationNode(Node):
         self.fit_thread: threading.Thread | None = None
         self.client: AsyncParameterClient | None = None
         self.pending = None          # parameter-service future in flight
+        self.handed_over: float | None = None   # steady s the target_node said it handed over
+        self.next_rig_look = 0.0   # steady s from which autostart may look for the rig again
         self.get_logger().info('identification ready: call identification/run'
                                + (' (autostart)' if self.params.config.autostart else ''))
 
@@ -227,14 +232,14 @@ class IdentificationNode(Node):
                         'running?)',
                     )
         else:
-            others = self.count_publishers('effort_command') - (self.effort_pub is not None)
-            if others > 0:
+            others = self.commanders()
+            if others:
                 return False, (
-                    f'{others} other node(s) publish effort_command: stop the controller, or set '
-                    f'target_node so it is disabled during the run'
+                    f'the actuator is held by {", ".join(others)} (effort_command): stop it, or '
+                    f'set target_node so it is disabled during the run'
                 )
         if cfg.rig_node:
-            self.rig_client = AsyncParameterClient(self, cfg.rig_node)
+            self.rig_client = self.rig_client or AsyncParameterClient(self, cfg.rig_node)
             if self.rig_client.services_are_ready() or self.rig_client.wait_for_services(0.0):
                 self.reading = self.rig_client.get_parameters(list(RIG_PARAMETERS.values()))
                 self.reading_since = time.monotonic()
@@ -354,6 +359,8 @@ class IdentificationNode(Node):
             now = ros_time(self)
             self._fits_waited()
         self.last_seen, self.last_seen_steady = now, time.monotonic()
+        if seconds(msg.header.stamp) == self.last_stamp:   # a lockstep rig's resend: handled
+            return
         stamp, self.last_stamp = self.last_stamp, seconds(msg.header.stamp)
         if self.state == 'idle' and self.params.config.autostart:
             ok, why = self.start()
@@ -538,14 +545,47 @@ class IdentificationNode(Node):
                     f'{self.params.config.target_node} refused to hand over the actuator: '
                     f'{"; ".join(refused) or "no answer"}',
                 )
-            self._begin()
+            self.handed_over = time.monotonic()
+            self._set('waiting', OK, f'{self.params.config.target_node} handed over the '
+                      'actuator: waiting until no other node publishes effort_command')
         elif self.state == 'pushing':
             if refused:
                 return self._finish(False, f'{self.params.config.target_node} refused the result: '
                                     f'{"; ".join(refused)}')
             self._done()
 
+    def _rig_there(self) -> bool:
+        """Whether ``rig_node``'s parameter services are there (asked at most every 0.1 s)."""
+        name = self.params.config.rig_node
+        if not name or time.monotonic() < self.next_rig_look:
+            return False
+        self.next_rig_look = time.monotonic() + 0.1
+        if self.rig_client is None:
+            self.rig_client = AsyncParameterClient(self, name)
+        return self.rig_client.services_are_ready()
+
+    def commanders(self) -> list[str]:
+        """Return the other nodes that publish effort_command, by name."""
+        return publishers_of(self, 'effort_command', but=(self.get_name(), self.get_namespace()))
+
+    def _after_handover(self) -> None:
+        """Begin once the controller's publisher has gone; fail after ``HANDOVER`` s."""
+        others = self.commanders()
+        if not others:
+            self.handed_over = None
+            return self._begin()
+        if time.monotonic() - self.handed_over > HANDOVER:
+            self.handed_over = None
+            self._finish(False, f'the actuator is still held by {", ".join(others)} '
+                         f'(effort_command) {HANDOVER:g} s after the handover')
+
     def _watchdog(self) -> None:
+        # autostart without a sample: a lockstep rig that holds at t = 0 for its first commander
+        # sends none until this node has taken the actuator (or the rig's services are there)
+        if self.state == 'idle' and self.params.config.autostart and self._rig_there():
+            ok, why = self.start()
+            if not ok:
+                self._finish(False, why)
         if self.release_at is not None and time.monotonic() >= self.release_at:
             self._release_actuator()
         if (
@@ -558,6 +598,8 @@ class IdentificationNode(Node):
             self._read_rig()
         if self.state in ('waiting', 'pushing'):
             self._poll_handover()
+        if self.state == 'waiting' and self.handed_over is not None:
+            self._after_handover()
         if (
             self.state == 'running'
             and self.last_seen is not None

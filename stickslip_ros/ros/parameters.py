@@ -52,9 +52,12 @@ class ParameterBinding:
     own names only.
     """
 
-    def __init__(self, node: Node, defaults: Any, apply: Callable[[Any], None], prefix: str = ''):
+    def __init__(self, node: Node, defaults: Any, apply: Callable[[Any], None], prefix: str = '',
+                 refuse: Callable[[Any, Any], str] | None = None):
+        """``refuse(old, new)``: why a valid new set cannot run now ('' when it can)."""
         self.node = node
         self.apply = apply
+        self.refuse = refuse
         self.prefix = prefix + '.' if prefix else ''
         leaves = list(iter_specs(defaults, self.prefix))
         self.names = {name for name, _, _ in leaves}
@@ -88,6 +91,9 @@ class ParameterBinding:
             new = self._changed(self.config, changes)
         except ValueError as e:
             return SetParametersResult(successful=False, reason=str(e))
+        why = self.refuse(self.config, new) if self.refuse is not None else ''
+        if why:
+            return SetParametersResult(successful=False, reason=why)
         self.config = new
         self.apply(new)
         return SetParametersResult(successful=True)

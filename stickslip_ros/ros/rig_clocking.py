@@ -11,14 +11,13 @@ hold it while they touch the rig, and a sampling thread holds it for a whole
 sample, so a change lands between two samples, never inside one.
 
 - :class:`Lockstep` (sim): publishes ``/clock`` and the sample, waits for the
-  ``effort_command`` that answers it, then advances one period; free-running
-  while nobody publishes commands (in bursts of ``FREE_RUN_BURST`` with a
-  rest between, so that discovery keeps up); after ``LOCKSTEP_WAIT`` without
-  an answer it runs on past the commander by ``RUN_ON`` of rig time at a time,
-  with ``RUN_ON_WAIT`` between for the commander to catch up; but never past a
-  commander in the loop (``IN_LOOP`` samples answered in a row) that is still
-  there (its publisher matched): that one is busy, and waited for however long
-  it takes.
+  ``effort_command`` that answers it, then advances one period. It never runs
+  on past a commander that is there (its publisher matched), however long it
+  takes: only one that has gone lets the rig run free (in bursts of
+  ``FREE_RUN_BURST`` with a rest between, so that discovery keeps up). With
+  ``lockstep_start: commander`` it holds at t = 0 until its first commander is
+  there and hears the samples, so that a run is the same every time; with
+  ``free`` it runs free until then.
 - :class:`RealTime` (sim): samples at ``rate_hz`` on the wall clock and
   applies the latest command at the next sample: on a thread of its own at
   absolute deadlines (``loop: thread``, :mod:`.deadline_loop`) or on an
@@ -45,15 +44,14 @@ from .common import RELIABLE, SAMPLES, publishers_of, ros_time, stamp, stamp_ns
 from .deadline_loop import DeadlineLoop, raise_priority
 from .loop_timing import LoopTiming
 
-LOCKSTEP_WAIT = 0.5        # s of wall time a lockstep sample waits for its command
-IN_LOOP = 10               # samples answered in a row that make a commander one the rig waits for
+LOCKSTEP_WAIT = 0.5   # s of wall time a lockstep sample waits before the rig looks why
 LOCKSTEP_AUTOSTART = 1.0   # s of wall time for discovery before the first lockstep sample
 FREE_RUN_BURST = 0.01      # s of wall time the rig free-runs between two rests
 FREE_RUN_REST = 1e-3       # s of wall time the executor idles after each burst
 SETTLE_QUIET = 5e-3  # s of wall time without a command before the rig waits on a new commander
 SETTLE_MAX = 0.1           # s of wall time the rig waits at most for that quiet
-RUN_ON = 0.05    # s of rig time a rig runs on past a silent commander before it waits for it again
-RUN_ON_WAIT = 0.1          # s of wall time that wait lasts before the rig runs on again
+LISTEN_MAX = 1.0   # s of wall time the rig waits at most for a new commander to hear its samples
+RESEND = 0.5   # s of wall time before a sample a new commander has not answered is sent again
 HEALTH_PERIOD = 0.01       # s between checks of a hardware backend's faults
 
 
@@ -305,17 +303,17 @@ class Lockstep(Simulated):
         self.clock_msg = ClockMsg()   # filled again at each step
         self.awaiting = False
         self.waited_since = 0.0
-        self.free_run = False
         self.clock_fault: dict = {}
         self.burst_end = 0.0   # monotonic s at which the current free-running burst ends
         self.last_command = -float('inf')   # monotonic s of the newest effort_command
-        # samples answered in a row, each stepping the rig: past IN_LOOP a commander is in the
-        # loop, and the rig never runs on past it while it is there (a slow one, not a silent one)
-        self.answered = 0
-        self.slow_logged = False   # the current wait on such a commander has been said
+        # the commander the rig waits on sample by sample (set once it hears the samples); and
+        # whether one ever was, since lockstep_start 'commander' holds at t = 0 until then
+        self.in_loop = False
+        self.answers = 0   # answers of the commander in the loop since it came in
+        self.resent = 0.0  # monotonic s of the last resend of the sample waited on
+        self.commanded = cfg.lockstep_start == 'free'
+        self.waiting_told = False   # the current long wait on a commander has been said
         self.settling_since: float | None = None
-        self.run_on_end = 0.0   # s of rig time at which the current run-on past a commander ends
-        self.catching_up_since: float | None = None   # monotonic s the rig began to wait after it
         # free-running steps come from a periodic steady timer (EventsExecutor has no guard
         # conditions), cancelled while the rig waits or rests, and in bursts with a rest between:
         # while its EventsExecutor was never idle, a controller that joined was not matched for
@@ -357,11 +355,9 @@ class Lockstep(Simulated):
     def command(self) -> None:
         self.last_command = time.monotonic()
         if self.awaiting:
-            self.answered += 1
-            self.awaiting = self.slow_logged = False
+            self.awaiting = self.waiting_told = False
+            self.answers += 1
             self.step()
-        elif self.free_run:   # a commander answers again: the next free step waits on it
-            self.free_run = False
 
     def _autostart(self) -> None:
         self.start_timer.cancel()
@@ -390,32 +386,32 @@ class Lockstep(Simulated):
 
     def _free_step(self) -> None:
         """
-        Take a step of a rig that waits on nobody.
-
-        Once a commander is there, first let its answers run out.
+        Take a step of a rig that waits on nobody, or take a commander into the loop first.
 
         A commander that heard free-running samples still has some of them
         queued; if each of its answers stepped the rig, it would answer
         samples that old for ever after (measured: the belt drive oscillated
         +-11 counts with the controller a few samples behind). So the rig
         waits until the commands have been quiet ``SETTLE_QUIET`` (at most
-        ``SETTLE_MAX``), then publishes the sample it waits on.
-
-        After a run-on past a silent commander the rig waits ``RUN_ON_WAIT``
-        for it first: a commander that lags its queue answers none of the
-        samples the rig went on past (:func:`.common.passed`), and with the rig
-        running on flat out it would never catch up.
+        ``SETTLE_MAX``), and until the commander hears the samples (its node
+        subscribes ``joint_states`` and the rig's publisher has matched every
+        subscriber: a sample it never got would be waited on for ever), then
+        publishes the sample it waits on. With ``lockstep_start: commander``
+        the rig holds at t = 0 until its first commander is in the loop.
         """
         now = time.monotonic()
-        if self.free_run and self.catching_up_since is not None:
-            if now - self.catching_up_since < RUN_ON_WAIT:
-                return self._pause(self.settle)
-            self.run_on_end = self.sim.time + RUN_ON   # still silent: run on again
-        elif not self.free_run and self.node.commanders() > 0:
+        if self.node.commanders() > 0:
             self.settling_since = self.settling_since or now
-            if now - self.last_command < SETTLE_QUIET and now - self.settling_since < SETTLE_MAX:
+            settling = now - self.settling_since
+            if (now - self.last_command < SETTLE_QUIET and settling < SETTLE_MAX) or not (
+                    self.node.listening() or settling > LISTEN_MAX):
                 return self._pause(self.settle)
-        self.settling_since = self.catching_up_since = None
+            if not self.in_loop:
+                self.in_loop = self.commanded = True
+                self.answers = 0
+        elif not self.commanded:   # held at t = 0 for the first commander
+            return self._pause(self.settle)
+        self.settling_since = None
         self.step()
 
     def step(self) -> None:
@@ -433,12 +429,11 @@ class Lockstep(Simulated):
         self.clock_pub.publish(self.clock_msg)
         self.node.publish_sample(s, t)
         commander = self.node.commanders() > 0
-        if commander and not self.free_run:
+        if commander and self.in_loop:
             self.kick.cancel()
             self.awaiting = True
             self.waited_since = time.monotonic()
-        elif commander and s.t >= self.run_on_end - 0.5 * self.sim.cfg.dt:
-            self.catching_up_since = time.monotonic()   # time for the commander to catch up
+        elif commander:   # a new one: into the loop first (_free_step)
             self._pause(self.settle)
         elif self.REST is not None and time.monotonic() >= self.burst_end:
             self._pause(self.rest)
@@ -458,25 +453,32 @@ class Lockstep(Simulated):
             self.clock_fault = {'clock': (WARN, why)}
         elif not others:
             self.clock_fault = {}
-        if self.awaiting and time.monotonic() - self.waited_since > LOCKSTEP_WAIT:
-            if self.answered >= IN_LOOP and self.node.commanders() > 0:
-                # a commander in the loop is busy (a fit, say) and answers this sample when
-                # done; a run-on would feed it samples it never saw
-                if not self.slow_logged:
-                    self.node.get_logger().info(
-                        f'sample {self.node.samples} waits on its effort_command longer than '
-                        f'{LOCKSTEP_WAIT} s: a lockstep rig waits for a commander that is there')
-                    self.slow_logged = True
-                return
-            self.node.get_logger().warn(
-                f'no effort_command answered sample {self.node.samples} within '
-                f'{LOCKSTEP_WAIT} s: running on without waiting until one arrives'
-            )
-            self.awaiting = False
-            self.free_run = True
-            self.answered = 0
-            self.run_on_end = self.sim.time + RUN_ON
-            self._run()
+        if not self.awaiting:
+            return
+        now = time.monotonic()
+        if (self.answers == 0 and now - max(self.waited_since, self.resent) > RESEND
+                and self.node.commanders() > 0):
+            # the first sample to a new commander can be lost (a best-effort reader that has not
+            # matched the rig's writer yet drops it) and would be waited on for ever; a
+            # commander that had it takes the resend as handled (the same stamp)
+            self.resent = now
+            self.node.republish(self.clock_msg)
+        if now - self.waited_since <= LOCKSTEP_WAIT:
+            return
+        if self.node.commanders() > 0:
+            # a commander that is there answers, however long it is busy (a fit, say): a rig that
+            # ran on would feed it samples it never saw, and the run would differ from the last
+            if not self.waiting_told:
+                self.node.get_logger().info(
+                    f'sample {self.node.samples} waits on its effort_command longer than '
+                    f'{LOCKSTEP_WAIT} s: a lockstep rig waits for a commander that is there')
+                self.waiting_told = True
+            return
+        self.node.get_logger().warn(
+            f'the commander went before it answered sample {self.node.samples}: running free '
+            'until another one comes')
+        self.awaiting = self.in_loop = False
+        self._run()
 
 
 class Hardware(RosTime):

@@ -6,7 +6,11 @@ Publishes ``joint_states`` (joints ``carriage`` and ``drive``), ``acceleration``
 stick-slip monitor against the theory, :mod:`.stick_slip_watch`); takes
 ``effort_command`` (N) and ``drive_velocity`` (m/s), limited by the actuator
 guard (saturation, travel limits, command timeout, emergency stop) before they
-reach the actuator. How the rig is sampled (lockstep, real time, a hardware
+reach the actuator. One commander drives it: while more than one node publishes
+``effort_command`` none of their forces reaches the actuator (zero force) and
+``diagnostics`` says ERROR with the nodes' names, until one remains (in one
+process the fed controller keeps the actuator and the others are refused and
+named the same way). How the rig is sampled (lockstep, real time, a hardware
 backend's clock) is :mod:`.rig_clocking`. A backend that cannot start
 (library, device or port missing) ends the node with exit code 2 and the reason.
 """
@@ -16,7 +20,9 @@ from __future__ import annotations
 import math
 import sys
 
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
@@ -25,15 +31,20 @@ from std_srvs.srv import Trigger
 
 from ..backends import BackendError, backend_class, builtin_prefixes
 from ..model import jit
+from ..model.safety import ERROR
 from ..rig.config import RigConfig
 from ..rig.sample import Sample
-from .common import RELIABLE, SAMPLES, Diagnostics, imu, joint_states, publish_heard
+from .common import (
+    RELIABLE, SAMPLES, Diagnostics, imu, joint_states, publish_heard, publishers_of
+)
 from .deadline_loop import raise_process_priority
 from .loop_timing import ANSWERING
 from .parameters import ConfigError, ParameterBinding
 from .rig_clocking import Hardware, Lockstep, RealTime
 from .runner import run
 from .stick_slip_watch import StickSlipWatch
+
+OWNERSHIP_PERIOD = 0.1   # s of wall time between two looks at who publishes effort_command
 
 
 class RigNode(Node):
@@ -89,9 +100,17 @@ class RigNode(Node):
             self.clocking = Hardware(self, cfg, backend)
         else:
             self.clocking = RealTime(self, cfg)
+        # a publisher matched or gone: who publishes is looked at once (and every
+        # OWNERSHIP_PERIOD, for the names the graph learns later)
         self.effort_sub = self.create_subscription(
-            Float64, 'effort_command', self._on_effort, RELIABLE)
+            Float64, 'effort_command', self._on_effort, RELIABLE,
+            event_callbacks=SubscriptionEventCallbacks(matched=lambda _: self._check_ownership()))
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
+        # another publisher on effort_command: what the graph says of it (ERROR), {} while one
+        self.ownership: dict = {}
+        self.create_timer(
+            OWNERSHIP_PERIOD, self._check_ownership, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.create_service(Trigger, '~/emergency_stop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.scheduling = 'normal'   # the process's other threads (raise_priority)
@@ -131,9 +150,41 @@ class RigNode(Node):
     def _on_effort(self, msg: Float64) -> None:
         with self.clocking.lock:
             # a controller in this process answers the samples: this is its echo (or a rival's)
-            if self.clocking.now() - self.fed_answer < ANSWERING * self.params.config.dt:
+            if self.feeding():
                 return
-        self.take_effort(msg.data, fed=False)
+        # two commanders: neither's force reaches the actuator (the matched count costs 1 us a
+        # command; the names come from the graph at a low rate, _check_ownership)
+        self.take_effort(msg.data if self.commanders() <= 1 else 0.0, fed=False)
+
+    def feeding(self) -> bool:
+        """Whether a controller in this process answered within the last ``ANSWERING`` periods."""
+        return self.clocking.now() - self.fed_answer < ANSWERING * self.params.config.dt
+
+    def _check_ownership(self) -> None:
+        """
+        Say (ERROR, with their names) when more than one node publishes effort_command.
+
+        And when one remains. Every ``OWNERSHIP_PERIOD``: a graph query is too dear for every
+        sample, and the force is zeroed per command meanwhile (:meth:`_on_effort`).
+        """
+        n = self.commanders()
+        if n > 1:
+            names = publishers_of(self, 'effort_command')
+            consequence = (
+                'the topic is refused, the controller in this process keeps the actuator'
+                if self.feeding() else 'zero force until one remains'
+            )
+            why = f'{n} publishers on effort_command ({", ".join(names)}): {consequence}'
+            if self.ownership.get('ownership', (ERROR, ''))[1] != why:
+                self.ownership = {'ownership': (ERROR, why)}
+                self.get_logger().error(why)
+                self.publish_diagnostics(force=True)
+        elif self.ownership:
+            self.ownership = {}
+            self.get_logger().info(
+                'one publisher on effort_command now: its commands reach the actuator again'
+                if n else 'no publisher on effort_command now')
+            self.publish_diagnostics(force=True)
 
     def take_effort(self, effort: float, fed: bool = True) -> None:
         """
@@ -249,6 +300,26 @@ class RigNode(Node):
         """
         return self.effort_sub.get_publisher_count()
 
+    def listening(self) -> bool:
+        """
+        Whether every commander's node subscribes joint_states, every such subscriber matched.
+
+        A lockstep rig waits on a commander only once it will hear the sample (graph queries:
+        asked while a commander comes into the loop, not per sample).
+        """
+        def nodes(infos):
+            return {(i.node_name, i.node_namespace) for i in infos}
+        subscribers = self.get_subscriptions_info_by_topic(self.joint_pub.topic_name)
+        return (nodes(self.get_publishers_info_by_topic(self.effort_sub.topic_name))
+                <= nodes(subscribers)
+                and self.joint_pub.get_subscription_count() >= len(subscribers))
+
+    def republish(self, clock) -> None:
+        """Send the last sample again, as it was (lockstep: one a new commander may have lost)."""
+        self.clocking.clock_pub.publish(clock)
+        self.accel_pub.publish(self.accel_msg)
+        self.joint_pub.publish(self.joint_msg)
+
     def publish_sample(self, s: Sample, t) -> None:
         """Publish one sample stamped ``t``; diagnostics when due."""
         # acceleration first: a controller stepping on joint_states then has this sample's reading
@@ -276,7 +347,7 @@ class RigNode(Node):
         c = self.clocking
         with c.lock:
             t = c.now()
-            cond = {**c.guard.conditions, **c.faults()}
+            cond = {**c.guard.conditions, **c.faults(), **self.ownership}
             if not force and not self.diagnostics.due(t, cond):
                 return
             values = {'applied_effort_N': f'{c.applied:.6g}', 'position_m': f'{c.position:.9f}',

@@ -192,8 +192,10 @@ class Probe(Node):
         self.raw: dict[str, list[bytes]] = {topic: [] for topic in self.RAW}
         self.diagnostics: list[DiagnosticArray] = []
         self.stick_slip: list[Float64MultiArray] = []   # the rig's live stick-slip monitor
+        self.commanding: Float64 | None = None   # the force the probe answers each sample with
         for topic, kind in self.RAW.items():
-            self.create_subscription(kind, topic, self.raw[topic].append, PROBE_QOS, raw=True)
+            take = self._on_sample if topic == 'joint_states' else self.raw[topic].append
+            self.create_subscription(kind, topic, take, PROBE_QOS, raw=True)
         self.create_subscription(
             DiagnosticArray, 'diagnostics', self.diagnostics.append, PROBE_QOS
         )
@@ -205,11 +207,27 @@ class Probe(Node):
         self.trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', PROBE_QOS)
         self._effort_pub = None
 
-    def effort_pub(self):
-        # created on demand: an effort publisher makes the lockstep rig wait for commands
+    def _on_sample(self, data: bytes) -> None:
+        self.raw['joint_states'].append(data)
+        if self.commanding is not None:   # a commander answers every sample
+            self._effort_pub.publish(self.commanding)
+
+    def command(self, u: float | None) -> None:
+        """
+        Answer every sample from now on with the force ``u`` (N), as a commander does.
+
+        ``None``: command nothing, and have no effort publisher (a lockstep rig waits on one).
+        """
+        if u is None:
+            self.commanding = None
+            if self._effort_pub is not None:
+                self.destroy_publisher(self._effort_pub)
+                self._effort_pub = None
+            return
         if self._effort_pub is None:
             self._effort_pub = self.create_publisher(Float64, 'effort_command', PROBE_QOS)
-        return self._effort_pub
+        self.commanding = Float64(data=float(u))
+        self._effort_pub.publish(self.commanding)
 
 
 class PausingLockstep(Lockstep):
@@ -258,8 +276,10 @@ class Harness:
             context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO
         )
         self.timeout = timeout
+        # running free while no node commands: a harness may have none (the stick-slip runs)
         self.rig = RigNode(lockstep=PausingLockstep, context=self.context,
-                           parameter_overrides=overrides({**(rig or {}), 'lockstep': True}))
+                           parameter_overrides=overrides(
+                               {'lockstep_start': 'free', **(rig or {}), 'lockstep': True}))
         self.lockstep: PausingLockstep = self.rig.clocking
         self.probe = Probe(self.context)
         self.nodes: list[Node] = []
@@ -282,9 +302,13 @@ class Harness:
         self.probe.drive_pub.publish(Float64(data=float(v)))
         self.spin_until(lambda: self.rig.drive_speed == float(v) or np.isnan(v))
 
-    def effort(self, u: float) -> None:
-        """Publish one effort_command (N) from the probe."""
-        self.probe.effort_pub().publish(Float64(data=float(u)))
+    def effort(self, u: float | None) -> None:
+        """
+        Command the force ``u`` (N) from the probe, at once and in answer to every sample.
+
+        ``None`` stops: the probe's effort publisher goes, and a lockstep rig runs free.
+        """
+        self.probe.command(u)
 
     def reference(self, x: float) -> None:
         """
