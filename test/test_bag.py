@@ -69,17 +69,16 @@ class Publisher(Node):
         self.pub = self.create_publisher(JointState, 'joint_states', RELIABLE)
 
 
-def record_while_publishing(tmp_path, n, stop_signal, **params):
+def publish_at_1khz(proc, n: int) -> int:
     """
-    Publish n joint_states at about 1 kHz into a bag_recorder process.
+    Publish joint_states k (position k um, stamp k ms) at about 1 kHz to the recorder ``proc``.
 
-    Then stop it with a signal.
+    From k = 0, once its subscription has matched, up to ``n`` or until it has exited, each
+    delivered; returns how many were published. A failed check leaves no recorder behind it.
     """
-    bag = tmp_path / 'bag'
-    proc = node_process('bag_recorder', f'output:={bag}', 'topics:=[joint_states]',
-                        'discovery_period:=0.05', *(f'{k}:={v}' for k, v in params.items()))
     ctx = Context()
     rclpy.init(context=ctx)
+    sent = 0
     try:
         node = Publisher(ctx)
         ex = make_executor('events', ctx)
@@ -90,27 +89,67 @@ def record_while_publishing(tmp_path, n, stop_signal, **params):
         assert node.pub.get_subscription_count() == 1
         time.sleep(0.3)   # the recorder's subscription matched both ways
         t0 = time.monotonic()
-        for i in range(n):
-            js = JointState(name=['carriage'], position=[i * 1e-6], velocity=[0.0], effort=[0.0])
-            js.header.stamp.sec, js.header.stamp.nanosec = i // 1000, (i % 1000) * 1_000_000
+        while sent < n and proc.poll() is None:
+            js = JointState(name=['carriage'], position=[sent * 1e-6], velocity=[0.0],
+                            effort=[0.0])
+            js.header.stamp.sec, js.header.stamp.nanosec = sent // 1000, sent % 1000 * 1_000_000
             node.pub.publish(js)
-            while time.monotonic() < t0 + (i + 1) * 1e-3:
+            sent += 1
+            while time.monotonic() < t0 + sent * 1e-3:
                 pass
         # all delivered before the writer goes
-        assert node.pub.wait_for_all_acked(Duration(seconds=10))
+        assert proc.poll() is not None or node.pub.wait_for_all_acked(Duration(seconds=10))
         ex.shutdown()
         node.destroy_node()
-    except BaseException:   # a failed check leaves no recorder running behind it
+    except BaseException:
         proc.kill()
         proc.wait(timeout=30)
         raise
     finally:
         rclpy.try_shutdown(context=ctx)
+    return sent
+
+
+def record_while_publishing(tmp_path, n, stop_signal, **params):
+    """
+    Publish n joint_states at about 1 kHz into a bag_recorder process.
+
+    Then stop it with a signal.
+    """
+    bag = tmp_path / 'bag'
+    proc = node_process('bag_recorder', f'output:={bag}', 'topics:=[joint_states]',
+                        'discovery_period:=0.05', *(f'{k}:={v}' for k, v in params.items()))
+    publish_at_1khz(proc, n)
     if stop_signal == signal.SIGKILL:
         time.sleep(float(params.get('flush_period', 1.0)) + 0.5)
     proc.send_signal(stop_signal)
     proc.wait(timeout=30)
     return bag, proc
+
+
+def full_disk_recording(tmp_path, storage: str, limit: int, flush_period: float):
+    """
+    Record joint_states at about 1 kHz into a bag_recorder whose files may not exceed ``limit`` B.
+
+    RLIMIT_FSIZE in the child: a write past it fails with EFBIG, as on a full disk. Publishes
+    until the recorder has stopped (60 s at most). Returns (bag, exit code, stderr, messages
+    published).
+    """
+    import resource
+
+    def limited():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    bag = tmp_path / f'bag_{storage}_{limit}'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
+         f'output:={bag}', '-p', 'topics:=[joint_states]', '-p', f'storage:={storage}', '-p',
+         f'flush_period:={flush_period}'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=limited)
+    sent = publish_at_1khz(proc, 60_000)
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait(timeout=30)
+    return bag, proc.returncode, proc.stderr.read(), sent
 
 
 @pytest.mark.realtime
@@ -165,53 +204,6 @@ def test_bad_bags_give_clear_errors(tmp_path):
     (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: [')
     with pytest.raises(BagError):
         read_bag(bag)
-
-
-def full_disk_recording(tmp_path, storage: str, limit: int, flush_period: float):
-    """
-    Record joint_states at about 1 kHz into a bag_recorder whose files may not exceed ``limit`` B.
-
-    RLIMIT_FSIZE in the child: a write past it fails with EFBIG, as on a full disk. Publishes
-    until the recorder has stopped. Returns (bag, exit code, stderr, messages published).
-    """
-    import resource
-
-    def limited():
-        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
-    bag = tmp_path / f'bag_{storage}_{limit}'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'stickslip_ros.ros.bag_recorder', '--ros-args', '-p',
-         f'output:={bag}', '-p', 'topics:=[joint_states]', '-p', f'storage:={storage}', '-p',
-         f'flush_period:={flush_period}'],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=limited)
-    ctx = Context()
-    rclpy.init(context=ctx)
-    sent = 0
-    try:
-        node = Publisher(ctx)
-        ex = make_executor('events', ctx)
-        ex.add_node(node)
-        end = time.monotonic() + 30
-        while node.pub.get_subscription_count() == 0 and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
-        assert node.pub.get_subscription_count() == 1
-        time.sleep(0.3)   # the recorder's subscription matched both ways
-        t0 = time.monotonic()
-        while proc.poll() is None and time.monotonic() < t0 + 60:
-            js = JointState(name=['carriage'], position=[sent * 1e-6], velocity=[0.0],
-                            effort=[0.0])
-            node.pub.publish(js)
-            sent += 1
-            while time.monotonic() < t0 + sent * 1e-3:
-                pass
-        ex.shutdown()
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait(timeout=30)
-    return bag, proc.returncode, proc.stderr.read(), sent
 
 
 @pytest.mark.realtime

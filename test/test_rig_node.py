@@ -221,7 +221,7 @@ def test_a_lockstep_rig_waits_on_a_busy_commander_in_the_loop_while_it_is_there(
 
     For as long as its publisher is there, well past LOCKSTEP_WAIT: a run-on would hand it samples
     it never answered (the identification through the motor, in two processes, then aborted on
-    a hole in its samples). Once the publisher is gone the rig runs on by itself.
+    a hole in its samples). Once the publisher is gone the rig runs free by itself.
     """
     from stickslip_ros.ros.common import SAMPLES
     from stickslip_ros.ros.rig_clocking import LOCKSTEP_WAIT

@@ -3,11 +3,13 @@ rig_node and controller_node as separate processes with their default config fil
 
 The two nodes in one process (stickslip_bringup) with the same files, in lockstep; and the paper's
 own rig (config/*_belt.yaml: the motor the only actuator, mode two_mass) as two processes in
-lockstep, the controller started after the rig has run free for a while (a controller joining a
-free-running lockstep rig once went unheard: the rig's executor, never idle, starved its discovery;
-the rig now rests 1 ms every 10 ms while free-running). With the parallel tests beside it, that
-late controller twice never answered: the rig ran on flat out past it while it ignored the samples
-queued from the free run, and it never caught up; the rig now runs on 50 ms at a time and waits.
+lockstep, the controller started after the rig has run free for a while (``lockstep_start: free``;
+a controller joining a free-running lockstep rig once went unheard: the rig's executor, never
+idle, starved its discovery; the rig now rests 1 ms every 10 ms while free-running). With the
+parallel tests beside it, that late controller twice never answered: the rig ran on flat out past
+it while it ignored the samples queued from the free run; the rig now never runs on past a
+commander that is there. As the README starts them (``lockstep_start: commander``), the rig holds
+at t = 0 for its controller, and the run is the same sample for sample whichever starts first.
 
 The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_moves), not a
 test: its loop holds one count only while the answers come within about two samples, and on a
