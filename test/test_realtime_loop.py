@@ -218,6 +218,10 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
         # fed, and the controller's forces told on the topic
         assert controller.sample_subscriptions == [] and sum(a.data != 7.0 for a in answers) > 1000
         assert 7.0 not in {m.effort[0] for m in samples if seconds(m.header.stamp) >= first_fed}
+        # and the rival is named: a second publisher on effort_command is an ERROR
+        spin_until(lambda: rig.ownership)
+        why = rig.ownership['ownership'][1]
+        assert '/user' in why and '/controller' in why and 'keeps the actuator' in why, why
         enable(False)
         start = len(samples)
         spin_until(lambda: 7.0 in applied(start))

@@ -112,6 +112,9 @@ class Simulated:
     def command(self) -> None:
         """Take note that a new effort_command is in the guard."""
 
+    def commanders_changed(self) -> None:
+        """Take note that an effort_command publisher came or went."""
+
     def drive_changed(self) -> None:
         """Take note of a new drive speed; the next sample takes it."""
 
@@ -359,6 +362,15 @@ class Lockstep(Simulated):
             self.answers += 1
             self.step()
 
+    def commanders_changed(self) -> None:
+        """
+        Count the sample waited on as unanswered by the commanders there now.
+
+        One that took the actuator from one that went had that sample while it was silent, and
+        answers only a new one: the resend after ``RESEND`` gives it one.
+        """
+        self.answers = 0
+
     def _autostart(self) -> None:
         self.start_timer.cancel()
         self.start()
@@ -535,6 +547,9 @@ class Hardware(RosTime):
 
     def drive_changed(self) -> None:
         self._write()
+
+    def commanders_changed(self) -> None:
+        """Nothing to do: the device answers whoever commands."""
 
     def estop(self) -> None:
         self._write()

@@ -104,7 +104,7 @@ class RigNode(Node):
         # OWNERSHIP_PERIOD, for the names the graph learns later)
         self.effort_sub = self.create_subscription(
             Float64, 'effort_command', self._on_effort, RELIABLE,
-            event_callbacks=SubscriptionEventCallbacks(matched=lambda _: self._check_ownership()))
+            event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched))
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         # another publisher on effort_command: what the graph says of it (ERROR), {} while one
         self.ownership: dict = {}
@@ -155,6 +155,12 @@ class RigNode(Node):
         # two commanders: neither's force reaches the actuator (the matched count costs 1 us a
         # command; the names come from the graph at a low rate, _check_ownership)
         self.take_effort(msg.data if self.commanders() <= 1 else 0.0, fed=False)
+
+    def _on_matched(self, _status) -> None:
+        """A publisher on effort_command came or went: tell the clocking, look who is there."""
+        with self.clocking.lock:
+            self.clocking.commanders_changed()
+        self._check_ownership()
 
     def feeding(self) -> bool:
         """Whether a controller in this process answered within the last ``ANSWERING`` periods."""

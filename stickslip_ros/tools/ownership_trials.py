@@ -152,7 +152,8 @@ def trial(rng: random.Random, lockstep: bool, gap_max: float, limit: float = 30.
                 if now > end or rig.poll() is not None:
                     raise RuntimeError(f'trial: {what} did not happen')
                 ex.spin_once(timeout_sec=0.005)
-        spin(lambda: len(xs) > 100, 'the rig\'s samples')
+        # the rig is up (in lockstep it holds at t = 0 and publishes nothing until a commander)
+        spin(lambda: 'rig' in node.get_node_names() and (lockstep or len(xs) > 100), 'the rig')
         order = list(TARGETS)
         rng.shuffle(order)
         gap = rng.uniform(0.0, gap_max)
