@@ -157,7 +157,7 @@ class RigNode(Node):
         self.take_effort(msg.data if self.commanders() <= 1 else 0.0, fed=False)
 
     def _on_matched(self, _status) -> None:
-        """A publisher on effort_command came or went: tell the clocking, look who is there."""
+        """Tell the clocking an effort_command publisher came or went; look who is there."""
         with self.clocking.lock:
             self.clocking.commanders_changed()
         self._check_ownership()
