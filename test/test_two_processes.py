@@ -246,16 +246,18 @@ def test_a_lockstep_run_started_as_the_readme_shows_is_the_same_every_time():
     """
     The rig holds at t = 0 until its controller hears it: the same samples however they start.
 
-    Rig first and the controller 1.5 s later, then the controller first: the same stamps from
-    1 ms on, one period apart, and the same readings (the transducer's noise drawn in the same
-    order). A rig that ran free until its commander came would have drawn a different share of
-    the noise by then.
+    Rig first and the controller 1.5 s later, then the controller first: one period apart from
+    the first sample on, and the same reading at every stamp both runs heard (the transducer's
+    noise drawn in the same order). A rig that ran free until its commander came would have drawn
+    a different share of the noise by then. (This listener, discovered after the controller, may
+    miss the first samples of a run: the rig waits for the subscribers it knows of.)
     """
-    a = lockstep_samples(controller_first=False, delay=1.5)
-    b = lockstep_samples(controller_first=True, delay=0.5)
-    ta, xa = np.array(a).T
-    tb, xb = np.array(b).T
-    assert ta[0] == pytest.approx(1e-3) and np.allclose(np.diff(ta), 1e-3)
-    np.testing.assert_array_equal(ta, tb)
-    np.testing.assert_array_equal(xa, xb)
-    assert np.ptp(xa) > 0.0   # noisy readings, not a constant that any start would give
+    a = dict(lockstep_samples(controller_first=False, delay=1.5))
+    b = dict(lockstep_samples(controller_first=True, delay=0.5))
+    for run in (a, b):
+        t = np.array(sorted(run))
+        assert np.allclose(np.diff(t), 1e-3) and round(t[0] * 1e3) == t[0] * 1e3
+    both = sorted(set(a) & set(b))
+    assert len(both) > 1000
+    np.testing.assert_array_equal([a[t] for t in both], [b[t] for t in both])
+    assert np.ptp([a[t] for t in both]) > 0.0   # noisy readings, not a constant any start gives
