@@ -9,7 +9,8 @@ idle, starved its discovery; the rig now rests 1 ms every 10 ms while free-runni
 parallel tests beside it, that late controller twice never answered: the rig ran on flat out past
 it while it ignored the samples queued from the free run; the rig now never runs on past a
 commander that is there. As the README starts them (``lockstep_start: commander``), the rig holds
-at t = 0 for its controller, and the run is the same sample for sample whichever starts first.
+at t = 0 for its controller (test_rig_node; ``bench/lockstep_repeat.py`` for the same parameter
+file from 20 runs in two processes).
 
 The belt drive in real time is a benchmark figure (``bench/run.py``, part realtime_moves), not a
 test: its loop holds one count only while the answers come within about two samples, and on a
@@ -199,65 +200,3 @@ def test_a_lagging_commander_catches_up_with_a_free_running_lockstep_rig():
         rclpy.try_shutdown(context=ctx)
         rig.terminate()
         assert rig.wait(timeout=10) == 0, rig.stderr.read()
-
-
-def lockstep_samples(controller_first: bool, delay: float, n: int = 1500) -> list[tuple]:
-    """
-    Return the first ``n`` samples (stamp s, carriage reading m) of rig_node + controller_node.
-
-    Started as the README starts them, in lockstep, ``delay`` s of wall time apart, either order.
-    """
-    rig = lambda: node_process('rig_node', CONFIG / 'rig.yaml', 'lockstep:=true')  # noqa: E731
-    ctrl = lambda: node_process('controller_node', CONFIG / 'controller.yaml',  # noqa: E731
-                                'use_sim_time:=true')
-    first, second = (ctrl, rig) if controller_first else (rig, ctrl)
-    procs = [first()]
-    ctx = Context()
-    rclpy.init(context=ctx)
-    samples = []
-    try:
-        user = Node('user', context=ctx)
-        user.create_subscription(
-            JointState, 'joint_states',
-            lambda m: samples.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
-                                      m.position[0])), SAMPLES)
-        ex = make_executor('events', ctx)
-        ex.add_node(user)
-        started = time.monotonic()
-
-        def spin_until(cond, limit=60.0):
-            end = time.monotonic() + limit
-            while not cond() and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
-            assert cond(), [p.poll() for p in procs]
-        spin_until(lambda: time.monotonic() > started + delay)
-        procs.append(second())
-        spin_until(lambda: len(samples) >= n + 1)
-        ex.shutdown()
-        user.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
-        stop(procs)
-    # less a sample the rig sent again (its first to a new commander, unanswered for 0.5 s)
-    return [s for i, s in enumerate(samples) if i == 0 or s[0] != samples[i - 1][0]][:n - 1]
-
-
-def test_a_lockstep_run_started_as_the_readme_shows_is_the_same_every_time():
-    """
-    The rig holds at t = 0 until its controller hears it: the same samples however they start.
-
-    Rig first and the controller 1.5 s later, then the controller first: one period apart from
-    the first sample on, and the same reading at every stamp both runs heard (the transducer's
-    noise drawn in the same order). A rig that ran free until its commander came would have drawn
-    a different share of the noise by then. (This listener, discovered after the controller, may
-    miss the first samples of a run: the rig waits for the subscribers it knows of.)
-    """
-    a = dict(lockstep_samples(controller_first=False, delay=1.5))
-    b = dict(lockstep_samples(controller_first=True, delay=0.5))
-    for run in (a, b):
-        t = np.array(sorted(run))
-        assert np.allclose(np.diff(t), 1e-3) and round(t[0] * 1e3) == t[0] * 1e3
-    both = sorted(set(a) & set(b))
-    assert len(both) > 1000
-    np.testing.assert_array_equal([a[t] for t in both], [b[t] for t in both])
-    assert np.ptp([a[t] for t in both]) > 0.0   # noisy readings, not a constant any start gives
