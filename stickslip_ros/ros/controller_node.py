@@ -28,7 +28,7 @@ until they fit again.
 One commander per actuator: it has an ``effort_command`` publisher only while
 it holds the actuator. Enabled, it takes the actuator when no other node
 publishes ``effort_command`` (asked of the graph every ``OWNERSHIP_PERIOD``),
-and until then stays silent with a WARN naming the holder; disabled, it
+and until then stays silent with an ERROR naming the holder; disabled, it
 gives its publisher up.
 
 Safety: a non-finite position makes the force zero; a non-finite speed or

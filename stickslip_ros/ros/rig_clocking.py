@@ -474,7 +474,8 @@ class Lockstep(Simulated):
             # matched the rig's writer yet drops it) and would be waited on for ever; a
             # commander that had it takes the resend as handled (the same stamp)
             self.resent = now
-            self.node.republish(self.clock_msg)
+            self.clock_pub.publish(self.clock_msg)
+            self.node.republish()
         if now - self.waited_since <= LOCKSTEP_WAIT:
             return
         if self.node.commanders() > 0:

@@ -320,9 +320,8 @@ class RigNode(Node):
                 <= nodes(subscribers)
                 and self.joint_pub.get_subscription_count() >= len(subscribers))
 
-    def republish(self, clock) -> None:
+    def republish(self) -> None:
         """Send the last sample again, as it was (lockstep: one a new commander may have lost)."""
-        self.clocking.clock_pub.publish(clock)
         self.accel_pub.publish(self.accel_msg)
         self.joint_pub.publish(self.joint_msg)
 
