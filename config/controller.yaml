@@ -9,6 +9,7 @@
     mode: smc    # control law
     enabled: true    # false: publish no effort_command and hold (another node, e.g. identification, owns the actuator)
     rig_node: rig    # the rig whose actuator and drive.mode the mode must fit (its parameter services, /parameter_events); '' not checked
+    claim_grace: 1.0    # wall time another commander may take to show: the actuator taken once the rig has been in the graph this long with no other effort_command publisher, zero force until a look one ownership period later finds none; 0 at once (one process) [s]
     rate_hz: 1000.0    # sample rate the discrete laws are designed for (the rig rate) [Hz]
     effort_limit: 50.0    # largest force commanded [N]
     mass: 5.0    # moved mass m of the model (inertia feed-forward, smc, active damping) [kg]

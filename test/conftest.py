@@ -17,6 +17,9 @@ import pathlib  # noqa: E402
 import subprocess  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
+from typing import Callable  # noqa: E402
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
 
@@ -98,6 +101,23 @@ def user_node(procs: list, describe=lambda: ''):
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def commanding(node) -> Callable[[], bool]:
+    """
+    Return whether a controller_node says on ``diagnostics`` that it commands the actuator.
+
+    Its forces go out from then on (before, it listens for another commander: claim_grace).
+    """
+    said = []
+
+    def on_status(msg):
+        for s in msg.status:
+            if s.name == 'controller':
+                said[:] = [any(kv.key == 'actuator' and kv.value == 'commanding'
+                               for kv in s.values)]
+    node.create_subscription(DiagnosticArray, 'diagnostics', on_status, 100)
+    return lambda: bool(said and said[0])
 
 
 class StderrLog:

@@ -158,7 +158,9 @@ def fed_controller(sim_time=False):
     rclpy.init(context=ctx)
     try:
         clock = [Parameter('use_sim_time', value=sim_time)]
-        ctrl = ControllerNode(context=ctx, parameter_overrides=clock)
+        # one process: no discovery to listen through before the actuator is taken
+        ctrl = ControllerNode(context=ctx, parameter_overrides=[
+            *clock, Parameter('claim_grace', value=0.0)])
         feed = Feeder(ctx, clock)
         ex = make_executor('events', ctx)
         ex.add_node(ctrl)

@@ -9,7 +9,10 @@ any machine. The real-time and two-process trials (random start order and timing
 ``bench/ownership_trials.py``'s, in doc/results.md.
 """
 
+import time
+
 import numpy as np
+from std_msgs.msg import Float64
 
 from stickslip_ros.model.safety import ERROR, WARN
 from stickslip_ros.ros.controller_node import ControllerNode
@@ -96,6 +99,44 @@ def test_a_second_controller_stays_silent_names_the_holder_and_takes_over_when_i
         assert second.commands_sent > 1500
         assert np.all(np.abs(rec.position[-300:] + 0.5e-3) <= COUNT)
         assert 'actuator' not in second.conditions
+
+
+def test_a_controller_listens_for_its_grace_then_commands_zero_until_a_look_finds_it_alone():
+    """
+    The actuator is taken ``claim_grace`` after the rig is found; no force goes out before a look.
+
+    Another process's publisher shows only once discovery has matched it: a controller that took
+    the actuator at once, or moved at once, could fight one it has not seen yet.
+    """
+    grace = 0.5   # s of wall time
+    made = []
+
+    def controller(context, parameter_overrides):   # the harness's own would not listen
+        made.append(ControllerNode(context=context, parameter_overrides=overrides(
+            {**SMC, 'use_sim_time': True, 'claim_grace': grace})))
+        return made[0]
+    with Harness(rig=RIG, nodes=[controller]) as h:
+        c = made[0]
+        born = time.monotonic()   # the rig is in this process: found at the controller's birth
+        sent = []   # (confirmed, force N) of every command
+        publish = c._publish_effort
+
+        def logged(effort, answer=None):
+            if c.effort_pub is not None:
+                sent.append((c.confirmed, effort))
+            publish(effort, answer)
+        c._publish_effort = logged
+        h.spin_until(lambda: h.probe.reference_pub.get_subscription_count() > 0)
+        h.probe.reference_pub.publish(Float64(data=0.5e-3))
+        h.spin_until(lambda: c.effort_pub is not None)
+        assert time.monotonic() - born >= grace
+        assert c.reference == 0.5e-3   # it had the target meanwhile
+        h.run(0.05)   # samples before the first look since taking it
+        h.spin_until(lambda: c.confirmed)
+        h.run(1.5)
+        assert any(not confirmed for confirmed, _ in sent)
+        assert all(u == 0.0 for confirmed, u in sent if not confirmed)
+        assert np.all(np.abs(h.record().position[-300:] - 0.5e-3) <= COUNT)
 
 
 def test_a_mode_that_does_not_fit_the_rig_is_refused_and_a_rig_changed_under_it_holds():

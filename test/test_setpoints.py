@@ -16,7 +16,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import BELT_CONTROLLER, BELT_RIG, CONFIG, StderrLog, node_process, stop, user_node
+from conftest import (
+    BELT_CONTROLLER, BELT_RIG, CONFIG, StderrLog, commanding, node_process, stop, user_node
+)
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -264,7 +266,10 @@ def test_a_joint_trajectory_through_two_processes_in_lockstep():
                                               m.position[0]), SAMPLES)
             user.create_subscription(Float64, 'effort_command', commands.append, SAMPLES)
             pub = user.create_publisher(JointTrajectory, 'joint_trajectory', RELIABLE)
-            spin_until(lambda: len(commands) > 200 and pub.get_subscription_count() > 0)
+            controller_commands = commanding(user)
+            spin_until(lambda: controller_commands() and pub.get_subscription_count() > 0)
+            answered = len(commands)
+            spin_until(lambda: len(commands) > answered + 200)
             t0 = samples[-1][0]
             pub.publish(trajectory_message(THREE))
             spin_until(lambda: samples[-1][0] > t0 + 2.7)
@@ -297,12 +302,14 @@ def test_a_controller_on_wall_time_beside_a_lockstep_rig_follows_its_clock(tmp_p
                 user, spin_until):
             joint_states_log(user, samples)
             ref = user.create_publisher(Float64, 'reference', RELIABLE)
+            controller_commands = commanding(user)
             spin_until(lambda: len(samples) > 500)   # the rig runs free: nobody commands it yet
             procs += [node_process('controller_node', CONFIG / 'controller.yaml'),
                       node_process('bag_recorder', 'output:=' + str(tmp_path / 'bag'))]
             log, rec_log = logs[:] = StderrLog(procs[1]), StderrLog(procs[2])
             spin_until(lambda: log.has('follows /clock') and rec_log.has('wall time'))
             spin_until(lambda: ref.get_subscription_count() == 2)   # the controller's, the bag's
+            spin_until(controller_commands)
             t0 = samples[-1][0]
             ref.publish(Float64(data=5e-4))
             spin_until(lambda: samples[-1][0] > t0 + 2.0)

@@ -28,7 +28,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from conftest import CONFIG, node_process, stop
+from conftest import CONFIG, commanding, node_process, stop
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -97,6 +97,7 @@ def test_reference_steps_end_within_one_count(setup):
         ref = user.create_publisher(
             Float64, 'reference', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         )
+        controller_commands = commanding(user)
         ex = make_executor('events', ctx)
         ex.add_node(user)
 
@@ -118,10 +119,10 @@ def test_reference_steps_end_within_one_count(setup):
                     'controller_node', CONFIG / 'controller_belt.yaml', 'use_sim_time:=true'
                 )
             )
-        # the loop is closed once the controller answers the rig's samples
-        spin_until(
-            lambda: len(commands) > 100 and len(samples) > 100 and ref.get_subscription_count() > 0
-        )
+        # the loop is closed once the controller commands and answers the rig's samples
+        spin_until(lambda: controller_commands() and ref.get_subscription_count() > 0)
+        answered = len(commands)
+        spin_until(lambda: len(commands) > answered + 100 and len(samples) > 100)
         client = AsyncParameterClient(user, 'controller')
         spin_until(client.services_are_ready)
         for mode, target in moves:

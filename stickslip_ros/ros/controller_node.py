@@ -29,7 +29,12 @@ One commander per actuator: it has an ``effort_command`` publisher only while
 it holds the actuator. Enabled, it takes the actuator when no other node
 publishes ``effort_command`` (asked of the graph every ``OWNERSHIP_PERIOD``),
 and until then stays silent with an ERROR naming the holder; disabled, it
-gives its publisher up.
+gives its publisher up. Another process is seen only once the middleware has
+discovered it, so a controller started beside another listens first: it takes
+the actuator once its rig has been in the graph for ``claim_grace`` s with no
+other publisher, and commands zero force until a look one ``OWNERSHIP_PERIOD``
+later, with the rig's subscription matched, still finds none (two that took it
+in the same instant then find each other standing still).
 
 Safety: a non-finite position makes the force zero; a non-finite speed or
 acceleration is replaced (position difference, zero) and reported; no
@@ -111,6 +116,9 @@ class ControllerNode(Node):
         # one message per sample each, a second of history: a recorder that lags loses none; the
         # actuator's publisher only while this node holds it (_claim)
         self.effort_pub = None
+        self.rig_seen_at: float | None = None   # monotonic s the rig's joint_states were found
+        self.taken_at = -math.inf   # monotonic s the publisher was made
+        self.confirmed = False      # a look after taking it found no other: forces may go out
         self.enabled = cfg.enabled
         self.enabled_at = -math.inf   # monotonic s enabled by a parameter (a handover back)
         self.effort_msg = Float64()
@@ -273,8 +281,11 @@ class ControllerNode(Node):
                 if self.conditions.pop('actuator', None) is not None:
                     self.get_logger().info('the only publisher on effort_command now')
                     self._publish_diagnostics(force=True)
-                if not mine:
+                if not mine and (self.answer is not None or self._listened()):
                     self._take()
+                elif mine and not self.confirmed:
+                    self._confirm(time.monotonic() - self.taken_at >= OWNERSHIP_PERIOD
+                                  and self.effort_pub.get_subscription_count() > 0)
                 return
             name = self.get_fully_qualified_name()
             if self.answer is not None:   # fed by the rig in this process: its actuator is ours
@@ -297,10 +308,37 @@ class ControllerNode(Node):
                     self.get_logger().warning(why)
                 self._publish_diagnostics(force=True)
 
+    def _listened(self) -> bool:
+        """Whether the rig has been in the graph for ``claim_grace``: another would show by now."""
+        grace = self.params.config.claim_grace
+        if grace == 0.0:
+            return True
+        if self.rig_seen_at is None:
+            if not self.count_publishers(self.resolve_topic_name('joint_states')):
+                return False
+            self.rig_seen_at = time.monotonic()
+        return time.monotonic() - self.rig_seen_at >= grace
+
     def _take(self) -> None:
-        """Create the actuator's publisher; the next sample starts from where the carriage is."""
+        """
+        Create the actuator's publisher; the next sample starts from where the carriage is.
+
+        In one process (fed, or no grace) its forces go out at once; otherwise zero until a look
+        confirms it is the only one (:meth:`_claim`).
+        """
         self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+        self.get_logger().info('took the actuator: an effort_command publisher')
+        self.taken_at = time.monotonic()
+        self.confirmed = False
+        self._confirm(self.answer is not None or self.params.config.claim_grace == 0.0)
         self.holding = True
+
+    def _confirm(self, alone: bool) -> None:
+        """Let forces go out once the actuator is known to be this node's alone; say so."""
+        if alone and not self.confirmed:
+            self.confirmed = True
+            self.get_logger().info('commanding the actuator: no other effort_command publisher')
+            self._publish_diagnostics(force=True)
 
     def take_samples_from(self, rig) -> None:
         """
@@ -481,6 +519,9 @@ class ControllerNode(Node):
                     '(joint_names [carriage])')
         if not self.params.config.enabled:
             return 'the controller is disabled (another node owns the actuator)'
+        if self.effort_pub is None or not self.confirmed:
+            return ('the controller does not command the actuator yet (another node holds it, '
+                    'or it still listens for one: claim_grace)')
         if self.holding:
             return 'no carriage position yet (no joint_states since the controller started)'
         limit = self.params.config.trajectory.max_points
@@ -598,6 +639,11 @@ class ControllerNode(Node):
             self._publish_diagnostics(now=now)
             return
         self.conditions.pop('disabled', None)
+        if not self.confirmed:   # just taken: zero force until a look finds no other commander
+            self._publish_effort(0.0, answer)
+            self.holding = True
+            self._publish_diagnostics(now=now)
+            return
         stale = self._stale(msg, now)
         if stale:   # history: never a force from it; the next fresh sample starts a new profile
             self._flag('stale', *stale)
@@ -743,6 +789,10 @@ class ControllerNode(Node):
             'reference_m': 'none' if self.reference is None else f'{self.reference:.9g}',
             'steps': str(self.steps),
             'scheduling': self.scheduling,
+            'actuator': ('disabled' if not cfg.enabled
+                         else 'not taken' if self.effort_pub is None
+                         else 'commanding' if self.confirmed
+                         else 'taken, zero force until a look'),
         }
         if cfg.mode == 'active_damping':
             values['added_damping_Ns_per_m'] = f'{float(self.controller.damping.gain):.6g}'

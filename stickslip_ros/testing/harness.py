@@ -285,8 +285,9 @@ class Harness:
         self.nodes: list[Node] = []
         self.controller: ControllerNode | None = None
         if controller is not None:
+            # one process, one participant: no discovery to wait for before taking the actuator
             self.controller = ControllerNode(context=self.context, parameter_overrides=overrides(
-                {**controller, 'use_sim_time': True}))
+                {**controller, 'claim_grace': 0.0, 'use_sim_time': True}))
             self.nodes.append(self.controller)
         for make in nodes or []:
             self.nodes.append(make(context=self.context,

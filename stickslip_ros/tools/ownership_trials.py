@@ -13,11 +13,10 @@ Two controllers on one rig: trials with random start order and timing (issue 37'
 - the carriage's largest excursion (counts) from where it stood, over the time two
   publishers existed (zero force on a stuck carriage: at most a count);
 - the time to the first ERROR that names both nodes, the rig's or a controller's, by the stamps
-  of their log lines: from the rig's first line that says two publishers (its subscription
-  matched the second one, whose commands could not reach it before) when both took, from the
-  later controller's 'controller ready' when it stayed silent (the diagnostics of a process that
-  has only just started reach a listener once discovery has matched them, up to seconds later
-  on a busy machine);
+  of their log lines: from the second 'took the actuator' when both took, from the later of the
+  later controller's 'controller ready' and the holder's 'took the actuator' when it stayed
+  silent (the diagnostics of a process that has only just started reach a listener once
+  discovery has matched them, up to seconds later on a busy machine: the log lines do not wait);
 - whether, once one is stopped, the other holds the actuator and ends at its own target within
   a count (the loop resumes by itself).
 
@@ -205,20 +204,17 @@ def trial(rng: random.Random, lockstep: bool, gap_max: float, limit: float = 30.
         i0, i1 = np.searchsorted(t_x, [a, min(b, stopped_at)])
         if i0 > 0 and i1 > i0:
             excursion = max(excursion, float(np.max(np.abs(x[i0:i1] - x[i0 - 1]))) / COUNT)
-    # the later controller's 'controller ready' (its publisher is made right after) to the first
-    # ERROR line of any of the three that names both, on the system clock of their stamps
-    since = max(t for _, t, _, m in lines if 'controller ready' in m)
+    # from the moment there was something to name, on the system clock of the log stamps: the
+    # later of the two controllers' starts and their first 'took the actuator' lines (the
+    # second publisher made, when both took; the holder's, which the later one must see, when
+    # it stayed silent), to the first ERROR line of any of the three that names both
+    ready = [t for _, t, _, m in lines if 'controller ready' in m]
+    took = sorted({n: t for _, t, n, m in reversed(lines) if 'took the actuator' in m}.values())
+    since = max(ready + took[-1:] if both_took else ready + took[:1])
     naming = [t for level, t, _, m in lines if level == 'ERROR' and t >= since
               and '/controller_b' in m and re.search(r'/controller(?!_b)', m)
               and any(w in m for w in ERRORS)]
-    # two publishers as the rig sees them: from the first line that says so (its subscription
-    # matched the second publisher; until then the second's commands cannot reach it)
-    seen = [t for level, t, node_name, m in lines
-            if node_name == 'rig' and t >= since and 'publishers on effort_command' in m]
-    if both_took and seen:
-        since = min(seen)
-    # a controller may name both before the rig has matched the second publisher: 0 then
-    named_after = max(0.0, min(naming) - since) if naming else float('inf')
+    named_after = min(naming) - since if naming else float('inf')
     return Trial(order[0], gap, both_took, excursion, named_after, stopped, resumed, final_error)
 
 
