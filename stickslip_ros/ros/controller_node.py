@@ -326,8 +326,9 @@ class ControllerNode(Node):
         In one process (fed, or no grace) its forces go out at once; otherwise zero until a look
         confirms it is the only one (:meth:`_claim`).
         """
-        self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
+        # said first: the line's stamp is before anyone can see the publisher
         self.get_logger().info('took the actuator: an effort_command publisher')
+        self.effort_pub = self.create_publisher(Float64, 'effort_command', SAMPLES)
         self.taken_at = time.monotonic()
         self.confirmed = False
         self._confirm(self.answer is not None or self.params.config.claim_grace == 0.0)
