@@ -168,6 +168,28 @@ def test_a_heavy_carriage_with_a_small_stiction_drop_breaks_away_and_is_identifi
         assert got[key] == pytest.approx(true, rel=0.03), key
 
 
+def test_a_soft_belt_with_a_large_stiction_drop_is_sized_below_the_speed_limit():
+    """
+    5.1 kg on 7 kN/m, Fs 42 N over Fc 36 N: the second inertia run leaves room for the release.
+
+    From rest the carriage sticks while the drive goes on, and breaks away with the 6 N excess
+    stored in the belt: 6 / sqrt(k m) = 32 mm/s over the profile's. Sized to 67 mm/s without
+    it, the run reached experiment.max_speed (0.1 m/s) and the suite aborted.
+    """
+    from stickslip_ros.tools import identification_study as st
+    v = {'carriage.mass': 5.1, 'belt.stiffness': 7e3, 'friction.coulomb': 36.0,
+         'static_ratio': 42.0 / 36.0, 'friction.stribeck_velocity': 3e-4,
+         'friction.viscous': 5.0}
+    rig = RigConfig().with_changes(st._scaled(v))
+    data, end = simulate_suite(rig, ExperimentParams(max_effort=100.0))
+    assert end == 'done'
+    assert np.abs(data.velocity).max() < ExperimentParams().max_speed
+    got = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping,
+                                rig.sensor.position_resolution)).parameters()
+    assert got['mass'] == pytest.approx(5.1, rel=0.03)
+    assert got['friction.static'] == pytest.approx(42.0, rel=0.03)
+
+
 def test_a_stiff_belt_gives_fs_from_the_pull_averaged_over_the_window():
     """
     A 6.5 kg carriage on a 166.6 kN/m belt: one count of position is 0.83 N of belt force.
@@ -313,6 +335,23 @@ def test_a_ring_above_half_the_sample_rate_is_told_from_its_alias_and_near_it_is
     assert result.caveats()['friction.sigma0'] == 'lower bound'
     default, _ = simulate_suite(RigConfig())
     assert 'friction.sigma0' not in identify(default).caveats()
+
+
+def test_a_lower_bound_on_sigma0_holds_beyond_the_scatter_of_its_fit():
+    """
+    Draw 1, rig 17 (seed 2): a 382 Hz ring whose mirror fits alike; the truth is above the bound.
+
+    The lower of the two fits, taken as it came, was the resolved side's, 0.8 % above the truth
+    (its own scatter): a lower bound that did not hold, as in 4 of the draw's 10 bounded runs.
+    """
+    from stickslip_ros.tools import identification_study as st
+    rig = st.truth(st.draw_population(20, 1)[17], 2)
+    data, end = simulate_suite(rig, ExperimentParams(max_effort=st.POPULATION_EFFORT))
+    assert end == 'done'
+    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping,
+                                   rig.sensor.position_resolution))
+    assert result.sigma0_bound
+    assert 0.9 * rig.friction.sigma0 < result.parameters()['friction.sigma0'] < rig.friction.sigma0
 
 
 def test_vs_is_only_a_bound_where_the_steady_speeds_do_not_reach_the_falling_curve():

@@ -86,6 +86,10 @@ PLANT_FIT_STEP = 1e-4
 PLANT_FIT_EVALUATIONS = 40
 SIGMA1_FLOOR = 1.0
 ALIAS_SEPARATION = 9.0
+# a lower bound on sigma0 lies this many of its fit's standard errors below the fit: the lower of
+# two that fit alike, taken as it came, had the truth 0.3-0.8 % below it in 4 of 10 bounded runs
+# (the population's draw 1), the fit's own scatter
+BOUND_SIGMAS = 3.0
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -453,7 +457,8 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
     Nyquist frequency, and differs from it only in the sign of its damped sine term; so the fit
     starts from the ring and from its mirror about the Nyquist frequency, and keeps the closer.
     Where they fit alike (their sums of squares within ``ALIAS_SEPARATION`` residual variances,
-    near the Nyquist frequency), sigma0 is the lower of the two, a lower bound.
+    near the Nyquist frequency), sigma0 is the lower of the two less ``BOUND_SIGMAS`` of its
+    standard errors, a lower bound.
 
     Raises ValueError where the estimates make no plant (RigConfig refuses them) or the plant's
     accelerations are not finite.
@@ -485,17 +490,22 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
         raise ValueError('no positive bristle stiffness to start the fit from')
     fits.sort(key=lambda f: f.cost)
     best = fits[0]
-    cov = covariance(best.jac, best.fun)
-    s0, s1 = np.exp(best.x)
     share = mass.stderr / m
-    stderr = {'sigma0': math.hypot(s0 * math.sqrt(abs(cov[0, 0])),
-                                   (s0 + kn.belt_stiffness) * share),
-              'sigma1': math.hypot(s1 * math.sqrt(abs(cov[1, 1])),
-                                   (s1 + kn.belt_damping + viscous) * share)}
+
+    def stderrs(f) -> dict:   # of sigma0 and sigma1 (N/m, N s/m): the fit's and the mass's
+        cov = covariance(f.jac, f.fun)
+        q0, q1 = np.exp(f.x)
+        return {'sigma0': math.hypot(q0 * math.sqrt(abs(cov[0, 0])),
+                                     (q0 + kn.belt_stiffness) * share),
+                'sigma1': math.hypot(q1 * math.sqrt(abs(cov[1, 1])),
+                                     (q1 + kn.belt_damping + viscous) * share)}
+    s0, s1 = np.exp(best.x)
+    stderr = stderrs(best)
     variance = 2.0 * best.cost / max(1, best.fun.size - 2)
     alike = len(fits) > 1 and 2.0 * (fits[1].cost - best.cost) < ALIAS_SEPARATION * variance
-    if alike:
-        s0 = min(math.exp(f.x[0]) for f in fits)
+    if alike:   # the lower of the two, less BOUND_SIGMAS of its own error: a bound that holds
+        s0 = max(min(math.exp(f.x[0]) - BOUND_SIGMAS * stderrs(f)['sigma0'] for f in fits),
+                 0.0)
         stderr['sigma0'] = math.nan
     frequency = math.sqrt((s0 + kn.belt_stiffness) / m) / (2.0 * math.pi)
     return dataclasses.replace(pre, sigma0=float(s0), sigma1=float(s1), stderr=stderr,

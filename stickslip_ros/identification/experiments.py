@@ -556,6 +556,21 @@ class ExperimentSuite(Schedule):
         except (ValueError, np.linalg.LinAlgError):
             return None
 
+    def release_speed(self, mass: float, sliding: float) -> float:
+        """
+        Return the speed (m/s) a break-away from stiction adds through the belt.
+
+        The belt holds the excess of the break-away force over the sliding friction ``sliding``
+        (N) as 0.5 dF^2 / k, which the carriage of ``mass`` (kg) takes up as 0.5 m dv^2: dv =
+        dF / sqrt(k m). On a 5.1 kg carriage on 7 kN/m (Fs 42 N, Fc 36 N) it is 32 mm/s, and a
+        second inertia run sized to 67 mm/s without it reached the 0.1 m/s limit. No belt: 0.
+        """
+        k = self.knowns.belt_stiffness
+        excess = self.breakaway - sliding
+        if not (k > 0 and mass > 0 and math.isfinite(excess)) or excess <= 0:
+            return 0.0
+        return excess / math.sqrt(k * mass)
+
     def _sized_inertia(self, first: MassFit | None, sign: float) -> tuple | None:
         """
         Return (frequency Hz, amplitude m/s, mean m/s, duration s) of a second inertia run.
@@ -580,9 +595,14 @@ class ExperimentSuite(Schedule):
                    room / (2 * math.pi * p.mass_frequency * p.mass_amplitude))
         if gain <= 1.0:   # no force to spare for more acceleration
             return None
-        scale = float(np.clip(
-            gain, 1.0, MASS_SPEED_SHARE * p.max_speed / (p.mass_speed + p.mass_amplitude)
-        ))
+        # the run starts from rest: the carriage sticks while the drive goes on and stretches
+        # the belt, and breaks away with the excess of break-away over sliding friction stored
+        # in it, which it gives up as speed over the profile's (m/s)
+        release = self.release_speed(first.mass, abs(first.offset))
+        top = (MASS_SPEED_SHARE * p.max_speed - release) / (p.mass_speed + p.mass_amplitude)
+        if top <= 1.0:   # no speed to spare above the first run's
+            return None
+        scale = float(np.clip(gain, 1.0, top))
         belt = (MASS_BELT_SHARE * math.sqrt(kn.belt_stiffness / first.mass) / (2 * math.pi)
                 if kn.belt_stiffness > 0 else 0.05 / self.dt)   # Hz
         frequency = p.mass_frequency * float(np.clip(gain / scale, 1.0,
