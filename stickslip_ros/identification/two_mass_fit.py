@@ -48,6 +48,12 @@ FIT_SPAN = math.log(8.0)   # the fits keep each parameter within this factor of 
 # sliding friction and the non-white part of the counts' quantisation, which moved the masses and
 # k by 0.1-0.7 % on rigs where the Jacobian stated 0.01-0.1 % (identification study)
 MODEL_FLOOR = 0.005
+# the drive mass's floor: it came out 0.7-2.9 % low on 5 of the identification study's 20 belt
+# rigs (draw 2: 0.54 kg on 28 kN/m -2.9 %, 1.45 kg under an 18.6 kg carriage -1.9 %), alike on
+# every noise seed, where the Jacobian stated 0.1 %: a model error the fit cannot see, and 11 of
+# the 60 stated errors had the truth more than two of them off at MODEL_FLOOR
+DRIVE_MASS_FLOOR = 0.015
+FLOORS = {'drive_mass': DRIVE_MASS_FLOOR}
 NAMES = ('carriage_mass', 'drive_mass', 'belt_stiffness', 'belt_damping', 'drive_damping',
          'viscous')
 
@@ -314,7 +320,8 @@ def fit_two_mass(effort, position, velocity, drive_position, drive_velocity, acc
     cov = covariance(sol.jac, sol.fun)
     theta, fc, *_ = unpack(sol.x)
     err = np.sqrt(np.abs(np.diag(cov)))
-    stderr = {n: float(t * max(e, MODEL_FLOOR)) for n, t, e in zip(NAMES, theta, err[:6])}
+    stderr = {n: float(t * max(e, FLOORS.get(n, MODEL_FLOOR)))
+              for n, t, e in zip(NAMES, theta, err[:6])}
     stderr['coulomb'] = float(max(err[6], MODEL_FLOOR * fc))
     # the moved mass m + md: the sum's variance with the two masses' covariance
     jac_sum = np.zeros(sol.x.size)
