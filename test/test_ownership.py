@@ -139,6 +139,36 @@ def test_a_controller_listens_for_its_grace_then_commands_zero_until_a_look_find
         assert np.all(np.abs(h.record().position[-300:] - 0.5e-3) <= COUNT)
 
 
+def test_a_controller_that_took_the_actuator_in_the_same_instant_as_another_gives_way():
+    """
+    Another publisher before its first look: it gives its own up, names it, takes it when free.
+
+    Two processes that take the actuator in the same instant both give way before any force,
+    each listens again for a random share of its grace, and the first to take it holds it.
+    """
+    made = []
+
+    def controller(context, parameter_overrides):
+        made.append(ControllerNode(context=context, parameter_overrides=overrides(
+            {**SMC, 'use_sim_time': True, 'claim_grace': 0.5})))
+        return made[0]
+    with Harness(rig=RIG, nodes=[controller]) as h:
+        c = made[0]
+        h.spin_until(lambda: h.probe.reference_pub.get_subscription_count() > 0)
+        h.probe.reference_pub.publish(Float64(data=0.5e-3))
+        h.spin_until(lambda: c.effort_pub is not None)
+        h.effort(0.0)   # another commander, before the controller's first look since it took
+        h.spin_until(lambda: c.effort_pub is None)
+        level, why = c.conditions['actuator']
+        assert level == ERROR and '/harness_probe' in why, why
+        h.run(0.5)   # the other commands; the controller stays silent
+        assert c.commands_sent == 0 and c.effort_pub is None
+        h.effort(None)   # the other goes: the controller takes the actuator again, and moves
+        h.spin_until(lambda: c.confirmed)
+        h.run(1.5)
+        assert np.all(np.abs(h.record().position[-300:] - 0.5e-3) <= COUNT)
+
+
 def test_a_mode_that_does_not_fit_the_rig_is_refused_and_a_rig_changed_under_it_holds():
     """
     two_mass on a carriage actuator is refused with the reason; a rig changed under a law holds.

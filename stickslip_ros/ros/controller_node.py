@@ -33,8 +33,9 @@ gives its publisher up. Another process is seen only once the middleware has
 discovered it, so a controller started beside another listens first: it takes
 the actuator once its rig has been in the graph for ``claim_grace`` s with no
 other publisher, and commands zero force until a look one ``OWNERSHIP_PERIOD``
-later, with the rig's subscription matched, still finds none (two that took it
-in the same instant then find each other standing still).
+later, with the rig's subscription matched, still finds none. Two that took it
+in the same instant find each other standing still, and both give way and listen
+again for a random share of the grace: the first to take it then holds it.
 
 Safety: a non-finite position makes the force zero; a non-finite speed or
 acceleration is replaced (position difference, zero) and reported; no
@@ -50,6 +51,7 @@ so (:class:`~.common.ClockFollower`).
 from __future__ import annotations
 
 import math
+import random
 import sys
 import threading
 import time
@@ -293,6 +295,10 @@ class ControllerNode(Node):
                     self._take()
                 level, why = ERROR, (f'{", ".join(others)} also publish effort_command: the rig '
                                      f'in this process takes only the forces of {name}')
+            elif mine and not self.confirmed:   # taken in the same instant as another's
+                self._give_way()
+                level, why = ERROR, (f'{", ".join(others)} also publish effort_command: {name} '
+                                     'took it in the same instant, gives way and listens again')
             elif mine:
                 level, why = ERROR, (f'{", ".join(others)} also publish effort_command beside '
                                      f'{name}: the rig applies zero force until one stops')
@@ -318,6 +324,18 @@ class ControllerNode(Node):
                 return False
             self.rig_seen_at = time.monotonic()
         return time.monotonic() - self.rig_seen_at >= grace
+
+    def _give_way(self) -> None:
+        """
+        Give the publisher up before any force went out; listen again, a random share of the grace.
+
+        Two controllers that took the actuator in the same instant both give way; the one whose
+        wait ends first takes it, and the other, whose graph has the first by then, finds it held.
+        """
+        self.destroy_publisher(self.effort_pub)
+        self.effort_pub = None
+        grace = self.params.config.claim_grace
+        self.rig_seen_at = time.monotonic() - grace + random.uniform(0.0, grace)
 
     def _take(self) -> None:
         """
