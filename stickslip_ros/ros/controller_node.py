@@ -118,7 +118,8 @@ class ControllerNode(Node):
         # one message per sample each, a second of history: a recorder that lags loses none; the
         # actuator's publisher only while this node holds it (_claim)
         self.effort_pub = None
-        self.rig_seen_at: float | None = None   # monotonic s the rig's joint_states were found
+        # monotonic s from which it may take the actuator (None: the rig not found yet)
+        self.listen_until: float | None = None
         self.taken_at = -math.inf   # monotonic s the publisher was made
         self.confirmed = False      # a look after taking it found no other: forces may go out
         self.enabled = cfg.enabled
@@ -319,11 +320,11 @@ class ControllerNode(Node):
         grace = self.params.config.claim_grace
         if grace == 0.0:
             return True
-        if self.rig_seen_at is None:
+        if self.listen_until is None:
             if not self.count_publishers(self.resolve_topic_name('joint_states')):
                 return False
-            self.rig_seen_at = time.monotonic()
-        return time.monotonic() - self.rig_seen_at >= grace
+            self.listen_until = time.monotonic() + grace
+        return time.monotonic() >= self.listen_until
 
     def _give_way(self) -> None:
         """
@@ -334,8 +335,7 @@ class ControllerNode(Node):
         """
         self.destroy_publisher(self.effort_pub)
         self.effort_pub = None
-        grace = self.params.config.claim_grace
-        self.rig_seen_at = time.monotonic() - grace + random.uniform(0.0, grace)
+        self.listen_until = time.monotonic() + random.uniform(0.0, self.params.config.claim_grace)
 
     def _take(self) -> None:
         """
@@ -351,6 +351,11 @@ class ControllerNode(Node):
         self.confirmed = False
         self._confirm(self.answer is not None or self.params.config.claim_grace == 0.0)
         self.holding = True
+
+    @property
+    def commanding(self) -> bool:
+        """Whether its forces go out: it holds the actuator, and a look found it alone."""
+        return self.effort_pub is not None and self.confirmed
 
     def _confirm(self, alone: bool) -> None:
         """Let forces go out once the actuator is known to be this node's alone; say so."""
@@ -538,7 +543,7 @@ class ControllerNode(Node):
                     '(joint_names [carriage])')
         if not self.params.config.enabled:
             return 'the controller is disabled (another node owns the actuator)'
-        if self.effort_pub is None or not self.confirmed:
+        if not self.commanding:
             return ('the controller does not command the actuator yet (another node holds it, '
                     'or it still listens for one: claim_grace)')
         if self.holding:
@@ -810,7 +815,7 @@ class ControllerNode(Node):
             'scheduling': self.scheduling,
             'actuator': ('disabled' if not cfg.enabled
                          else 'not taken' if self.effort_pub is None
-                         else 'commanding' if self.confirmed
+                         else 'commanding' if self.commanding
                          else 'taken, zero force until a look'),
         }
         if cfg.mode == 'active_damping':
