@@ -11,6 +11,9 @@ _worker = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:])
 os.environ['ROS_DOMAIN_ID'] = str(int(_run) + _worker)
 os.environ.setdefault('ROS_LOCALHOST_ONLY', '1')
 sys.path.insert(0, os.path.dirname(__file__))   # test helpers (pins) import as modules
+from stickslip_ros.ros.discovery import announce_often  # noqa: E402
+
+announce_often()   # every participant of the tests as the executables' (the processes they start)
 
 import contextlib  # noqa: E402
 import pathlib  # noqa: E402

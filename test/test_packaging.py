@@ -109,3 +109,32 @@ def test_doc_interface_lists_the_parameters_the_nodes_declare():
 def test_the_docs_refer_to_nothing_outside_the_repository():
     for path in [ROOT / 'README.md', *sorted((ROOT / 'doc').glob('*.md'))]:
         assert '../shared' not in path.read_text(), path
+
+
+def test_the_nodes_announce_often_unless_the_user_chose_a_fast_dds_profile(tmp_path, monkeypatch):
+    import subprocess
+    import xml.etree.ElementTree as ET
+
+    from stickslip_ros.ros.discovery import PROFILE, announce_often
+    monkeypatch.chdir(tmp_path)
+    env = {}
+    assert announce_often(env) and env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(PROFILE)
+    ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    period = ET.parse(PROFILE).find('.//p:leaseAnnouncement', ns)
+    assert float(period.find('p:sec', ns).text) + float(period.find('p:nanosec', ns).text) * 1e-9 \
+        == pytest.approx(0.1)
+    for chosen in ({'FASTRTPS_DEFAULT_PROFILES_FILE': 'mine.xml'},
+                   {'FASTDDS_DEFAULT_PROFILES_FILE': 'mine.xml'},
+                   {'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}):
+        env = dict(chosen)
+        assert not announce_often(env) and env == chosen
+    (tmp_path / 'DEFAULT_FASTRTPS_PROFILES.xml').write_text('<profiles/>')
+    assert not announce_often({})
+    # Fast DDS reads the profile as the executables use it: a node comes up, no parse error
+    run = subprocess.run(
+        [sys.executable, '-c', 'import rclpy; from stickslip_ros.ros.discovery import '
+         'announce_often; announce_often(); rclpy.init(); '
+         "rclpy.create_node('profiled').destroy_node(); rclpy.shutdown(); print('up')"],
+        cwd=ROOT, capture_output=True, text=True, timeout=60)
+    said = run.stdout + run.stderr   # Fast DDS says 'XMLPARSER Error' and goes on without it
+    assert run.returncode == 0 and run.stdout.strip().endswith('up') and 'XML' not in said, said

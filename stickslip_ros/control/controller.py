@@ -95,7 +95,7 @@ class ControllerConfig(NodeParameters):
         1.0, 's',
         'wall time the middleware may take to show another commander: the actuator is taken only '
         'once the rig has been in the graph this long with no other effort_command publisher, '
-        'and commanded zero force until a look one ownership period later still finds none; 0 '
+        'and commanded zero force until a look 0.2 s later still finds none; 0 '
         'takes it at once (nodes of one process, which discover each other at once)',
         0.0, 60.0, read_only=True)
     rate_hz: float = param(

@@ -27,12 +27,12 @@ until they fit again.
 
 One commander per actuator: it has an ``effort_command`` publisher only while
 it holds the actuator. Enabled, it takes the actuator when no other node
-publishes ``effort_command`` (asked of the graph every ``OWNERSHIP_PERIOD``),
+publishes ``effort_command`` (asked of the graph every ``LOOK_PERIOD``),
 and until then stays silent with an ERROR naming the holder; disabled, it
 gives its publisher up. Another process is seen only once the middleware has
 discovered it, so a controller started beside another listens first: it takes
 the actuator once its rig has been in the graph for ``claim_grace`` s with no
-other publisher, and commands zero force until a look one ``OWNERSHIP_PERIOD``
+other publisher, and commands zero force until a look ``CONFIRM_AFTER``
 later, with the rig's subscription matched, still finds none. Two that took it
 in the same instant find each other standing still, and both give way and listen
 again for a random share of the grace: the first to take it then holds it.
@@ -83,7 +83,10 @@ from .runner import run
 from .stick_slip_watch import StickSlipWatch
 
 WATCHDOG_PERIOD = 0.02     # s (ROS time) between measurement-timeout checks
-OWNERSHIP_PERIOD = 0.2     # s of wall time between two looks at who publishes effort_command
+# s of wall time between two looks at who publishes effort_command: a graph query (tens of us),
+# often enough that one started beside another names it soon after discovery has shown it
+LOOK_PERIOD = 0.05
+CONFIRM_AFTER = 0.2   # s of wall time after taking the actuator that a look must find it alone
 # the laws that hold until the rig's parameters came: each fits one actuator only
 FITTED_MODES = ('two_mass', 'active_damping')
 HELD_ERROR = 0.4    # s of wall time after enabled is set that another node holding it is a WARN
@@ -149,7 +152,7 @@ class ControllerNode(Node):
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.create_timer(
-            OWNERSHIP_PERIOD, self._look, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            LOOK_PERIOD, self._look, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
         self.create_subscription(ParameterEvent, '/parameter_events', self._on_parameter_event,
                                  qos_profile_parameter_events)
@@ -287,7 +290,7 @@ class ControllerNode(Node):
                 if not mine and (self.answer is not None or self._listened()):
                     self._take()
                 elif mine and not self.confirmed:
-                    self._confirm(time.monotonic() - self.taken_at >= OWNERSHIP_PERIOD
+                    self._confirm(time.monotonic() - self.taken_at >= CONFIRM_AFTER
                                   and self.effort_pub.get_subscription_count() > 0)
                 return
             name = self.get_fully_qualified_name()

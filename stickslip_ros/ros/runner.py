@@ -1,7 +1,8 @@
 """
 The one ``main()`` every executable shares.
 
-Init, build the node(s), spin, shut down in ``finally``.
+Init, build the node(s), spin, shut down in ``finally``. The process's participant announces
+itself every 0.2 s unless the user chose a Fast DDS profile (:mod:`.discovery`).
 
 SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
 the loop to stop after the callback that runs, or within ``STOP_CHECK`` while
@@ -47,6 +48,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from .discovery import announce_often
 from .parameters import ConfigError
 
 # 'ended': the spin's future while it spins; a signal completes it (the spin stops after the
@@ -122,6 +124,7 @@ def run(make_node: Callable[[], Node | list[Node]], program: str, args=None) -> 
     """
     try:
         check_params_files(sys.argv if args is None else args)
+        announce_often()
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except (ConfigError, RuntimeError) as e:   # rclpy's RCLError is a RuntimeError
         print(

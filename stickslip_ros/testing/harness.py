@@ -41,6 +41,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..ros.controller_node import ControllerNode
+from ..ros.discovery import announce_often
 from ..ros.rig_clocking import Lockstep
 from ..ros.rig_node import RigNode
 from ..ros.runner import make_executor
@@ -272,6 +273,7 @@ class Harness:
         node factories, called with ``context`` and ``parameter_overrides``.
         """
         self.context = Context()
+        announce_often()   # as the executables: processes started beside it learn it at once
         rclpy.init(
             context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO
         )

@@ -46,6 +46,7 @@ from std_msgs.msg import Float64
 
 from ..model.safety import ERROR
 from ..ros.common import RELIABLE, SAMPLES
+from ..ros.discovery import announce_often
 from ..ros.runner import make_executor
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -225,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--gap', type=float, default=1.0, help='largest gap between starts, s')
     parser.add_argument('--seed', type=int, default=0)
     args = parser.parse_args(argv)
+    announce_often()   # this process and the nodes it starts, as the executables do
     rng = random.Random(args.seed)
     results = []
     for i in range(args.trials):
