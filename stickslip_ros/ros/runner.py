@@ -2,7 +2,7 @@
 The one ``main()`` every executable shares.
 
 Init, build the node(s), spin, shut down in ``finally``. The process's participant announces
-itself every 0.2 s unless the user chose a Fast DDS profile (:mod:`.discovery`).
+itself every 0.1 s unless the user chose a Fast DDS profile (:mod:`.discovery`).
 
 SIGINT and SIGTERM both end the spin: while spinning, the handler only asks
 the loop to stop after the callback that runs, or within ``STOP_CHECK`` while
