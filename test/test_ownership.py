@@ -68,8 +68,7 @@ def test_a_second_controller_stays_silent_names_the_holder_and_takes_over_when_i
             parameter_overrides=overrides({**SMC, 'use_sim_time': True}),
             cli_args=['--ros-args', '-r', '__node:=controller_b', '-r', 'reference:=reference_b'],
         )
-        h.executor.add_node(second)
-        h.nodes.append(second)   # destroyed with the harness: no publisher left for the next test
+        h.add(second)   # destroyed with the harness: no publisher left for the next test
         level, why = second.conditions['actuator']   # at once: it looks when it is ready
         assert level == ERROR
         assert '/controller ' in why and '/controller_b' in why, why
@@ -88,9 +87,7 @@ def test_a_second_controller_stays_silent_names_the_holder_and_takes_over_when_i
         assert second.commands_sent == 0 and h.rig.commanders() == 1 and not h.rig.ownership
         assert abs(h.record().position[-1] - 0.5e-3) <= COUNT   # the holder's target
         # the holder stops: the second takes the actuator by itself and moves to its target
-        h.executor.remove_node(first)
-        h.nodes.remove(first)
-        first.destroy_node()
+        h.stop(first)
         h.controller = second
         h.spin_until(lambda: second.effort_pub is not None)
         h.spin_until(lambda: h.rig.commanders() == 1)
@@ -230,9 +227,7 @@ def test_the_identification_takes_the_actuator_by_handover_and_the_controller_ta
         assert h.rig.commanders() == 1 and not h.rig.ownership
         assert np.any(rec.effort[n:] != 0.0)          # the experiments drive the carriage
         assert not errors(rec, 'effort_command')
-        h.executor.remove_node(ident)
-        h.nodes.remove(ident)
-        ident.destroy_node()
+        h.stop(ident)
         assert h.set_parameters('controller', {'enabled': True})[0].successful
         h.spin_until(lambda: c.effort_pub is not None)
         h.run(0.5)

@@ -294,6 +294,7 @@ class Harness:
         for make in nodes or []:
             self.nodes.append(make(context=self.context,
                                    parameter_overrides=[Parameter('use_sim_time', value=True)]))
+        self.executor_kind = executor
         self.executor = make_executor(executor, self.context)
         for n in (self.rig, self.probe, *self.nodes):
             self.executor.add_node(n)
@@ -459,6 +460,29 @@ class Harness:
             joint(desired, 0),
             float64s(raw['friction_compensation']),
         )
+
+    def add(self, node: Node) -> None:
+        """Start one more node beside the others (a process started later); closed with them."""
+        self.executor.add_node(node)
+        self.nodes.append(node)
+
+    def stop(self, node: Node) -> None:
+        """
+        Destroy one of the nodes while the others go on (its process ending).
+
+        The others move to a fresh executor: the old one may still hold the node's callbacks made
+        ready in its last wait, and would run them on the destroyed node.
+        """
+        self.nodes.remove(node)
+        if node is self.controller:
+            self.controller = None
+        old, self.executor = self.executor, make_executor(self.executor_kind, self.context)
+        for n in (self.rig, self.probe, *self.nodes):
+            old.remove_node(n)
+            self.executor.add_node(n)
+        old.remove_node(node)
+        old.shutdown()
+        node.destroy_node()
 
     def close(self) -> None:
         self.executor.shutdown()
