@@ -252,6 +252,37 @@ def test_two_mass_holds_the_true_position_within_one_and_a_half_counts_through_t
     assert np.abs(run.effort).max() <= ctrl.effort_limit
 
 
+def test_two_mass_tracks_a_fast_move_on_a_stiff_belt_without_lag():
+    """
+    A 20 mm move at 50 mm/s, a 0.34 kg drive on a 187 kN/m belt, two_mass given the true model.
+
+    With the model exact the feed-forward carries the move, so the carriage keeps within a few
+    counts of the profile. The drive speed observer once read the
+    belt's pull with the carriage a sample late, k v dt = 9 N here: the drive speed came out
+    25 mm/s fast and the carriage 150 counts behind, still 40 off in the judged second.
+    """
+    from stickslip_ros.tools import control_study as study
+    rig = RigConfig().with_changes({
+        **study.RIGS['belt drive'], 'carriage.mass': 2.58, 'drive.mass': 0.342,
+        'drive.damping': 1.71, 'belt.stiffness': 1.87e5, 'belt.damping': 132.0,
+        'friction.coulomb': 6.17, 'friction.static': 7.56, 'friction.viscous': 2.46})
+    f, b = rig.friction, rig.belt
+    ctrl = ControllerConfig().with_changes({
+        **study.SETTINGS['belt drive'], 'mode': 'two_mass',
+        'mass': rig.carriage.mass + rig.drive.mass, 'two_mass.drive_mass': rig.drive.mass,
+        'two_mass.drive_damping': rig.drive.damping, 'belt.stiffness': b.stiffness,
+        'belt.damping': b.damping, 'friction.coulomb': f.coulomb, 'friction.static': f.static,
+        'friction.viscous': f.viscous, 'friction.stribeck_velocity': f.stribeck_velocity})
+    refs, ends = study.move_schedule([0.02], ctrl)
+    run = simulate(rig, ctrl, ends[-1] + 1e-9, refs)
+    cruise = np.abs(np.gradient(run.desired, run.t) - ctrl.trajectory.max_velocity) < 1e-6
+    assert cruise.sum() > 200
+    # within the few counts one endgame correction closes (2 counts median, 6 worst here)
+    assert np.abs(run.desired - run.true_position)[cruise].max() < 10 * COUNT
+    last = run.t > ends[-1] - 1.0
+    assert np.abs(run.true_position[last] - refs[0][1]).max() < 1.5 * COUNT
+
+
 def test_two_mass_corrects_only_with_every_reading():
     """
     A carriage stuck 2 counts short.

@@ -320,7 +320,13 @@ class TwoMass:
         obs, b, p = self.observer, self.belt, self.p
         if obs.x is None:
             obs.reset(meas.drive_position)
-        pull = b.stiffness * (obs.x - meas.position) + b.damping * (obs.v - meas.velocity)
+            self.carriage_before = (meas.position, meas.velocity)
+        # the belt's pull over the last sample, from its start: the estimate and the carriage
+        # reading of one instant (the carriage read a sample later skews it by k v dt, 9 N at
+        # 50 mm/s on a 190 kN/m belt, and the drive speed by half the carriage's)
+        x, v = self.carriage_before
+        self.carriage_before = (meas.position, meas.velocity)
+        pull = b.stiffness * (obs.x - x) + b.damping * (obs.v - v)
         return obs.update(
             meas.drive_position, (self.u - pull - p.drive_damping * obs.v) / p.drive_mass
         )
