@@ -148,6 +148,17 @@ RIGS = {
                               'friction.sigma0': 1.5e7,
                               'friction.sigma1': 0.2 * math.sqrt(1.5e7 * 2.4),
                               'sensor.drive_resolution': 1.6e-5, 'limits.max_effort': 120.0},
+    # a 12 N stiction drop on a light carriage: its slip through the belt alone reaches 60 mm/s
+    # (dF / sqrt(k m)), and the inertia run had tripped max_speed (100 mm/s) in its break-away
+    # and in the carriage sticking again under the drive's swing
+    'light carriage, large drop': {'carriage.mass': 2.0, 'drive.mass': 0.47,
+                                   'drive.damping': 2.35, 'belt.stiffness': 1.76e4,
+                                   'belt.damping': 0.19 * math.sqrt(1.76e4 * 2.0),
+                                   'friction.coulomb': 21.0, 'friction.static': 32.0,
+                                   'friction.stribeck_velocity': 3e-4, 'friction.viscous': 3.2,
+                                   'friction.sigma0': 7.8e7,
+                                   'friction.sigma1': 0.2 * math.sqrt(7.8e7 * 2.0),
+                                   'sensor.drive_resolution': 7.4e-6, 'limits.max_effort': 120.0},
 }
 
 

@@ -186,7 +186,8 @@ class ExperimentParams:
     perturbation_share: float = param(
         0.3, '',
         'motor set: random-step motor force added to the inertia run, as a share of the smaller '
-        'break-away force (it rings the drive and the carriage against each other)', 0.0, 2.0)
+        'break-away force (it rings the drive and the carriage against each other), at most '
+        'what swings the drive on the belt by half the run\'s slowest speed', 0.0, 2.0)
     drive_bandwidth: float = param(
         20.0, 'Hz', 'motor set: bandwidth of the drive servo that carries the inertia run',
         1.0, 200.0)

@@ -73,6 +73,18 @@ RESONANCE_DWELL = (0.015, 0.06)   # s: shortest and longest hold of one level of
 RESONANCE_SEED = 12345     # of the random steps (the same forces on every run)
 PERTURBATION_DWELL = (0.003, 0.02)   # s, of the inertia run's random steps
 PERTURBATION_SEED = 777
+# the inertia run winds the belt at an accelerating creep that reaches this share of
+# experiment.max_speed where the belt force reaches the break-away force (the resolved ring's
+# k, else CREEP_STIFFNESS); it gives up at CREEP_LIMIT times the creep's time (its square in
+# the wind)
+CREEP_SHARE = 0.05
+CREEP_STIFFNESS = 5e3      # N/m: the softest belt the experiments are sized for
+CREEP_LIMIT = 3.0
+# the inertia run's random steps swing the drive on the belt by F / sqrt(k md) (the resolved
+# ring's k and md): at most this share of the run's slowest speed, so the carriage never stops
+# in it. A 0.47 kg drive on 18 kN/m swung by 0.3 of a 32 N break-away went +-100 mm/s, and the
+# carriage stuck and broke away again, past max_speed
+PERTURBATION_SPEED_SHARE = 0.5
 RESONANCE_LEAD = 0.05      # s of rest before the excitation that go into its fit
 RESONANCE_RETRIES = 2      # halvings of the amplitude after a slip
 # a slip under the resonance excitation: the carriage this many counts off where it stood, or the
@@ -244,6 +256,10 @@ class MotorSuite(Schedule):
         parts = list(self.notes)
         if 'servo_mass' in self.sized:
             parts.append(f'the drive servo sized for {self.sized["servo_mass"]:.3g} kg')
+        if 'perturbation_amplitude' in self.sized:
+            parts.append(f'the inertia run\'s random steps +- '
+                         f'{self.sized["perturbation_amplitude"]:.3g} N (the drive\'s swing on '
+                         'the belt)')
         if 'resonance_amplitude' in self.sized:
             parts.append(f'the resonance excitation +- {self.sized["resonance_amplitude"]:.3g} N')
         return ', '.join(parts)
@@ -359,25 +375,55 @@ class MotorSuite(Schedule):
         t = np.arange(1, int(round(p.mass_duration / self.dt)) + 1) * self.dt
         wave = -(p.mass_speed
                  + p.mass_amplitude * _libm(math.sin, 2 * math.pi * p.mass_frequency * t))
-        speeds = np.concatenate([self._ramp(0.0, wave[0], 0.2), wave,
-                                 self._ramp(wave[-1], 0.0, 0.2)])
-        kicks = (p.perturbation_share * min(self.breakaway.values())
-                 * random_steps(speeds.size, PERTURBATION_DWELL, self.dt, PERTURBATION_SEED))
+        kick = p.perturbation_share * min(self.breakaway.values())
+        ring = self.resonance   # resolved: k and md known within a few per cent
+        if ring:
+            swing = PERTURBATION_SPEED_SHARE * (p.mass_speed - p.mass_amplitude) * math.sqrt(
+                ring.belt_stiffness * ring.drive_mass)
+            if swing < kick:
+                kick = self.sized['perturbation_amplitude'] = swing
         rows = []
         x_ref, previous, integral = self._meas.drive_position, 0.0, 0.0
-        for v, kick in zip(speeds, kicks):
+
+        def servo(v: float, kick: float = 0.0) -> Command:
+            nonlocal x_ref, previous, integral
             x_ref += v * self.dt
             error = x_ref - self._meas.drive_position
             integral += SERVO_INTEGRAL * kx * error * self.dt
             u = (servo_mass * (v - previous) / self.dt + kv * (v - self._meas.drive_velocity)
                  + kx * error + integral + kick)
+            accel, previous = (v - previous) / self.dt, v
             # the desired state published is the drive servo's
-            yield Command(effort=u, desired=Desired(x_ref, v, (v - previous) / self.dt),
-                          phase='mass')
+            return Command(effort=u, desired=Desired(x_ref, v, accel), phase='mass')
+
+        def record() -> None:
             m = self._meas
             rows.append((self._applied, m.position, m.velocity, m.drive_position,
                          m.drive_velocity, m.acceleration))
-            previous = v
+        # the belt wound at a creep until the carriage breaks away, so the slip starts from a
+        # creeping drive and peaks near dF / sqrt(k m) (from a drive already at the wave's speed
+        # a 2 kg carriage with a 12 N stiction drop on 18 kN/m had slipped past max_speed)
+        creep = -CREEP_SHARE * p.max_speed
+        stretch = min(self.breakaway.values()) / (ring.belt_stiffness if ring else
+                                                  CREEP_STIFFNESS)
+        rate = creep * creep / (2.0 * stretch)   # m/s^2: at the creep speed when wound to Fs
+        start, v = self._meas.position, 0.0
+        for _ in self._samples(CREEP_LIMIT * abs(creep) / rate):
+            if abs(self._meas.position - start) >= SLIP_COUNTS * self.knowns.resolution:
+                break
+            v -= rate * self.dt
+            yield servo(v)
+            record()
+        else:
+            raise ExperimentAborted(
+                f'the carriage did not break away in the inertia run: the drive wound the belt '
+                f'{CREEP_LIMIT ** 2:g} times as far as the break-away force needs')
+        speeds = np.concatenate([self._ramp(v, wave[0], 0.2), wave,
+                                 self._ramp(wave[-1], 0.0, 0.2)])
+        kicks = kick * random_steps(speeds.size, PERTURBATION_DWELL, self.dt, PERTURBATION_SEED)
+        for v, kick in zip(speeds, kicks):
+            yield servo(v, kick)
+            record()
         # the fit on a thread of its own while the servo holds the drive where it is
         fit = _Background(self._fit, np.array(rows))
         for _ in self._while_fitting(fit, max(self.params.settle, FIT_TIME)):
