@@ -262,17 +262,14 @@ def test_two_mass_tracks_a_fast_move_on_a_stiff_belt_without_lag():
     25 mm/s fast and the carriage 150 counts behind, still 40 off in the judged second.
     """
     from stickslip_ros.tools import control_study as study
+    from stickslip_ros.tools.report import BELT_TRUTH
     rig = RigConfig().with_changes({
         **study.RIGS['belt drive'], 'carriage.mass': 2.58, 'drive.mass': 0.342,
         'drive.damping': 1.71, 'belt.stiffness': 1.87e5, 'belt.damping': 132.0,
         'friction.coulomb': 6.17, 'friction.static': 7.56, 'friction.viscous': 2.46})
-    f, b = rig.friction, rig.belt
     ctrl = ControllerConfig().with_changes({
         **study.SETTINGS['belt drive'], 'mode': 'two_mass',
-        'mass': rig.carriage.mass + rig.drive.mass, 'two_mass.drive_mass': rig.drive.mass,
-        'two_mass.drive_damping': rig.drive.damping, 'belt.stiffness': b.stiffness,
-        'belt.damping': b.damping, 'friction.coulomb': f.coulomb, 'friction.static': f.static,
-        'friction.viscous': f.viscous, 'friction.stribeck_velocity': f.stribeck_velocity})
+        **{name: true(rig) for name, _, true in BELT_TRUTH}})
     refs, ends = study.move_schedule([0.02], ctrl)
     run = simulate(rig, ctrl, ends[-1] + 1e-9, refs)
     cruise = np.abs(np.gradient(run.desired, run.t) - ctrl.trajectory.max_velocity) < 1e-6

@@ -400,9 +400,8 @@ class MotorSuite(Schedule):
             m = self._meas
             rows.append((self._applied, m.position, m.velocity, m.drive_position,
                          m.drive_velocity, m.acceleration))
-        # the belt wound at a creep until the carriage breaks away, so the slip starts from a
-        # creeping drive and peaks near dF / sqrt(k m) (from a drive already at the wave's speed
-        # a 2 kg carriage with a 12 N stiction drop on 18 kN/m had slipped past max_speed)
+        # the belt wound at a creep until the carriage breaks away: the slip starts from a
+        # creeping drive and peaks near dF / sqrt(k m), not that on top of the wave's speed
         creep = -CREEP_SHARE * p.max_speed
         stretch = min(self.breakaway.values()) / (ring.belt_stiffness if ring else
                                                   CREEP_STIFFNESS)
