@@ -280,6 +280,44 @@ def test_two_mass_tracks_a_fast_move_on_a_stiff_belt_without_lag():
     assert np.abs(run.true_position[last] - refs[0][1]).max() < 1.5 * COUNT
 
 
+def test_two_mass_breaks_a_heavy_carriage_away_after_its_contact_rang():
+    """
+    An 18.6 kg carriage on a 9.6 kN/m belt (Fs 13.4 N), two_mass with the true model and gains.
+
+    Each correction's start winds the belt to half the break-away force at once; the carriage
+    rings on its contact at ~200 Hz and the accelerometer reads a few 0.1 m/s^2, two samples
+    of which once counted as a break-away. The break-away force was learned from each: down
+    to 5.7 N, below which wind_max no correction reached the break-away. Seeds 0-2 ended the
+    30 um move 6 counts off that way; a break-away now counts once the readings saw its step.
+    """
+    from stickslip_ros.control.commissioning import Drive, two_mass_settings
+    from stickslip_ros.tools import control_study as study
+    from stickslip_ros.tools.report import BELT_TRUTH
+    rig = RigConfig().with_changes({
+        **study.RIGS['belt drive'], 'carriage.mass': 18.62, 'drive.mass': 2.548,
+        'drive.damping': 12.74, 'belt.stiffness': 9630.0, 'belt.damping': 80.46,
+        'friction.coulomb': 9.309, 'friction.static': 13.38, 'friction.stribeck_velocity': 1.62e-3,
+        'friction.viscous': 7.63, 'friction.sigma0': 3.49e7, 'friction.sigma1': 5099.0,
+        'limits.max_effort': 120.0, 'sensor.drive_resolution': 1.5e-6, 'sim.seed': 1})
+    model = {name: true(rig) for name, _, true in BELT_TRUTH}
+    s = rig.sensor
+    model.update(two_mass_settings(Drive(
+        model['mass'], model['two_mass.drive_mass'], model['belt.stiffness'],
+        model['friction.coulomb'], model['friction.static'], s.position_resolution,
+        s.acceleration_noise, rig.limits.max_effort, rig.dt)))
+    ctrl = ControllerConfig().with_changes({
+        **study.SETTINGS['belt drive'], 'mode': 'two_mass', 'friction.model': 'stribeck', **model,
+        'effort_limit': rig.limits.max_effort})
+    learned = []
+    refs, ends = study.move_schedule([1e-5, -3e-5], ctrl)
+    run = simulate(rig, ctrl, ends[-1] + 1e-9, refs,
+                   on_step=lambda i, c: learned.append(float(c.two_mass.breakaway)))
+    for (_, x), t1 in zip(refs, ends):
+        last = (run.t > t1 - 1.0) & (run.t <= t1)
+        assert np.abs(run.true_position[last] - x).max() < 1.5 * COUNT
+    assert min(learned) > rig.friction.static / ctrl.two_mass.wind_max
+
+
 def test_two_mass_corrects_only_with_every_reading():
     """
     A carriage stuck 2 counts short.

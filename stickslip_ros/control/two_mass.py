@@ -19,11 +19,13 @@ is a cascade with an endgame for the last microns:
   so the mean resolves fractions of one); beyond ``tolerance`` the belt is
   wound toward the target from ``wind_start`` of the break-away force at
   ``wind_rate``; break-away is seen on the accelerometer (two samples above
-  ``breakaway_acceleration``); speed and travel since then are integrated from
-  the accelerometer, and the tension is released (T* = 0, the tension loop at
-  full motor force) once travel plus speed times the stopping time reaches the
-  mean error (or after ``coast_time``). The stopping time and the break-away
-  force are learned per machine from each step. A break-away not seen by
+  ``breakaway_acceleration``; a carriage that then slows under the held tension
+  only rang on its contact, and the wind goes on); speed and travel since then
+  are integrated from the accelerometer, and the tension is released (T* = 0,
+  the tension loop at full motor force) once travel plus speed times the
+  stopping time reaches the mean error (or after ``coast_time``). The stopping
+  time and the break-away force are learned per machine from each step the
+  next mean reading saw. A break-away not seen by
   ``wind_max`` times the break-away force ends the step at zero tension.
   With a reading missing or replaced (``Measurement.complete`` false: no
   accelerometer, no drive encoder) there is no endgame: a correction under
@@ -132,7 +134,7 @@ class TwoMassParams:
 
 @kernel
 def endgame(s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, breakaway,
-            release_speed, release_travel, stop_time, t_move, e, a, at_rest, complete,
+            release_speed, release_travel, stop_time, seen, t_move, e, a, at_rest, complete,
             breakaway_acceleration, settle, window, tolerance, wind_start, wind_rate, wind_max,
             coast, learning_rate, dt):
     """
@@ -141,28 +143,42 @@ def endgame(s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, br
     State s (MOVE .. RELEASE), tension T* N, the counters (samples), the error sum m and mean
     error m, the correction's direction (+-1), speed m/s and travel m since the break-away, the
     aim m, the learned break-away force N and stopping time s, the speed and travel at the
-    release; ``t_move`` the outer loop's tension N, ``e`` the reading error m, ``a`` the
-    accelerometer m/s^2, ``at_rest`` whether the profile has ended, ``complete`` every reading
-    there. A state entered in this sample runs its own part of it too.
+    release, the tension N at a break-away the readings have yet to confirm; ``t_move`` the
+    outer loop's tension N, ``e`` the reading error m, ``a`` the accelerometer m/s^2,
+    ``at_rest`` whether the profile has ended, ``complete`` every reading there. A state
+    entered in this sample runs its own part of it too.
     """
     calm = abs(a) < breakaway_acceleration
     # move: the outer loop owns the tension until the profile has ended and the carriage stands
     if s == MOVE:
         quiet = quiet + 1 if (at_rest and calm) else 0.0
         T = t_move
-        if quiet > settle:
-            s, T, quiet, n, esum = HOLD, 0.0, 0.0, 0.0, 0.0
+        if quiet > settle:   # (a correction the move cut short teaches nothing)
+            s, T, quiet, n, esum, seen = HOLD, 0.0, 0.0, 0.0, 0.0, 0.0
     if not complete:   # no endgame without every reading: a correction under way lets go
         if s == WIND or s == COAST or s == RELEASE:
-            s, T, quiet = HOLD, 0.0, 0.0
+            s, T, quiet, seen = HOLD, 0.0, 0.0, 0.0
         if s == HOLD:
             n, esum = 0.0, 0.0
     # hold: average the reading; a mean error beyond the tolerance starts a correction
     if s == HOLD and complete:
         esum, n = esum + e, n + 1
         if n >= window:
-            mean = esum / max(n, 1.0)
+            before, mean = mean, esum / max(n, 1.0)
             esum, n = 0.0, 0.0
+            # the last correction, once the readings saw its step (the mean error before less
+            # the mean after): the tension it broke away at, and its stopping time (the step
+            # less the travel at the release, over the speed there). A ring of a heavy carriage
+            # on its contact as the wind starts is no step (learned from, it had taken an 18.6
+            # kg carriage's 13.4 N down to 5.7, below wind_max of which no correction broke it
+            # away)
+            step = before - mean
+            if seen > 0 and abs(step) > tolerance:
+                breakaway = breakaway + learning_rate * (seen - breakaway)
+                if abs(release_speed) > 1e-5:
+                    measured = min(max((step - release_travel) / release_speed, 0.0), 0.05)
+                    stop_time = stop_time + learning_rate * (measured - stop_time)
+            seen = 0.0
             if abs(mean) > tolerance:
                 direction = 1.0 if mean > 0 else -1.0
                 s, T = WIND, direction * wind_start * breakaway
@@ -174,8 +190,7 @@ def endgame(s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, br
         speed = speed + a * dt if count > 0 else 0.0
         travel = travel + speed * dt if count > 0 else 0.0
         if count >= 2:
-            breakaway = breakaway + learning_rate * (abs(T) - breakaway)
-            aim, s = mean, COAST
+            aim, s, seen = mean, COAST, abs(T)
         elif abs(T) > wind_max * breakaway:   # gives up
             s, T, esum, n = HOLD, 0.0, 0.0, 0.0
     # coast: keep the tension until the predicted stop lies on the target
@@ -183,41 +198,40 @@ def endgame(s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, br
         speed = speed + a * dt
         travel = travel + speed * dt
         count = count + 1   # samples since the break-away
-        if (direction * (travel + speed * stop_time) >= direction * aim
+        if direction * a < -breakaway_acceleration:
+            # slowing under the held tension: the contact's ring, no break-away; wind on
+            s, count, speed, travel, seen = WIND, 0.0, 0.0, 0.0, 0.0
+        elif (direction * (travel + speed * stop_time) >= direction * aim
                 or direction * speed < 0 or count > coast):
             s, T, quiet = RELEASE, 0.0, 0.0
             release_speed, release_travel = speed, travel
-    # release: zero tension until the carriage stands; learn the stopping time from the travel
-    # since
+    # release: zero tension until the carriage stands (what the step was, the hold's readings
+    # say: the accelerometer, sampled, misses the jump of the stick, and its integral then
+    # drifts at that speed while the carriage stands)
     if s == RELEASE:
-        speed = speed + a * dt
-        travel = travel + speed * dt
         quiet = quiet + 1 if calm else 0.0
         T = 0.0
         if quiet > settle:
-            if abs(release_speed) > 1e-5:
-                measured = (travel - release_travel) / release_speed
-                measured = min(max(measured, 0.0), 0.05)
-                stop_time = stop_time + learning_rate * (measured - stop_time)
             s, esum, n = HOLD, 0.0, 0.0
     return (s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, breakaway,
-            release_speed, release_travel, stop_time)
+            release_speed, release_travel, stop_time, seen)
 
 
 @kernel
 def endgame_batch(s, T, quiet, n, esum, mean, direction, count, speed, travel, aim, breakaway,
-                  release_speed, release_travel, stop_time, t_move, e, a, at_rest, complete,
-                  breakaway_acceleration, settle, window, tolerance, wind_start, wind_rate,
-                  wind_max, coast, learning_rate, dt):
+                  release_speed, release_travel, stop_time, seen, t_move, e, a, at_rest,
+                  complete, breakaway_acceleration, settle, window, tolerance, wind_start,
+                  wind_rate, wind_max, coast, learning_rate, dt):
     """Run :func:`endgame` for each machine of a batch, its state arrays updated in place."""
     for i in range(s.size):
         (s[i], T[i], quiet[i], n[i], esum[i], mean[i], direction[i], count[i], speed[i],
-         travel[i], aim[i], breakaway[i], release_speed[i], release_travel[i], stop_time[i]) = (
+         travel[i], aim[i], breakaway[i], release_speed[i], release_travel[i], stop_time[i],
+         seen[i]) = (
             endgame(s[i], T[i], quiet[i], n[i], esum[i], mean[i], direction[i], count[i],
                     speed[i], travel[i], aim[i], breakaway[i], release_speed[i],
-                    release_travel[i], stop_time[i], t_move[i], e[i], a[i], at_rest[i], complete,
-                    breakaway_acceleration, settle, window, tolerance, wind_start, wind_rate,
-                    wind_max, coast, learning_rate, dt))
+                    release_travel[i], stop_time[i], seen[i], t_move[i], e[i], a[i],
+                    at_rest[i], complete, breakaway_acceleration, settle, window, tolerance,
+                    wind_start, wind_rate, wind_max, coast, learning_rate, dt))
 
 
 class TwoMass:
@@ -290,6 +304,7 @@ class TwoMass:
         self.error_sum = self.mean = self.direction = 0.0
         self.count = 0                  # accelerometer samples above the break-away level in a row
         self.speed = self.travel = self.aim = self.release_speed = self.release_travel = 0.0
+        self.seen = 0.0                 # the tension at a break-away not yet confirmed, N
         if not hasattr(self, 'stop_time'):
             self.stop_time, self.breakaway = self.p.stop_time, self.friction.static
 
@@ -346,7 +361,7 @@ class TwoMass:
                    & (np.abs(des.position - target) < 1e-12))
         state = (self.state, self.tension, self.quiet, self.n, self.error_sum, self.mean,
                  self.direction, self.count, self.speed, self.travel, self.aim, self.breakaway,
-                 self.release_speed, self.release_travel, self.stop_time)
+                 self.release_speed, self.release_travel, self.stop_time, self.seen)
         const = self.endgame_constants
         complete = bool(meas.complete)
         if np.ndim(e) == 0 and np.ndim(self.state) == 0:   # one machine: the kernel on floats
@@ -364,7 +379,7 @@ class TwoMass:
             state = [c.reshape(shape) for c in cols]
         (s, T, self.quiet, self.n, self.error_sum, self.mean, self.direction, self.count,
          self.speed, self.travel, self.aim, self.breakaway, self.release_speed,
-         self.release_travel, self.stop_time) = state
+         self.release_travel, self.stop_time, self.seen) = state
         self.state, self.tension = s, T
 
         moving = s == MOVE
