@@ -178,6 +178,36 @@ def test_rigs_no_other_test_uses_are_identified_through_the_motor(name):
     assert data.t[-1] < 60.0   # rig time
 
 
+def test_the_staircase_hands_over_to_the_rest_with_the_belt_slack():
+    """
+    A 2.1 kg carriage behind a 2.6 kg drive on a 6.9 kN/m belt (Fc 16.9, Fs 21.2 N).
+
+    The cascade ends each staircase by bringing the carriage to a stand, its endgame correcting
+    the last counts; the rest that follows lets the motor go. It once cut a correction short
+    with the belt wound to 20 N, which flung the carriage past max_speed as the motor let go
+    (the suite stopped). The belt's pull where a staircase hands over: a fraction of Fc.
+    """
+    rig = RigConfig().with_changes({
+        **BELT_RIG, 'carriage.mass': 2.07, 'drive.mass': 2.57, 'drive.damping': 12.9,
+        'belt.stiffness': 6862.0, 'belt.damping': 22.6, 'friction.coulomb': 16.9,
+        'friction.static': 21.16, 'friction.stribeck_velocity': 1.67e-3,
+        'friction.viscous': 2.57, 'friction.sigma0': 6.34e7, 'friction.sigma1': 2290.0,
+        'limits.max_effort': 120.0, 'sensor.drive_resolution': 2e-5, 'sim.seed': 0})
+    sim = SimRig(rig)
+    suite = MotorSuite(ExperimentParams(max_effort=100.0), DT, knowns(rig), 120.0)
+    phase, handovers, k = 'idle', [], 0
+    while not suite.done:   # as simulate_motor_suite, in lockstep
+        sample = sim.step(0.0, k * DT)
+        command = suite.step(sample.measurement(), sample.drive_effort)
+        if phase == 'staircase' and command.phase != 'staircase':
+            handovers.append(abs(rig.belt.stiffness * (sample.drive_position - sample.position)))
+        phase = command.phase
+        k += 1
+        sim.command(command.effort, k * DT)
+    assert suite.aborted is None
+    assert len(handovers) == 2 and max(handovers) < 0.3 * rig.friction.coulomb, handovers
+
+
 def test_commissioning_rules_say_where_two_mass_cannot_serve():
     assert two_mass_concerns(6.0, 1.0, 2e4, 10.0, 1.6, 60.0, 50.0, DT) == []
     weak = two_mass_concerns(6.0, 1.0, 2e4, 10.0, 1.6, 60.0, 20.0, DT)

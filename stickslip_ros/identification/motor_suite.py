@@ -40,7 +40,7 @@ import numpy as np
 from ..control.commissioning import Drive, two_mass_settings
 from ..control.pid import PIDGains
 from ..control.trajectory import Desired
-from ..control.two_mass import TwoMass, TwoMassParams
+from ..control.two_mass import HOLD, TwoMass, TwoMassParams
 from ..model.friction import FrictionParams
 from ..model.measurement import Measurement
 from ..model.plant import BeltParams
@@ -69,6 +69,7 @@ from .two_mass_fit import (
 
 RELEASE_DAMPING = 50.0     # N s/m on the drive's speed while the belt lets go after a slip
 RELEASE_TIME = 0.5         # s
+SETTLE_CAP = 2.0           # the staircase's last settle, at most this many experiment.settle
 RESONANCE_DWELL = (0.015, 0.06)   # s: shortest and longest hold of one level of the random steps
 RESONANCE_SEED = 12345     # of the random steps (the same forces on every run)
 PERTURBATION_DWELL = (0.003, 0.02)   # s, of the inertia run's random steps
@@ -500,7 +501,12 @@ class MotorSuite(Schedule):
             previous = v
             yield Command(effort=float(law.step(des, target, self._meas)), desired=des,
                           phase='staircase')
-        for _ in self._samples(self.params.settle):   # the cascade brings it to a stand
+        # the cascade brings it to a stand, and finishes a correction under way: the rest that
+        # follows lets the motor go, and a belt left wound (20 N on a 6.9 kN/m belt and a
+        # 2.6 kg drive) flung the carriage past max_speed
+        for k in range(int(round(SETTLE_CAP * self.params.settle / self.dt))):
+            if k >= self.params.settle / self.dt and int(law.state) == HOLD:
+                break
             yield Command(effort=float(law.step(Desired(target), target, self._meas)),
                           desired=Desired(target), phase='staircase')
 
