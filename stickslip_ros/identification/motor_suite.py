@@ -376,13 +376,13 @@ class MotorSuite(Schedule):
         t = np.arange(1, int(round(p.mass_duration / self.dt)) + 1) * self.dt
         wave = -(p.mass_speed
                  + p.mass_amplitude * _libm(math.sin, 2 * math.pi * p.mass_frequency * t))
-        kick = p.perturbation_share * min(self.breakaway.values())
+        amplitude = p.perturbation_share * min(self.breakaway.values())   # N
         ring = self.resonance   # resolved: k and md known within a few per cent
         if ring:
             swing = PERTURBATION_SPEED_SHARE * (p.mass_speed - p.mass_amplitude) * math.sqrt(
                 ring.belt_stiffness * ring.drive_mass)
-            if swing < kick:
-                kick = self.sized['perturbation_amplitude'] = swing
+            if swing < amplitude:
+                amplitude = self.sized['perturbation_amplitude'] = swing
         rows = []
         x_ref, previous, integral = self._meas.drive_position, 0.0, 0.0
 
@@ -420,7 +420,8 @@ class MotorSuite(Schedule):
                 f'{CREEP_LIMIT ** 2:g} times as far as the break-away force needs')
         speeds = np.concatenate([self._ramp(v, wave[0], 0.2), wave,
                                  self._ramp(wave[-1], 0.0, 0.2)])
-        kicks = kick * random_steps(speeds.size, PERTURBATION_DWELL, self.dt, PERTURBATION_SEED)
+        kicks = amplitude * random_steps(speeds.size, PERTURBATION_DWELL, self.dt,
+                                         PERTURBATION_SEED)
         for v, kick in zip(speeds, kicks):
             yield servo(v, kick)
             record()
@@ -504,7 +505,7 @@ class MotorSuite(Schedule):
         # the cascade brings it to a stand, and finishes a correction under way: the rest that
         # follows lets the motor go, and a belt left wound (20 N on a 6.9 kN/m belt and a
         # 2.6 kg drive) flung the carriage past max_speed
-        for k in range(int(round(SETTLE_CAP * self.params.settle / self.dt))):
+        for k in self._samples(SETTLE_CAP * self.params.settle):
             if k >= self.params.settle / self.dt and int(law.state) == HOLD:
                 break
             yield Command(effort=float(law.step(Desired(target), target, self._meas)),
