@@ -132,7 +132,8 @@ def test_a_slip_under_the_resonance_excitation_halves_it_and_says_so():
 
 # two rigs of the issue's population no other test uses: a soft belt under a heavy carriage with
 # a ringing drive, and a stiff belt whose stretch under Fs spans about one count of a coarse
-# encoder (the ring does not resolve it: the model comes from the sliding data)
+# encoder (the ring does not resolve it: the model comes from the sliding data) under a light
+# carriage whose viscous friction outweighs the drive's damping four times
 RIGS = {
     'soft, heavy': {'carriage.mass': 14.0, 'drive.mass': 2.2, 'drive.damping': 11.0,
                     'belt.stiffness': 6000.0, 'belt.damping': 0.19 * math.sqrt(6000.0 * 14.0),
@@ -144,7 +145,7 @@ RIGS = {
                               'belt.stiffness': 1.6e5,
                               'belt.damping': 0.19 * math.sqrt(1.6e5 * 2.4),
                               'friction.coulomb': 4.0, 'friction.static': 5.5,
-                              'friction.stribeck_velocity': 2e-4, 'friction.viscous': 2.0,
+                              'friction.stribeck_velocity': 2e-4, 'friction.viscous': 16.0,
                               'friction.sigma0': 1.5e7,
                               'friction.sigma1': 0.2 * math.sqrt(1.5e7 * 2.4),
                               'sensor.drive_resolution': 1.6e-5, 'limits.max_effort': 120.0},
@@ -164,7 +165,12 @@ RIGS = {
 
 @pytest.mark.parametrize('name', list(RIGS))
 def test_rigs_no_other_test_uses_are_identified_through_the_motor(name):
-    """The masses, k, Fc and Fs within 3 %, each within three of the errors it states."""
+    """
+    The masses, k, Fc and Fs within 3 %, each within two of the errors it states.
+
+    (The issue's honesty goal: with sigma2 fitted from a fixed start it had stood at its bound,
+    and on the stiff rig k came out 1.8 %, 2.9 of its errors, off.)
+    """
     rig = RigConfig().with_changes({**BELT_RIG, **RIGS[name], 'sim.seed': 7})
     data, end, suite = simulate_motor_suite(rig, ExperimentParams(max_effort=100.0))
     assert end == 'done'
@@ -172,7 +178,7 @@ def test_rigs_no_other_test_uses_are_identified_through_the_motor(name):
     got, err = result.parameters(), result.uncertainties()
     for key, value in truth(rig).items():
         assert abs(got[key] / value - 1) <= 0.03, (key, got[key], value)
-        assert abs(got[key] - value) <= 3 * err[key], (key, got[key], value, err[key])
+        assert abs(got[key] - value) <= 2 * err[key], (key, got[key], value, err[key])
     assert abs(result.carriage_mass / rig.carriage.mass - 1) <= 0.03
     assert (result.ring is None) == (name == 'stiff, coarse encoder')
     assert data.t[-1] < 60.0   # rig time

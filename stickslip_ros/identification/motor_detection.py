@@ -233,12 +233,13 @@ def identify_motor(data: ExperimentData, knowns: Knowns = Knowns(),
     if not segments:
         raise TooLittleExcitation('the two-mass model', 'no one-way sliding in the inertia run')
     middle = slice(segments[0][0], segments[-1][1])
-    mass, friction = rigid_body(u[middle], d.acceleration[middle], d.velocity[middle],
-                                dominant_frequency(desired[middle], dt), dt)
+    mass, friction, damping = rigid_body(u[middle], d.acceleration[middle],
+                                         d.velocity[middle],
+                                         dominant_frequency(desired[middle], dt), dt)
     if not mass > 0:
         raise TooLittleExcitation('the two-mass model', 'the inertia run gives no positive mass')
     start = starting_model(ring or DriveResonance(0.2 * mass, 10.0, 1e5, {}, 0.0), mass,
-                           max(friction, 1e-3))
+                           max(friction, 1e-3), damping)
     resolved = ring is not None and ring.counts >= MIN_COUNTS
     try:
         model = fit_two_mass(u, d.position, d.velocity, d.drive_position, d.drive_velocity,

@@ -169,13 +169,15 @@ def random_steps(n: int, dwell: tuple[float, float], dt: float, seed: int) -> np
 
 
 def rigid_body(effort: np.ndarray, acceleration: np.ndarray, velocity: np.ndarray,
-               frequency: float, dt: float) -> tuple[float, float]:
+               frequency: float, dt: float) -> tuple[float, float, float]:
     """
-    Return the moved mass (kg) and mean friction (N) of an inertia run, the belt taken rigid.
+    Return the moved mass (kg), mean friction (N) and damping (N s/m) of an inertia run.
 
-    The in-phase part of the motor force over the carriage acceleration at the run's own
-    ``frequency`` (Hz): the random steps added to it, broadband, hardly reach that one frequency,
-    where a regression over every sample had taken them for inertia (0.6 kg for 6).
+    The belt taken rigid, the motor force over the carriage acceleration at the run's own
+    ``frequency`` (Hz) is m - j b / omega: its in-phase part the mass, its quadrature part the
+    damping b of the moved mass (sigma2 and the drive's together). The random steps added to the
+    run, broadband, hardly reach that one frequency, where a regression over every sample had
+    taken them for inertia (0.6 kg for 6).
     """
     t = np.arange(effort.size) * dt
     basis = np.column_stack([np.sin(2 * math.pi * frequency * t),
@@ -183,7 +185,7 @@ def rigid_body(effort: np.ndarray, acceleration: np.ndarray, velocity: np.ndarra
     cu = np.linalg.lstsq(basis, effort, rcond=None)[0]
     ca = np.linalg.lstsq(basis, acceleration, rcond=None)[0]
     phasor = complex(cu[0], cu[1]) / complex(ca[0], ca[1])
-    return float(phasor.real), float(abs(cu[2]))
+    return float(phasor.real), float(abs(cu[2])), float(-2.0 * math.pi * frequency * phasor.imag)
 
 
 class MotorSuite(Schedule):
@@ -452,16 +454,15 @@ class MotorSuite(Schedule):
                 f'the inertia run did not slide one way above the fit\'s floor (carriage speed '
                 f'{np.abs(v).max() * 1e3:.3g} mm/s at most)')
         # the run's middle, from its first to its last full cycle: the sinusoid alone
-        mass, friction = rigid_body(u[segments[0][0]:segments[-1][1]],
-                                    a[segments[0][0]:segments[-1][1]],
-                                    v[segments[0][0]:segments[-1][1]],
-                                    self.params.mass_frequency, self.dt)
+        middle = slice(segments[0][0], segments[-1][1])
+        mass, friction, damping = rigid_body(u[middle], a[middle], v[middle],
+                                             self.params.mass_frequency, self.dt)
         if not mass > 0:
             raise ExperimentAborted('the inertia run gives no positive moved mass')
         # the start: the ring as fitted (within a factor of two at two counts), else a drive of a
         # fifth of the moved mass on a belt that the encoder could not see stretch
         ring = self.ring or DriveResonance(0.2 * mass, 10.0, 1e5, {}, 0.0)
-        start = starting_model(ring, mass, max(friction, 1e-3))
+        start = starting_model(ring, mass, max(friction, 1e-3), damping)
         try:
             return fit_two_mass(u, x, v, xd, vd, a, self.dt, self._noise(), start, segments,
                                 self.ring_data)

@@ -43,6 +43,11 @@ TRIM = 20              # samples left out at each end of a one-way slide (the tu
 MIN_SEGMENT = 100      # samples a segment needs
 SLIDING_FLOOR = 2e-3   # m/s: slower than this the Stribeck curve and the turns are near
 FIT_SPAN = math.log(8.0)   # the fits keep each parameter within this factor of its start
+# the dampings of the drive and of the carriage (sigma2) each start at half the rigid body's and
+# may take nearly all of it or a small share: sigma2 spans 0.5-30 N s/m beside a drive's 1.5-15.
+# (From a fixed start of 1 N s/m, sigma2 had stood at its bound of 8 on rigs of 14-24, the drive's
+# damping took the rest, and k and md came out 1-2.6 % off, four to five stated errors.)
+DAMPING_SPAN = math.log(64.0)
 # relative standard error no fitted two-mass parameter is stated below: the linear model leaves out
 # the LuGre bristles (the stuck carriage is no rigid body on them), the Stribeck tail of the
 # sliding friction and the non-white part of the counts' quantisation, which moved the masses and
@@ -51,11 +56,13 @@ MODEL_FLOOR = 0.005
 # the drive mass's floor: it came out 0.7-2.9 % low on 5 of the identification study's 20 belt
 # rigs (draw 2: 0.54 kg on 28 kN/m -2.9 %, 1.45 kg under an 18.6 kg carriage -1.9 %), alike on
 # every noise seed, where the Jacobian stated 0.1 %: a model error the fit cannot see, and 11 of
-# the 60 stated errors had the truth more than two of them off at MODEL_FLOOR
+# the 60 stated errors had the truth more than two of them off at MODEL_FLOOR. With the dampings
+# started from the rigid body (DAMPING_SPAN) it is within 1.0 % on draws 2 and 8, still low
 DRIVE_MASS_FLOOR = 0.015
 FLOORS = {'drive_mass': DRIVE_MASS_FLOOR}
 NAMES = ('carriage_mass', 'drive_mass', 'belt_stiffness', 'belt_damping', 'drive_damping',
          'viscous')
+SPANS = np.array([FIT_SPAN] * 4 + [DAMPING_SPAN] * 2)   # in the order of NAMES
 
 
 @dataclass(frozen=True)
@@ -259,8 +266,8 @@ def fit_two_mass(effort, position, velocity, drive_position, drive_velocity, acc
     at the readings); ``stuck``: the motor force and the drive encoder (N, m) of the drive
     ringing against the stuck carriage, from rest with the force at 0, which pins md, k and
     c1 + bd where the encoder resolves it. Every parameter stays within a factor ``FIT_SPAN``
-    of ``start``; an offset between the encoder and the transducer is fitted too. ValueError
-    without segments.
+    of ``start`` (the two dampings ``DAMPING_SPAN``); an offset between the encoder and the
+    transducer is fitted too. ValueError without segments.
     """
     if not segments:
         raise ValueError('no stretch of one-way sliding above '
@@ -305,9 +312,9 @@ def fit_two_mass(effort, position, velocity, drive_position, drive_velocity, acc
 
     def solve(values):
         q0 = np.concatenate([np.log(values), [start.coulomb, 0.0, 0.0], np.zeros(4 * n_seg)])
-        lo = np.concatenate([q0[:6] - FIT_SPAN, [0.0, -100.0, -100.0],
+        lo = np.concatenate([q0[:6] - SPANS, [0.0, -100.0, -100.0],
                              np.full(4 * n_seg, -100.0)])
-        hi = np.concatenate([q0[:6] + FIT_SPAN, [3.0 * start.coulomb + 1.0, 100.0, 100.0],
+        hi = np.concatenate([q0[:6] + SPANS, [3.0 * start.coulomb + 1.0, 100.0, 100.0],
                              np.full(4 * n_seg, 100.0)])
         scale = np.concatenate([np.ones(6), [max(start.coulomb, 1.0), 1.0, 1.0],
                                 np.ones(4 * n_seg)])
@@ -333,16 +340,22 @@ def fit_two_mass(effort, position, velocity, drive_position, drive_velocity, acc
 
 
 def starting_model(resonance: DriveResonance | None, moved_mass: float, coulomb: float,
-                   viscous: float = 1.0) -> TwoMassModel:
+                   damping: float) -> TwoMassModel:
     """
-    Return a start for :func:`fit_two_mass` from the stuck ring and a rigid-body mass, kg.
+    Return a start for :func:`fit_two_mass` from the stuck ring and the rigid body.
 
-    The carriage is the moved mass less the ring's drive mass (at least a tenth of the moved
-    mass); nine tenths of the ring's damping start as the belt's, the rest as the drive's.
+    ``moved_mass`` (kg), ``coulomb`` (N) and ``damping`` (N s/m, sigma2 and the drive's
+    together) of the inertia run taken as one rigid body. The carriage is the moved mass less
+    the ring's drive mass (at least a tenth of the moved mass). Half the rigid body's damping
+    starts as sigma2, half as the drive's (at most nine tenths of the ring's c1 + bd), and the
+    ring's rest as the belt's; a damping the run did not resolve (not positive) counts as 1 N s/m
+    for each.
     """
     if resonance is None:
         raise ValueError('the two-mass fit needs the stuck ring for its start')
     md = min(resonance.drive_mass, 0.9 * moved_mass)
+    half = 0.5 * damping if damping > 0 else 1.0
+    bd = min(half, 0.9 * resonance.damping)
     return TwoMassModel(max(moved_mass - md, 0.1 * moved_mass), md, resonance.belt_stiffness,
-                        0.9 * resonance.damping, 0.1 * resonance.damping, viscous, coulomb,
+                        resonance.damping - bd, bd, half, coulomb,
                         {n: math.nan for n in NAMES})
