@@ -336,7 +336,9 @@ def friction_map(
     the falling part of the curve), or the carriage slid steadily at too few speeds for the
     curve (fewer than 4; a large Stribeck drop on a soft belt stick-slips up to 6 vs and more),
     there is no vs in the data: Fc and sigma2 then come from the straight line, and vs is the
-    largest value the slowest steady speed allows.
+    largest value the slowest steady speed allows, or the fitted curve's own plus two of its
+    standard errors where that is larger and the curve's error is under
+    ``STRIBECK_MAX_REL_ERROR`` of it.
     """
     delta = kn.stribeck_exponent or None
     both = bool(np.any(speeds > 0) and np.any(speeds < 0))
@@ -377,6 +379,13 @@ def friction_map(
         vs = slowest / (math.log(max(static - line.coulomb, 2 * excess) / excess)) ** (
             1.0 / line.stribeck_exponent
         )
+        if fit is not None and (fit.stderr['stribeck_velocity']
+                                < STRIBECK_MAX_REL_ERROR * fit.stribeck_velocity):
+            # a curve fitted well but seen in its tail alone (a rise under STRIBECK_MIN_SHARE of
+            # the drop) is no vs, but its own lies within the bound: the line's bound had stood
+            # 0.1-0.5 % below the truth (draw 8 rig 10 of the belt population: the curve's
+            # 0.49 mm/s for 0.48, the line's 0.47)
+            vs = max(vs, fit.stribeck_velocity + 2.0 * fit.stderr['stribeck_velocity'])
         fit = dataclasses.replace(
             line, stribeck_velocity=vs, stderr={**line.stderr, 'stribeck_velocity': math.nan}
         )
