@@ -27,7 +27,6 @@ from .estimators import covariance, steady_segments
 from .motor_suite import MIN_COUNTS, RESONANCE_LEAD, rigid_body
 from .result import MotorIdentification
 from .two_mass_fit import (
-    DriveResonance,
     TwoMassModel,
     ReadingNoise,
     drive_resonance,
@@ -238,8 +237,7 @@ def identify_motor(data: ExperimentData, knowns: Knowns = Knowns(),
                                          dominant_frequency(desired[middle], dt), dt)
     if not mass > 0:
         raise TooLittleExcitation('the two-mass model', 'the inertia run gives no positive mass')
-    start = starting_model(ring or DriveResonance(0.2 * mass, 10.0, 1e5, {}, 0.0), mass,
-                           max(friction, 1e-3), damping)
+    start = starting_model(ring, mass, friction, damping)
     resolved = ring is not None and ring.counts >= MIN_COUNTS
     try:
         model = fit_two_mass(u, d.position, d.velocity, d.drive_position, d.drive_velocity,

@@ -459,10 +459,7 @@ class MotorSuite(Schedule):
                                              self.params.mass_frequency, self.dt)
         if not mass > 0:
             raise ExperimentAborted('the inertia run gives no positive moved mass')
-        # the start: the ring as fitted (within a factor of two at two counts), else a drive of a
-        # fifth of the moved mass on a belt that the encoder could not see stretch
-        ring = self.ring or DriveResonance(0.2 * mass, 10.0, 1e5, {}, 0.0)
-        start = starting_model(ring, mass, max(friction, 1e-3), damping)
+        start = starting_model(self.ring, mass, friction, damping)
         try:
             return fit_two_mass(u, x, v, xd, vd, a, self.dt, self._noise(), start, segments,
                                 self.ring_data)

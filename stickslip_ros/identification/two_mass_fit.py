@@ -345,17 +345,18 @@ def starting_model(resonance: DriveResonance | None, moved_mass: float, coulomb:
     Return a start for :func:`fit_two_mass` from the stuck ring and the rigid body.
 
     ``moved_mass`` (kg), ``coulomb`` (N) and ``damping`` (N s/m, sigma2 and the drive's
-    together) of the inertia run taken as one rigid body. The carriage is the moved mass less
-    the ring's drive mass (at least a tenth of the moved mass). Half the rigid body's damping
-    starts as sigma2, half as the drive's (at most nine tenths of the ring's c1 + bd), and the
-    ring's rest as the belt's; a damping the run did not resolve (not positive) counts as 1 N s/m
-    for each.
+    together) of the inertia run taken as one rigid body. ``resonance``: the ring as fitted
+    (within a factor of two at two counts), or None where there is none: then a drive of a fifth
+    of the moved mass on a belt the encoder could not see stretch (100 kN/m, 10 N s/m). The
+    carriage is the moved mass less the drive mass (at least a tenth of the moved mass). Half
+    the rigid body's damping starts as sigma2, half as the drive's (at most nine tenths of the
+    ring's c1 + bd), and the ring's rest as the belt's; a damping the run did not resolve (not
+    positive) counts as 1 N s/m for each. The Coulomb level starts at 1 mN at least.
     """
-    if resonance is None:
-        raise ValueError('the two-mass fit needs the stuck ring for its start')
-    md = min(resonance.drive_mass, 0.9 * moved_mass)
+    ring = resonance or DriveResonance(0.2 * moved_mass, 10.0, 1e5, {}, 0.0)
+    md = min(ring.drive_mass, 0.9 * moved_mass)
     half = 0.5 * damping if damping > 0 else 1.0
-    bd = min(half, 0.9 * resonance.damping)
-    return TwoMassModel(max(moved_mass - md, 0.1 * moved_mass), md, resonance.belt_stiffness,
-                        resonance.damping - bd, bd, half, coulomb,
+    bd = min(half, 0.9 * ring.damping)
+    return TwoMassModel(max(moved_mass - md, 0.1 * moved_mass), md, ring.belt_stiffness,
+                        ring.damping - bd, bd, half, max(coulomb, 1e-3),
                         {n: math.nan for n in NAMES})
