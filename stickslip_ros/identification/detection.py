@@ -169,6 +169,54 @@ def _relative_stderr(pull: np.ndarray, d: ExperimentData, i: int, j: int) -> flo
     return fit.stderr / fit.mass if fit.mass > 0 else math.inf
 
 
+def ramp_slips(d: ExperimentData, du: np.ndarray, kn: Knowns, dt: float,
+               rest: np.ndarray | None = None) -> list[tuple[float, int, int, int]]:
+    """
+    Return the slow force ramps that broke the carriage away: (sign, start, stop, slip) each.
+
+    ``start``..``stop``: the ramp's samples, with any hold of its force after the slip;
+    ``slip``: the sample at which the slip showed. ``rest``: where a ramp may lie (default: the
+    drive, a speed source, at rest; through the motor the drive moves as the belt stretches,
+    and the caller says).
+
+    A ramp ends with a slip of ``kn.breakaway_distance`` its way within
+    ``kn.breakaway_window``, or of ``FAR`` times that from its start (a stiff
+    belt takes up the slip): creep and a flickering count are no slip. Late
+    commands in real time hold the force for some samples and then catch up
+    in one step, or catch up a lag built long before: a ramp rises by at most
+    ``RAMP_MAX_STEP`` per sample on average up to its slip, and by at most
+    ``RAMP_CATCH_UP`` of those in one step.
+    """
+    out = []
+    rest = np.abs(d.drive_velocity) <= AT_REST if rest is None else rest
+    ramping = (rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0))
+               & (np.abs(du) < RAMP_MAX_STEP * RAMP_CATCH_UP))
+    # the suite compares each reading with the oldest of the window's: window - 1 periods back
+    lag = max(1, int(round(kn.breakaway_window / dt)) - 1)
+    reach = kn.breakaway_distance * (1 - 1e-6)
+    for i, j in _runs(ramping):
+        sign = float(np.sign(d.effort[i]))
+        x = d.position[i:min(len(d), j + RAMP_TAIL)]
+        fast = np.flatnonzero(sign * (x[lag:] - x[:-lag]) >= reach) + lag
+        # a stiff belt's slow slip, from where the suite started the ramp: the sample before it
+        far = np.flatnonzero(sign * (x - d.position[max(i - 1, 0)]) >= FAR * reach)
+        ends = [int(m[0]) for m in (fast, far) if m.size]
+        if not ends:
+            continue
+        slip = i + min(ends)
+        n = min(slip, j) - i   # the ramp up to its slip: the force held after it is no ramp
+        rise = sign * du[i + 1:i + n]
+        if (
+            n < MIN_RAMP_SAMPLES
+            or np.mean(rise > 0) < MIN_RAMP_RISING
+            or np.sum(rise) < MIN_RAMP_RISE
+            or np.sum(rise) > RAMP_MAX_STEP * n
+        ):
+            continue
+        out.append((sign, i, j, slip))
+    return out
+
+
 def breakaway(
     d: ExperimentData, pull: np.ndarray, du: np.ndarray, kn: Knowns, dt: float,
     rest: np.ndarray | None = None, peak=None,
@@ -176,48 +224,19 @@ def breakaway(
     """
     Fs in + and - direction (N): the largest pull of each slow force ramp with the drive at rest.
 
-    ``rest``: where a ramp may lie (default: the drive, a speed source, at rest; through the
-    motor the drive moves as the belt stretches, and the caller says). ``peak(i, k, sign,
-    lag)``: the break-away force of the ramp over samples i..k (default :func:`ramp_peak`).
+    The ramps are :func:`ramp_slips`'s (``rest`` as there). ``peak(i, k, sign, lag)``: the
+    break-away force of the ramp over samples i..k (default :func:`ramp_peak`).
 
     The third value is the force the ramps rose over the break-away window, N (how well the
     moment of break-away is known: the slip shows within the window).
-
-    A ramp ends with a slip of ``kn.breakaway_distance`` its way within
-    ``kn.breakaway_window``, or of ``FAR`` times that from its start (a stiff
-    belt takes up the slip): creep and a flickering count are no slip. Late
-    commands in real time hold the force for some samples and then catch up
-    in one step, or catch up a lag built long before: a ramp rises by at most
-    ``RAMP_MAX_STEP`` per sample on average, and by at most ``RAMP_CATCH_UP``
-    of those in one step.
     """
     found = {1.0: [], -1.0: []}
     rises = []   # N the ramp rose over the break-away window
-    rest = np.abs(d.drive_velocity) <= AT_REST if rest is None else rest
-    ramping = (rest & (d.effort != 0) & ((np.sign(du) == np.sign(d.effort)) | (du == 0))
-               & (np.abs(du) < RAMP_MAX_STEP * RAMP_CATCH_UP))
-    # the suite compares each reading with the oldest of the window's: window - 1 periods back
     lag = max(1, int(round(kn.breakaway_window / dt)) - 1)
-    for i, j in _runs(ramping):
-        sign = float(np.sign(d.effort[i]))
-        rise = sign * du[i + 1:j]
-        if (
-            j - i < MIN_RAMP_SAMPLES
-            or np.mean(rise > 0) < MIN_RAMP_RISING
-            or np.sum(rise) < MIN_RAMP_RISE
-            or np.sum(rise) > RAMP_MAX_STEP * (j - i)
-        ):
-            continue
-        x = d.position[i:min(len(d), j + RAMP_TAIL)]
-        reach = kn.breakaway_distance * (1 - 1e-6)
-        fast = np.flatnonzero(sign * (x[lag:] - x[:-lag]) >= reach) + lag
-        # a stiff belt's slow slip, from where the suite started the ramp: the sample before it
-        far = np.flatnonzero(sign * (x - d.position[max(i - 1, 0)]) >= FAR * reach)
-        ends = [int(m[0]) for m in (fast, far) if m.size]
-        if ends:
-            found[sign].append(ramp_peak(d, pull, i, i + min(ends), sign, kn, lag)
-                               if peak is None else peak(i, i + min(ends), sign, lag))
-            rises.append(np.sum(rise) / (j - i) * lag)
+    for sign, i, _, slip in ramp_slips(d, du, kn, dt, rest):
+        found[sign].append(ramp_peak(d, pull, i, slip, sign, kn, lag)
+                           if peak is None else peak(i, slip, sign, lag))
+        rises.append(sign * np.sum(du[i + 1:slip]) / max(1, slip - i) * lag)
     if not found[1.0] or not found[-1.0]:
         missing = ' and '.join(n for s, n in ((1.0, '+'), (-1.0, '-')) if not found[s])
         raise TooLittleExcitation(

@@ -7,7 +7,8 @@ rig whose drive is a velocity source and whose actuator acts on the carriage
 (the default rig):
 
 1. ``breakaway``: drive at rest, the carriage force ramped slowly in each
-   direction until the carriage slips (static friction Fs);
+   direction until the carriage slips (static friction Fs), then held while it slips on the
+   belt and sticks again (a transient through the Stribeck curve, to which vs is fitted);
 2. ``presliding``: drive at rest, a small force square wave that never breaks
    the contact (at most a tenth of the break-away force), about the force that
    unloads the belt the ramps left stretched;
@@ -116,6 +117,11 @@ class ExperimentParams:
     breakaway_window: float = param(
         0.02, 's', 'time in which the break-away move must happen', 1e-3, 1.0
     )
+    breakaway_hold: float = param(
+        0.2, 's',
+        'carriage set: the break-away force held this long after the slip, while the carriage '
+        'slips on the belt and sticks (released early should it pass half of max_speed); 0 '
+        'releases it at once', 0.0, 10.0)
     presliding_amplitude: float = param(
         1.0,
         'N',
@@ -230,7 +236,7 @@ class ExperimentParams:
 
         The break-away ramps end when the carriage moves.
         """
-        ramps = 2 * (self.max_effort / self.ramp_rate + self.settle)
+        ramps = 2 * (self.max_effort / self.ramp_rate + self.breakaway_hold + 2 * self.settle)
         stairs = 2 * sum(self.step_time(v) + 0.1 for v in self.speeds())
         return (
             6 * self.settle
@@ -254,6 +260,10 @@ class Command:
 
 # a move of this many breakaway_distance from the start of a ramp is a break-away too (stiff belts)
 FAR = 2.0
+# the share of max_speed at which the break-away force held after the slip is let go: a soft belt
+# with a large drop from Fs to Fc slips at about (Fs - Fc) / sqrt(k m), up to 0.24 m/s across the
+# identification study's population, and the hold must not trip the suite's own limit
+HOLD_RELEASE = 0.5
 # relative standard error of the mass that the inertia experiment aims for: a run whose first
 # estimate is less precise is followed by a second one with its acceleration scaled up to match
 # (2.4 kg on a 108 kN/m belt: 1.2 % at the default 15 mm/s and 3 Hz, 0.6 % at 30 mm/s, 0.4 % at
@@ -445,7 +455,7 @@ class ExperimentSuite(Schedule):
 
     def _breakaway(self, sign: float):
         """
-        Ramp the force until the carriage slips.
+        Ramp the force until the carriage slips, hold it for ``breakaway_hold``, relax the belt.
 
         A slip is a move of ``breakaway_distance`` its way within
         ``breakaway_window``, or of ``FAR`` times that from where the ramp
@@ -456,10 +466,24 @@ class ExperimentSuite(Schedule):
         with 166 kN/m and Fs 3.5 N no fast move came below 30 N; the far move
         came at 5.9 N, with the pull net of the belt at Fs.
         """
+        p = self.params
         u = yield from self._ramp_to_slip(
-            sign, self.params.max_effort,
-            f'no break-away below experiment.max_effort = {self.params.max_effort:g} N')
+            sign, p.max_effort, f'no break-away below experiment.max_effort = {p.max_effort:g} N')
         self.breakaway = min(self.breakaway, abs(u))
+        if p.breakaway_hold <= 0:
+            return
+        for _ in self._samples(p.breakaway_hold):
+            if abs(self._meas.velocity) > HOLD_RELEASE * p.max_speed:
+                break
+            yield Command(effort=u, phase='breakaway')
+        # the slip left the belt stretched: its pull would load the contact of the next ramp and
+        # the pre-sliding wave. The drive takes it up, at one speed over the settle time, while
+        # the carriage stays stuck under a pull that only falls (below the drop Fs - Fc twice)
+        m = self._meas
+        n = max(1, len(self._samples(p.settle)))
+        speed = (m.position - m.drive_position) / (n * self.dt)
+        for _ in range(n):
+            yield Command(drive_velocity=speed, phase='breakaway')
 
     def _presliding(self):
         """
