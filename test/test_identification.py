@@ -1,4 +1,9 @@
-"""The identification estimators on data whose answer is known."""
+"""
+The identification estimators on data whose answer is known.
+
+The transient fit of vs (seconds of CPU per run) is left out here, ``knowns()``: these tests
+are about the other estimates; test_stribeck_fit.py and test_identification_other_rig.py test it.
+"""
 import math
 
 import numpy as np
@@ -20,11 +25,16 @@ from stickslip_ros.model.sensors import Sensors
 from stickslip_ros.rig.config import RigConfig
 
 
+def knowns(*args, **kwargs) -> Knowns:
+    """The knowns of ``Knowns(*args, **kwargs)``, the transient fit of vs left out."""
+    return Knowns(*args, fit_transients=False, **kwargs)
+
+
 def suite_result(rig: RigConfig):
     """Return the suite on ``rig`` (simulated, no ROS), identified with its belt as known."""
     data, end = simulate_suite(rig)
     assert end == 'done'
-    return identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    return identify(data, knowns(rig.belt.stiffness, rig.belt.damping))
 
 
 def test_friction_map_recovers_its_parameters_with_honest_errors():
@@ -97,7 +107,7 @@ def test_the_suite_on_a_rig_with_friction_ripple_finds_its_amplitude_and_period(
         rig, ExperimentParams(tracking_kp=1.5e5, tracking_ki=1.5e6, tracking_kd=1500.0)
     )
     assert end == 'done'
-    got = identify(data).parameters()
+    got = identify(data, knowns()).parameters()
     assert got['friction.ripple_amplitude'] == pytest.approx(0.05, rel=0.15)
     assert got['friction.ripple_period'] == pytest.approx(0.004, rel=0.03)
     assert got['friction.coulomb'] == pytest.approx(8.0, rel=0.03)
@@ -111,7 +121,7 @@ def test_late_commands_on_a_breakaway_ramp_do_not_hide_the_breakaway():
     later.
     """
     data, end = simulate_suite(RigConfig())
-    clean = identify(data)
+    clean = identify(data, knowns())
     rng = np.random.default_rng(1)
     ramp = np.flatnonzero(
         (np.abs(data.drive_velocity) == 0)
@@ -126,7 +136,7 @@ def test_late_commands_on_a_breakaway_ramp_do_not_hide_the_breakaway():
     for i in rng.choice(ramp, 20, replace=False):
         lag, length = rng.integers(5, 21), rng.integers(20, 101)
         data.effort[i:i + length] = data.effort[i - lag:i + length - lag].copy()
-    late = identify(data)
+    late = identify(data, knowns())
     assert end == 'done'
     for got, want in zip(late.breakaway, clean.breakaway):
         assert got == pytest.approx(want, abs=0.05)  # the same break-away, within 5 ramp samples
@@ -140,7 +150,7 @@ def test_the_suite_identifies_the_rig_with_every_command_20_ms_late():
     """
     data, end = simulate_suite(RigConfig(), delay=20)
     assert end == 'done'
-    result = identify(data)
+    result = identify(data, knowns())
     got, err = result.parameters(), result.uncertainties()
     assert len(result.speeds) >= 10          # of 20: the slowest steps may stick-slip
     for name, true in (('coulomb', 8.0), ('viscous', 3.0)):
@@ -184,7 +194,7 @@ def test_a_soft_belt_with_a_large_stiction_drop_is_sized_below_the_speed_limit()
     data, end = simulate_suite(rig, ExperimentParams(max_effort=100.0))
     assert end == 'done'
     assert np.abs(data.velocity).max() < ExperimentParams().max_speed
-    got = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping,
+    got = identify(data, knowns(rig.belt.stiffness, rig.belt.damping,
                                 rig.sensor.position_resolution)).parameters()
     assert got['mass'] == pytest.approx(5.1, rel=0.03)
     assert got['friction.static'] == pytest.approx(42.0, rel=0.03)
@@ -294,7 +304,7 @@ def test_the_presliding_wave_fitted_on_the_simulated_plant_gives_sigma0_and_sigm
     from stickslip_ros.identification import detection
     rig = RigConfig()
     data, _ = simulate_suite(rig)
-    kn = Knowns(rig.belt.stiffness, rig.belt.damping)
+    kn = knowns(rig.belt.stiffness, rig.belt.damping)
     result = identify(data, kn)
     assert result.presliding_on_plant and not result.sigma0_bound
     got, err = result.parameters(), result.uncertainties()
@@ -326,7 +336,7 @@ def test_a_ring_above_half_the_sample_rate_is_told_from_its_alias_and_near_it_is
     near = st.truth(st.draw_population(20)[19], 0)
     data, end = simulate_suite(near, ExperimentParams(max_effort=100.0))
     assert end == 'done'
-    result = identify(data, Knowns(near.belt.stiffness, near.belt.damping))
+    result = identify(data, knowns(near.belt.stiffness, near.belt.damping))
     assert result.sigma0_bound
     got = result.parameters()['friction.sigma0']
     assert 0.5 * near.friction.sigma0 < got < near.friction.sigma0
@@ -334,7 +344,7 @@ def test_a_ring_above_half_the_sample_rate_is_told_from_its_alias_and_near_it_is
     assert 'lower bound' in parameter_file(result)
     assert result.caveats()['friction.sigma0'] == 'lower bound'
     default, _ = simulate_suite(RigConfig())
-    assert 'friction.sigma0' not in identify(default).caveats()
+    assert 'friction.sigma0' not in identify(default, knowns()).caveats()
 
 
 def test_a_lower_bound_on_sigma0_holds_beyond_the_scatter_of_its_fit():
@@ -348,7 +358,7 @@ def test_a_lower_bound_on_sigma0_holds_beyond_the_scatter_of_its_fit():
     rig = st.truth(st.draw_population(20, 1)[17], 2)
     data, end = simulate_suite(rig, ExperimentParams(max_effort=st.POPULATION_EFFORT))
     assert end == 'done'
-    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping,
+    result = identify(data, knowns(rig.belt.stiffness, rig.belt.damping,
                                    rig.sensor.position_resolution))
     assert result.sigma0_bound
     assert 0.9 * rig.friction.sigma0 < result.parameters()['friction.sigma0'] < rig.friction.sigma0
@@ -499,7 +509,7 @@ def test_a_map_from_too_few_steady_speeds_for_the_curve_is_the_straight_line_and
     rig = st.truth(st.draw_population(20, seed=1)[9], 0)
     data, end = simulate_suite(rig, ExperimentParams(max_effort=100.0))
     assert end == 'done'
-    result = identify(data, Knowns(rig.belt.stiffness, rig.belt.damping))
+    result = identify(data, knowns(rig.belt.stiffness, rig.belt.damping))
     assert np.unique(np.abs(result.speeds)).size < 4
     got = result.parameters()
     assert got['friction.coulomb'] == pytest.approx(rig.friction.coulomb, rel=0.03)

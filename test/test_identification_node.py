@@ -87,8 +87,10 @@ def identified(tmp_path_factory):
         # commander is there and every subscriber of its samples has matched
         log = StderrLog(procs[1])
         user.spin_until(lambda: log.has('recording'))
+        # the transient fit of vs is left out: the bound's path is tested here (the fit, through
+        # the nodes, in test_identification_other_rig.py)
         ident = node_process('identification_node', 'autostart:=true', 'exit_when_done:=true',
-                             f'output:={out}', 'use_sim_time:=true')
+                             f'output:={out}', 'use_sim_time:=true', 'fit_transients:=false')
         procs.append(ident)
         # a guard against a hang only: the run is about a minute of rig time, in lockstep as fast
         # as the machine goes (over 150 s of wall time once, on a slow hour beside the other
@@ -163,7 +165,8 @@ def test_the_parameter_file_loads_into_controller_node(identified):
 def test_stickslip_identify_on_the_bag_gives_the_online_result(identified, capsys):
     online, errors, _, _, bag, tmp, _ = identified
     out, png = tmp / 'offline.yaml', tmp / 'fit.png'
-    assert cli.main([str(bag), '-o', str(out), '--plot', str(png), '-q']) == 0
+    assert cli.main([str(bag), '-o', str(out), '--plot', str(png), '-q',
+                     '--no-transient-fit']) == 0
     offline = param_file.read(out, 'controller')
     for name, value in online.items():
         if isinstance(value, float):
@@ -219,8 +222,10 @@ def test_a_bag_of_the_suite_sized_to_its_rig_identifies_as_its_samples_do(rig, t
     out = tmp_path / 'identified.yaml'
     assert cli.main([str(tmp_path / 'run'), '-q', '-o', str(out), '--plot', '',
                      '--belt-stiffness', repr(float(truth.belt.stiffness)),
-                     '--belt-damping', repr(float(truth.belt.damping))]) == 0
-    result = identify(data, Knowns(truth.belt.stiffness, truth.belt.damping))
+                     '--belt-damping', repr(float(truth.belt.damping)),
+                     '--no-transient-fit']) == 0
+    result = identify(data, Knowns(truth.belt.stiffness, truth.belt.damping,
+                                   fit_transients=False))
     direct, stderr = result.parameters(), result.uncertainties()
     offline = param_file.read(out, 'controller')
     # the bag's times are whole ns: the fits move by 1e-9, an unresolved sigma2 (0.43 +- 0.36

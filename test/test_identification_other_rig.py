@@ -29,13 +29,14 @@ def test_a_non_default_rig_is_identified_within_tolerance_through_the_nodes(tmp_
         return IdentificationNode(context=context, parameter_overrides=parameter_overrides
                                   + overrides({'autostart': True, **belt,
                                                'output': str(tmp_path / 'identified.yaml')}))
-    with Harness(rig={**changes, 'sim.seed': 1}, nodes=[ident]) as h:
+    with Harness(rig={**changes, 'sim.seed': 1}, nodes=[ident], timeout=300.0) as h:
         node = h.nodes[0]
-        while node.state not in ('done', 'failed') and h.time < 120.0:
+        while node.state not in ('fitting', 'done', 'failed') and h.time < 120.0:
             h.run(2.0)
+        assert h.time < 60.0                      # under a minute of rig time
+        h.spin_until(lambda: node.state in ('done', 'failed'))   # the fit: no rig time passes
         assert node.state == 'done', node.message
         result: Identification = node.result
-    assert h.time < 60.0                      # under a minute of rig time
     got = result.parameters()
     flat = {k: v for k, v, _ in study.iter_specs(truth)}
     source = {key: src for key, src, _ in study.CHECKED}   # the rig parameter of each

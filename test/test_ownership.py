@@ -212,7 +212,8 @@ def test_the_identification_takes_the_actuator_by_handover_and_the_controller_ta
     """
     def identification(context, parameter_overrides):
         return IdentificationNode(context=context, parameter_overrides=parameter_overrides
-                                  + overrides({'target_node': 'controller'}))
+                                  + overrides({'target_node': 'controller',
+                                               'fit_transients': False}))
     with Harness(controller=SMC, nodes=[identification]) as h:   # the drive a speed source
         ident, c = h.nodes[-1], h.controller
         h.run(0.2)

@@ -84,6 +84,9 @@ class Knowns:
     # sensor.position_noise)
     drive_resolution: float = COUNT
     position_noise: float = 1e-6
+    # carriage set: fit vs on the plant to the held break-aways (stribeck_fit; seconds of CPU);
+    # False keeps the staircase's value or bound
+    fit_transients: bool = True
 
     def belt_force(self, position, velocity, drive_position, drive_velocity):
         """Pull of the belt on the carriage, N: k (xd - x) + c1 (vd - v) (m, m/s; or arrays)."""

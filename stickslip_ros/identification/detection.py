@@ -32,6 +32,7 @@ from .estimators import (
     steady_segments,
 )
 from .result import Identification
+from .stribeck_fit import NotResolved, fit_stribeck
 
 MIN_SAMPLES = 10               # a run shorter than this holds no experiment
 AT_REST = 1e-9                 # m/s: a drive speed up to this is the drive at rest
@@ -602,6 +603,20 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
     # position dependence: what the map leaves over, along the travel (a speed misfit is not)
     rel = [f_ / fit.force(v) - 1.0 for f_, v in zip(fs, speeds)]
     ripple = position_dependence(np.concatenate(xs), np.concatenate([r - np.mean(r) for r in rel]))
+    # vs from the held break-aways, fitted on the plant (the staircase's value or bound starts
+    # the search, and stands where the transients do not pin vs down)
+    stribeck = 'the estimates make no plant to fit the transients on'
+    if not kn.fit_transients:
+        stribeck = 'not fitted (fit_transients false)'
+    elif on_plant:
+        try:
+            s = fit_stribeck(d, ramp_slips(d, du, kn, dt), masses['measured'], fit, pre,
+                             sigma0_bound, kn, dt)
+            fit = dataclasses.replace(fit, stribeck_velocity=s.stribeck_velocity,
+                                      stderr={**fit.stderr, 'stribeck_velocity': s.stderr})
+            bounded, stribeck = False, s
+        except NotResolved as e:
+            stribeck = str(e)
     return Identification(
         masses['measured'],
         masses.get('desired'),
@@ -618,4 +633,5 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
         bounded,
         sigma0_bound,
         on_plant,
+        stribeck,
     )

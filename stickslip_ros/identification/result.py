@@ -13,6 +13,7 @@ import numpy as np
 
 from ..param_file import to_yaml
 from .estimators import FrictionFit, MassFit, PreslidingFit
+from .stribeck_fit import StribeckFit
 from .two_mass_fit import DriveResonance, TwoMassModel
 
 RIPPLE_FLOOR = 0.01   # relative friction ripple below this is not reported (map misfit reaches it)
@@ -46,6 +47,9 @@ class Identification:
     # sigma0, sigma1 fitted on the simulated plant (detection.fit_presliding_on_plant): False
     # where the estimates made no plant (the linear ring fit as it read)
     presliding_on_plant: bool = False
+    # vs fitted on the plant to the held break-aways (stribeck_fit), or why it is not (the
+    # staircase's value or bound stands)
+    stribeck: StribeckFit | str = 'not fitted'
 
     def parameters(self) -> dict:
         """Return the controller's parameters by their ROS names: ``mass`` and ``friction.*``."""
@@ -123,7 +127,17 @@ class Identification:
                 f'map from {len(self.speeds)} steady speeds, residual {self.friction.rms:.2g} N',
                 'sigma0, sigma1 from the pre-sliding ring'
                 + (', fitted on the simulated plant' if self.presliding_on_plant else
-                   ' as the linear ring fit read it (not fitted on the simulated plant)')]
+                   ' as the linear ring fit read it (not fitted on the simulated plant)'),
+                self._stribeck_line()]
+
+    def _stribeck_line(self) -> str:
+        s = self.stribeck
+        if isinstance(s, str):
+            return f'stribeck_velocity from the staircase, not from the transients: {s}'
+        return (f'stribeck_velocity fitted on the simulated plant to {s.ramps} held break-aways: '
+                f'{s.stribeck_velocity:.3g} +- {s.stderr:.2g} m/s (the fit alone '
+                f'{s.fit_stderr:.2g}; misfit {s.chi2:.2f} times the noise)'
+                + (f'; left out: {"; ".join(s.left_out)}' if s.left_out else ''))
 
 
 STRIBECK_BOUND = 'm/s; upper bound: no steady sliding where the Stribeck curve falls'

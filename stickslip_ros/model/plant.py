@@ -226,18 +226,18 @@ class Plant:
                                    self._y.copy(), self._p, self._u, self._w, 0, self.h,
                                    *self._flags)
 
-    def reset(self, x=0.0, t: float = 0.0, v=0.0, z=0.0) -> None:
+    def reset(self, x=0.0, t: float = 0.0, v=0.0, z=0.0, stretch=0.0) -> None:
         """
-        Carriage at x (m) at time t (s), belt relaxed.
+        Carriage at x (m) at time t (s), the drive at x + ``stretch`` (m; 0: the belt relaxed).
 
         Moving at v (m/s) with the drive, its bristles deflected by z (m); at rest and unloaded by
         default.
         """
         self._y[:] = 0.0
-        for column, value in ((0, x), (1, v), (2, z), (4, v)):
+        for column, value in ((0, x), (1, v), (2, z), (3, stretch), (4, v)):
             self._y[:, column] = np.broadcast_to(np.asarray(value, dtype=float),
                                                  self.shape).reshape(-1)
-        self._y[:, 3] = self._y[:, 0]
+        self._y[:, 3] += self._y[:, 0]
         self.state = self._state(t)
 
     def _state(self, t: float) -> PlantState:

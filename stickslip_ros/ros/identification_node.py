@@ -118,6 +118,9 @@ class IdentificationConfig(NodeParameters):
     stribeck_exponent: float = param(
         2.0, '', 'Stribeck exponent delta taken as known; 0 fits it', 0.0, 10.0
     )
+    fit_transients: bool = param(
+        True, '', "carriage set: fit vs on the simulated plant to the held break-aways (seconds "
+        "of CPU after the run); false keeps the staircase's value or upper bound")
     position_resolution: float = param(
         COUNT, 'm', "transducer count (break-away detection), where the rig's parameters are "
         'not read', 1e-9, 1e-2
@@ -143,6 +146,7 @@ class IdentificationConfig(NodeParameters):
             breakaway_distance=self.experiment.breakaway_distance,
             breakaway_window=self.experiment.breakaway_window,
             drive_resolution=self.drive_resolution,
+            fit_transients=self.fit_transients,
         )
 
     def facts(self) -> RigFacts:

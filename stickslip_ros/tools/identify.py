@@ -186,6 +186,9 @@ def main(argv=None) -> int:
                     help='motor set: noise of both position readings before quantisation, m')
     ap.add_argument('--effort-limit', type=float, default=math.inf,
                     help="motor set: the rig's motor limit, N, written as the controller's")
+    ap.add_argument('--no-transient-fit', action='store_true',
+                    help="carriage set: keep the staircase's vs (or its bound) instead of fitting "
+                         'it on the plant to the held break-aways (seconds of CPU)')
     ap.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
     args = ap.parse_args(argv)
     truth = None
@@ -213,7 +216,8 @@ def main(argv=None) -> int:
         )
         knowns = Knowns(args.belt_stiffness, args.belt_damping, args.resolution,
                         args.stribeck_exponent, drive_resolution=args.drive_resolution,
-                        position_noise=args.position_noise)
+                        position_noise=args.position_noise,
+                        fit_transients=not args.no_transient_fit)
         motor = args.set == 'motor' or (args.set == 'auto' and not np.any(data.effort)
                                         and np.any(data.drive_effort))
         result = (identify_motor(data, knowns, args.effort_limit) if motor

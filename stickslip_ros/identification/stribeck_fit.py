@@ -1,0 +1,356 @@
+"""
+The Stribeck velocity fitted on the plant to the break-away transients: :func:`fit_stribeck`.
+
+The speed staircase cannot hold the carriage where the Stribeck curve falls (a negative damping
+that a 1 kHz loop on a 5 um transducer does not hold in steady sliding), so it gives vs only as
+an upper bound. But every break-away passes through that curve: the suite holds the break-away
+force while the carriage slips on the belt and sticks again (``experiment.breakaway_hold``).
+Friction falls from Fs towards Fc as the slip speed passes vs and rises again as the carriage
+stops, and that shapes the take-off and the stop that the accelerometer and the transducer
+record at full rate. The package's own plant, given the identified mass, belt, Fc, sigma2,
+sigma0 and sigma1 and the recorded force, reproduces the transient; vs is the value whose
+transient matches the recorded one best.
+
+Each ramp has two parameters of its own besides vs: the belt's stretch where it starts, which
+the quantised readings leave unknown by up to a count of each encoder, and its Fs, which takes
+up any friction ripple at its place. The moment of slip makes the misfit a narrow valley in Fs
+(at 4 N/s a sample's rise, 4 mN), so for each vs tried a batch of plants first finds by
+bisection the Fs at which the simulated slip shows at the recorded sample, and scipy's least
+squares fits the two from there. vs is the minimum of that profile of the misfit over a log
+grid, refined about its least point: a profile likelihood, whose curvature gives the fit's own
+standard error. The mass is fitted with the ramps' own parameters, from the inertia run's value
+and error: held at it, a mass error of its standard error moved vs by 3-9 % on the
+identification study's sets. What the standard errors of sigma0 and sigma1 move the minimum by
+is added to the error (those of Fc and sigma2 moved it by under 0.1 %), and so is a systematic
+share, ``SYSTEMATIC``.
+
+The samples are weighed by their noise: the transducer's count and noise, the accelerometer's
+noise read from the rest before each ramp, and a timing error of ``JITTER`` times each signal's
+slope (the moment of the stop, and the bristles' ring near the Nyquist frequency on a stiff
+contact, move the samples about them by far more than the noise for a shift of a fraction of a
+sample).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..model.plant import Plant
+from ..rig.config import RigConfig
+from .data import ExperimentData, Knowns
+from .estimators import FrictionFit, MassFit, PreslidingFit
+
+SETTLE = 200          # samples over which the plant is loaded with the window's first force
+BEFORE = 150          # samples of the ramp before its slip in the window
+AFTER = 240           # samples from the slip on (the slip on the belt, the stop, where it rests)
+MIN_AFTER = 50        # a ramp whose force was held fewer samples after its slip is left out
+MOVED = 3             # counts from the window's start that make the slip's sample
+ALIGN_PASSES = 4      # passes of the bisection of each ramp's Fs on its slip sample
+ALIGN_POINTS = 9      # plants per vs and pass
+GRID = 7              # vs on the profile's log grid ...
+SEARCH = (1 / 30, 2.0)   # ... over these shares of the start (the staircase's vs or its bound)
+REFINE = (-2 / 3, -1 / 3, 1 / 3, 2 / 3)   # grid steps about the least point, added to the grid
+PARABOLA = 5          # least points of the profile a parabola is put through
+INNER_EVALUATIONS = 40   # least-squares evaluations of one ramp's two parameters per vs
+STRETCH_SPAN = 20e-6  # m: the belt's stretch is free within this of the readings' value
+STRETCH_START = 8.0   # um: the starts of the ramp's fit span this either way (a count of each
+STRETCHES = 5         # encoder and their noise), on this many points ...
+FINE_POINTS = 21      # ... and Fs on this many about the one aligned on the slip
+JITTER = 1e-4         # s: timing error of a sample (see the module)
+ACCEL_FLOOR = 1e-4    # m/s^2: the accelerometer's noise is at least this
+GAP = 0.1             # relative: a sample period this far off the median is a gap
+MAX_CHI2 = 2.0        # misfit per sample over its noise above which the plant does not fit
+MAX_REL_ERROR = 0.5   # a vs with a larger relative standard error is not resolved
+NUISANCE_STEP = 1 / 3  # grid steps either side of the minimum at which a moved parameter is tried
+# relative: what the fit leaves out, added to its error. On draw 8 of the identification study
+# the resolved runs came out 5 % low on average, and 2.5 % low on its rig 7 with the truth for
+# every other parameter (an error of 1.1 %), where the plant is the rig's own
+SYSTEMATIC = 0.05
+
+
+@dataclass(frozen=True)
+class StribeckFit:
+    """vs from the break-away transients, its standard error, and how the fit went."""
+
+    stribeck_velocity: float   # m/s
+    stderr: float              # m/s: the fit's and the other parameters' errors together
+    fit_stderr: float          # m/s: the fit's own (the profile's curvature)
+    ramps: int                 # break-away transients fitted
+    chi2: float                # misfit per sample over its noise (about 1 for a good fit)
+    left_out: tuple[str, ...]  # why ramps were left out, one line each
+
+
+class NotResolved(ValueError):
+    """The transients do not pin vs down; the message says why."""
+
+
+def plant_config(mass: float, fit: FrictionFit, pre: PreslidingFit, kn: Knowns) -> RigConfig:
+    """Return the identified carriage set as a rig (drive at rest, actuator on the carriage)."""
+    return RigConfig().with_changes({
+        'carriage.mass': mass, 'belt.stiffness': kn.belt_stiffness,
+        'belt.damping': kn.belt_damping, 'friction.model': 'lugre', **fit.as_params(),
+        'friction.static': max(fit.static, fit.coulomb),
+        'friction.viscous': max(fit.viscous, 0.0),
+        'friction.sigma0': pre.sigma0, 'friction.sigma1': max(pre.sigma1, 0.0),
+        'friction.ripple_amplitude': 0.0, 'drive.mode': 'velocity', 'actuator': 'carriage',
+    })
+
+
+class _Ramp:
+    """One held break-away: its samples, their noise, and the plant's misfit to them."""
+
+    def __init__(self, d: ExperimentData, w: slice, sign: float, kn: Knowns, dt: float,
+                 accel_noise: float, static: float):
+        self.d, self.w, self.sign, self.kn, self.dt = d, w, sign, kn, dt
+        self.static = static
+        self.measured = np.stack([d.position[w], d.acceleration[w]], axis=1)
+        self.reach = MOVED * kn.resolution * (1 - 1e-6)
+        self.slip = int(self._slip(self.measured[:, :1])[0])
+        # N: the ramp's rise per sample up to its slip
+        self.rise = max(abs(float(np.mean(np.diff(d.effort[w][:max(2, self.slip)])))), 1e-6)
+        slope = np.gradient(self.measured, dt, axis=0)
+        noise = np.array([math.hypot(kn.resolution / math.sqrt(12.0), kn.position_noise),
+                          accel_noise])
+        self.scale = np.hypot(noise, JITTER * slope)[:, :, None]
+
+    def _slip(self, x: np.ndarray) -> np.ndarray:
+        """Return the first sample at which ``x`` (samples, machines) moved ``MOVED`` counts."""
+        moved = self.sign * (x - x[:1]) >= self.reach
+        return np.where(moved.any(axis=0), np.argmax(moved, axis=0), x.shape[0])
+
+    def simulate(self, base: RigConfig, vs, fs, stretch, mass=None) -> np.ndarray:
+        """
+        Return the plant's position (m) and acceleration (m/s^2): (samples, 2, machines).
+
+        One machine per element of ``vs`` (m/s), ``fs`` (N), ``stretch`` (m: the belt's
+        stretch off the readings' at the window's start, the ramp's way) and ``mass`` (kg;
+        None: the base's). The plant starts at
+        rest where the carriage stood before the window, its load brought from none to the one
+        before the window over ``SETTLE`` samples (a load above Fc put on at once slips a LuGre
+        contact); then each recorded force acts over the period that ends at its sample.
+        """
+        d, i = self.d, self.w.start
+        changes = {
+            'friction.stribeck_velocity': np.array(vs, float),
+            'friction.static': np.maximum(np.array(fs, float), base.friction.coulomb * (1 + 1e-6))}
+        if mass is not None:
+            changes['carriage.mass'] = np.array(mass, float)
+        cfg = base.with_changes(changes)
+        plant = Plant(cfg.mechanics(), self.dt, cfg.sim.max_substep)
+        s = d.drive_position[i - 1] - d.position[i - 1] + self.sign * np.asarray(stretch, float)
+        plant.reset(d.position[i - 1], stretch=s)
+        belt = cfg.belt.stiffness * s   # N: its pull on the carriage, cancelled at first
+        for share in 0.5 * (1.0 - np.cos(np.pi * np.arange(1, SETTLE + 1) / SETTLE)):
+            plant.step(-belt + (d.effort[i - 1] + belt) * share, 0.0)
+        out = np.empty((self.w.stop - i, 2) + plant.shape)
+        for k, u in enumerate(d.effort[self.w]):
+            state = plant.step(u, 0.0)
+            out[k, 0], out[k, 1] = state.x, state.accel
+        return out
+
+    def residual(self, base: RigConfig, vs: float, q: np.ndarray, mass: np.ndarray) -> np.ndarray:
+        """
+        Misfits over their noise, (points, machines).
+
+        ``q`` rows: (margin: Fs less the stretch's pull, N; stretch, um); ``mass`` (kg) per row.
+        """
+        q = np.atleast_2d(q)
+        stretch = q[:, 1] * 1e-6
+        fs = q[:, 0] + base.belt.stiffness * stretch
+        y = self.simulate(base, np.full(len(q), vs), fs, stretch, mass)
+        r = (y - self.measured[:, :, None]) / self.scale
+        # where the carriage stood is known to a count: the position's offset is fitted too (a
+        # weighted mean; its quantisation error is one and the same while the carriage is stuck)
+        w = self.scale[:, 0] ** -1.0
+        r[:, 0] -= w * (np.sum(w * r[:, 0], axis=0) / np.sum(w * w, axis=0))
+        return r.reshape(-1, len(q))
+
+    def aligned(self, base: RigConfig, vs: np.ndarray) -> list[tuple[float, float]]:
+        """
+        Per vs (m/s), the start of the ramp's own fit: (Fs N, stretch um).
+
+        On a grid of stretches (``STRETCHES``), the Fs at which the simulated slip shows at the
+        recorded sample (a bisection), and of those the one whose transient fits best: the
+        misfit is a narrow valley in both, and a gradient step from far off is lost in it.
+        """
+        stretch = np.linspace(-STRETCH_START, STRETCH_START, STRETCHES) * 1e-6
+        n = vs.size * stretch.size
+        vv, ss = (a.ravel() for a in np.meshgrid(vs, stretch, indexing='ij'))
+        lo = np.full(n, base.friction.coulomb * (1 + 1e-6))
+        hi = np.full(n, 1.5 * self.static)
+        rows = np.arange(n)
+        for _ in range(ALIGN_PASSES):
+            fs = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, ALIGN_POINTS)
+            y = self.simulate(base, np.repeat(vv, ALIGN_POINTS), fs.ravel(),
+                              np.repeat(ss, ALIGN_POINTS))
+            t = self._slip(y[:, 0]).reshape(n, ALIGN_POINTS)
+            k = np.clip(np.sum(t <= self.slip, axis=1) - 1, 0, ALIGN_POINTS - 2)
+            lo, hi = fs[rows, k], fs[rows, k + 1]
+        # the slip's sample leaves Fs open by a sample's rise of the ramp, and the valley is
+        # narrower: the best of a fine grid over two samples' rise either way
+        fs = 0.5 * (lo + hi)[:, None] + self.rise * np.linspace(-2.0, 2.0, FINE_POINTS)
+        y = self.simulate(base, np.repeat(vv, FINE_POINTS), fs.ravel(),
+                          np.repeat(ss, FINE_POINTS))
+        r = (y - self.measured[:, :, None]) / self.scale
+        cost = np.sum(r ** 2, axis=(0, 1)).reshape(vs.size, stretch.size * FINE_POINTS)
+        best = np.argmin(cost, axis=1)
+        fs = fs.reshape(vs.size, stretch.size * FINE_POINTS)
+        return [(float(fs[i, b]), float(stretch[b // FINE_POINTS] * 1e6))
+                for i, b in enumerate(best)]
+
+
+def _joint(ramps: list[_Ramp], base: RigConfig, vs: float, starts: list[tuple[float, float]],
+           mass: MassFit) -> float:
+    """
+    Return the least misfit at ``vs`` (m/s), each ramp's margin and stretch and the mass fitted.
+
+    The mass (from the inertia run, with its standard error as a prior) scales every
+    acceleration of the transients, and vs shapes them: held at its estimate, a mass error of
+    its standard error moved vs by 3-9 % on the identification study's sets, so the transients
+    refine it with vs. ``starts``: each ramp's (Fs N, stretch um) to start from. The parameters:
+    the log of the mass over its estimate, then a margin (N) and a stretch (um) per ramp.
+    """
+    share = max(mass.stderr / mass.mass, 1e-6)
+    n = len(ramps)
+    steps = [1e-4 * share]
+    for r in ramps:
+        steps += [1e-5 * r.static, 1e-3]
+    steps = np.array(steps)
+
+    def rows(p: np.ndarray, r: int, moved: bool) -> tuple[np.ndarray, np.ndarray]:
+        q = p[1 + 2 * r:3 + 2 * r]
+        if not moved:
+            return q[None], np.array([mass.mass * math.exp(p[0])])
+        qs = np.array([q, q + [steps[1 + 2 * r], 0.0], q + [0.0, steps[2 + 2 * r]], q])
+        ms = mass.mass * np.exp(p[0] + np.array([0.0, 0.0, 0.0, steps[0]]))
+        return qs, ms
+
+    def f(p):
+        parts = [ramp.residual(base, vs, *rows(p, r, False))[:, 0]
+                 for r, ramp in enumerate(ramps)]
+        return np.concatenate(parts + [[p[0] / share]])
+
+    def jac(p):
+        blocks = []
+        for r, ramp in enumerate(ramps):
+            res = ramp.residual(base, vs, *rows(p, r, True))
+            block = np.zeros((res.shape[0], p.size))
+            block[:, 0] = (res[:, 3] - res[:, 0]) / steps[0]
+            block[:, 1 + 2 * r] = (res[:, 1] - res[:, 0]) / steps[1 + 2 * r]
+            block[:, 2 + 2 * r] = (res[:, 2] - res[:, 0]) / steps[2 + 2 * r]
+            blocks.append(block)
+        prior = np.zeros((1, p.size))
+        prior[0, 0] = 1.0 / share
+        return np.vstack(blocks + [prior])
+    span = STRETCH_SPAN * 1e6   # um
+    lo = np.array([-5 * share] + [v for _ in ramps for v in (0.5 * base.friction.coulomb, -span)])
+    hi = np.array([5 * share] + [v for r in ramps for v in (1.5 * r.static, span)])
+    k = base.belt.stiffness * 1e-6   # N per um of stretch
+    p0 = np.clip(np.concatenate([[0.0], np.ravel([[fs - k * um, um] for fs, um in starts])]),
+                 lo + 1e-12, hi - 1e-12)
+    scale = np.concatenate([[share]] + [[1e-3 * r.static, 1.0] for r in ramps])
+    out = least_squares(f, p0, jac=jac, bounds=(lo, hi), x_scale=scale,
+                        max_nfev=INNER_EVALUATIONS * n)
+    return 2.0 * out.cost
+
+
+def _profile(ramps: list[_Ramp], base: RigConfig, q: np.ndarray, mass: MassFit) -> np.ndarray:
+    """Return the least misfit per log vs in ``q``, from each ramp's aligned start."""
+    starts = [ramp.aligned(base, np.exp(q)) for ramp in ramps]
+    return np.array([_joint(ramps, base, math.exp(x), [s[i] for s in starts], mass)
+                     for i, x in enumerate(q)])
+
+
+def _least(q: np.ndarray, cost: np.ndarray) -> tuple[float, float]:
+    """Return the minimum (log vs) of a parabola through the least points, and its curvature."""
+    low = np.argsort(cost)[:PARABOLA]
+    a, b, _ = np.polyfit(q[low], cost[low], 2)
+    if not a > 0:
+        raise NotResolved('the misfit has no minimum in vs: the transients do not pin it down')
+    return float(np.clip(-b / (2.0 * a), q.min(), q.max())), float(a)
+
+
+def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], mass: MassFit,
+                 fit: FrictionFit, pre: PreslidingFit, pre_bound: bool, kn: Knowns,
+                 dt: float) -> StribeckFit:
+    """
+    Fit vs (m/s) on the plant to the held break-aways ``ramps`` in ``d``; see the module.
+
+    ``ramps``: :func:`~.detection.ramp_slips`'s (sign, start, stop, slip). ``mass``, ``fit``
+    (the staircase's map, whose vs or bound starts the search), ``pre`` (sigma0, sigma1;
+    ``pre_bound``: sigma0 only a lower bound) and ``kn`` (belt, counts) make the plant. A ramp
+    held too briefly after its slip, or with a gap or a non-finite sample in its window, is left
+    out and named.
+
+    Raises :class:`NotResolved` with the reason where no ramp is left, sigma0 is only a bound
+    (vs moves with it), the plant does not reproduce the transients, the best fit lies at the
+    search's edge, the misfit has no minimum, or vs's standard error exceeds ``MAX_REL_ERROR``
+    of it.
+    """
+    if pre_bound:
+        raise NotResolved('sigma0 is only a lower bound, and the transients move vs with it')
+    kept, left_out = [], []
+    for sign, i, j, slip in ramps:
+        end = min(j, slip + AFTER, len(d))   # j: the first sample past the ramp and its hold
+        w = slice(max(i, slip - BEFORE), end)
+        where = f'the {"+" if sign > 0 else "-"} ramp at {d.t[i]:.2f} s'
+        t = d.t[w.start - 1:w.stop]
+        if w.start < 1 or w.stop - slip < MIN_AFTER:
+            left_out.append(f'{where} was not held after its slip')
+        elif np.any(np.abs(np.diff(t) - dt) > GAP * dt):
+            left_out.append(f'{where} has a gap in its samples')
+        elif not all(np.all(np.isfinite(a[w.start - 1:w.stop]))
+                     for a in (d.position, d.drive_position, d.acceleration, d.effort)):
+            left_out.append(f'{where} has a non-finite sample')
+        else:
+            kept.append((sign, w))
+    if not kept:
+        raise NotResolved('no break-away held after its slip to fit'
+                          + (f' ({"; ".join(left_out)})' if left_out else ''))
+    # the accelerometer's noise, from the rest before each window (the carriage stuck)
+    accel = max(ACCEL_FLOOR, float(np.median(
+        [np.std(d.acceleration[max(0, w.start - BEFORE):w.start]) for _, w in kept])))
+    rs = [_Ramp(d, w, sign, kn, dt, accel, fit.static) for sign, w in kept]
+    base = plant_config(mass.mass, fit, pre, kn)
+    start = math.log(fit.stribeck_velocity)
+    q = np.linspace(start + math.log(SEARCH[0]), start + math.log(SEARCH[1]), GRID)
+    cost = _profile(rs, base, q, mass)
+    k = int(np.argmin(cost))
+    points = sum(r.measured.size for r in rs)
+    if k in (0, GRID - 1):
+        edge = 'below' if k == 0 else 'above'
+        raise NotResolved(f'the best fit lies at the search\'s edge ({edge} '
+                          f'{math.exp(q[k]):.3g} m/s)')
+    step = q[1] - q[0]
+    fine = q[k] + step * np.array(REFINE)
+    more = _profile(rs, base, fine, mass)
+    qs, costs = np.concatenate([q, fine]), np.concatenate([cost, more])
+    chi2 = float(costs.min()) / points
+    if not chi2 <= MAX_CHI2:
+        raise NotResolved(f'the plant does not reproduce the transients (misfit {chi2:.3g} '
+                          'times the noise per sample)')
+    best, curvature = _least(qs, costs)
+    scale = max(1.0, chi2)   # the noise as the residuals say, never less
+    fit_err = math.sqrt(scale / curvature)   # of log vs
+    # what the other experiments' errors move the minimum by: each parameter moved by its error
+    h = NUISANCE_STEP * step
+    around = best + np.array([-h, h])
+    here = _profile(rs, base, around, mass)
+    shifts = []
+    for name, value, err in (('friction.sigma0', pre.sigma0, pre.stderr.get('sigma0')),
+                             ('friction.sigma1', pre.sigma1, pre.stderr.get('sigma1'))):
+        if err is None or not math.isfinite(err) or err <= 0.0:
+            continue
+        moved = base.with_changes({name: value + err})
+        c = _profile(rs, moved, around, mass) - here
+        shifts.append(-(c[1] - c[0]) / (2.0 * h) / (2.0 * curvature))
+    err = math.sqrt(fit_err ** 2 + sum(s * s for s in shifts) + SYSTEMATIC ** 2)
+    vs = math.exp(best)
+    if not err <= MAX_REL_ERROR:
+        raise NotResolved(f'vs {vs:.3g} m/s with a standard error of {err:.0%}: the transients '
+                          'do not pin it down')
+    return StribeckFit(vs, vs * err, vs * fit_err, len(rs), chi2, tuple(left_out))

@@ -1,0 +1,106 @@
+"""
+The Stribeck velocity fitted on the plant to the held break-aways (identification.stribeck_fit).
+
+Population rig 4 of the identification study's draw 8, which no other test uses: 2.1 kg on a
+9.8 kN/m belt, Fc 6.5 N, Fs 8.3 N, vs 0.49 mm/s. The staircase alone gives vs only as an upper
+bound there (1.6 times the truth). Through rig_node and identification_node in lockstep the
+transients give vs with its standard error; then the fit's refusals, on the samples of one suite
+run without ROS.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from stickslip_ros.identification import stribeck_fit as sf
+from stickslip_ros.identification.data import ExperimentData, Knowns
+from stickslip_ros.identification.detection import identify, ramp_slips
+from stickslip_ros.identification.experiments import ExperimentParams, simulate_suite
+from stickslip_ros.identification.result import parameter_file
+from stickslip_ros.ros.identification_node import IdentificationNode
+from stickslip_ros.testing.harness import Harness, overrides
+from stickslip_ros.tools import identification_study as study
+
+CHANGES = study.draw_population(20, 8)[4]
+TRUTH = study.truth(CHANGES, 1)
+VS = TRUTH.friction.stribeck_velocity
+BELT = {'belt.stiffness': TRUTH.belt.stiffness, 'belt.damping': TRUTH.belt.damping}
+
+
+def test_vs_is_recovered_within_its_stated_error_through_the_nodes(tmp_path):
+    """identification_node's file gives vs fitted to the transients, not a bound, and says so."""
+    out = tmp_path / 'identified.yaml'
+
+    def ident(context, parameter_overrides):
+        return IdentificationNode(context=context, parameter_overrides=parameter_overrides
+                                  + overrides({'autostart': True, **BELT, 'output': str(out)}))
+    # the timeout a guard against a hang only: the fit takes some 20 s of CPU after the run
+    with Harness(rig={**CHANGES, 'sim.seed': 1}, nodes=[ident], timeout=300.0) as h:
+        node = h.nodes[0]
+        while node.state not in ('fitting', 'done', 'failed') and h.time < 120.0:
+            h.run(2.0)
+        h.spin_until(lambda: node.state in ('done', 'failed'))   # the fit: no rig time passes
+        assert node.state == 'done', node.message
+        result = node.result
+    fit = result.stribeck
+    assert isinstance(fit, sf.StribeckFit), fit
+    assert not result.stribeck_bound and fit.ramps == 2 and not fit.left_out
+    got = result.parameters()['friction.stribeck_velocity']
+    err = result.uncertainties()['friction.stribeck_velocity']
+    assert got == fit.stribeck_velocity and err == fit.stderr
+    assert abs(got - VS) <= 2 * err and abs(got / VS - 1) <= 0.15, (got / VS - 1, err / VS)
+    assert err < 0.1 * got and 'friction.stribeck_velocity' not in result.caveats()
+    text = out.read_text()
+    assert 'stribeck_velocity fitted on the simulated plant to 2 held break-aways' in text
+    assert 'upper bound' not in text
+
+
+@pytest.fixture(scope='module')
+def run():
+    """One suite run on the rig without ROS, and its estimates with the staircase's vs."""
+    data, end = simulate_suite(TRUTH, ExperimentParams(max_effort=100.0))
+    assert end == 'done'
+    kn = Knowns(TRUTH.belt.stiffness, TRUTH.belt.damping, fit_transients=False)
+    result = identify(data, kn)
+    ramps = ramp_slips(data, np.diff(data.effort, prepend=data.effort[0]), kn, TRUTH.dt)
+    assert len(ramps) == 2
+    return data, kn, result, ramps
+
+
+def _fit(data, kn, result, ramps, pre_bound=False):
+    return sf.fit_stribeck(data, ramps, result.mass, result.friction, result.presliding,
+                           pre_bound, kn, TRUTH.dt)
+
+
+def test_spoilt_transients_are_left_out_and_named_and_none_left_is_no_value(run):
+    data, kn, result, ramps = run
+    (_, _, _, first), (_, i, _, second) = ramps
+    spoilt = ExperimentData(**{f.name: np.copy(getattr(data, f.name))
+                               for f in dataclasses.fields(data)})
+    spoilt.acceleration[first + 10] = np.nan
+    spoilt.t[second + 5:] += 0.05   # 50 ms of samples lost in the second one's slip
+    with pytest.raises(sf.NotResolved) as e:
+        _fit(spoilt, kn, result, ramps)
+    text = str(e.value)
+    assert 'no break-away held after its slip to fit' in text
+    assert 'non-finite sample' in text and f'ramp at {data.t[i]:.2f} s has a gap' in text
+
+
+def test_a_break_away_let_go_at_its_slip_or_a_bounded_sigma0_gives_no_value(run):
+    data, kn, result, ramps = run
+    with pytest.raises(sf.NotResolved, match='was not held after its slip'):
+        _fit(data, kn, result, [(s, i, slip + 1, slip) for s, i, _, slip in ramps])
+    with pytest.raises(sf.NotResolved, match='sigma0 is only a lower bound'):
+        _fit(data, kn, result, ramps, pre_bound=True)
+
+
+def test_without_the_hold_vs_stays_the_staircases_bound_with_the_reason(run):
+    """experiment.breakaway_hold 0: the suite lets go at the slip, and the file says why."""
+    data, end = simulate_suite(TRUTH, ExperimentParams(max_effort=100.0, breakaway_hold=0.0))
+    assert end == 'done'
+    result = identify(data, Knowns(TRUTH.belt.stiffness, TRUTH.belt.damping))
+    assert isinstance(result.stribeck, str) and 'was not held after its slip' in result.stribeck
+    assert result.stribeck_bound and result.parameters()['friction.stribeck_velocity'] > VS
+    text = parameter_file(result, 'controller', 'test')
+    assert 'stribeck_velocity from the staircase, not from the transients' in text
