@@ -243,14 +243,16 @@ def test_stickslip_identify_exit_codes(identified, tmp_path, capsys):
                      str(tmp_path / 'x.yaml'),
                      '--plot', '']) == cli.EXIT_MISSING_TOPIC
     assert '/nope' in capsys.readouterr().err
-    # the first 3 s of the identification only: break-away and pre-sliding, no speed steps,
-    # counted from its first force (the bag starts while the lockstep rig runs free, before the
-    # identification has joined: in one fresh clone its first 3 s held none of it)
+    # the identification up to its inertia run only: the break-away ramps with their holds (the
+    # drive creeps after each, taking up the belt's stretch, the carriage stuck: no inertia run)
+    # and the pre-sliding wave, from its first force (the bag starts while the lockstep rig runs
+    # free, before the identification has joined)
     short = tmp_path / 'short'
     data = read_bag(bag)
     c, d = data.joint('carriage'), data.joint('drive')
     start = c.t[np.flatnonzero(c.effort != 0.0)[0]]
-    first = np.flatnonzero(c.t < start + 3.0)
+    inertia = c.t[np.flatnonzero((c.t > start) & (np.abs(d.velocity) > 5e-3))[0]]
+    first = np.flatnonzero(c.t < inertia - 0.05)
     acc = data.scalars['/acceleration']
     write_samples(short, c.t[first], c.stamp[first], c.position[first], c.velocity[first],
                   c.effort[first], d.position[first], d.velocity[first], d.effort[first],

@@ -45,6 +45,7 @@ MAX_WOBBLE_COUNTS = 2          # counts: position scatter about the straight lin
 MIN_INERTIA_SAMPLES = 100      # samples of one-way sliding in the inertia run
 # m/s^2: std of the acceleration that makes a run the inertia run (not a ramp)
 MIN_INERTIA_ACCEL = 0.02
+INERTIA_ALONG = 0.5  # share of the drive's travel that the carriage goes along in an inertia run
 INERTIA_CORE = 0.3   # share of its median speed below which the ends of an inertia run are dropped
 RAMP_MAX_STEP = 0.02           # N per sample, on average over the ramp: faster is no slow ramp
 # samples of a ramp one catch-up step may bring at once (a 0.25 s stall of the loop)
@@ -127,9 +128,13 @@ def inertia(
     for i, j in steady:
         in_steady[i:j] = True
     moving = np.abs(d.drive_velocity) > AT_REST
+    # the carriage slides along with the drive (not the drive taking up the belt's stretch after
+    # a break-away, the carriage stuck)
     runs = [(i, j) for i, j in _runs(moving & ~in_steady) if j - i >= MIN_INERTIA_SAMPLES
             and np.all(np.sign(d.drive_velocity[i:j]) == np.sign(d.drive_velocity[i]))
-            and np.std(d.acceleration[i:j]) >= MIN_INERTIA_ACCEL]
+            and np.std(d.acceleration[i:j]) >= MIN_INERTIA_ACCEL
+            and abs(d.position[j - 1] - d.position[i])
+            >= INERTIA_ALONG * abs(d.drive_position[j - 1] - d.drive_position[i])]
     runs = [_sliding_core(d, *r) for r in runs]
     fits = {}
     if runs:
