@@ -65,6 +65,10 @@ ACCEL_FLOOR = 1e-4    # m/s^2: the accelerometer's noise is at least this
 GAP = 0.1             # relative: a sample period this far off the median is a gap
 MAX_CHI2 = 2.0        # misfit per sample over its noise above which the plant does not fit
 MAX_REL_ERROR = 0.5   # a vs with a larger relative standard error is not resolved
+# a fit whose slips reach less than this many times its vs is not resolved: friction hardly
+# falls in them, and a profile without information had shown a minimum there (population draw
+# 0, rig 15: a slip of 0.3 vs, vs claimed -58 % +- 8 %)
+SLIP_OVER_VS = 3.0
 NUISANCE_STEP = 1 / 3  # grid steps either side of the minimum at which a moved parameter is tried
 # relative: what the fit leaves out, added to its error. On draw 8 of the identification study
 # the resolved runs came out 5 % low on average, and 2.5 % low on its rig 7 with the truth for
@@ -151,6 +155,12 @@ class _Ramp:
             state = plant.step(u, 0.0)
             out[k, 0], out[k, 1] = state.x, state.accel
         return out
+
+    def peak_speed(self, base: RigConfig, vs: float) -> float:
+        """Return the fastest the plant slips at ``vs`` (m/s) from its start there, m/s."""
+        fs, um = self.aligned(base, np.array([vs]))[0]
+        x = self.simulate(base, [vs], [fs], [um * 1e-6])[:, 0, 0]
+        return float(np.max(self.sign * np.gradient(x, self.dt)))
 
     def residual(self, base: RigConfig, vs: float, q: np.ndarray, mass: np.ndarray) -> np.ndarray:
         """
@@ -288,8 +298,8 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
 
     Raises :class:`NotResolved` with the reason where no ramp is left, sigma0 is only a bound
     (vs moves with it), the plant does not reproduce the transients, the best fit lies at the
-    search's edge, the misfit has no minimum, or vs's standard error exceeds ``MAX_REL_ERROR``
-    of it.
+    search's edge, the misfit has no minimum, the slips reach less than ``SLIP_OVER_VS`` times
+    the vs fitted, or vs's standard error exceeds ``MAX_REL_ERROR`` of it.
     """
     if pre_bound:
         raise NotResolved('sigma0 is only a lower bound, and the transients move vs with it')
@@ -350,6 +360,10 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
         shifts.append(-(c[1] - c[0]) / (2.0 * h) / (2.0 * curvature))
     err = math.sqrt(fit_err ** 2 + sum(s * s for s in shifts) + SYSTEMATIC ** 2)
     vs = math.exp(best)
+    peak = max(ramp.peak_speed(base, vs) for ramp in rs)
+    if not peak >= SLIP_OVER_VS * vs:
+        raise NotResolved(f'the slips reach {peak:.3g} m/s, under {SLIP_OVER_VS:g} times the '
+                          f'vs fitted ({vs:.3g} m/s): friction hardly falls in them')
     if not err <= MAX_REL_ERROR:
         raise NotResolved(f'vs {vs:.3g} m/s with a standard error of {err:.0%}: the transients '
                           'do not pin it down')
