@@ -26,7 +26,7 @@ from stickslip_ros.rig.config import RigConfig
 
 
 def knowns(*args, **kwargs) -> Knowns:
-    """The knowns of ``Knowns(*args, **kwargs)``, the transient fit of vs left out."""
+    """Return ``Knowns(*args, **kwargs)`` with the transient fit of vs left out."""
     return Knowns(*args, fit_transients=False, **kwargs)
 
 
