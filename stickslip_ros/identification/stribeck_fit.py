@@ -11,18 +11,19 @@ record at full rate. The package's own plant, given the identified mass, belt, F
 sigma0 and sigma1 and the recorded force, reproduces the transient; vs is the value whose
 transient matches the recorded one best.
 
-Each ramp has two parameters of its own besides vs: the belt's stretch where it starts, which
-the quantised readings leave unknown by up to a count of each encoder, and its Fs, which takes
-up any friction ripple at its place. The moment of slip makes the misfit a narrow valley in Fs
-(at 4 N/s a sample's rise, 4 mN), so for each vs tried a batch of plants first finds by
-bisection the Fs at which the simulated slip shows at the recorded sample, and scipy's least
-squares fits the two from there. vs is the minimum of that profile of the misfit over a log
-grid, refined about its least point: a profile likelihood, whose curvature gives the fit's own
-standard error. The mass is fitted with the ramps' own parameters, from the inertia run's value
-and error: held at it, a mass error of its standard error moved vs by 3-9 % on the
-identification study's sets. What the standard errors of sigma0 and sigma1 move the minimum by
-is added to the error (those of Fc and sigma2 moved it by under 0.1 %), and so is a systematic
-share, ``SYSTEMATIC``.
+Each ramp has parameters of its own besides vs: the belt's stretch where it starts, which the
+quantised readings leave unknown by up to a count of each encoder, its Fs, which takes up any
+friction ripple at its place, and the position's offset (the count the carriage stood in;
+fitted in closed form). The moment of slip makes the misfit a narrow valley in Fs (at 4 N/s
+narrower than a sample's rise, 4 mN), so for each vs tried a batch of plants first finds by
+bisection the Fs at which the simulated slip shows at the recorded sample, for a few starting
+stretches, then the best Fs on a fine grid about it; scipy's least squares fits from there. The
+mass is fitted with them, from the inertia run's value and error: held at it, a mass error of
+its standard error moved vs by 3-9 % on the identification study's sets. vs is the minimum of
+that profile of the misfit over a log grid, refined about its least point: a profile
+likelihood, whose curvature gives the fit's own standard error. What the standard errors of
+sigma0 and sigma1 move the minimum by is added to the error (those of Fc and sigma2 moved it by
+under 0.1 %), and so is a systematic share, ``SYSTEMATIC``.
 
 The samples are weighed by their noise: the transducer's count and noise, the accelerometer's
 noise read from the rest before each ramp, and a timing error of ``JITTER`` times each signal's
@@ -55,7 +56,7 @@ GRID = 7              # vs on the profile's log grid ...
 SEARCH = (1 / 30, 2.0)   # ... over these shares of the start (the staircase's vs or its bound)
 REFINE = (-2 / 3, -1 / 3, 1 / 3, 2 / 3)   # grid steps about the least point, added to the grid
 PARABOLA = 5          # least points of the profile a parabola is put through
-INNER_EVALUATIONS = 40   # least-squares evaluations of one ramp's two parameters per vs
+INNER_EVALUATIONS = 40   # least-squares evaluations per vs, per ramp fitted
 STRETCH_SPAN = 20e-6  # m: the belt's stretch is free within this of the readings' value
 STRETCH_START = 8.0   # um: the starts of the ramp's fit span this either way (a count of each
 STRETCHES = 5         # encoder and their noise), on this many points ...
@@ -70,9 +71,10 @@ MAX_REL_ERROR = 0.5   # a vs with a larger relative standard error is not resolv
 # 0, rig 15: a slip of 0.3 vs, vs claimed -58 % +- 8 %)
 SLIP_OVER_VS = 3.0
 NUISANCE_STEP = 1 / 3  # grid steps either side of the minimum at which a moved parameter is tried
-# relative: what the fit leaves out, added to its error. On draw 8 of the identification study
-# the resolved runs came out 5 % low on average, and 2.5 % low on its rig 7 with the truth for
-# every other parameter (an error of 1.1 %), where the plant is the rig's own
+# relative: what the fit leaves out, added to its error. It comes out a few % low: -2.4 % on
+# average over population draw 0's fitted runs, -7.0 % over the default rig's 10 seeds, and
+# -2.5 % (an error of 1.1 %) on draw 8 rig 7 with the truth for every other parameter, where
+# the plant is the rig's own
 SYSTEMATIC = 0.05
 
 
