@@ -17,13 +17,13 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..model.plant import Plant
-from ..rig.config import RigConfig
 from .data import ExperimentData, Knowns, TooLittleExcitation
 from .experiments import FAR
 from .estimators import (
     FrictionFit,
     MassFit,
     PreslidingFit,
+    carriage_plant,
     covariance,
     estimate_mass,
     fit_friction_map,
@@ -498,12 +498,7 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
     accelerations are not finite.
     """
     m, viscous = mass.mass, max(fit.viscous, 0.0)   # a negative sigma2 is noise
-    base = RigConfig().with_changes({
-        'carriage.mass': m, 'belt.stiffness': kn.belt_stiffness,
-        'belt.damping': kn.belt_damping, 'friction.model': 'lugre', **fit.as_params(),
-        'friction.static': max(fit.static, fit.coulomb), 'friction.viscous': viscous,
-        'friction.ripple_amplitude': 0.0, 'drive.mode': 'velocity', 'actuator': 'carriage',
-    })
+    base = carriage_plant(m, fit, kn.belt_stiffness, kn.belt_damping)
     u = np.asarray(effort, float)
     measured = np.asarray(acceleration, float) - np.mean(acceleration)
 

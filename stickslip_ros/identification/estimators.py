@@ -29,6 +29,7 @@ from scipy.optimize import least_squares
 from scipy.signal import lfilter, lombscargle, ss2tf
 
 from ..model.sensors import COUNT
+from ..rig.config import RigConfig
 
 
 def covariance(jacobian, residual) -> np.ndarray:
@@ -116,6 +117,24 @@ class FrictionFit:
 def _model(p, v, delta):
     fc, fs, vs, s2 = p
     return np.sign(v) * (fc + (fs - fc) * np.exp(-np.abs(v / vs) ** delta)) + s2 * v
+
+
+def carriage_plant(mass: float, fit: FrictionFit, belt_stiffness: float,
+                   belt_damping: float) -> RigConfig:
+    """
+    Return the identified carriage set as a rig: the plant the fits on the plant run.
+
+    ``mass`` kg, the friction map ``fit`` (a negative sigma2 is noise: none), the belt (N/m,
+    N s/m); the drive a speed source, the actuator on the carriage, no friction ripple. The
+    bristles are the default rig's: each fit sets its own.
+    """
+    return RigConfig().with_changes({
+        'carriage.mass': mass, 'belt.stiffness': belt_stiffness, 'belt.damping': belt_damping,
+        'friction.model': 'lugre', **fit.as_params(),
+        'friction.static': max(fit.static, fit.coulomb),
+        'friction.viscous': max(fit.viscous, 0.0),
+        'friction.ripple_amplitude': 0.0, 'drive.mode': 'velocity', 'actuator': 'carriage',
+    })
 
 
 def fit_friction_map(v, f, stribeck_exponent: float | None = 2.0, static: float | None = None,

@@ -43,7 +43,7 @@ from scipy.optimize import least_squares
 from ..model.plant import Plant
 from ..rig.config import RigConfig
 from .data import ExperimentData, Knowns
-from .estimators import FrictionFit, MassFit, PreslidingFit
+from .estimators import FrictionFit, MassFit, PreslidingFit, carriage_plant
 
 SETTLE = 200          # samples over which the plant is loaded with the window's first force
 BEFORE = 150          # samples of the ramp before its slip in the window
@@ -94,24 +94,12 @@ class NotResolved(ValueError):
     """The transients do not pin vs down; the message says why."""
 
 
-def plant_config(mass: float, fit: FrictionFit, pre: PreslidingFit, kn: Knowns) -> RigConfig:
-    """Return the identified carriage set as a rig (drive at rest, actuator on the carriage)."""
-    return RigConfig().with_changes({
-        'carriage.mass': mass, 'belt.stiffness': kn.belt_stiffness,
-        'belt.damping': kn.belt_damping, 'friction.model': 'lugre', **fit.as_params(),
-        'friction.static': max(fit.static, fit.coulomb),
-        'friction.viscous': max(fit.viscous, 0.0),
-        'friction.sigma0': pre.sigma0, 'friction.sigma1': max(pre.sigma1, 0.0),
-        'friction.ripple_amplitude': 0.0, 'drive.mode': 'velocity', 'actuator': 'carriage',
-    })
-
-
 class _Ramp:
     """One held break-away: its samples, their noise, and the plant's misfit to them."""
 
     def __init__(self, d: ExperimentData, w: slice, sign: float, kn: Knowns, dt: float,
                  accel_noise: float, static: float):
-        self.d, self.w, self.sign, self.kn, self.dt = d, w, sign, kn, dt
+        self.d, self.w, self.sign, self.dt = d, w, sign, dt
         self.static = static
         self.measured = np.stack([d.position[w], d.acceleration[w]], axis=1)
         self.reach = MOVED * kn.resolution * (1 - 1e-6)
@@ -327,7 +315,8 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     accel = max(ACCEL_FLOOR, float(np.median(
         [np.std(d.acceleration[max(0, w.start - BEFORE):w.start]) for _, w in kept])))
     rs = [_Ramp(d, w, sign, kn, dt, accel, fit.static) for sign, w in kept]
-    base = plant_config(mass.mass, fit, pre, kn)
+    base = carriage_plant(mass.mass, fit, kn.belt_stiffness, kn.belt_damping).with_changes(
+        {'friction.sigma0': pre.sigma0, 'friction.sigma1': max(pre.sigma1, 0.0)})
     start = math.log(fit.stribeck_velocity)
     q = np.linspace(start + math.log(SEARCH[0]), start + math.log(SEARCH[1]), GRID)
     cost = _profile(rs, base, q, mass)
