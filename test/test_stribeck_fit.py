@@ -16,6 +16,7 @@ import pytest
 from stickslip_ros.identification import stribeck_fit as sf
 from stickslip_ros.identification.data import ExperimentData, Knowns
 from stickslip_ros.identification.detection import identify, ramp_slips
+from stickslip_ros.identification.estimators import carriage_plant
 from stickslip_ros.identification.experiments import ExperimentParams, simulate_suite
 from stickslip_ros.identification.result import parameter_file
 from stickslip_ros.ros.identification_node import IdentificationNode
@@ -104,3 +105,44 @@ def test_without_the_hold_vs_stays_the_staircases_bound_with_the_reason(run):
     assert result.stribeck_bound and result.parameters()['friction.stribeck_velocity'] > VS
     text = parameter_file(result, 'controller', 'test')
     assert 'stribeck_velocity from the staircase, not from the transients' in text
+
+
+def test_each_ramp_is_aligned_on_the_true_static_force_with_the_true_plant():
+    """
+    The bisection finds the Fs at which the true plant slips at the recorded sample.
+
+    On a stiff belt (population draw 0, rig 6: 6.1 kg, 133 kN/m, Fc 32.8 N, Fs 40.9 N; the
+    window starts some 8 N above Fc) plants whose Fs lies below the window's first force slip
+    while they are loaded, before the window, and stick again: an early slip, which had been
+    taken for a late one (Fs came out at Fc, 8.1 N low).
+    """
+    rig = study.truth(study.draw_population(20, 0)[6], 0)
+    data, end = simulate_suite(rig, ExperimentParams(max_effort=100.0))
+    assert end == 'done'
+    kn = Knowns(rig.belt.stiffness, rig.belt.damping, fit_transients=False)
+    f = rig.friction
+    true = {'friction.coulomb': f.coulomb, 'friction.viscous': f.viscous,
+            'friction.sigma0': f.sigma0, 'friction.sigma1': f.sigma1}
+    base = carriage_plant(rig.carriage.mass, identify(data, kn).friction, kn.belt_stiffness,
+                          kn.belt_damping).with_changes(true)
+    ramps = ramp_slips(data, np.diff(data.effort, prepend=data.effort[0]), kn, rig.dt)
+    assert len(ramps) == 2
+    for sign, i, j, slip in ramps:
+        w = slice(slip - sf.BEFORE, min(j, slip + sf.AFTER))
+        ramp = sf._Ramp(data, w, sign, kn, rig.dt, rig.sensor.acceleration_noise, f.static)
+        assert sign * data.effort[w.start] > f.coulomb + 1.0   # the low plants slip while loaded
+        (fs, _), = ramp.aligned(base, np.array([f.stribeck_velocity]))
+        # within the fine grid's two samples' rise and the belt's pull of a count (0.67 N)
+        assert abs(fs - f.static) <= 2 * ramp.rise + kn.belt_stiffness * kn.resolution, fs
+
+
+def test_a_profile_that_jumps_beside_its_least_point_gives_no_value():
+    """A parabola is put through a smooth valley only, one with points on both sides."""
+    points, vs, err = 1000, 4.2e-4, 0.05
+    q = np.log([1e-4, 2e-4, 3e-4, 4e-4, 5e-4, 8e-4])
+    valley = points + ((q - np.log(vs)) / err) ** 2
+    best, curvature = sf._least(q, valley, points)
+    assert np.exp(best) == pytest.approx(vs, rel=1e-9) and curvature == pytest.approx(err ** -2)
+    cliff = valley + np.where(q > np.log(vs), 30.0 * points, 0.0)
+    with pytest.raises(sf.NotResolved, match='one side of the least misfit only: none above'):
+        sf._least(q, cliff, points)

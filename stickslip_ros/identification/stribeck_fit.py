@@ -21,7 +21,10 @@ stretches, then the best Fs on a fine grid about it; scipy's least squares fits 
 mass is fitted with them, from the inertia run's value and error: held at it, a mass error of
 its standard error moved vs by 3-9 % on the identification study's sets. vs is the minimum of
 that profile of the misfit over a log grid, refined about its least point: a profile
-likelihood, whose curvature gives the fit's own standard error. What the standard errors of
+likelihood, whose curvature gives the fit's own standard error. The valley must be smooth on
+both sides of its least point: where the simulated ramp creeps instead of slipping, or slips
+before the recorded sample at any Fs, the misfit jumps, and a least point beside such a jump is
+no minimum. What the standard errors of
 sigma0 and sigma1 move the minimum by is added to the error (those of Fc and sigma2 moved it by
 under 0.1 %), and so is a systematic share, ``SYSTEMATIC``.
 
@@ -70,6 +73,9 @@ MAX_REL_ERROR = 0.5   # a vs with a larger relative standard error is not resolv
 # falls in them, and a profile without information had shown a minimum there (population draw
 # 0, rig 15: a slip of 0.3 vs, vs claimed -58 % +- 8 %)
 SLIP_OVER_VS = 3.0
+# misfit per sample above the least beyond which a point of the profile is past a jump, not on the
+# valley's wall (a vs known to 0.5 % rises 1.4 per sample a third of a grid step off, 12 a step)
+JUMP = 10.0
 NUISANCE_STEP = 1 / 3  # grid steps either side of the minimum at which a moved parameter is tried
 # relative: what the fit leaves out, added to its error. It comes out a few % low: -2.4 % on
 # average over population draw 0's fitted runs, -7.0 % over the default rig's 10 seeds, and
@@ -187,7 +193,10 @@ class _Ramp:
             fs = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, ALIGN_POINTS)
             y = self.simulate(base, np.repeat(vv, ALIGN_POINTS), fs.ravel(),
                               np.repeat(ss, ALIGN_POINTS))
-            t = self._slip(y[:, 0]).reshape(n, ALIGN_POINTS)
+            t = self._slip(y[:, 0])
+            # an Fs so low that the plant slipped while it was loaded slipped before the window
+            t[self.sign * (y[0, 0] - self.d.position[self.w.start - 1]) >= self.reach] = 0
+            t = t.reshape(n, ALIGN_POINTS)
             k = np.clip(np.sum(t <= self.slip, axis=1) - 1, 0, ALIGN_POINTS - 2)
             lo, hi = fs[rows, k], fs[rows, k + 1]
         # the slip's sample leaves Fs open by a sample's rise of the ramp, and the valley is
@@ -265,9 +274,25 @@ def _profile(ramps: list[_Ramp], base: RigConfig, q: np.ndarray, mass: MassFit) 
                      for i, x in enumerate(q)])
 
 
-def _least(q: np.ndarray, cost: np.ndarray) -> tuple[float, float]:
-    """Return the minimum (log vs) of a parabola through the least points, and its curvature."""
-    low = np.argsort(cost)[:PARABOLA]
+def _least(q: np.ndarray, cost: np.ndarray, points: int) -> tuple[float, float]:
+    """
+    Return the minimum (log vs) of a parabola through the least points, and its curvature.
+
+    Only points within ``JUMP`` per sample (of ``points``) of the least misfit make the valley,
+    and it must have them on both sides of its least point: past a vs at which the simulated
+    ramp creeps instead of slipping, or slips before the recorded sample at any Fs, the misfit
+    jumps by orders of magnitude, and a parabola through such a cliff put the minimum where it
+    pleased (population draw 0, rig 6: the cliff 30 % above the truth, 34 per sample, and the
+    parabola -21 % +- 4 % with every other parameter true).
+    """
+    fits = np.flatnonzero(cost <= np.min(cost) + JUMP * points)
+    least = q[np.argmin(cost)]
+    if not (np.any(q[fits] < least) and np.any(q[fits] > least)):
+        side = 'above' if not np.any(q[fits] > least) else 'below'
+        raise NotResolved(f'the plant reproduces the transients on one side of the least misfit '
+                          f'only: none {side} {math.exp(least):.3g} m/s, where the misfit '
+                          'jumps')
+    low = fits[np.argsort(cost[fits])[:PARABOLA]]
     a, b, _ = np.polyfit(q[low], cost[low], 2)
     if not a > 0:
         raise NotResolved('the misfit has no minimum in vs: the transients do not pin it down')
@@ -288,8 +313,9 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
 
     Raises :class:`NotResolved` with the reason where no ramp is left, sigma0 is only a bound
     (vs moves with it), the plant does not reproduce the transients, the best fit lies at the
-    search's edge, the misfit has no minimum, the slips reach less than ``SLIP_OVER_VS`` times
-    the vs fitted, or vs's standard error exceeds ``MAX_REL_ERROR`` of it.
+    search's edge, the misfit jumps beside its least point or has no minimum, the slips reach
+    less than ``SLIP_OVER_VS`` times the vs fitted, or vs's standard error exceeds
+    ``MAX_REL_ERROR`` of it.
     """
     if pre_bound:
         raise NotResolved('sigma0 is only a lower bound, and the transients move vs with it')
@@ -334,7 +360,7 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     if not chi2 <= MAX_CHI2:
         raise NotResolved(f'the plant does not reproduce the transients (misfit {chi2:.3g} '
                           'times the noise per sample)')
-    best, curvature = _least(qs, costs)
+    best, curvature = _least(qs, costs, points)
     scale = max(1.0, chi2)   # the noise as the residuals say, never less
     fit_err = math.sqrt(scale / curvature)   # of log vs
     # what the other experiments' errors move the minimum by: each parameter moved by its error
