@@ -136,13 +136,20 @@ def test_each_ramp_is_aligned_on_the_true_static_force_with_the_true_plant():
         assert abs(fs - f.static) <= 2 * ramp.rise + kn.belt_stiffness * kn.resolution, fs
 
 
-def test_a_profile_that_jumps_beside_its_least_point_gives_no_value():
-    """A parabola is put through a smooth valley only, one with points on both sides."""
-    points, vs, err = 1000, 4.2e-4, 0.05
+def test_a_jump_beside_the_valley_bounds_the_error_and_one_at_its_least_point_gives_none():
+    """A parabola through the valley; a jump within a grid step makes the error its distance."""
+    points, vs, err, step = 1000, 4.2e-4, 0.05, np.log(2.0)
     q = np.log([1e-4, 2e-4, 3e-4, 4e-4, 5e-4, 8e-4])
     valley = points + ((q - np.log(vs)) / err) ** 2
-    best, curvature = sf._least(q, valley, points)
+    best, curvature, floor = sf._least(q, valley, points, step)
     assert np.exp(best) == pytest.approx(vs, rel=1e-9) and curvature == pytest.approx(err ** -2)
-    cliff = valley + np.where(q > np.log(vs), 30.0 * points, 0.0)
-    with pytest.raises(sf.NotResolved, match='one side of the least misfit only: none above'):
-        sf._least(q, cliff, points)
+    assert floor == 0.0
+    # a jump two grid steps off is past the valley and leaves the error as it was
+    far = valley + np.where(q < np.log(1.5e-4), 30.0 * points, 0.0)
+    assert sf._least(q, far, points, step) == pytest.approx((best, curvature, 0.0), abs=1e-9)
+    # one within a step: the true vs may lie anywhere up to it
+    near = valley + np.where(q > np.log(6e-4), 30.0 * points, 0.0)
+    assert sf._least(q, near, points, step)[2] == pytest.approx(np.log(8e-4 / vs))
+    for side, jumps in (('above', q > np.log(vs)), ('below', q < np.log(3.5e-4))):
+        with pytest.raises(sf.NotResolved, match=f'the misfit jumps {side} its least point'):
+            sf._least(q, valley + np.where(jumps, 30.0 * points, 0.0), points, step)

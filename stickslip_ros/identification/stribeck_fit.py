@@ -21,10 +21,10 @@ stretches, then the best Fs on a fine grid about it; scipy's least squares fits 
 mass is fitted with them, from the inertia run's value and error: held at it, a mass error of
 its standard error moved vs by 3-9 % on the identification study's sets. vs is the minimum of
 that profile of the misfit over a log grid, refined about its least point: a profile
-likelihood, whose curvature gives the fit's own standard error. The valley must be smooth on
-both sides of its least point: where the simulated ramp creeps instead of slipping, or slips
-before the recorded sample at any Fs, the misfit jumps, and a least point beside such a jump is
-no minimum. What the standard errors of
+likelihood, whose curvature gives the fit's own standard error. Where the simulated ramp
+creeps instead of slipping, or slips before the recorded sample at any Fs, the misfit jumps, and
+what lies between the valley and such a jump is unknown: a jump within a grid step of the
+minimum makes the fit's error at least the distance to it. What the standard errors of
 sigma0 and sigma1 move the minimum by is added to the error (those of Fc and sigma2 moved it by
 under 0.1 %), and so is a systematic share, ``SYSTEMATIC``.
 
@@ -74,7 +74,8 @@ MAX_REL_ERROR = 0.5   # a vs with a larger relative standard error is not resolv
 # 0, rig 15: a slip of 0.3 vs, vs claimed -58 % +- 8 %)
 SLIP_OVER_VS = 3.0
 # misfit per sample above the least beyond which a point of the profile is past a jump, not on the
-# valley's wall (a vs known to 0.5 % rises 1.4 per sample a third of a grid step off, 12 a step)
+# valley's wall (a vs known to 0.5 % rises 1.4 per sample a third of a grid step off, 12 a step;
+# the jumps seen were 30 to 24000)
 JUMP = 10.0
 NUISANCE_STEP = 1 / 3  # grid steps either side of the minimum at which a moved parameter is tried
 # relative: what the fit leaves out, added to its error. It comes out a few % low: -2.4 % on
@@ -90,7 +91,7 @@ class StribeckFit:
 
     stribeck_velocity: float   # m/s
     stderr: float              # m/s: the fit's and the other parameters' errors together
-    fit_stderr: float          # m/s: the fit's own (the profile's curvature)
+    fit_stderr: float          # m/s: the fit's own (the profile's curvature; a jump's distance)
     ramps: int                 # break-away transients fitted
     chi2: float                # misfit per sample over its noise (about 1 for a good fit)
     left_out: tuple[str, ...]  # why ramps were left out, one line each
@@ -274,29 +275,35 @@ def _profile(ramps: list[_Ramp], base: RigConfig, q: np.ndarray, mass: MassFit) 
                      for i, x in enumerate(q)])
 
 
-def _least(q: np.ndarray, cost: np.ndarray, points: int) -> tuple[float, float]:
+def _least(q: np.ndarray, cost: np.ndarray, points: int,
+           step: float) -> tuple[float, float, float]:
     """
-    Return the minimum (log vs) of a parabola through the least points, and its curvature.
+    Return the minimum (log vs) of a parabola through the valley, its curvature, and a floor.
 
-    Only points within ``JUMP`` per sample (of ``points``) of the least misfit make the valley,
-    and it must have them on both sides of its least point: past a vs at which the simulated
-    ramp creeps instead of slipping, or slips before the recorded sample at any Fs, the misfit
-    jumps by orders of magnitude, and a parabola through such a cliff put the minimum where it
-    pleased (population draw 0, rig 6: the cliff 30 % above the truth, 34 per sample, and the
-    parabola -21 % +- 4 % with every other parameter true).
+    The valley is the points no more than ``JUMP`` per sample (of ``points``) above the least,
+    and it needs one on each side of the least point. Where the simulated ramp creeps instead of
+    slipping, or slips before the recorded sample at any Fs, the misfit jumps by orders of
+    magnitude, and what lies between the valley's last point and the jump is unknown; so the
+    floor (of the error of log vs) is the distance from the minimum to the nearest jump within a
+    grid step (``step``, of log vs) of it, 0 where there is none. A least point beside a jump
+    had given +48 % +- 10 % (population draw 21, rig 17: a jump of 24000 per sample just below
+    the truth), and a parabola through one -21 % +- 4 % with every other parameter true (draw 0,
+    rig 6: a jump of 34 per sample 30 % above the truth).
     """
-    fits = np.flatnonzero(cost <= np.min(cost) + JUMP * points)
     least = q[np.argmin(cost)]
-    if not (np.any(q[fits] < least) and np.any(q[fits] > least)):
-        side = 'above' if not np.any(q[fits] > least) else 'below'
-        raise NotResolved(f'the plant reproduces the transients on one side of the least misfit '
-                          f'only: none {side} {math.exp(least):.3g} m/s, where the misfit '
-                          'jumps')
-    low = fits[np.argsort(cost[fits])[:PARABOLA]]
+    smooth = cost <= np.min(cost) + JUMP * points
+    for side, where in (('below', q < least), ('above', q > least)):
+        if not np.any(where & smooth):
+            raise NotResolved(f'the misfit jumps {side} its least point ({math.exp(least):.3g} '
+                              'm/s) at once: no valley to take vs and its error from')
+    low = np.flatnonzero(smooth)[np.argsort(cost[smooth])[:PARABOLA]]
     a, b, _ = np.polyfit(q[low], cost[low], 2)
     if not a > 0:
         raise NotResolved('the misfit has no minimum in vs: the transients do not pin it down')
-    return float(np.clip(-b / (2.0 * a), q.min(), q.max())), float(a)
+    best = float(np.clip(-b / (2.0 * a), q.min(), q.max()))
+    jumps = np.abs(q[~smooth] - best)
+    jumps = jumps[jumps <= step]
+    return best, float(a), float(jumps.min()) if jumps.size else 0.0
 
 
 def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], mass: MassFit,
@@ -313,7 +320,7 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
 
     Raises :class:`NotResolved` with the reason where no ramp is left, sigma0 is only a bound
     (vs moves with it), the plant does not reproduce the transients, the best fit lies at the
-    search's edge, the misfit jumps beside its least point or has no minimum, the slips reach
+    search's edge, the misfit jumps right beside its least point or has no minimum, the slips reach
     less than ``SLIP_OVER_VS`` times the vs fitted, or vs's standard error exceeds
     ``MAX_REL_ERROR`` of it.
     """
@@ -360,9 +367,9 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     if not chi2 <= MAX_CHI2:
         raise NotResolved(f'the plant does not reproduce the transients (misfit {chi2:.3g} '
                           'times the noise per sample)')
-    best, curvature = _least(qs, costs, points)
+    best, curvature, floor = _least(qs, costs, points, step)
     scale = max(1.0, chi2)   # the noise as the residuals say, never less
-    fit_err = math.sqrt(scale / curvature)   # of log vs
+    fit_err = max(math.sqrt(scale / curvature), floor)   # of log vs
     # what the other experiments' errors move the minimum by: each parameter moved by its error
     h = NUISANCE_STEP * step
     around = best + np.array([-h, h])
