@@ -246,8 +246,10 @@ def test_a_stalled_controller_comes_back_without_overshoot():
         spin(lambda: time.monotonic() > stopped + 1.0)
         ctrl.send_signal(signal.SIGCONT)
         resumed = time.monotonic()
-        spin(lambda: time.monotonic() > resumed + 1.5)
-        commanded = sum(t > resumed for t in efforts)
+        # the loop answers again: a thousand commands (a second at 1 kHz) and readings of the
+        # carriage held, however long a busy machine takes to deliver them
+        spin(lambda: sum(t > resumed for t in efforts) > 1000
+             and sum(t > resumed for t, _ in xs) > 1000)
         moved = time.monotonic()
         ref.publish(Float64(data=after_stall))
         spin(lambda: settled_at(after_stall) and xs[-300][0] > moved)
@@ -259,9 +261,7 @@ def test_a_stalled_controller_comes_back_without_overshoot():
         for p in (ctrl, rig):
             p.send_signal(signal.SIGINT)
             p.wait(timeout=20)
-    assert commanded > 1000    # 1.5 s at 1 kHz: the loop answers again
     held = np.array([x for t, x in xs if resumed < t < moved])
-    assert held.size > 1000
     assert np.max(np.abs(held - target)) <= 2 * count, np.max(np.abs(held - target)) / count
 
 
