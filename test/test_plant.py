@@ -79,6 +79,28 @@ def test_batch_matches_single_machines():
         assert p.state.v[i] == pytest.approx(q.state.v, rel=1e-9, abs=1e-15)
 
 
+def test_a_run_of_samples_is_the_steps_one_by_one_for_one_machine_and_a_batch():
+    # a break-away ramp on the carriage actuator with the drive creeping: stick, slip and stick
+    # again, so every branch of the kernel is met; one force for the batch, then one per machine
+    ramp = np.linspace(0.0, 14.0, 700)
+    masses = np.array([3.0, 5.0, 9.0])
+    base = Mechanics(actuator='carriage')
+    for mech, effort in ((base, ramp),
+                         (dc.replace(base, carriage=dc.replace(base.carriage, mass=masses)), ramp),
+                         (dc.replace(base, carriage=dc.replace(base.carriage, mass=masses)),
+                          ramp[:, None] * np.array([0.8, 1.0, 1.2]))):
+        stepped, whole = Plant(mech), Plant(mech)
+        for p in (stepped, whole):
+            p.reset(1e-3, stretch=2e-5)
+        states = [stepped.step(u, 1e-4) for u in effort]
+        out = whole.run(effort, 1e-4)
+        assert out.shape == (len(ramp), 8) + np.shape(mech.carriage.mass)
+        for j, name in enumerate(('x', 'v', 'z', 'xd', 'vd', 'accel', 'friction', 'drive_force')):
+            np.testing.assert_array_equal(out[:, j], [getattr(s, name) for s in states])
+        assert np.ptp(out[:, 0]) > 10 * COUNT   # it slipped
+        assert whole.state.t == pytest.approx(stepped.state.t, abs=1e-12)
+
+
 def test_two_mass_servo_oscillates_at_its_mode():
     """Force mode, no friction: a motor force step rings at sqrt(k (1/m + 1/md))."""
     base = Mechanics()

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..model.plant import Plant
+from ..model.plant import STATE_COLUMNS, Plant
 from .data import ExperimentData, Knowns, TooLittleExcitation
 from .experiments import FAR
 from .estimators import (
@@ -506,9 +506,8 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
         cfg = base.with_changes({'friction.sigma0': math.exp(q[0]),
                                  'friction.sigma1': math.exp(q[1])})
         plant = Plant(cfg.mechanics(), dt, cfg.sim.max_substep)
-        for _ in range(PLANT_SETTLE):   # at rest under the wave's first force
-            plant.step(u[0], 0.0)
-        accel = np.array([plant.step(uk, 0.0).accel for uk in u])
+        plant.run(np.full(PLANT_SETTLE, u[0]))   # at rest under the wave's first force
+        accel = plant.run(u)[:, STATE_COLUMNS.index('accel')]
         return accel - np.mean(accel) - measured
     mirror = m * (2.0 * math.pi * (1.0 / dt - pre.frequency)) ** 2 - kn.belt_stiffness
     damping = math.log(max(pre.sigma1, SIGMA1_FLOOR))

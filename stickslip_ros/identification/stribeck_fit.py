@@ -43,11 +43,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..model.plant import Plant
+from ..model.plant import STATE_COLUMNS, Plant
 from ..rig.config import RigConfig
 from .data import ExperimentData, Knowns
 from .estimators import FrictionFit, MassFit, PreslidingFit, carriage_plant
 
+# the plant's states the rig records: the carriage's position and acceleration
+RECORDED = [STATE_COLUMNS.index('x'), STATE_COLUMNS.index('accel')]
 SETTLE = 200          # samples over which the plant is loaded with the window's first force
 BEFORE = 150          # samples of the ramp before its slip in the window
 AFTER = 240           # samples from the slip on (the slip on the belt, the stop, where it rests)
@@ -144,14 +146,11 @@ class _Ramp:
         plant = Plant(cfg.mechanics(), self.dt, cfg.sim.max_substep)
         s = d.drive_position[i - 1] - d.position[i - 1] + self.sign * np.asarray(stretch, float)
         plant.reset(d.position[i - 1], stretch=s)
-        belt = cfg.belt.stiffness * s   # N: its pull on the carriage, cancelled at first
-        for share in 0.5 * (1.0 - np.cos(np.pi * np.arange(1, SETTLE + 1) / SETTLE)):
-            plant.step(-belt + (d.effort[i - 1] + belt) * share, 0.0)
-        out = np.empty((self.w.stop - i, 2) + plant.shape)
-        for k, u in enumerate(d.effort[self.w]):
-            state = plant.step(u, 0.0)
-            out[k, 0], out[k, 1] = state.x, state.accel
-        return out
+        belt = np.broadcast_to(cfg.belt.stiffness * s, plant.shape)   # N: its pull, cancelled
+        share = 0.5 * (1.0 - np.cos(np.pi * np.arange(1, SETTLE + 1) / SETTLE))
+        load = -belt + (d.effort[i - 1] + belt) * share.reshape((-1,) + (1,) * belt.ndim)
+        plant.run(load)
+        return plant.run(d.effort[self.w])[:, RECORDED]
 
     def peak_speed(self, base: RigConfig, vs: float) -> float:
         """Return the fastest the plant slips at ``vs`` (m/s) from its start there, m/s."""

@@ -262,6 +262,30 @@ class Plant:
         self.state = self._state(self.state.t + self.dt)
         return self.state
 
+    def run(self, effort, drive_velocity=0.0) -> np.ndarray:
+        """
+        Advance one sample per row of ``effort`` (N), each held as :meth:`step` holds it.
+
+        ``effort`` and ``drive_velocity`` (m/s) are (samples,) for every machine alike or
+        (samples, *shape) per machine; ``drive_velocity`` may also be one value throughout.
+        Returns the state after each sample, (samples, len(STATE_COLUMNS), *shape) in SI, the
+        columns as :data:`STATE_COLUMNS`; :attr:`state` is the last. The same numbers as a
+        :meth:`step` per sample, without Python between the samples (a fit that simulates the
+        same stretch of record hundreds of times spent most of its time there).
+        """
+        e = np.asarray(effort, dtype=float)
+        samples, n = e.shape[0], self._y.shape[0]
+
+        def per_sample(a):
+            a = np.asarray(a, dtype=float)
+            a = np.full(samples, float(a)) if a.ndim == 0 else a
+            return np.ascontiguousarray(np.broadcast_to(a.reshape(samples, -1), (samples, n)))
+        out = np.empty((samples, n, self._y.shape[1]))
+        advance_through(self._y, self._p, per_sample(e), per_sample(drive_velocity), self.n_sub,
+                        self.h, *self._flags, out)
+        self.state = self._state(self.state.t + samples * self.dt)
+        return np.moveaxis(out, 1, 2).reshape((samples, out.shape[2]) + self.shape)
+
     def rhs(self, t: float, y, effort: float = 0.0, drive_velocity: float = 0.0):
         """
         Continuous right-hand side dy/dt of y = [x, v, z, xd, vd], for solve_ivp.
@@ -422,3 +446,19 @@ def advance_parallel(y, p, effort, drive_velocity, n_sub, h, model, velocity_sou
         advance_machine(
             y[i], p[i], effort[i], drive_velocity[i], n_sub, h, model, velocity_source, on_carriage
         )
+
+
+@kernel
+def advance_through(y, p, effort, drive_velocity, n_sub, h, model, velocity_source, on_carriage,
+                    out):
+    """
+    Every machine through every sample of ``effort`` (samples, machines), one after another.
+
+    ``drive_velocity`` as ``effort``; the state after each sample goes to ``out`` (samples,
+    machines, STATE_COLUMNS).
+    """
+    for i in range(y.shape[0]):
+        for k in range(effort.shape[0]):
+            advance_machine(y[i], p[i], effort[k, i], drive_velocity[k, i], n_sub, h, model,
+                            velocity_source, on_carriage)
+            out[k, i] = y[i]
