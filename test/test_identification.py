@@ -293,6 +293,22 @@ def test_the_presliding_wave_takes_the_belts_pull_off_the_contact():
     assert 'fitted on the simulated plant' in parameter_file(result)
 
 
+def test_a_carriage_that_creeps_when_the_wave_returns_to_rest_keeps_the_wave_before_it():
+    """
+    Population draw 5 rig 8: 2.1 kg on a 156 kN/m belt, Fs 3.9 N, the belt left pulling 3.7 N.
+
+    The wave stood still, but its return to no force left the belt's pull alone on the contact and
+    the carriage crept 3 counts: "no force square wave below break-away". The wave ends before
+    its return now.
+    """
+    from stickslip_ros.tools import identification_study as st
+    rig = st.truth(st.draw_population(20, 5)[8], 0)
+    result = suite_result(rig)
+    got = result.parameters()
+    assert got['friction.sigma0'] == pytest.approx(rig.friction.sigma0, rel=0.25)
+    assert got['friction.sigma1'] == pytest.approx(rig.friction.sigma1, rel=0.3)
+
+
 def test_the_presliding_wave_fitted_on_the_simulated_plant_gives_sigma0_and_sigma1_unbiased():
     """
     The default rig: the linear ring fit reads sigma0 3.5 % low and sigma1 23 % high.

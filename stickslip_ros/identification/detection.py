@@ -442,7 +442,7 @@ def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, k
 
     Alternating steps of one size at a steady rate: not a controller's force. The first and the
     last step, from rest on to the wave about the force that unloads the belt and back, may be of
-    any size.
+    any size; where the carriage moved after the last, the wave ends before it.
     """
     rest = np.abs(d.drive_velocity) <= AT_REST
     jumps = np.flatnonzero(rest & (np.abs(du) >= SQUARE_MIN_STEP))
@@ -455,11 +455,18 @@ def presliding(d: ExperimentData, du: np.ndarray, mass: float, viscous: float, k
                   and np.mean(np.sign(steps[1:]) != np.sign(steps[:-1])) > SQUARE_ALTERNATING
                   and np.std(np.abs(steps)) < SQUARE_REGULARITY * np.mean(np.abs(steps))
                   and np.std(gaps) < SQUARE_REGULARITY * np.mean(gaps))
-        if square:
-            i, j = max(0, g[0] - 1), min(len(d), g[-1] + int(np.median(gaps)))
+        if not square:
+            continue
+        i = max(0, g[0] - 1)
+        # with its return to rest, else without: the return leaves the belt's pull alone on the
+        # contact, and a stiff belt the break-away ramps left stretched to near Fs crept the
+        # carriage 3 counts there (2.1 kg, 156 kN/m, Fs 3.9 N against a pull of 3.7 N)
+        for j in (min(len(d), g[-1] + int(np.median(gaps))), g[-1]):
             still = np.ptp(d.position[i:j]) <= PRESLIDING_MAX_COUNTS * kn.resolution * (1 + 1e-6)
             if still and (wave is None or j - i > wave[1] - wave[0]):
                 wave = (i, j)
+            if still:
+                break
     if wave is None:
         raise TooLittleExcitation(
             'pre-sliding',
