@@ -54,3 +54,19 @@ def test_a_scheduler_that_is_not_there_is_named_and_the_study_exits_2(capsys, mo
     code = study.main(['--quick', '--only', 'sensitivity', '--scheduler', 'tcp://127.0.0.1:9'])
     assert code == 2
     assert "no Dask scheduler at 'tcp://127.0.0.1:9'" in capsys.readouterr().err
+
+
+def test_the_true_set_is_the_rigs_friction_and_pid_ff_holds_a_population_rig_with_it():
+    """The reference row of the identified pid_ff study: a rig's own values position it."""
+    from stickslip_ros.control.controller import ControllerConfig
+    from stickslip_ros.rig.config import RigConfig
+    from stickslip_ros.tools.identification_study import draw_population
+    changes = draw_population(20, 0)[0]   # 8.7 kg, Fc 2.3 N, sigma2 21 N s/m: not the defaults
+    rig = RigConfig().with_changes({**changes, **study.RIGS['carriage']})
+    ctrl = ControllerConfig().with_changes({**study.SETTINGS['carriage'], 'mode': 'pid_ff',
+                                            'effort_limit': rig.limits.max_effort,
+                                            **study.true_set(rig)})
+    assert ctrl.friction == rig.friction and ctrl.mass == rig.carriage.mass
+    result = study.own_rig_moves(rig, ctrl, study.moves(3))
+    assert [abs(m.step) for m in result] == pytest.approx(np.abs(study.moves(3)))
+    assert max(m.worst for m in result) <= 1.0 + 1e-6, result

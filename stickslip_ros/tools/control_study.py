@@ -66,9 +66,11 @@ SETTINGS = {
     },
 }
 PARTS = ['p2p', 'machines', 'sensitivity', 'damping', 'tracking']
-# two_mass commissioned from an identification through the motor on each machine: a run of the
-# identification per machine, about 40 s of CPU each, so not among the default parts
+# two_mass commissioned from an identification through the motor on each machine, and pid_ff
+# loaded with a carriage identification's set: a run of the identification per machine, 15-40 s
+# of CPU each, so not among the default parts
 COMMISSIONED = 'commissioned'
+IDENTIFIED_FF = 'identified_ff'
 MODES = {
     'pid (baseline)': PID_BASELINE,
     'pid + deadband, reset': {'mode': 'pid'},
@@ -285,10 +287,21 @@ def commissioned_moves(rig_changes: dict, identified: dict, seed: int = 0,
     ``delay``, ``accelerometer``). Each result also carries the true position's worst over the
     last second (:attr:`MoveResult.true_worst`).
     """
-    steps = moves(8) if steps is None else steps
     ctrl = ControllerConfig().with_changes({**SETTINGS['belt drive'], 'mode': 'two_mass',
                                             **identified})
     rig = RigConfig().with_changes({**RIGS['belt drive'], **rig_changes, 'sim.seed': seed})
+    return own_rig_moves(rig, ctrl, steps, **loop)
+
+
+def own_rig_moves(rig: RigConfig, ctrl: ControllerConfig, steps=None,
+                  **loop) -> list[MoveResult]:
+    """
+    Return the moves of ``steps`` (m; default 8, 10 um to 20 mm both ways) of ``ctrl`` on ``rig``.
+
+    One machine, the core closed loop (``loop``: :func:`~..control.closed_loop.simulate`'s
+    options); each result also carries the true position's worst over the last second.
+    """
+    steps = moves(8) if steps is None else steps
     refs, ends = move_schedule(steps, ctrl)
     run = simulate(rig, ctrl, ends[-1] + 1e-9, refs, **loop)
     out = []
@@ -315,6 +328,78 @@ def commissioned_job(rig_changes: dict, seed: int, label: str = '',
         return run
     identified = run.pop('identified')
     return {**run, 'moves': commissioned_moves(rig_changes, identified, seed, **(loop or {}))}
+
+
+# the friction sets pid_ff is loaded with on each identified rig: the identification's file, the
+# rig's own values, and none (the controller's defaults: the default rig's friction, 5 kg)
+FF_SETS = ('identified', 'true', 'default')
+
+
+def true_set(rig: RigConfig) -> dict:
+    """Return the controller's ``mass`` and ``friction.*`` parameters of the rig's truth."""
+    return {'mass': rig.carriage.mass,
+            **{f'friction.{k}': v for k, v in dataclasses.asdict(rig.friction).items()}}
+
+
+def identified_ff_job(changes: dict, seed: int, label: str = '') -> dict | str:
+    """
+    Identify a carriage rig, then move it with ``pid_ff`` on each of :data:`FF_SETS`.
+
+    ``changes``: a rig of the identification study's population (its actuator and experiment
+    force limit, :data:`~.identification_study.POPULATION_EFFORT`), positioned as the study's
+    carriage rig (:data:`RIGS`, the drive a free mass) with the controller's effort limit at the
+    rig's actuator limit and the study's carriage settings. The identification's outcome
+    (:func:`~.identification_study.one_run`, without the file) and ``moves``: per set, the
+    :class:`MoveResult` of each move; or why the identification stopped.
+    """
+    from .identification_study import POPULATION_EFFORT, one_run   # it imports this module
+    run = one_run(changes, seed, label, POPULATION_EFFORT)
+    if isinstance(run, str):
+        return run
+    rig = RigConfig().with_changes({**changes, **RIGS['carriage'], 'sim.seed': seed})
+    sets = {'identified': run.pop('identified'), 'true': true_set(rig), 'default': {}}
+    base = {**SETTINGS['carriage'], 'mode': 'pid_ff', 'effort_limit': rig.limits.max_effort}
+    return {**run, 'moves': {name: own_rig_moves(rig, ControllerConfig().with_changes(
+        {**base, **values})) for name, values in sets.items()}}
+
+
+def identified_ff_table(rigs: int, seeds: int, draw: int = 0, **cluster) -> str:
+    """
+    Return ``pid_ff`` with each friction set over the identification study's population.
+
+    :data:`~.identification_study.POPULATION` (``draw`` its seed), ``seeds`` noise seeds each;
+    the runs whose identification gave vs apart from those where it is only a bound or not
+    resolved. Per set: the (run, move) pairs and the runs with every move within 1 count, the
+    largest error, and the runs in which the set held a move worse than the true set did (its
+    worst error more than a count above the true set's). A run whose identification stopped has
+    no moves and is named. ``cluster`` goes to :func:`~.cluster.run_jobs`.
+    """
+    from .identification_study import draw_population
+    jobs = [(c, s, f'rig {i}') for i, c in enumerate(draw_population(rigs, draw))
+            for s in range(seeds)]
+    runs = run_jobs(identified_ff_job, jobs, label='identified pid_ff', **cluster)
+    done = [r for r in runs if isinstance(r, dict)]
+    fitted = [not (r['vs_bound'] or r['u.friction.stribeck_velocity']) for r in done]
+    rows = []
+    for group, keep in (('vs identified', True), ('vs a bound or not resolved', False)):
+        these = [r for r, f in zip(done, fitted) if f == keep]
+        if not these:
+            continue
+        true = np.array([[m.worst for m in r['moves']['true']] for r in these]).max(axis=1)
+        for name in FF_SETS:
+            worst = np.array([[m.worst for m in r['moves'][name]] for r in these])
+            rows.append([f'{group} ({len(these)} runs)', name,
+                         f'{np.mean(worst <= 1 + 1e-6) * 100:.1f} %',
+                         f'{int(np.sum(worst.max(axis=1) <= 1 + 1e-6))}/{len(these)}',
+                         f'{worst.max():.1f}',
+                         f'{int(np.sum(worst.max(axis=1) > true + 1.0))}/{len(these)}'])
+    return _table(
+        f'pid_ff with the identified set: {rigs} rigs of the identification population (draw '
+        f'{draw}) x {seeds} noise seeds, identified ({len(done)}/{len(runs)}), then 8 moves each '
+        'with each friction set', ['runs', 'friction set', '(run, move) within 1 count',
+                                   'runs within 1 count', 'max |e| [counts]',
+                                   'runs worse than the true set by > 1 count'], rows) + ''.join(
+        f'\n  stopped: {r}' for r in runs if isinstance(r, str))
 
 
 def monte_carlo(
@@ -428,12 +513,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--machines', type=int, default=100)
     ap.add_argument('--quick', action='store_true', help='fewer moves and machines (a smoke run)')
-    ap.add_argument('--only', nargs='+', choices=PARTS + [COMMISSIONED], default=PARTS,
-                    help='which studies to run (default: all but commissioned)')
+    ap.add_argument('--only', nargs='+', choices=PARTS + [COMMISSIONED, IDENTIFIED_FF],
+                    default=PARTS,
+                    help='which studies to run (default: all but commissioned, identified_ff)')
     ap.add_argument('--rigs', type=int, default=20,
-                    help='commissioned: rigs of the belt population (3 noise seeds each)')
+                    help='commissioned, identified_ff: rigs of the population (belt, carriage)')
+    ap.add_argument('--seeds', type=int, default=3,
+                    help='commissioned, identified_ff: noise seeds per rig')
     ap.add_argument('--draw', type=int, default=0,
-                    help='commissioned: seed of the rigs drawn (a fresh draw checks the figures)')
+                    help='commissioned, identified_ff: seed of the rigs drawn (a fresh draw '
+                    'checks the figures)')
     ap.add_argument('--sensitivity-machines', type=int, default=5,
                     help='commissioned: machines per row of the sensitivity rows')
     ap.add_argument('--scheduler', help='address of a running Dask scheduler for the population '
@@ -507,11 +596,13 @@ def _run(args, cluster: dict) -> int:
         print(damping_table())
     if 'tracking' in args.only:
         print(tracking_table())
+    rigs, seeds = (4, 1) if args.quick else (args.rigs, args.seeds)
     if COMMISSIONED in args.only:
-        rigs, seeds = (4, 1) if args.quick else (args.rigs, 3)
         print(commissioned_table(rigs, seeds, args.draw, **cluster))
         print(commissioned_sensitivity_table(2 if args.quick else args.sensitivity_machines,
                                              **cluster))
+    if IDENTIFIED_FF in args.only:
+        print(identified_ff_table(rigs, seeds, args.draw, **cluster))
     print(f'\n({time.monotonic() - t0:.0f} s)')
     return 0
 

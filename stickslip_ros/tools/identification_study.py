@@ -212,7 +212,8 @@ def one_run(changes: dict, seed: int, label: str = '',
     ``vs_bound`` and ``sigma0_bound`` among them: whether vs came out only as an upper bound,
     sigma0 only as a lower one; ``z.<name>``: the error over the standard error the result states
     (NaN where it states none); ``u.<name>``: whether the result says the data do not resolve it
-    (:meth:`~stickslip_ros.identification.result.Identification.unresolved`).
+    (:meth:`~stickslip_ros.identification.result.Identification.unresolved`); ``identified``: the
+    parameter file's values (the control study loads ``pid_ff`` with them).
     """
     rig = truth(changes, seed)
     label = f'{label} seed {seed}'
@@ -230,7 +231,8 @@ def one_run(changes: dict, seed: int, label: str = '',
             **{'z.' + key: (got[key] - flat[src]) / stderr.get(key, math.nan)
                for key, src, _ in CHECKED},
             **{'u.' + key: key in loose for key, _, _ in CHECKED},
-            'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': bool(result.sigma0_bound)}
+            'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': bool(result.sigma0_bound),
+            'identified': result.parameters()}
 
 
 def population_table(results: list, checked: list = CHECKED) -> str:
