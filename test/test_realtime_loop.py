@@ -82,6 +82,23 @@ def test_an_exception_in_the_work_ends_the_loop_and_is_kept():
     assert not loop.alive and loop.failure == 'RuntimeError: the device went away'
 
 
+def close(ctx: Context, made: dict) -> None:
+    """
+    Stop the executor and destroy the nodes a test ``made`` (its locals), pass or fail.
+
+    A failed test's nodes had lived on in its traceback, the rig's sampling thread and a rival
+    effort_command publisher with them: every later rig of the run counted two commanders and
+    applied no command (seven tests failed after one).
+    """
+    ex = made.get('ex')
+    if ex is not None:
+        ex.shutdown()
+    for name in ('user', 'controller', 'rig'):
+        if made.get(name) is not None:
+            made[name].destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
 @pytest.mark.realtime
 def test_commands_and_parameter_changes_from_the_executor_land_whole_between_samples():
     """
@@ -156,11 +173,8 @@ def test_commands_and_parameter_changes_from_the_executor_land_whole_between_sam
         # whole periods, in ns
         assert np.allclose(steps, np.round(steps), atol=1e-6) and steps.min() >= 1
         assert rig.samples >= len(samples)
-        ex.shutdown()
-        for node in (user, rig):
-            node.destroy_node()
     finally:
-        rclpy.try_shutdown(context=ctx)
+        close(ctx, locals())
 
 
 @pytest.mark.realtime
@@ -230,11 +244,8 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
         spin_until(lambda: controller.steps > steps + 1000 and len(samples) > start + 1000)
         assert 7.0 not in applied(len(samples) - 500)
         assert rig.clocking.loop.alive and not rig.clocking.loop.failure
-        ex.shutdown()
-        for node in (user, controller, rig):
-            node.destroy_node()
     finally:
-        rclpy.try_shutdown(context=ctx)
+        close(ctx, locals())
 
 
 def policies(pid: int) -> dict[int, tuple[int, int]]:
