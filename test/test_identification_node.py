@@ -32,6 +32,7 @@ from stickslip_ros.identification.data import Knowns
 from stickslip_ros.identification.detection import identify
 from stickslip_ros.identification.experiments import simulate_suite
 from stickslip_ros.rig.config import RigConfig
+from stickslip_ros.ros.common import Asked
 from stickslip_ros.testing.harness import make_executor
 from stickslip_ros.tools import control_study as study
 from stickslip_ros.tools import identification_study as population
@@ -153,9 +154,9 @@ def test_the_parameter_file_loads_into_controller_node(identified):
         client = AsyncParameterClient(user.node, 'controller')
         user.spin_until(client.services_are_ready)
         names = [k for k, v in online.items() if isinstance(v, float)]
-        future = client.get_parameters(names)
-        user.spin_until(future.done)
-        loaded = dict(zip(names, (p.double_value for p in future.result().values)))
+        asked = Asked(lambda: client.get_parameters(names))
+        user.spin_until(asked.done)
+        loaded = dict(zip(names, (p.double_value for p in asked.answer().values)))
         assert loaded == {k: online[k] for k in names}
     finally:
         user.close()

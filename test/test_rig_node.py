@@ -7,8 +7,6 @@ import time
 import numpy as np
 import pytest
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
@@ -28,10 +26,7 @@ def call(h, future):
 
 
 def set_params(h, **values):
-    client = AsyncParameterClient(h.probe, 'rig')
-    assert client.wait_for_services(timeout_sec=10)
-    res = call(h, client.set_parameters([Parameter(k, value=v) for k, v in values.items()]))
-    return res.results
+    return h.set_parameters('rig', values)
 
 
 def test_stick_slip_through_joint_states_matches_exact_jump():

@@ -124,6 +124,48 @@ class ClockFollower:
         return True
 
 
+class Asked:
+    """
+    A parameter-service request, sent again until it is answered.
+
+    An answer can be lost for good: Fast DDS drops a response when the server has not yet matched
+    the client's response reader within 100 ms ("client will not receive response"), which a
+    busy machine does right after discovery (a CI run's ``set_parameters`` waited 30 s for an
+    answer that never came). Getting and setting parameters are idempotent, so ``send`` (which
+    makes a request and returns its future, e.g. ``lambda: client.set_parameters(...)``) is
+    called again every ``retry`` s of steady time until an answer comes, ``attempts`` times in
+    all. Polled (:meth:`done`) from the caller's timer or spin loop, as a future is.
+    """
+
+    def __init__(self, send: Callable[[], object], retry: float = 1.0, attempts: int = 10):
+        self.send, self.retry, self.attempts = send, retry, attempts
+        self.futures = [send()]
+        self.sent = time.monotonic()
+
+    def answer(self):
+        """The first answer that came (a response message), or None."""
+        for f in self.futures:
+            if f.done() and f.result() is not None:
+                return f.result()
+        return None
+
+    def done(self) -> bool:
+        """Whether it was answered or every attempt is spent; sends the next one when due."""
+        if self.answer() is not None:
+            return True
+        if time.monotonic() - self.sent < self.retry:
+            return False
+        if len(self.futures) >= self.attempts:
+            return True
+        self.futures.append(self.send())
+        self.sent = time.monotonic()
+        return False
+
+    def waited(self) -> str:
+        """How long it has been asked, for the message of a request nobody answered."""
+        return f'{len(self.futures)} requests over {self.retry * len(self.futures):g} s'
+
+
 def publish_heard(pub, make: Callable[[], object]) -> bool:
     """
     Publish ``make()`` on ``pub`` if anyone subscribes now; whether it did.

@@ -74,7 +74,7 @@ from ..control.trajectory import Points
 from ..model.measurement import Measurement
 from ..model.safety import ERROR, OK, WARN
 from .common import (
-    RELIABLE, SAMPLES, ClockFollower, Diagnostics, desired_state, passed, publish_heard,
+    RELIABLE, SAMPLES, Asked, ClockFollower, Diagnostics, desired_state, passed, publish_heard,
     publishers_of, ros_time, seconds
 )
 from .deadline_loop import lower_process_priority, raise_process_priority
@@ -112,7 +112,7 @@ class ControllerNode(Node):
         self.rig_plant: tuple[str, str] | None = None
         self.mismatch = ''
         self.rig_client: tuple[str, AsyncParameterClient] | None = None   # (its node, client)
-        self.rig_reading = None   # the parameter-service future in flight
+        self.rig_reading: Asked | None = None   # the parameter-service request in flight
         self.next_rig_look = 0.0  # monotonic s from which the rig's services may be looked for
         self.born = time.monotonic()
         self.params = ParameterBinding(self, ControllerConfig(), self._apply, refuse=self._refuse)
@@ -215,10 +215,11 @@ class ControllerNode(Node):
             name = self._rig_name()
             if self.rig_client is None or self.rig_client[0] != name:
                 self.rig_client = (name, AsyncParameterClient(self, name))
-            if self.rig_client[1].services_are_ready():
-                self.rig_reading = self.rig_client[1].get_parameters(['actuator', 'drive.mode'])
-        elif self.rig_reading.done():
-            reply, self.rig_reading = self.rig_reading.result(), None
+            client = self.rig_client[1]
+            if client.services_are_ready():
+                self.rig_reading = Asked(lambda: client.get_parameters(['actuator', 'drive.mode']))
+        elif self.rig_reading.done():   # answered, or asked again at the next look
+            reply, self.rig_reading = self.rig_reading.answer(), None
             values = [parameter_value_to_python(v) for v in reply.values] if reply else []
             if len(values) == 2 and all(isinstance(v, str) for v in values):
                 self._rig_is(*values)

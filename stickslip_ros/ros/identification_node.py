@@ -61,7 +61,7 @@ from ..model.safety import ERROR, OK, WARN
 from ..model.sensors import COUNT
 from ..params import NodeParameters, check, nested, param
 from .common import (
-    SAMPLES, ClockFollower, Diagnostics, desired_state, passed, publishers_of, ros_time,
+    SAMPLES, Asked, ClockFollower, Diagnostics, desired_state, passed, publishers_of, ros_time,
     sample_of, seconds,
 )
 from .parameters import ParameterBinding
@@ -77,7 +77,7 @@ SAMPLE_GAP = 0.1          # s between the stamps of two samples that is a hole i
 LATE_ANSWER = 0.01        # s: an answer this old is late (the suite's tracking holds up to 20 ms)
 RELEASE_DELAY = 0.2   # s of wall time the last zero force has before the actuator's topics go
 LATE_SHARE = 0.01  # share of late answers at which a failure names the loop as its likely cause
-RIG_REPLY = 2.0    # s (steady clock) the rig's parameter services have to answer
+RIG_REPLY = 2.0    # s (steady clock) the rig's parameter services have to answer (asked 4 times)
 HANDOVER = 2.0     # s (steady clock) the target_node's publisher has to go once it handed over
 
 
@@ -182,8 +182,7 @@ class IdentificationNode(Node):
         self.which = ''                       # the experiment set of the run: carriage, motor
         self.facts = RigFacts()               # what the rig's parameters said
         self.rig_client: AsyncParameterClient | None = None
-        self.reading = None                   # the rig's parameters on their way
-        self.reading_since = 0.0              # monotonic s it was asked
+        self.reading: Asked | None = None     # the rig's parameters on their way
         self.recorder = ExperimentRecorder()
         self.received: list[float] = []               # receive time of each sample, s (monotonic)
         self.accel_log: list[tuple[float, float]] = []  # (receive time s, acceleration m/s^2)
@@ -245,8 +244,11 @@ class IdentificationNode(Node):
         if cfg.rig_node:
             self.rig_client = self.rig_client or AsyncParameterClient(self, cfg.rig_node)
             if self.rig_client.services_are_ready() or self.rig_client.wait_for_services(0.0):
-                self.reading = self.rig_client.get_parameters(list(RIG_PARAMETERS.values()))
-                self.reading_since = time.monotonic()
+                client = self.rig_client
+                self.reading = Asked(
+                    lambda: client.get_parameters(list(RIG_PARAMETERS.values())),
+                    retry=RIG_REPLY / 4, attempts=4,
+                )
                 self._set('reading', OK, f'reading the parameters of {cfg.rig_node}')
                 return True, 'identification started: reading the rig\'s parameters'
         if cfg.experiment.set == 'auto':
@@ -265,26 +267,27 @@ class IdentificationNode(Node):
             return self._finish(False, f'refused: {e}')
         self.facts = facts
         if cfg.target_node:
-            self.pending = self.client.set_parameters([Parameter('enabled', value=False)])
+            client = self.client
+            handover = [Parameter('enabled', value=False)]
+            self.pending = Asked(lambda: client.set_parameters(handover))
             self._set('waiting', OK, f'asking {cfg.target_node} to hand over the actuator')
         else:
             self._begin()
 
     def _read_rig(self) -> None:
         """Take the rig's parameters once they came (or its own, after ``RIG_REPLY``)."""
-        if self.reading is not None and self.reading.done():
-            reply, self.reading = self.reading.result(), None
-            values = ({name: parameter_value_to_python(v)
-                       for name, v in zip(RIG_PARAMETERS.values(), reply.values)}
-                      if reply is not None else {})
+        if self.reading is None or not self.reading.done():
+            return
+        reply, self.reading = self.reading.answer(), None
+        if reply is not None:
+            values = {name: parameter_value_to_python(v)
+                      for name, v in zip(RIG_PARAMETERS.values(), reply.values)}
             return self._chosen(RigFacts.from_parameters(values))
-        if time.monotonic() - self.reading_since > RIG_REPLY:
-            self.reading = None
-            cfg = self.params.config
-            if cfg.experiment.set == 'auto':
-                return self._finish(False, f'refused: rig_node {cfg.rig_node!r} did not answer '
-                                    f'for its parameters within {RIG_REPLY:g} s')
-            self._chosen(cfg.facts())
+        cfg = self.params.config
+        if cfg.experiment.set == 'auto':
+            return self._finish(False, f'refused: rig_node {cfg.rig_node!r} did not answer '
+                                f'for its parameters within {RIG_REPLY:g} s')
+        self._chosen(cfg.facts())
 
     def _begin(self) -> None:
         cfg = self.params.config
@@ -476,10 +479,10 @@ class IdentificationNode(Node):
             except OSError as e:
                 return self._finish(False, f'cannot write {cfg.output}: {e}')
         if self.client is not None:
-            self.pending = self.client.set_parameters(
-                [Parameter(k, value=v) for k, v in values.items()]
-                + [Parameter('enabled', value=True)]
-            )
+            client = self.client
+            pushed = ([Parameter(k, value=v) for k, v in values.items()]
+                      + [Parameter('enabled', value=True)])
+            self.pending = Asked(lambda: client.set_parameters(pushed))
             self._set('pushing', OK, f'pushing the result into {cfg.target_node}')
         else:
             self._done()
@@ -537,25 +540,30 @@ class IdentificationNode(Node):
             self.exit_code = 0 if ok else 1
 
     def _poll_handover(self) -> None:
+        """Go on once ``target_node`` answered the handover (waiting) or the result (pushing)."""
         if self.pending is None or not self.pending.done():
             return
-        results = self.pending.result().results if self.pending.result() else []
+        reply, waited = self.pending.answer(), self.pending.waited()
         self.pending = None
+        results = reply.results if reply is not None else []
         refused = [r.reason for r in results if not r.successful]
+        target = self.params.config.target_node
         if self.state == 'waiting':
             if refused or not results:
                 return self._finish(
                     False,
-                    f'{self.params.config.target_node} refused to hand over the actuator: '
-                    f'{"; ".join(refused) or "no answer"}',
+                    f'{target} refused to hand over the actuator: '
+                    f'{"; ".join(refused) or f"no answer ({waited})"}',
                 )
             self.handed_over = time.monotonic()
             self._set('waiting', OK, f'{self.params.config.target_node} handed over the '
                       'actuator: waiting until no other node publishes effort_command')
         elif self.state == 'pushing':
-            if refused:
-                return self._finish(False, f'{self.params.config.target_node} refused the result: '
-                                    f'{"; ".join(refused)}')
+            if refused or not results:
+                output = self.params.config.output
+                kept = f' (it is in {output})' if output else ''
+                return self._finish(False, f'{target} refused the result{kept}: '
+                                    f'{"; ".join(refused) or f"no answer ({waited})"}')
             self._done()
 
     def _rig_there(self) -> bool:

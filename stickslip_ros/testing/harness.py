@@ -40,6 +40,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from ..ros.common import Asked
 from ..ros.controller_node import ControllerNode
 from ..ros.discovery import announce_often
 from ..ros.rig_clocking import Lockstep
@@ -353,9 +354,12 @@ class Harness:
         """
         client = AsyncParameterClient(self.probe, node)
         self.spin_until(lambda: client.services_are_ready())
-        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        self.spin_until(future.done)
-        return list(future.result().results)
+        wanted = [Parameter(k, value=v) for k, v in values.items()]
+        asked = Asked(lambda: client.set_parameters(wanted))
+        self.spin_until(asked.done)
+        if asked.answer() is None:
+            raise TimeoutError(f'harness: {node} did not answer ({asked.waited()})')
+        return list(asked.answer().results)
 
     # --- running --------------------------------------------------------------------------
     @property
