@@ -224,8 +224,6 @@ def test_a_stalled_controller_comes_back_without_overshoot():
         efforts: list[float] = []             # receive times of effort_command, s
         user.create_subscription(JointState, 'joint_states',
                                  lambda m: xs.append((time.monotonic(), m.position[0])), 100)
-        user.create_subscription(Float64, 'effort_command',
-                                 lambda m: efforts.append(time.monotonic()), 1000)
         ref = user.create_publisher(Float64, 'reference', 10)
         ex = make_executor('events', ctx)
         ex.add_node(user)
@@ -244,12 +242,17 @@ def test_a_stalled_controller_comes_back_without_overshoot():
         ctrl.send_signal(signal.SIGSTOP)
         stopped = time.monotonic()
         spin(lambda: time.monotonic() > stopped + 1.0)
+        # the commands are watched only from the stall on: with both 1 kHz topics all along
+        # this process, beside two SCHED_FIFO processes, fell behind for good on a busy machine
+        command_sub = user.create_subscription(Float64, 'effort_command',
+                                               lambda m: efforts.append(time.monotonic()), 1000)
         ctrl.send_signal(signal.SIGCONT)
         resumed = time.monotonic()
         # the loop answers again: a thousand commands (a second at 1 kHz) and readings of the
         # carriage held, however long a busy machine takes to deliver them
         spin(lambda: sum(t > resumed for t in efforts) > 1000
              and sum(t > resumed for t, _ in xs) > 1000)
+        user.destroy_subscription(command_sub)
         moved = time.monotonic()
         ref.publish(Float64(data=after_stall))
         spin(lambda: settled_at(after_stall) and xs[-300][0] > moved)

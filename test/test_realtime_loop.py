@@ -24,7 +24,7 @@ from std_msgs.msg import Float64
 
 from conftest import CONFIG, StderrLog, node_process, stop
 
-from stickslip_ros.ros.common import SAMPLES, seconds
+from stickslip_ros.ros.common import SAMPLES, Asked, seconds
 from stickslip_ros.ros.controller_node import ControllerNode
 from stickslip_ros.ros.deadline_loop import SPIN, DeadlineLoop
 from stickslip_ros.ros.rig_node import RigNode
@@ -149,12 +149,13 @@ def test_commands_and_parameter_changes_from_the_executor_land_whole_between_sam
         spin_until(lambda: len(samples) > 100 and commands.get_subscription_count() > 0)
         for change in range(1000):
             limit = 20.0 if change % 2 else 30.0
-            future = client.set_parameters([Parameter('limits.max_effort', value=limit)])
+            wanted = [Parameter('limits.max_effort', value=limit)]
+            asked = Asked(lambda: client.set_parameters(wanted))
             # the sign turns every second change: the carriage stays near the middle
             for _ in range(2):
                 commands.publish(Float64(data=100.0 if change // 2 % 2 else -100.0))
-            spin_until(future.done)
-            assert future.result().results[0].successful
+            spin_until(asked.done)
+            assert asked.answer().results[0].successful
         final = len(samples)
         end = time.monotonic() + 60.0
         while len(samples) < final + 200 and time.monotonic() < end:   # commands go on: no timeout
@@ -200,7 +201,7 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
         user = Node('user', context=ctx)
         samples, answers = [], []
         user.create_subscription(JointState, 'joint_states', samples.append, SAMPLES)
-        user.create_subscription(Float64, 'effort_command', answers.append, SAMPLES)
+        answer_sub = user.create_subscription(Float64, 'effort_command', answers.append, SAMPLES)
         commands = user.create_publisher(
             Float64, 'effort_command', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         )
@@ -214,15 +215,20 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
             end = time.monotonic() + limit
             while not cond() and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
-            assert cond(), (len(samples), len(answers), rig.clocking.loop.failure)
+            assert cond(), (   # what decides whose force is applied, for a failure's reader
+                len(samples), len(answers), rig.clocking.loop.failure,
+                f'{rig.commanders()} commanders matched, feeding {rig.feeding()}, controller '
+                f'publisher {controller.effort_pub}, applied {applied(len(samples) - 50)}',
+            )
 
         def applied(since):
             return {m.effort[0] for m in samples[since:]}
 
         def enable(on):
-            future = client.set_parameters([Parameter('enabled', value=on)])
-            spin_until(future.done)
-            assert future.result().results[0].successful
+            asked = Asked(lambda: client.set_parameters([Parameter('enabled', value=on)]),
+                          attempts=60)   # a late answer (a busy executor) is waited for too
+            spin_until(asked.done)
+            assert asked.answer().results[0].successful
         assert client.wait_for_services(10.0)
         # before its first answer nothing is fed yet and the topic is the rig's (a fresh clone once
         # applied the rival's 7 N at the first ticks): judged from the tick after that answer
@@ -231,6 +237,10 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
         spin_until(lambda: controller.steps > 2000 and len(samples) > 2000)
         # fed, and the controller's forces told on the topic
         assert controller.sample_subscriptions == [] and sum(a.data != 7.0 for a in answers) > 1000
+        # Not needed from here on: with 3 kHz of messages on this process's executor beside the
+        # sampling thread (the rig takes its own controller's echo), it fell behind on a busy
+        # machine, and an answer of the parameter services queued behind them came after 10 s.
+        user.destroy_subscription(answer_sub)
         assert 7.0 not in {m.effort[0] for m in samples if seconds(m.header.stamp) >= first_fed}
         # and the rival is named: a second publisher on effort_command is an ERROR
         spin_until(lambda: rig.ownership)
