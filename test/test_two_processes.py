@@ -1,6 +1,7 @@
 """
-rig_node and controller_node as separate processes with their default files, in real time: by
-mechanism (the moves taken and made), the one-count outcome is a benchmark figure.
+rig_node and controller_node as two processes from their default files, in real time.
+
+Judged by mechanism (the moves taken and made): the one-count outcome is a benchmark figure.
 
 The two nodes in one process (stickslip_bringup) with the same files, in lockstep; and the paper's
 own rig (config/*_belt.yaml: the motor the only actuator, mode two_mass) as two processes in

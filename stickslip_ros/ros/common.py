@@ -143,7 +143,7 @@ class Asked:
         self.sent = time.monotonic()
 
     def answer(self):
-        """The first answer that came (a response message), or None."""
+        """Return the first answer that came (a response message), or None."""
         for f in self.futures:
             if f.done() and f.result() is not None:
                 return f.result()
