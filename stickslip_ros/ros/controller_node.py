@@ -145,10 +145,12 @@ class ControllerNode(Node):
                 JointState, 'joint_states', self._on_joint_states, qos_profile_sensor_data
             ),
         ]
-        self.create_subscription(Float64, 'reference', self._on_reference, RELIABLE)
+        # joint_trajectory before reference: the graph announces endpoints in the order they are
+        # made, so that one who sees reference sees both (the contract check stops at reference)
         self.create_subscription(
             JointTrajectory, 'joint_trajectory', self._on_joint_trajectory, RELIABLE
         )
+        self.create_subscription(Float64, 'reference', self._on_reference, RELIABLE)
         self.create_subscription(Float64, 'drive_velocity', self._on_drive_velocity, RELIABLE)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.create_timer(
