@@ -36,7 +36,7 @@ def test_vs_is_recovered_within_its_stated_error_through_the_nodes(tmp_path):
     def ident(context, parameter_overrides):
         return IdentificationNode(context=context, parameter_overrides=parameter_overrides
                                   + overrides({'autostart': True, **BELT, 'output': str(out)}))
-    # the timeout a guard against a hang only: the fit takes some 20 s of CPU after the run
+    # the timeout a guard against a hang only: the fit takes some 40-60 s of CPU after the run
     with Harness(rig={**CHANGES, 'sim.seed': 1}, nodes=[ident], timeout=300.0) as h:
         node = h.nodes[0]
         while node.state not in ('fitting', 'done', 'failed') and h.time < 120.0:
@@ -136,20 +136,35 @@ def test_each_ramp_is_aligned_on_the_true_static_force_with_the_true_plant():
         assert abs(fs - f.static) <= 2 * ramp.rise + kn.belt_stiffness * kn.resolution, fs
 
 
-def test_a_jump_beside_the_valley_bounds_the_error_and_one_at_its_least_point_gives_none():
-    """A parabola through the valley; a jump within a grid step makes the error its distance."""
-    points, vs, err, step = 1000, 4.2e-4, 0.05, np.log(2.0)
+def test_the_minimum_and_its_interval_are_the_profiles_own_and_a_jump_ends_the_interval():
+    """Brent's minimum, the interval where the misfit rose by its noise; a jump is its edge."""
+    points, vs = 1000, 4.2e-4
     q = np.log([1e-4, 2e-4, 3e-4, 4e-4, 5e-4, 8e-4])
-    valley = points + ((q - np.log(vs)) / err) ** 2
-    best, curvature, floor = sf._least(q, valley, points, step)
-    assert np.exp(best) == pytest.approx(vs, rel=1e-9) and curvature == pytest.approx(err ** -2)
-    assert floor == 0.0
-    # a jump two grid steps off is past the valley and leaves the error as it was
-    far = valley + np.where(q < np.log(1.5e-4), 30.0 * points, 0.0)
-    assert sf._least(q, far, points, step) == pytest.approx((best, curvature, 0.0), abs=1e-9)
-    # one within a step: the true vs may lie anywhere up to it
-    near = valley + np.where(q > np.log(6e-4), 30.0 * points, 0.0)
-    assert sf._least(q, near, points, step)[2] == pytest.approx(np.log(8e-4 / vs))
-    for side, jumps in (('above', q > np.log(vs)), ('below', q < np.log(3.5e-4))):
+
+    def valley(err, jump=lambda x: False):
+        return lambda x: points + ((x - np.log(vs)) / err) ** 2 + (30.0 * points if jump(x) else 0)
+
+    def run(profile):
+        return sf._valley(profile, q, np.array([profile(x) for x in q]), points)
+    best, least, below, above = run(valley(0.05))
+    assert abs(best - np.log(vs)) <= sf.LOG_TOLERANCE and least == pytest.approx(points, abs=0.1)
+    assert below == pytest.approx(0.05, abs=sf.LOG_TOLERANCE)
+    assert above == pytest.approx(0.05, abs=sf.LOG_TOLERANCE)
+    # a floor with a wall: the truth may lie anywhere up to the jump, and the interval says so
+    best, _, below, above = run(valley(0.5, lambda x: x > np.log(6e-4)))
+    assert abs(best - np.log(vs)) <= sf.LOG_TOLERANCE
+    assert below == pytest.approx(0.5, abs=sf.LOG_TOLERANCE)
+    assert above == pytest.approx(np.log(6e-4 / vs), abs=sf.LOG_TOLERANCE)
+    # a jump close beside the minimum is the interval's edge on that side
+    _, _, _, above = run(valley(0.05, lambda x: x > np.log(4.4e-4)))
+    assert above == pytest.approx(np.log(4.4e-4 / vs), abs=sf.LOG_TOLERANCE)
+    # the minimum on the jump itself, no point of the valley beyond it: no value
+    for side, jumps in (('above', lambda x: x > np.log(vs) + 1e-6),
+                        ('below', lambda x: x < np.log(vs) - 1e-6)):
         with pytest.raises(sf.NotResolved, match=f'the misfit jumps {side} its least point'):
-            sf._least(q, valley + np.where(jumps, 30.0 * points, 0.0), points, step)
+            run(valley(0.05, jumps))
+    # a profile that does not rise by the noise within the search on a side: no value either
+    with pytest.raises(sf.NotResolved, match='does not rise by its noise'):
+        run(lambda x: points + max(0.0, (x - np.log(vs)) / 0.05) ** 2 - 1e-3 * x)
+    with pytest.raises(sf.NotResolved, match="the search's edge"):
+        run(lambda x: points + x)

@@ -20,11 +20,13 @@ bisection the Fs at which the simulated slip shows at the recorded sample, for a
 stretches, then the best Fs on a fine grid about it; scipy's least squares fits from there. The
 mass is fitted with them, from the inertia run's value and error: held at it, a mass error of
 its standard error moved vs by 3-9 % on the identification study's sets. vs is the minimum of
-that profile of the misfit over a log grid, refined about its least point: a profile
-likelihood, whose curvature gives the fit's own standard error. Where the simulated ramp
-creeps instead of slipping, or slips before the recorded sample at any Fs, the misfit jumps, and
-what lies between the valley and such a jump is unknown: a jump within a grid step of the
-minimum makes the fit's error at least the distance to it. What the standard errors of
+that profile of the misfit (a profile likelihood) over a log grid, found between the least grid
+point's neighbours by scipy's bounded Brent search; the fit's own standard error is the wider
+side of the interval over which the misfit stays within its noise of the minimum (``brentq``
+each side). The profile is no parabola: it can have a flat floor and a wall, and a parabola
+through the grid's least points had put vs 5-30 % low. Where the simulated ramp creeps instead
+of slipping, or slips before the recorded sample at any Fs, the misfit jumps, and what lies
+beyond such a jump does not fit: the interval ends there. What the standard errors of
 sigma0 and sigma1 move the minimum by is added to the error (those of Fc and sigma2 moved it by
 under 0.1 %), and so is a systematic share, ``SYSTEMATIC``.
 
@@ -39,9 +41,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import brentq, least_squares, minimize_scalar
 
 from ..model.plant import STATE_COLUMNS, Plant
 from ..rig.config import RigConfig
@@ -59,8 +62,7 @@ ALIGN_PASSES = 4      # passes of the bisection of each ramp's Fs on its slip sa
 ALIGN_POINTS = 9      # plants per vs and pass
 GRID = 7              # vs on the profile's log grid ...
 SEARCH = (1 / 30, 2.0)   # ... over these shares of the start (the staircase's vs or its bound)
-REFINE = (-2 / 3, -1 / 3, 1 / 3, 2 / 3)   # grid steps about the least point, added to the grid
-PARABOLA = 5          # least points of the profile a parabola is put through
+LOG_TOLERANCE = 0.01  # of log vs: the minimum and the interval's edges are found to this
 INNER_EVALUATIONS = 40   # least-squares evaluations per vs, per ramp fitted
 STRETCH_SPAN = 20e-6  # m: the belt's stretch is free within this of the readings' value
 STRETCH_START = 8.0   # um: the starts of the ramp's fit span this either way (a count of each
@@ -80,10 +82,9 @@ SLIP_OVER_VS = 3.0
 # the jumps seen were 30 to 24000)
 JUMP = 10.0
 NUISANCE_STEP = 1 / 3  # grid steps either side of the minimum at which a moved parameter is tried
-# relative: what the fit leaves out, added to its error. It comes out a few % low: -2.4 % on
-# average over population draw 0's fitted runs, -7.0 % over the default rig's 10 seeds, and
-# -2.5 % (an error of 1.1 %) on draw 8 rig 7 with the truth for every other parameter, where
-# the plant is the rig's own
+# relative: what the fit leaves out, added to its error. The three sets' means over 10 seeds
+# are -2.2, +1.1 and -2.4 % (with a parabola through the grid in place of the profile's own
+# minimum they had been -7.0, -6.8 and -0.1 %)
 SYSTEMATIC = 0.05
 
 
@@ -274,35 +275,62 @@ def _profile(ramps: list[_Ramp], base: RigConfig, q: np.ndarray, mass: MassFit) 
                      for i, x in enumerate(q)])
 
 
-def _least(q: np.ndarray, cost: np.ndarray, points: int,
-           step: float) -> tuple[float, float, float]:
+def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
+            points: int) -> tuple[float, float, float, float]:
     """
-    Return the minimum (log vs) of a parabola through the valley, its curvature, and a floor.
+    Return the profile's minimum (log vs), its misfit, and how far the misfit's noise reaches.
 
-    The valley is the points no more than ``JUMP`` per sample (of ``points``) above the least,
-    and it needs one on each side of the least point. Where the simulated ramp creeps instead of
-    slipping, or slips before the recorded sample at any Fs, the misfit jumps by orders of
-    magnitude, and what lies between the valley's last point and the jump is unknown; so the
-    floor (of the error of log vs) is the distance from the minimum to the nearest jump within a
-    grid step (``step``, of log vs) of it, 0 where there is none. A least point beside a jump
-    had given +48 % +- 10 % (population draw 21, rig 17: a jump of 24000 per sample just below
-    the truth), and a parabola through one -21 % +- 4 % with every other parameter true (draw 0,
-    rig 6: a jump of 34 per sample 30 % above the truth).
+    ``profile(x)``: the least misfit at log vs ``x``; ``q``, ``cost``: the grid and its misfits
+    (a least point at its edge gives no value); ``points``: the samples fitted. The minimum is
+    scipy's bounded Brent search between the least point's neighbours, to ``LOG_TOLERANCE``.
+    The reach (below, above; of log vs) is where the misfit has risen by its noise, the
+    residuals' variance per sample (at least 1): a profile likelihood's interval, found by
+    ``brentq`` on each side. The profile need not be a parabola: with a force added after the
+    slip it had a floor and a wall, flat from 0.8 to 1.25 times the truth and past a jump at
+    1.5, and a parabola through the grid's least points put vs 29 % below the truth (draw 0, rig
+    6, every other parameter true); Brent's minimum is the profile's own.
+
+    A jump (the simulated ramp creeps instead of slipping, or slips before the recorded sample
+    at any Fs) makes the misfit rise by orders of magnitude: what lies between the valley and
+    it is unknown, and the interval's edge found on that side is the jump, as it should be. The
+    valley needs a point no more than ``JUMP`` per sample above the least on each side of the
+    least point; where it has none on a side the misfit jumps at once there, and there is no
+    value (a least point beside a jump had given +48 % +- 10 %, population draw 21, rig 17).
     """
-    least = q[np.argmin(cost)]
-    smooth = cost <= np.min(cost) + JUMP * points
-    for side, where in (('below', q < least), ('above', q > least)):
+    k = int(np.argmin(cost))
+    if k in (0, q.size - 1):
+        edge = 'below' if k == 0 else 'above'
+        raise NotResolved(f'the best fit lies at the search\'s edge ({edge} '
+                          f'{math.exp(q[k]):.3g} m/s)')
+    seen = dict(zip(q.tolist(), cost.tolist()))
+
+    def at(x: float) -> float:
+        if x not in seen:
+            seen[x] = float(profile(x))
+        return seen[x]
+    minimize_scalar(at, bounds=(q[k - 1], q[k + 1]), method='bounded',
+                    options={'xatol': LOG_TOLERANCE})
+    xs = np.array(sorted(seen))
+    cs = np.array([seen[x] for x in xs])
+    best = float(xs[np.argmin(cs)])
+    least = float(cs.min())
+    smooth = cs <= least + JUMP * points
+    for side, where in (('below', xs < best), ('above', xs > best)):
         if not np.any(where & smooth):
-            raise NotResolved(f'the misfit jumps {side} its least point ({math.exp(least):.3g} '
+            raise NotResolved(f'the misfit jumps {side} its least point ({math.exp(best):.3g} '
                               'm/s) at once: no valley to take vs and its error from')
-    low = np.flatnonzero(smooth)[np.argsort(cost[smooth])[:PARABOLA]]
-    a, b, _ = np.polyfit(q[low], cost[low], 2)
-    if not a > 0:
-        raise NotResolved('the misfit has no minimum in vs: the transients do not pin it down')
-    best = float(np.clip(-b / (2.0 * a), q.min(), q.max()))
-    jumps = np.abs(q[~smooth] - best)
-    jumps = jumps[jumps <= step]
-    return best, float(a), float(jumps.min()) if jumps.size else 0.0
+    level = least + max(1.0, least / points)
+    reach = []
+    for where in (xs < best, xs > best):
+        beyond = xs[where & (cs > level)]
+        if not beyond.size:
+            raise NotResolved('the misfit does not rise by its noise on one side of its least '
+                              f'point ({math.exp(best):.3g} m/s) within the search: the '
+                              'transients do not pin vs down')
+        edge = beyond.max() if where[0] else beyond.min()
+        x = brentq(lambda x: at(x) - level, edge, best, xtol=LOG_TOLERANCE)
+        reach.append(abs(x - best))
+    return best, least, reach[0], reach[1]
 
 
 def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], mass: MassFit,
@@ -352,25 +380,18 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     start = math.log(fit.stribeck_velocity)
     q = np.linspace(start + math.log(SEARCH[0]), start + math.log(SEARCH[1]), GRID)
     cost = _profile(rs, base, q, mass)
-    k = int(np.argmin(cost))
     points = sum(r.measured.size for r in rs)
-    if k in (0, GRID - 1):
-        edge = 'below' if k == 0 else 'above'
-        raise NotResolved(f'the best fit lies at the search\'s edge ({edge} '
-                          f'{math.exp(q[k]):.3g} m/s)')
-    step = q[1] - q[0]
-    fine = q[k] + step * np.array(REFINE)
-    more = _profile(rs, base, fine, mass)
-    qs, costs = np.concatenate([q, fine]), np.concatenate([cost, more])
-    chi2 = float(costs.min()) / points
+    best, least, below, above = _valley(
+        lambda x: float(_profile(rs, base, np.array([x]), mass)[0]), q, cost, points)
+    chi2 = least / points
     if not chi2 <= MAX_CHI2:
         raise NotResolved(f'the plant does not reproduce the transients (misfit {chi2:.3g} '
                           'times the noise per sample)')
-    best, curvature, floor = _least(qs, costs, points, step)
     scale = max(1.0, chi2)   # the noise as the residuals say, never less
-    fit_err = max(math.sqrt(scale / curvature), floor)   # of log vs
-    # what the other experiments' errors move the minimum by: each parameter moved by its error
-    h = NUISANCE_STEP * step
+    fit_err = max(below, above)   # of log vs: the wider side of the interval
+    # what the other experiments' errors move the minimum by: each parameter moved by its error,
+    # the profile's slope it adds over its curvature (the misfit's noise over fit_err squared)
+    h = NUISANCE_STEP * (q[1] - q[0])
     around = best + np.array([-h, h])
     here = _profile(rs, base, around, mass)
     shifts = []
@@ -380,7 +401,7 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
             continue
         moved = base.with_changes({name: value + err})
         c = _profile(rs, moved, around, mass) - here
-        shifts.append(-(c[1] - c[0]) / (2.0 * h) / (2.0 * curvature))
+        shifts.append(-(c[1] - c[0]) / (2.0 * h) * fit_err ** 2 / (2.0 * scale))
     err = math.sqrt(fit_err ** 2 + sum(s * s for s in shifts) + SYSTEMATIC ** 2)
     vs = math.exp(best)
     peak = max(ramp.peak_speed(base, vs) for ramp in rs)
