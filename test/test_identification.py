@@ -2,7 +2,7 @@
 The identification estimators on data whose answer is known.
 
 The transient fit of vs (seconds of CPU per run) is left out here, ``knowns()``: these tests
-are about the other estimates; test_stribeck_fit.py and test_identification_other_rig.py test it.
+are about the other estimates; test_stribeck_fit.py tests it.
 """
 import math
 

@@ -89,7 +89,7 @@ def identified(tmp_path_factory):
         log = StderrLog(procs[1])
         user.spin_until(lambda: log.has('recording'))
         # the transient fit of vs is left out: the bound's path is tested here (the fit, through
-        # the nodes, in test_identification_other_rig.py)
+        # the nodes, in test_stribeck_fit.py)
         ident = node_process('identification_node', 'autostart:=true', 'exit_when_done:=true',
                              f'output:={out}', 'use_sim_time:=true', 'fit_transients:=false')
         procs.append(ident)

@@ -2,10 +2,12 @@
 The Stribeck velocity fitted on the plant to the held break-aways (identification.stribeck_fit).
 
 Population rig 4 of the identification study's draw 8, which no other test uses: 2.1 kg on a
-9.8 kN/m belt, Fc 6.5 N, Fs 8.3 N, vs 0.49 mm/s. The staircase alone gives vs only as an upper
-bound there (1.6 times the truth). Through rig_node and identification_node in lockstep the
-transients give vs with its standard error; then the fit's refusals, on the samples of one suite
-run without ROS.
+9.8 kN/m belt, Fc 6.5 N, Fs 8.3 N, vs 0.49 mm/s (the default rig: 5 kg, 20 kN/m, 8 and 10 N,
+0.2 mm/s). The staircase alone gives vs only as an upper bound there (1.6 times the truth).
+Through rig_node and identification_node in lockstep (the launch-free harness: one process,
+their topics, sim time, the belt given as known as a lab gives its data sheet) every parameter
+comes within its tolerance and the transients give vs with its standard error; then the fit's
+refusals, on the samples of one suite run without ROS.
 """
 
 import dataclasses
@@ -27,10 +29,17 @@ CHANGES = study.draw_population(20, 8)[4]
 TRUTH = study.truth(CHANGES, 1)
 VS = TRUTH.friction.stribeck_velocity
 BELT = {'belt.stiffness': TRUTH.belt.stiffness, 'belt.damping': TRUTH.belt.damping}
+# parameter: tolerance (relative), issue 19's
+TOLERANCES = {'mass': 0.03, 'friction.coulomb': 0.03, 'friction.static': 0.03,
+              'friction.viscous': 0.03, 'friction.sigma0': 0.25, 'friction.sigma1': 0.30}
 
 
-def test_vs_is_recovered_within_its_stated_error_through_the_nodes(tmp_path):
-    """identification_node's file gives vs fitted to the transients, not a bound, and says so."""
+def test_the_rig_and_vs_are_identified_within_tolerance_through_the_nodes(tmp_path):
+    """
+    Every parameter within tolerance in under a minute of rig time.
+
+    And identification_node's file gives vs fitted to the transients, not a bound, and says so.
+    """
     out = tmp_path / 'identified.yaml'
 
     def ident(context, parameter_overrides):
@@ -41,9 +50,14 @@ def test_vs_is_recovered_within_its_stated_error_through_the_nodes(tmp_path):
         node = h.nodes[0]
         while node.state not in ('fitting', 'done', 'failed') and h.time < 120.0:
             h.run(2.0)
+        assert h.time < 60.0                      # under a minute of rig time
         h.spin_until(lambda: node.state in ('done', 'failed'))   # the fit: no rig time passes
         assert node.state == 'done', node.message
         result = node.result
+    flat = {k: v for k, v, _ in study.iter_specs(TRUTH)}
+    source = {key: src for key, src, _ in study.CHECKED}   # the rig parameter of each
+    errors = {key: result.parameters()[key] / flat[source[key]] - 1.0 for key in TOLERANCES}
+    assert all(abs(errors[k]) <= tol for k, tol in TOLERANCES.items()), errors
     fit = result.stribeck
     assert isinstance(fit, sf.StribeckFit), fit
     assert not result.stribeck_bound and fit.ramps == 2 and not fit.left_out
