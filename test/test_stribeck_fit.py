@@ -164,14 +164,15 @@ def test_the_minimum_and_its_interval_are_the_profiles_own_and_a_jump_ends_the_i
     assert abs(best - np.log(vs)) <= sf.LOG_TOLERANCE and least == pytest.approx(points, abs=0.1)
     assert below == pytest.approx(0.05, abs=sf.LOG_TOLERANCE)
     assert above == pytest.approx(0.05, abs=sf.LOG_TOLERANCE)
-    # a floor with a wall: the truth may lie anywhere up to the jump, and the interval says so
+    # a floor with a wall past a grid step (0.22 in log vs here): the truth may lie
+    # anywhere up to the wall, and the interval says so
     best, _, below, above = run(valley(0.5, lambda x: x > np.log(6e-4)))
     assert abs(best - np.log(vs)) <= sf.LOG_TOLERANCE
     assert below == pytest.approx(0.5, abs=sf.LOG_TOLERANCE)
     assert above == pytest.approx(np.log(6e-4 / vs), abs=sf.LOG_TOLERANCE)
-    # a jump close beside the minimum is the interval's edge on that side
-    _, _, _, above = run(valley(0.05, lambda x: x > np.log(4.4e-4)))
-    assert above == pytest.approx(np.log(4.4e-4 / vs), abs=sf.LOG_TOLERANCE)
+    # a jump within a grid step of the minimum: where it lies moves with the other estimates
+    with pytest.raises(sf.NotResolved, match='jumps within a grid step of its least point'):
+        run(valley(0.05, lambda x: x > np.log(4.4e-4)))
     # the minimum on the jump itself, no point of the valley beyond it: no value
     for side, jumps in (('above', lambda x: x > np.log(vs) + 1e-6),
                         ('below', lambda x: x < np.log(vs) - 1e-6)):

@@ -26,7 +26,8 @@ side of the interval over which the misfit stays within its noise of the minimum
 each side). The profile is no parabola: it can have a flat floor and a wall, and a parabola
 through the grid's least points had put vs 5-30 % low. Where the simulated ramp creeps instead
 of slipping, or slips before the recorded sample at any Fs, the misfit jumps, and what lies
-beyond such a jump does not fit: the interval ends there. What the standard errors of
+beyond such a jump does not fit; but where it jumps moves with the other estimates, so a jump
+within a grid step of the minimum gives no value. What the standard errors of
 sigma0 and sigma1 move the minimum by is added to the error (those of Fc and sigma2 moved it by
 under 0.1 %), and so is a systematic share, ``SYSTEMATIC``.
 
@@ -291,11 +292,12 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
     6, every other parameter true); Brent's minimum is the profile's own.
 
     A jump (the simulated ramp creeps instead of slipping, or slips before the recorded sample
-    at any Fs) makes the misfit rise by orders of magnitude: what lies between the valley and
-    it is unknown, and the interval's edge found on that side is the jump, as it should be. The
-    valley needs a point no more than ``JUMP`` per sample above the least on each side of the
-    least point; where it has none on a side the misfit jumps at once there, and there is no
-    value (a least point beside a jump had given +48 % +- 10 %, population draw 21, rig 17).
+    at any Fs) makes the misfit rise by orders of magnitude, and where it lies moves with the
+    other estimates: the truth can lie beyond it. So a point more than ``JUMP`` per sample above
+    the least within a grid step of the minimum gives no value, and so does a valley with no
+    point on one side of its minimum. Taking the interval up to such a jump had given +108 %
+    +- 18 % (population draw 0, rig 14, seed 2: a jump between the truth and the minimum), and
+    a least point beside a jump +48 % +- 10 % (draw 21, rig 17).
     """
     k = int(np.argmin(cost))
     if k in (0, q.size - 1):
@@ -319,6 +321,11 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
         if not np.any(where & smooth):
             raise NotResolved(f'the misfit jumps {side} its least point ({math.exp(best):.3g} '
                               'm/s) at once: no valley to take vs and its error from')
+    near = xs[~smooth & (np.abs(xs - best) <= q[k + 1] - q[k])]
+    if near.size:
+        raise NotResolved(f'the misfit jumps within a grid step of its least point '
+                          f'({math.exp(best):.3g} m/s, the jump at {math.exp(near[0]):.3g} m/s): '
+                          'where it jumps moves with the other estimates')
     level = least + max(1.0, least / points)
     reach = []
     for where in (xs < best, xs > best):
