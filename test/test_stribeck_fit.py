@@ -173,6 +173,13 @@ def test_the_minimum_and_its_interval_are_the_profiles_own_and_a_jump_ends_the_i
     # a jump within a grid step of the minimum: where it lies moves with the other estimates
     with pytest.raises(sf.NotResolved, match='jumps within a grid step of its least point'):
         run(valley(0.05, lambda x: x > np.log(4.4e-4)))
+    # the same when only the interval's search finds the jump: Brent's points here lie either
+    # side of it, and the grid's next point is more than a step from the minimum
+    coarse = np.log([1e-4, 2e-4, 4e-4, 8e-4, 1.6e-3])
+    wide = lambda x: points + ((x - np.log(3.8e-4)) / 0.4) ** 2 + (  # noqa: E731
+        30.0 * points if x > np.log(5e-4) else 0)
+    with pytest.raises(sf.NotResolved, match=r'the jump at 0\.000502 m/s'):
+        sf._valley(wide, coarse, np.array([wide(x) for x in coarse]), points)
     # the minimum on the jump itself, no point of the valley beyond it: no value
     for side, jumps in (('above', lambda x: x > np.log(vs) + 1e-6),
                         ('below', lambda x: x < np.log(vs) - 1e-6)):

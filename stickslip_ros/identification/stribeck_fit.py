@@ -321,11 +321,6 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
         if not np.any(where & smooth):
             raise NotResolved(f'the misfit jumps {side} its least point ({math.exp(best):.3g} '
                               'm/s) at once: no valley to take vs and its error from')
-    near = xs[~smooth & (np.abs(xs - best) <= q[k + 1] - q[k])]
-    if near.size:
-        raise NotResolved(f'the misfit jumps within a grid step of its least point '
-                          f'({math.exp(best):.3g} m/s, the jump at {math.exp(near[0]):.3g} m/s): '
-                          'where it jumps moves with the other estimates')
     level = least + max(1.0, least / points)
     reach = []
     for where in (xs < best, xs > best):
@@ -337,6 +332,14 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
         edge = beyond.max() if where[0] else beyond.min()
         x = brentq(lambda x: at(x) - level, edge, best, xtol=LOG_TOLERANCE)
         reach.append(abs(x - best))
+    # after the interval's searches, which converge on a jump that lies before the noise's level
+    xs = np.array(sorted(seen))
+    cs = np.array([seen[x] for x in xs])
+    near = xs[(cs > least + JUMP * points) & (np.abs(xs - best) <= q[k + 1] - q[k])]
+    if near.size:
+        raise NotResolved(f'the misfit jumps within a grid step of its least point '
+                          f'({math.exp(best):.3g} m/s, the jump at {math.exp(near[0]):.3g} m/s): '
+                          'where it jumps moves with the other estimates')
     return best, least, reach[0], reach[1]
 
 
