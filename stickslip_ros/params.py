@@ -8,6 +8,7 @@ Nested dataclasses flatten to dotted names (``friction.coulomb``).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any, Iterator
 
@@ -41,15 +42,23 @@ class Spec:
             isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
         ):
             return
-        arr = np.asarray(value)
-        if arr.dtype == bool:
-            return
-        if not np.all(np.isfinite(arr)):
+        if type(value) in (float, int):   # most leaves; numpy's reductions cost 10x on these
+            finite = math.isfinite(value)
+            below = self.lo is not None and value < self.lo
+            above = self.hi is not None and value > self.hi
+        else:   # an array: one machine per element (a batch of simulated rigs)
+            arr = np.asarray(value)
+            if arr.dtype == bool:
+                return
+            finite = bool(np.all(np.isfinite(arr)))
+            below = self.lo is not None and bool(np.any(arr < self.lo))
+            above = self.hi is not None and bool(np.any(arr > self.hi))
+        if not finite:
             raise ValueError(f'{name} = {value} is not a finite number')
         unit = f' {self.unit}' if self.unit else ''
-        if self.lo is not None and np.any(arr < self.lo):
+        if below:
             raise ValueError(f'{name} = {value}{unit} is below its minimum {self.lo}{unit}')
-        if self.hi is not None and np.any(arr > self.hi):
+        if above:
             raise ValueError(f'{name} = {value}{unit} is above its maximum {self.hi}{unit}')
 
 

@@ -67,6 +67,13 @@ def test_validation_names_the_parameter():
         FrictionParams(model='dahl').validate()
     with pytest.raises(ValueError, match='finite'):
         FrictionParams(viscous=float('nan')).validate()
+    with pytest.raises(ValueError, match='stribeck_velocity = 1000 m/s is above its maximum'):
+        FrictionParams(stribeck_velocity=1000).validate()
+    # a batch of simulated machines, one per element: one bad machine refuses the batch
+    with pytest.raises(ValueError, match=r'friction.coulomb = \[ 1. -1.\] N is below its minimum'):
+        FrictionParams(coulomb=np.array([1.0, -1.0])).validate()
+    with pytest.raises(ValueError, match='friction.viscous .* is not a finite number'):
+        FrictionParams(viscous=np.array([0.1, np.nan])).validate()
 
 
 def test_past_the_kinetic_speed_the_stribeck_curve_is_its_kinetic_level_bit_for_bit():
