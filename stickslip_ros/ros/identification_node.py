@@ -556,7 +556,7 @@ class IdentificationNode(Node):
                     f'{"; ".join(refused) or f"no answer ({waited})"}',
                 )
             self.handed_over = time.monotonic()
-            self._set('waiting', OK, f'{self.params.config.target_node} handed over the '
+            self._set('waiting', OK, f'{target} handed over the '
                       'actuator: waiting until no other node publishes effort_command')
         elif self.state == 'pushing':
             if refused or not results:
