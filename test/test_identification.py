@@ -19,6 +19,7 @@ from stickslip_ros.identification.estimators import (
 )
 from stickslip_ros.identification.experiments import ExperimentParams, simulate_suite
 from stickslip_ros.identification.result import parameter_file
+from stickslip_ros.identification.stribeck_fit import StribeckFit
 from stickslip_ros.model import friction as fr
 from stickslip_ros.model.plant import Plant
 from stickslip_ros.model.sensors import Sensors
@@ -254,10 +255,13 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     assert st.draw_population(5, seed=3) == rigs[:5]   # the same rigs for the same seed
     ok = {**{key: 0.01 for key, _, _ in st.CHECKED}, **{'z.' + k: 0.5 for k, _, _ in st.CHECKED},
           **{'u.' + k: False for k, _, _ in st.CHECKED}}
+    edge = st.vs_outcome("the best fit lies at the search's edge (below 1.2e-05 m/s)", False)
     results = [{**ok, 'vs_bound': True, 'friction.sigma0': -0.4, 'sigma0_bound': True,
-                'friction.viscous': 0.4, 'z.friction.viscous': 1.5, 'u.friction.viscous': True},
+                'friction.viscous': 0.4, 'z.friction.viscous': 1.5, 'u.friction.viscous': True,
+                'vs_outcome': edge, 'drop_over_vs': 0.8},
                {**ok, 'friction.stribeck_velocity': 0.5, 'z.friction.stribeck_velocity': 2.5,
-                'z.mass': 2.5, 'vs_bound': False},
+                'z.mass': 2.5, 'vs_bound': False, 'drop_over_vs': 40.0,
+                'vs_outcome': st.vs_outcome(StribeckFit(2e-4, 1e-5, 1e-5, 2, 1.0, ()), False)},
                'rig 1 seed 0: the suite aborted: no break-away below experiment.max_effort = 30 N',
                'rig 2 seed 0: too little excitation for break-away: ...']
     text = st.population_table(results)
@@ -271,6 +275,13 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     # a value the result says the data do not resolve is counted on its own, not as a miss
     viscous_row = next(line for line in text.splitlines() if 'viscous' in line)
     assert '| 1/1 | 1/1 | 1 (0 within tolerance) |' in viscous_row
+    # what the transients gave, by kind, each run's own figures left out; given first
+    outcomes = st.vs_outcome_table(results).splitlines()[2:]
+    assert outcomes == ['| given | 1 | 0/1 | 40 / 40 / 40 |',
+                        "| the best fit lies at the search's edge | 1 | 1/1 | 0.8 / 0.8 / 0.8 |"]
+    assert st.vs_outcome('vs 0.000301 m/s with a standard error of 60%: the transients do not '
+                         'pin it down', False) == ('vs # m/s with a standard error of #%: the '
+                                                   'transients do not pin it down')
 
 
 def test_the_presliding_wave_takes_the_belts_pull_off_the_contact():

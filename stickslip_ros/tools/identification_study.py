@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 import time
 
@@ -36,6 +37,7 @@ from ..identification.experiments import ExperimentParams, simulate_suite
 from ..identification.motor_detection import identify_motor
 from ..identification.motor_suite import simulate_motor_suite
 from ..identification.result import RESOLVED
+from ..identification.stribeck_fit import StribeckFit
 from ..params import iter_specs
 from .control_study import RIGS
 from ..rig.config import RigConfig
@@ -232,7 +234,48 @@ def one_run(changes: dict, seed: int, label: str = '',
                for key, src, _ in CHECKED},
             **{'u.' + key: key in loose for key, _, _ in CHECKED},
             'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': bool(result.sigma0_bound),
-            'identified': result.parameters()}
+            'vs_outcome': vs_outcome(result.stribeck, 'friction.stribeck_velocity' in loose),
+            'drop_over_vs': drop_over_vs(rig), 'identified': result.parameters()}
+
+
+def drop_over_vs(rig: RigConfig) -> float:
+    """
+    Return how fast the stiction drop flings the carriage on its belt, in vs.
+
+    (Fs - Fc) / sqrt(k m) (m/s) is the peak speed of a mass on a spring whose force drops by Fs -
+    Fc at once: the break-away's slip where vs is small. Friction falls through the Stribeck curve
+    within it only where this is several vs.
+    """
+    f, k, m = rig.friction, rig.belt.stiffness, rig.carriage.mass
+    return (f.static - f.coulomb) / math.sqrt(k * m) / f.stribeck_velocity
+
+
+def vs_outcome(stribeck: StribeckFit | str, loose: bool) -> str:
+    """Return what the transients' fit gave, its run's own figures left out (the reason's kind)."""
+    if isinstance(stribeck, StribeckFit):
+        return f'given with a standard error over {100 * RESOLVED:.0f} %' if loose else 'given'
+    text = re.sub(r'\s*\([^()]*\)', '', stribeck)
+    return re.sub(r'[-+]?\d[\d.]*(e[-+]?\d+)?', '#', text)
+
+
+def vs_outcome_table(results: list, tolerance: float = 0.15) -> str:
+    """
+    Return the completed runs by what the transients' fit gave for vs, and their drop's speed.
+
+    The drop's speed in vs (:func:`drop_over_vs`) says which rigs the break-away can tell vs on.
+    """
+    done = [r for r in results if isinstance(r, dict) and 'vs_outcome' in r]
+    rows = []
+    for kind in sorted({r['vs_outcome'] for r in done},
+                       key=lambda k: (not k.startswith('given'), k)):
+        runs = [r for r in done if r['vs_outcome'] == kind]
+        e = np.array([r['friction.stribeck_velocity'] for r in runs])
+        drop = np.array([r['drop_over_vs'] for r in runs])
+        rows.append([kind, str(len(runs)), f'{int(np.sum(np.abs(e) <= tolerance))}/{len(runs)}',
+                     f'{drop.min():.2g} / {np.median(drop):.2g} / {drop.max():.2g}'])
+    return markdown_table(['vs from the transients', 'runs',
+                           f'the file\'s vs within {100 * tolerance:.0f} %',
+                           '(Fs - Fc) / (vs sqrt(k m)): least / median / most'], rows)
 
 
 def population_table(results: list, checked: list = CHECKED) -> str:
@@ -329,6 +372,7 @@ def main(argv=None) -> int:
               + ', '.join(f'{k} {lo:g}..{hi:g}' for k, (lo, hi, _) in POPULATION.items())
               + f', {seeds} seeds each\n')
         print(population_table(results))
+        print('\n' + vs_outcome_table(results))
         for r in results:
             if isinstance(r, str):
                 print(f'  {r}')
