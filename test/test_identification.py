@@ -260,7 +260,8 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
                 'friction.viscous': 0.4, 'z.friction.viscous': 1.5, 'u.friction.viscous': True,
                 'vs_outcome': edge, 'drop_over_vs': 0.8},
                {**ok, 'friction.stribeck_velocity': 0.5, 'z.friction.stribeck_velocity': 2.5,
-                'z.mass': 2.5, 'vs_bound': False, 'drop_over_vs': 40.0,
+                'z.mass': 2.5, 'vs_bound': False, 'drop_over_vs': 40.0, 'vs_chi2': 1.1,
+                'label': 'rig 7 seed 1',
                 'vs_outcome': st.vs_outcome(StribeckFit(2e-4, 1e-5, 1e-5, 2, 1.0, ()), False)},
                'rig 1 seed 0: the suite aborted: no break-away below experiment.max_effort = 30 N',
                'rig 2 seed 0: too little excitation for break-away: ...']
@@ -278,7 +279,12 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     # what the transients gave, by kind, each run's own figures left out; given first
     outcomes = st.vs_outcome_table(results).splitlines()[2:]
     assert outcomes == ['| given | 1 | 0/1 | 40 / 40 / 40 |',
-                        "| the best fit lies at the search's edge | 1 | 1/1 | 0.8 / 0.8 / 0.8 |"]
+                        "| the best fit lies at the search's edge | 1 | 1/1 | 0.8 / 0.8 / 0.8 |",
+                        '| (the fits given: misfit per sample over its noise) | 1 |  | '
+                        '1.10 / 1.10 / 1.10 |']
+    # which run gave a value outside its tolerance; a bound or an unresolved value is no miss
+    assert st.outside(results) == [
+        'rig 7 seed 1: friction.stribeck_velocity +50.0 % (+2.5 stated errors)']
     assert st.vs_outcome('vs 0.000301 m/s with a standard error of 60%: the transients do not '
                          'pin it down', False) == ('vs # m/s with a standard error of #%: the '
                                                    'transients do not pin it down')

@@ -235,7 +235,9 @@ def one_run(changes: dict, seed: int, label: str = '',
             **{'u.' + key: key in loose for key, _, _ in CHECKED},
             'vs_bound': bool(result.stribeck_bound), 'sigma0_bound': bool(result.sigma0_bound),
             'vs_outcome': vs_outcome(result.stribeck, 'friction.stribeck_velocity' in loose),
-            'drop_over_vs': drop_over_vs(rig), 'identified': result.parameters()}
+            'drop_over_vs': drop_over_vs(rig), 'label': label,
+            'vs_chi2': result.stribeck.chi2 if isinstance(result.stribeck, StribeckFit)
+            else math.nan, 'identified': result.parameters()}
 
 
 def drop_over_vs(rig: RigConfig) -> float:
@@ -258,6 +260,21 @@ def vs_outcome(stribeck: StribeckFit | str, loose: bool) -> str:
     return re.sub(r'[-+]?\d[\d.]*(e[-+]?\d+)?', '#', text)
 
 
+def outside(results: list, checked: list = CHECKED) -> list[str]:
+    """Return a line per value given (not a bound, resolved) outside its tolerance: which run."""
+    lines = []
+    for r in results:
+        if not isinstance(r, dict):
+            continue
+        for key, _, tol in checked:
+            bounded = r.get({'friction.stribeck_velocity': 'vs_bound',
+                             'friction.sigma0': 'sigma0_bound'}.get(key, ''), False)
+            if not bounded and not r['u.' + key] and abs(r[key]) > tol:
+                lines.append(f'{r.get("label", "a run")}: {key} {100 * r[key]:+.1f} % '
+                             f'({r["z." + key]:+.1f} stated errors)')
+    return lines
+
+
 def vs_outcome_table(results: list, tolerance: float = 0.15) -> str:
     """
     Return the completed runs by what the transients' fit gave for vs, and their drop's speed.
@@ -273,6 +290,10 @@ def vs_outcome_table(results: list, tolerance: float = 0.15) -> str:
         drop = np.array([r['drop_over_vs'] for r in runs])
         rows.append([kind, str(len(runs)), f'{int(np.sum(np.abs(e) <= tolerance))}/{len(runs)}',
                      f'{drop.min():.2g} / {np.median(drop):.2g} / {drop.max():.2g}'])
+    given = np.array([r['vs_chi2'] for r in done if np.isfinite(r.get('vs_chi2', math.nan))])
+    if given.size:
+        rows.append(['(the fits given: misfit per sample over its noise)', str(given.size), '',
+                     f'{given.min():.2f} / {np.median(given):.2f} / {given.max():.2f}'])
     return markdown_table(['vs from the transients', 'runs',
                            f'the file\'s vs within {100 * tolerance:.0f} %',
                            '(Fs - Fc) / (vs sqrt(k m)): least / median / most'], rows)
@@ -373,6 +394,7 @@ def main(argv=None) -> int:
               + f', {seeds} seeds each\n')
         print(population_table(results))
         print('\n' + vs_outcome_table(results))
+        print(''.join(f'\n  outside its tolerance: {line}' for line in outside(results)))
         for r in results:
             if isinstance(r, str):
                 print(f'  {r}')
