@@ -72,10 +72,10 @@ FINE_POINTS = 21      # ... and Fs on this many about the one aligned on the sli
 JITTER = 1e-4         # s: timing error of a sample (see the module)
 ACCEL_FLOOR = 1e-4    # m/s^2: the accelerometer's noise is at least this
 GAP = 0.1             # relative: a sample period this far off the median is a gap
-# misfit per sample over its noise above which the plant does not fit: the fits that hold give
-# 0.85-1.14 (the three sets, population rigs), and one at 1.57 had claimed -70 % +- 1.5 %
-# (population draw 0, rig 3, seed 1: a drop of 0.3 N whose slip reaches 1.4 vs, the other
-# parameters' small errors taken up by vs)
+# misfit per sample over its noise above which the plant does not fit: the 15 fits population
+# draw 0 gives reach 0.81-1.28 (every one within 15 %), and one at 1.57 had claimed -70 % +- 1.5 %
+# (rig 3, seed 1: a drop of 0.3 N whose slip reaches 1.4 vs, the other parameters' small errors
+# taken up by vs)
 MAX_CHI2 = 1.3
 MAX_REL_ERROR = 0.5   # a vs with a larger relative standard error is not resolved
 # a fit whose slips reach less than this many times its vs is not resolved: friction hardly
