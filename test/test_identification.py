@@ -288,6 +288,8 @@ def test_the_population_study_draws_in_its_ranges_and_counts_its_outcomes():
     assert st.vs_outcome('vs 0.000301 m/s with a standard error of 60%: the transients do not '
                          'pin it down', False) == ('vs # m/s with a standard error of #%: the '
                                                    'transients do not pin it down')
+    assert st.vs_outcome('sigma0 is only a lower bound, and the transients move vs with it',
+                         False).startswith('sigma0 is')
 
 
 def test_the_presliding_wave_takes_the_belts_pull_off_the_contact():

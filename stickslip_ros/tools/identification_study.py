@@ -96,6 +96,10 @@ STATED_LIMITS = ('experiment.max_effort', 'experiment.max_speed')
 # and 30 N) would stop a fifth of the runs at the limit, as a user with such a rig would not
 POPULATION_ACTUATOR = 120.0
 POPULATION_EFFORT = 100.0
+# the parameters a run may give only as a bound: its flag, where an honest bound has the truth,
+# and the sign of the error there (vs from above, sigma0 from below)
+BOUNDS = {'friction.stribeck_velocity': ('vs_bound', 'below', 1.0),
+          'friction.sigma0': ('sigma0_bound', 'above', -1.0)}
 
 
 def draw_population(n: int, seed: int = 0) -> list[dict]:
@@ -257,7 +261,7 @@ def vs_outcome(stribeck: StribeckFit | str, loose: bool) -> str:
     if isinstance(stribeck, StribeckFit):
         return f'given with a standard error over {100 * RESOLVED:.0f} %' if loose else 'given'
     text = re.sub(r'\s*\([^()]*\)', '', stribeck)
-    return re.sub(r'[-+]?\d[\d.]*(e[-+]?\d+)?', '#', text)
+    return re.sub(r'(?<![\w.])[-+]?\d[\d.]*(e[-+]?\d+)?', '#', text)   # not sigma0's 0
 
 
 def outside(results: list, checked: list = CHECKED) -> list[str]:
@@ -267,8 +271,7 @@ def outside(results: list, checked: list = CHECKED) -> list[str]:
         if not isinstance(r, dict):
             continue
         for key, _, tol in checked:
-            bounded = r.get({'friction.stribeck_velocity': 'vs_bound',
-                             'friction.sigma0': 'sigma0_bound'}.get(key, ''), False)
+            bounded = r.get(BOUNDS.get(key, ('',))[0], False)
             if not bounded and not r['u.' + key] and abs(r[key]) > tol:
                 lines.append(f'{r.get("label", "a run")}: {key} {100 * r[key]:+.1f} % '
                              f'({r["z." + key]:+.1f} stated errors)')
@@ -311,11 +314,8 @@ def population_table(results: list, checked: list = CHECKED) -> str:
     limit = [r for r in results if isinstance(r, str) and any(s in r for s in STATED_LIMITS)]
     failed = [r for r in results if isinstance(r, str) and r not in limit]
     rows = []
-    # the bounds: vs from above (the truth below it is honest), sigma0 from below
-    bounds = {'friction.stribeck_velocity': ('vs_bound', 'below', 1.0),
-              'friction.sigma0': ('sigma0_bound', 'above', -1.0)}
     for key, _, tol in checked:
-        flag, side, sign = bounds.get(key, (None, '', 0.0))
+        flag, side, sign = BOUNDS.get(key, (None, '', 0.0))
         e = np.array([r[key] for r in done])
         bound = np.array([bool(flag and r.get(flag, False)) for r in done], bool)
         loose = np.array([r['u.' + key] for r in done], bool) & ~bound
