@@ -314,13 +314,17 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
         if x not in seen:
             seen[x] = float(profile(x))
         return seen[x]
+
+    def evaluated() -> tuple[np.ndarray, np.ndarray]:
+        xs = np.array(sorted(seen))
+        return xs, np.array([seen[x] for x in xs])
     minimize_scalar(at, bounds=(q[k - 1], q[k + 1]), method='bounded',
                     options={'xatol': LOG_TOLERANCE})
-    xs = np.array(sorted(seen))
-    cs = np.array([seen[x] for x in xs])
+    xs, cs = evaluated()
     best = float(xs[np.argmin(cs)])
     least = float(cs.min())
-    smooth = cs <= least + JUMP * points
+    jumped = least + JUMP * points   # a point above this lies past a jump
+    smooth = cs <= jumped
     for side, where in (('below', xs < best), ('above', xs > best)):
         if not np.any(where & smooth):
             raise NotResolved(f'the misfit jumps {side} its least point ({math.exp(best):.3g} '
@@ -337,9 +341,8 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
         x = brentq(lambda x: at(x) - level, edge, best, xtol=LOG_TOLERANCE)
         reach.append(abs(x - best))
     # after the interval's searches, which converge on a jump that lies before the noise's level
-    xs = np.array(sorted(seen))
-    cs = np.array([seen[x] for x in xs])
-    near = xs[(cs > least + JUMP * points) & (np.abs(xs - best) <= q[k + 1] - q[k])]
+    xs, cs = evaluated()
+    near = xs[(cs > jumped) & (np.abs(xs - best) <= q[k + 1] - q[k])]
     if near.size:
         raise NotResolved(f'the misfit jumps within a grid step of its least point '
                           f'({math.exp(best):.3g} m/s, the jump at {math.exp(near[0]):.3g} m/s): '
