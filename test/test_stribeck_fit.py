@@ -106,8 +106,52 @@ def test_a_break_away_let_go_at_its_slip_or_a_bounded_sigma0_gives_no_value(run)
     data, kn, result, ramps = run
     with pytest.raises(sf.NotResolved, match='was not held after its slip'):
         _fit(data, kn, result, [(s, i, slip + 1, slip) for s, i, _, slip in ramps])
+    assert not result.presliding.aliases   # a bound without the rings that fit alike
     with pytest.raises(sf.NotResolved, match='sigma0 is only a lower bound'):
         _fit(data, kn, result, ramps, pre_bound=True)
+
+
+def test_with_sigma0_a_bound_each_ring_is_fitted_and_one_that_misfits_is_ruled_out(
+        run, monkeypatch):
+    """Both rings give vs, or the one left where the other misfits; any other refusal stands."""
+    data, kn, result, ramps = run
+    rings = ((2e8, 30.0, {'sigma0': 1e7, 'sigma1': 3.0}),
+             (7e8, 40.0, {'sigma0': 4e7, 'sigma1': 4.0}))
+    pre = dataclasses.replace(result.presliding, aliases=rings)
+    bounded = dataclasses.replace(result, presliding=pre)
+    seen = []
+
+    def fake(outcome):
+        def fit(rs, mass, fit, pre, kn, left_out):
+            seen.append((pre.sigma0, pre.sigma1, pre.stderr))
+            got = outcome[pre.sigma0]
+            if isinstance(got, Exception):
+                raise got
+            return sf.StribeckFit(got, 0.05 * got, 0.02 * got, len(rs), 1.0, left_out)
+        return fit
+    monkeypatch.setattr(sf, '_fit', fake({2e8: 4e-4, 7e8: sf.DoesNotFit('misfit 2.1')}))
+    got = _fit(data, kn, bounded, ramps, pre_bound=True)
+    assert seen == [tuple(r) for r in rings]   # each ring with its own sigma1 and errors
+    assert got.stribeck_velocity == 4e-4 and got.stderr == pytest.approx(2e-5)
+    monkeypatch.setattr(sf, '_fit', fake({2e8: 4e-4, 7e8: sf.NotResolved("the search's edge")}))
+    with pytest.raises(sf.NotResolved, match=r"with sigma0 at 7e\+08 N/m.*the search's edge"):
+        _fit(data, kn, bounded, ramps, pre_bound=True)
+    monkeypatch.setattr(sf, '_fit', fake({2e8: sf.DoesNotFit('misfit 2.1'),
+                                          7e8: sf.DoesNotFit('misfit 1.8')}))
+    with pytest.raises(sf.DoesNotFit, match='misfit 2.1.*misfit 1.8'):
+        _fit(data, kn, bounded, ramps, pre_bound=True)
+
+
+def test_two_rings_that_both_fit_give_the_mean_of_their_vs_and_their_spread_as_error():
+    def fit(vs, rel):
+        return sf.StribeckFit(vs, rel * vs, 0.5 * rel * vs, 2, 1.0, ())
+    got = sf._either([fit(4e-4, 0.05), fit(4.8e-4, 0.08)])
+    spread = 0.5 * np.log(1.2)
+    assert got.stribeck_velocity == pytest.approx(4e-4 * np.sqrt(1.2))
+    assert got.stderr / got.stribeck_velocity == pytest.approx(np.hypot(0.08, spread))
+    assert got.fit_stderr / got.stribeck_velocity == pytest.approx(np.hypot(0.04, spread))
+    with pytest.raises(sf.NotResolved, match='give 0.0004 and 0.0012 m/s'):
+        sf._either([fit(4e-4, 0.05), fit(1.2e-3, 0.05)])   # half of log 3 is over half of vs
 
 
 def test_without_the_hold_vs_stays_the_staircases_bound_with_the_reason(run):
@@ -160,26 +204,37 @@ def test_the_minimum_and_its_interval_are_the_profiles_own_and_a_jump_ends_the_i
 
     def run(profile):
         return sf._valley(profile, q, np.array([profile(x) for x in q]), points)
-    best, least, below, above = run(valley(0.05))
+    best, least, below, above, jump = run(valley(0.05))
     assert abs(best - np.log(vs)) <= sf.LOG_TOLERANCE and least == pytest.approx(points, abs=0.1)
     assert below == pytest.approx(0.05, abs=sf.LOG_TOLERANCE)
     assert above == pytest.approx(0.05, abs=sf.LOG_TOLERANCE)
+    assert jump == np.inf
     # a floor with a wall past a grid step (0.22 in log vs here): the truth may lie
-    # anywhere up to the wall, and the interval says so
-    best, _, below, above = run(valley(0.5, lambda x: x > np.log(6e-4)))
+    # anywhere up to the wall, and the interval says so; the wall is the jump, well within
+    # three of the errors (fit_stribeck gives no value)
+    best, _, below, above, jump = run(valley(0.5, lambda x: x > np.log(6e-4)))
     assert abs(best - np.log(vs)) <= sf.LOG_TOLERANCE
     assert below == pytest.approx(0.5, abs=sf.LOG_TOLERANCE)
     assert above == pytest.approx(np.log(6e-4 / vs), abs=sf.LOG_TOLERANCE)
-    # a jump within a grid step of the minimum: where it lies moves with the other estimates
-    with pytest.raises(sf.NotResolved, match='jumps within a grid step of its least point'):
-        run(valley(0.05, lambda x: x > np.log(4.4e-4)))
+    assert above - sf.JUMP_TOLERANCE <= jump <= above + sf.LOG_TOLERANCE
+    # the nearest jump is bisected, the distance returned before it and within JUMP_TOLERANCE
+    # of it (fit_stribeck refuses a jump within JUMP_ERRORS errors): either side, within a grid
+    # step, or past one where only a grid point lies beyond it (3e-4 for 3.5e-4)
+    for edge in (4.4e-4, 3.5e-4, 2.5e-4):
+        gap = abs(np.log(edge / vs))
+        past = ((lambda x, e=edge: x > np.log(e)) if edge > vs
+                else (lambda x, e=edge: x < np.log(e)))
+        best, _, _, _, jump = run(valley(0.05, past))
+        assert gap - sf.JUMP_TOLERANCE <= jump <= gap, (edge, jump)
     # the same when only the interval's search finds the jump: Brent's points here lie either
     # side of it, and the grid's next point is more than a step from the minimum
     coarse = np.log([1e-4, 2e-4, 4e-4, 8e-4, 1.6e-3])
     wide = lambda x: points + ((x - np.log(3.8e-4)) / 0.4) ** 2 + (  # noqa: E731
         30.0 * points if x > np.log(5e-4) else 0)
-    with pytest.raises(sf.NotResolved, match=r'the jump at 0\.000502 m/s'):
-        sf._valley(wide, coarse, np.array([wide(x) for x in coarse]), points)
+    best, _, _, above, jump = sf._valley(wide, coarse, np.array([wide(x) for x in coarse]),
+                                         points)
+    assert np.log(5e-4) - sf.JUMP_TOLERANCE <= best + jump <= np.log(5e-4)
+    assert above == pytest.approx(np.log(5e-4) - best, abs=sf.LOG_TOLERANCE)   # ended on it
     # the minimum on the jump itself, no point of the valley beyond it: no value
     for side, jumps in (('above', lambda x: x > np.log(vs) + 1e-6),
                         ('below', lambda x: x < np.log(vs) - 1e-6)):

@@ -538,14 +538,15 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
     stderr = stderrs(best)
     variance = 2.0 * best.cost / max(1, best.fun.size - 2)
     alike = len(fits) > 1 and 2.0 * (fits[1].cost - best.cost) < ALIAS_SEPARATION * variance
+    aliases = ()
     if alike:   # the lower of the two, less BOUND_SIGMAS of its own error: a bound that holds
-        s0 = max(min(math.exp(f.x[0]) - BOUND_SIGMAS * stderrs(f)['sigma0'] for f in fits),
-                 0.0)
+        aliases = tuple((*(float(v) for v in np.exp(f.x)), stderrs(f)) for f in fits)
+        s0 = max(min(a[0] - BOUND_SIGMAS * a[2]['sigma0'] for a in aliases), 0.0)
         stderr['sigma0'] = math.nan
     frequency = math.sqrt((s0 + kn.belt_stiffness) / m) / (2.0 * math.pi)
     return dataclasses.replace(pre, sigma0=float(s0), sigma1=float(s1), stderr=stderr,
-                               frequency=frequency,
-                               rms=float(math.sqrt(np.mean(best.fun ** 2)))), alike
+                               frequency=frequency, rms=float(math.sqrt(np.mean(best.fun ** 2))),
+                               aliases=aliases), alike
 
 
 def ring_bound(pre: PreslidingFit, mass: float, viscous: float, kn: Knowns,

@@ -261,6 +261,9 @@ class PreslidingFit:
     stderr: dict         # name -> standard error
     frequency: float     # undamped ring frequency sqrt(K/m) / 2 pi, Hz
     rms: float           # residual RMS, m/s^2
+    # where sigma0 is only a bound: (sigma0 N/m, sigma1 N s/m, their standard errors) of each of
+    # the rings that fit the wave alike (a ring and its alias about the Nyquist frequency)
+    aliases: tuple = ()
 
 
 def _ring_filter(stiffness: float, damping: float, mass: float, dt: float):

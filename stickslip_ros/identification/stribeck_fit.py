@@ -27,7 +27,7 @@ each side). The profile is no parabola: it can have a flat floor and a wall, and
 through the grid's least points had put vs 5-30 % low. Where the simulated ramp creeps instead
 of slipping, or slips before the recorded sample at any Fs, the misfit jumps, and what lies
 beyond such a jump does not fit; but where it jumps moves with the other estimates, so a jump
-within a grid step of the minimum gives no value. What the standard errors of
+within three standard errors of the minimum gives no value. What the standard errors of
 sigma0 and sigma1 move the minimum by is added to the error (those of Fc and sigma2 moved it by
 under 0.1 %), and so is a systematic share, ``SYSTEMATIC``.
 
@@ -41,7 +41,7 @@ sample).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -86,6 +86,12 @@ SLIP_OVER_VS = 3.0
 # valley's wall (a vs known to 0.5 % rises 1.4 per sample a third of a grid step off, 12 a step;
 # the jumps seen were 30 to 24000)
 JUMP = 10.0
+# a jump nearer the minimum than this many of its standard errors gives no value: where the
+# truth lay beyond one, the valley's wall on its side was the jump itself (draw 0, rig 14: +108 %
+# +- 18 %, the jump 0.2 in log vs below the minimum), and a jump 0.4-0.5 in log vs from valleys
+# of 5-9 % (draw 0's rigs 4 and 6) had refused values within 4 %
+JUMP_ERRORS = 3.0
+JUMP_TOLERANCE = 0.05  # of log vs: a jump is located to this (three errors are at least 0.15)
 NUISANCE_STEP = 1 / 3  # grid steps either side of the minimum at which a moved parameter is tried
 # relative: what the fit leaves out, added to its error. The three sets' means over 10 seeds
 # are -2.2, +1.1 and -2.4 % (with a parabola through the grid in place of the profile's own
@@ -107,6 +113,10 @@ class StribeckFit:
 
 class NotResolved(ValueError):
     """The transients do not pin vs down; the message says why."""
+
+
+class DoesNotFit(NotResolved):
+    """The plant, at its best vs, does not reproduce the transients."""
 
 
 class _Ramp:
@@ -281,9 +291,10 @@ def _profile(ramps: list[_Ramp], base: RigConfig, q: np.ndarray, mass: MassFit) 
 
 
 def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
-            points: int) -> tuple[float, float, float, float]:
+            points: int) -> tuple[float, float, float, float, float]:
     """
-    Return the profile's minimum (log vs), its misfit, and how far the misfit's noise reaches.
+    Return the profile's minimum (log vs), its misfit, how far the misfit's noise reaches, and
+    how far the nearest jump lies.
 
     ``profile(x)``: the least misfit at log vs ``x``; ``q``, ``cost``: the grid and its misfits
     (a least point at its edge gives no value); ``points``: the samples fitted. The minimum is
@@ -297,11 +308,14 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
 
     A jump (the simulated ramp creeps instead of slipping, or slips before the recorded sample
     at any Fs) makes the misfit rise by orders of magnitude, and where it lies moves with the
-    other estimates: the truth can lie beyond it. So a point more than ``JUMP`` per sample above
-    the least within a grid step of the minimum gives no value, and so does a valley with no
-    point on one side of its minimum. Taking the interval up to such a jump had given +108 %
-    +- 18 % (population draw 0, rig 14, seed 2: a jump between the truth and the minimum), and
-    a least point beside a jump +48 % +- 10 % (draw 21, rig 17).
+    other estimates: the truth can lie beyond it. A valley with no point on one side of its
+    minimum gives no value; a point more than ``JUMP`` per sample above the least is past a
+    jump, and the nearest on each side that could refuse a value (within ``JUMP_ERRORS`` times
+    ``MAX_REL_ERROR`` in log vs) is bisected to ``JUMP_TOLERANCE`` (the distance returned, of log
+    vs from the minimum, lies before it; inf: none). Taking
+    the interval up to such a jump had given +108 % +- 18 % (population draw 0, rig 14, seed 2:
+    a jump between the truth and the minimum), and a least point beside a jump +48 % +- 10 %
+    (draw 21, rig 17).
     """
     k = int(np.argmin(cost))
     if k in (0, q.size - 1):
@@ -340,14 +354,21 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
         edge = beyond.max() if where[0] else beyond.min()
         x = brentq(lambda x: at(x) - level, edge, best, xtol=LOG_TOLERANCE)
         reach.append(abs(x - best))
-    # after the interval's searches, which converge on a jump that lies before the noise's level
-    xs, cs = evaluated()
-    near = xs[(cs > jumped) & (np.abs(xs - best) <= q[k + 1] - q[k])]
-    if near.size:
-        raise NotResolved(f'the misfit jumps within a grid step of its least point '
-                          f'({math.exp(best):.3g} m/s, the jump at {math.exp(near[0]):.3g} m/s): '
-                          'where it jumps moves with the other estimates')
-    return best, least, reach[0], reach[1]
+    # after the interval's searches, which converge on a jump that lies before the noise's level:
+    # the nearest jump on each side that could refuse a value, bisected between its points
+    jump = math.inf
+    for way in (-1.0, 1.0):
+        xs, cs = evaluated()
+        ahead = way * (xs - best)
+        past = ahead[(cs > jumped) & (ahead > 0) & (ahead <= JUMP_ERRORS * MAX_REL_ERROR)]
+        if not past.size:
+            continue
+        lo, hi = float(ahead[(cs <= jumped) & (ahead < past.min())].max()), float(past.min())
+        while hi - lo > JUMP_TOLERANCE:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if at(best + way * mid) > jumped else (mid, hi)
+        jump = min(jump, lo)
+    return best, least, reach[0], reach[1], jump
 
 
 def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], mass: MassFit,
@@ -362,14 +383,18 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     held too briefly after its slip, or with a gap or a non-finite sample in its window, is left
     out and named.
 
+    Where sigma0 is only a bound, the rings that fit the pre-sliding wave alike (``pre.aliases``)
+    are each fitted. A ring on which the plant does not reproduce the transients is ruled out
+    (the ring 3.7 times too stiff misfit them 2.1 and 2.6 times the noise per sample on draw 0's
+    rig 2); vs is that of the one left, or the mean of the logarithms of both, its error widened
+    by half their spread (:func:`_either`).
+
     Raises :class:`NotResolved` with the reason where no ramp is left, sigma0 is only a bound
-    (vs moves with it), the plant does not reproduce the transients, the best fit lies at the
-    search's edge, the misfit jumps right beside its least point or has no minimum, the slips reach
-    less than ``SLIP_OVER_VS`` times the vs fitted, or vs's standard error exceeds
-    ``MAX_REL_ERROR`` of it.
+    without its rings, the fit on a ring the transients do not rule out is not resolved, the
+    plant does not reproduce the transients, the best fit lies at the search's edge, the misfit
+    has no minimum or jumps within ``JUMP_ERRORS`` standard errors of it, the slips reach less
+    than ``SLIP_OVER_VS`` times the vs fitted, or vs's standard error exceeds ``MAX_REL_ERROR``.
     """
-    if pre_bound:
-        raise NotResolved('sigma0 is only a lower bound, and the transients move vs with it')
     kept, left_out = [], []
     for sign, i, j, slip in ramps:
         end = min(j, slip + AFTER, len(d))   # j: the first sample past the ramp and its hold
@@ -392,23 +417,47 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     accel = max(ACCEL_FLOOR, float(np.median(
         [np.std(d.acceleration[max(0, w.start - BEFORE):w.start]) for _, w in kept])))
     rs = [_Ramp(d, w, sign, kn, dt, accel, fit.static) for sign, w in kept]
+    if not pre_bound:
+        return _fit(rs, mass, fit, pre, kn, tuple(left_out))
+    if not pre.aliases:
+        raise NotResolved('sigma0 is only a lower bound, and the transients move vs with it')
+    fits, misfits = [], []
+    for sigma0, sigma1, stderr in pre.aliases:
+        ring = (f'with sigma0 at {sigma0:.3g} N/m, one of the rings that fit the pre-sliding '
+                'wave alike')
+        try:
+            fits.append(_fit(rs, mass, fit, replace(pre, sigma0=sigma0, sigma1=sigma1,
+                                                    stderr=stderr), kn, tuple(left_out)))
+        except DoesNotFit as e:   # the transients rule this ring out
+            misfits.append(f'{ring}: {e}')
+        except NotResolved as e:
+            raise NotResolved(f'{ring}: {e}') from None
+    if not fits:
+        raise DoesNotFit('; '.join(misfits))
+    return fits[0] if len(fits) == 1 else _either(fits)
+
+
+def _fit(rs: list[_Ramp], mass: MassFit, fit: FrictionFit, pre: PreslidingFit, kn: Knowns,
+         left_out: tuple[str, ...]) -> StribeckFit:
+    """Return vs fitted to the ramps ``rs`` on the plant of ``mass``, ``fit``, ``pre``, ``kn``."""
     base = carriage_plant(mass.mass, fit, kn.belt_stiffness, kn.belt_damping).with_changes(
         {'friction.sigma0': pre.sigma0, 'friction.sigma1': max(pre.sigma1, 0.0)})
     start = math.log(fit.stribeck_velocity)
     q = np.linspace(start + math.log(SEARCH[0]), start + math.log(SEARCH[1]), GRID)
     cost = _profile(rs, base, q, mass)
     points = sum(r.measured.size for r in rs)
-    best, least, below, above = _valley(
+    best, least, below, above, jump = _valley(
         lambda x: float(_profile(rs, base, np.array([x]), mass)[0]), q, cost, points)
     chi2 = least / points
     if not chi2 <= MAX_CHI2:
-        raise NotResolved(f'the plant does not reproduce the transients (misfit {chi2:.3g} '
-                          'times the noise per sample)')
+        raise DoesNotFit(f'the plant does not reproduce the transients (misfit {chi2:.3g} '
+                         'times the noise per sample)')
     scale = max(1.0, chi2)   # the noise as the residuals say, never less
     fit_err = max(below, above)   # of log vs: the wider side of the interval
     # what the other experiments' errors move the minimum by: each parameter moved by its error,
-    # the profile's slope it adds over its curvature (the misfit's noise over fit_err squared)
-    h = NUISANCE_STEP * (q[1] - q[0])
+    # the profile's slope it adds over its curvature (the misfit's noise over fit_err squared),
+    # on points short of the nearest jump
+    h = min(NUISANCE_STEP * (q[1] - q[0]), 0.5 * jump)
     around = best + np.array([-h, h])
     here = _profile(rs, base, around, mass)
     shifts = []
@@ -421,6 +470,10 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
         shifts.append(-(c[1] - c[0]) / (2.0 * h) * fit_err ** 2 / (2.0 * scale))
     err = math.sqrt(fit_err ** 2 + sum(s * s for s in shifts) + SYSTEMATIC ** 2)
     vs = math.exp(best)
+    if jump < JUMP_ERRORS * err:
+        raise NotResolved(f'the misfit jumps {jump:.2f} in log vs from its least point '
+                          f'({vs:.3g} m/s), within {JUMP_ERRORS:g} of its standard errors '
+                          f'({err:.0%}): where it jumps moves with the other estimates')
     peak = max(ramp.peak_speed(base, vs) for ramp in rs)
     if not peak >= SLIP_OVER_VS * vs:
         raise NotResolved(f'the slips reach {peak:.3g} m/s, under {SLIP_OVER_VS:g} times the '
@@ -428,4 +481,26 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     if not err <= MAX_REL_ERROR:
         raise NotResolved(f'vs {vs:.3g} m/s with a standard error of {err:.0%}: the transients '
                           'do not pin it down')
-    return StribeckFit(vs, vs * err, vs * fit_err, len(rs), chi2, tuple(left_out))
+    return StribeckFit(vs, vs * err, vs * fit_err, len(rs), chi2, left_out)
+
+
+def _either(fits: list[StribeckFit]) -> StribeckFit:
+    """
+    Return vs where the truth's sigma0 is one of the rings that fit the pre-sliding wave alike.
+
+    ``fits``: vs fitted on each ring. The transients need not tell the rings apart, so vs is the
+    mean of their logarithms, and half their spread is added to the larger relative error (the
+    truth lies near one of them). Raises :class:`NotResolved` where that error exceeds
+    ``MAX_REL_ERROR``.
+    """
+    q = np.log([f.stribeck_velocity for f in fits])
+    spread = 0.5 * float(np.ptp(q))
+    err = math.hypot(max(f.stderr / f.stribeck_velocity for f in fits), spread)
+    vs = math.exp(float(np.mean(q)))
+    if not err <= MAX_REL_ERROR:
+        raise NotResolved(f'vs {vs:.3g} m/s with a standard error of {err:.0%}: the rings that '
+                          'fit the pre-sliding wave alike give '
+                          + ' and '.join(f'{f.stribeck_velocity:.3g}' for f in fits) + ' m/s')
+    fit_err = math.hypot(max(f.fit_stderr / f.stribeck_velocity for f in fits), spread)
+    return StribeckFit(vs, vs * err, vs * fit_err, fits[0].ramps, max(f.chi2 for f in fits),
+                       fits[0].left_out)
