@@ -113,7 +113,9 @@ def test_a_break_away_let_go_at_its_slip_or_a_bounded_sigma0_gives_no_value(run)
 
 def test_with_sigma0_a_bound_each_ring_is_fitted_and_one_that_misfits_is_ruled_out(
         run, monkeypatch):
-    """Both rings give vs, or the one left where the other misfits; any other refusal stands."""
+    """
+    Both rings give vs, or the one left, named, where the other misfits; any other refusal stands.
+    """
     data, kn, result, ramps = run
     rings = ((2e8, 30.0, {'sigma0': 1e7, 'sigma1': 3.0}),
              (7e8, 40.0, {'sigma0': 4e7, 'sigma1': 4.0}))
@@ -133,6 +135,10 @@ def test_with_sigma0_a_bound_each_ring_is_fitted_and_one_that_misfits_is_ruled_o
     got = _fit(data, kn, bounded, ramps, pre_bound=True)
     assert seen == [tuple(r) for r in rings]   # each ring with its own sigma1 and errors
     assert got.stribeck_velocity == 4e-4 and got.stderr == pytest.approx(2e-5)
+    assert got.ring == rings[0]   # the ring kept: sigma0 identified
+    monkeypatch.setattr(sf, '_fit', fake({2e8: 4e-4, 7e8: 4.4e-4}))
+    got = _fit(data, kn, bounded, ramps, pre_bound=True)
+    assert got.ring is None and got.stribeck_velocity == pytest.approx(4e-4 * np.sqrt(1.1))
     monkeypatch.setattr(sf, '_fit', fake({2e8: 4e-4, 7e8: sf.NotResolved("the search's edge")}))
     with pytest.raises(sf.NotResolved, match=r"with sigma0 at 7e\+08 N/m.*the search's edge"):
         _fit(data, kn, bounded, ramps, pre_bound=True)

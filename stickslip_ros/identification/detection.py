@@ -622,6 +622,12 @@ def identify(data: ExperimentData, knowns: Knowns = Knowns()) -> Identification:
             fit = dataclasses.replace(fit, stribeck_velocity=s.stribeck_velocity,
                                       stderr={**fit.stderr, 'stribeck_velocity': s.stderr})
             bounded, stribeck = False, s
+            if s.ring is not None:   # the transients ruled the other ring out: sigma0 is known
+                s0, s1, stderr = s.ring
+                pre = dataclasses.replace(
+                    pre, sigma0=s0, sigma1=s1, stderr=stderr, aliases=(),
+                    frequency=math.sqrt((s0 + kn.belt_stiffness) / mass) / (2.0 * math.pi))
+                sigma0_bound = False
         except NotResolved as e:
             stribeck = str(e)
     return Identification(

@@ -127,7 +127,10 @@ class Identification:
                 f'map from {len(self.speeds)} steady speeds, residual {self.friction.rms:.2g} N',
                 'sigma0, sigma1 from the pre-sliding ring'
                 + (', fitted on the simulated plant' if self.presliding_on_plant else
-                   ' as the linear ring fit read it (not fitted on the simulated plant)'),
+                   ' as the linear ring fit read it (not fitted on the simulated plant)')
+                + ('; of it and its alias about half the sample rate, which fit it alike, the '
+                   'one the break-aways\' transients kept'
+                   if isinstance(self.stribeck, StribeckFit) and self.stribeck.ring else ''),
                 self._stribeck_line()]
 
     def _stribeck_line(self) -> str:

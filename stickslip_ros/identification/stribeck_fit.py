@@ -109,6 +109,9 @@ class StribeckFit:
     ramps: int                 # break-away transients fitted
     chi2: float                # misfit per sample over its noise (about 1 for a good fit)
     left_out: tuple[str, ...]  # why ramps were left out, one line each
+    # where sigma0 was only a bound: the ring (sigma0 N/m, sigma1 N s/m, their standard errors)
+    # the transients kept, the other of those that fit the pre-sliding wave alike ruled out
+    ring: tuple | None = None
 
 
 class NotResolved(ValueError):
@@ -386,8 +389,9 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     Where sigma0 is only a bound, the rings that fit the pre-sliding wave alike (``pre.aliases``)
     are each fitted. A ring on which the plant does not reproduce the transients is ruled out
     (the ring 3.7 times too stiff misfit them 2.1 and 2.6 times the noise per sample on draw 0's
-    rig 2); vs is that of the one left, or the mean of the logarithms of both, its error widened
-    by half their spread (:func:`_either`).
+    rig 2); vs is that of the one left, which the fit names (``ring``: sigma0 is then
+    identified), or the mean of the logarithms of both, its error widened by half their spread
+    (:func:`_either`).
 
     Raises :class:`NotResolved` with the reason where no ramp is left, sigma0 is only a bound
     without its rings, the fit on a ring the transients do not rule out is not resolved, the
@@ -421,20 +425,24 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
         return _fit(rs, mass, fit, pre, kn, tuple(left_out))
     if not pre.aliases:
         raise NotResolved('sigma0 is only a lower bound, and the transients move vs with it')
-    fits, misfits = [], []
-    for sigma0, sigma1, stderr in pre.aliases:
-        ring = (f'with sigma0 at {sigma0:.3g} N/m, one of the rings that fit the pre-sliding '
-                'wave alike')
+    fits, kept_rings, misfits = [], [], []
+    for ring in pre.aliases:
+        sigma0, sigma1, stderr = ring
+        which = (f'with sigma0 at {sigma0:.3g} N/m, one of the rings that fit the pre-sliding '
+                 'wave alike')
         try:
             fits.append(_fit(rs, mass, fit, replace(pre, sigma0=sigma0, sigma1=sigma1,
                                                     stderr=stderr), kn, tuple(left_out)))
+            kept_rings.append(ring)
         except DoesNotFit as e:   # the transients rule this ring out
-            misfits.append(f'{ring}: {e}')
+            misfits.append(f'{which}: {e}')
         except NotResolved as e:
-            raise NotResolved(f'{ring}: {e}') from None
+            raise NotResolved(f'{which}: {e}') from None
     if not fits:
         raise DoesNotFit('; '.join(misfits))
-    return fits[0] if len(fits) == 1 else _either(fits)
+    if len(fits) > 1:
+        return _either(fits)
+    return replace(fits[0], ring=kept_rings[0])   # the other ring ruled out
 
 
 def _fit(rs: list[_Ramp], mass: MassFit, fit: FrictionFit, pre: PreslidingFit, kn: Knowns,
