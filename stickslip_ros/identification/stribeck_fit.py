@@ -315,10 +315,9 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
     minimum gives no value; a point more than ``JUMP`` per sample above the least is past a
     jump, and the nearest on each side that could refuse a value (within ``JUMP_ERRORS`` times
     ``MAX_REL_ERROR`` in log vs) is bisected to ``JUMP_TOLERANCE`` (the distance returned, of log
-    vs from the minimum, lies before it; inf: none). Taking
-    the interval up to such a jump had given +108 % +- 18 % (population draw 0, rig 14, seed 2:
-    a jump between the truth and the minimum), and a least point beside a jump +48 % +- 10 %
-    (draw 21, rig 17).
+    vs from the minimum, lies before it; inf: none). Taking the interval up to such a jump had
+    given +108 % +- 18 % (population draw 0, rig 14, seed 2: a jump between the truth and the
+    minimum), and a least point beside a jump +48 % +- 10 % (draw 21, rig 17).
     """
     k = int(np.argmin(cost))
     if k in (0, q.size - 1):
