@@ -113,9 +113,7 @@ def test_a_break_away_let_go_at_its_slip_or_a_bounded_sigma0_gives_no_value(run)
 
 def test_with_sigma0_a_bound_each_ring_is_fitted_and_one_that_misfits_is_ruled_out(
         run, monkeypatch):
-    """
-    Both rings give vs, or the one left, named, where the other misfits; any other refusal stands.
-    """
+    """Both rings give vs, or the one left, named, where the other misfits; a refusal stands."""
     data, kn, result, ramps = run
     rings = ((2e8, 30.0, {'sigma0': 1e7, 'sigma1': 3.0}),
              (7e8, 40.0, {'sigma0': 4e7, 'sigma1': 4.0}))

@@ -296,8 +296,7 @@ def _profile(ramps: list[_Ramp], base: RigConfig, q: np.ndarray, mass: MassFit) 
 def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
             points: int) -> tuple[float, float, float, float, float]:
     """
-    Return the profile's minimum (log vs), its misfit, how far the misfit's noise reaches, and
-    how far the nearest jump lies.
+    Return the profile's minimum (log vs), its misfit, its noise's reach, the nearest jump's.
 
     ``profile(x)``: the least misfit at log vs ``x``; ``q``, ``cost``: the grid and its misfits
     (a least point at its edge gives no value); ``points``: the samples fitted. The minimum is
