@@ -208,37 +208,26 @@ def test_the_minimum_and_its_interval_are_the_profiles_own_and_a_jump_ends_the_i
 
     def run(profile):
         return sf._valley(profile, q, np.array([profile(x) for x in q]), points)
-    best, least, below, above, jump = run(valley(0.05))
+    best, least, below, above = run(valley(0.05))
     assert abs(best - np.log(vs)) <= sf.LOG_TOLERANCE and least == pytest.approx(points, abs=0.1)
     assert below == pytest.approx(0.05, abs=sf.LOG_TOLERANCE)
     assert above == pytest.approx(0.05, abs=sf.LOG_TOLERANCE)
-    assert jump == np.inf
     # a floor with a wall past a grid step (0.22 in log vs here): the truth may lie
-    # anywhere up to the wall, and the interval says so; the wall is the jump, well within
-    # three of the errors (fit_stribeck gives no value)
-    best, _, below, above, jump = run(valley(0.5, lambda x: x > np.log(6e-4)))
+    # anywhere up to the wall, and the interval says so
+    best, _, below, above = run(valley(0.5, lambda x: x > np.log(6e-4)))
     assert abs(best - np.log(vs)) <= sf.LOG_TOLERANCE
     assert below == pytest.approx(0.5, abs=sf.LOG_TOLERANCE)
     assert above == pytest.approx(np.log(6e-4 / vs), abs=sf.LOG_TOLERANCE)
-    assert above - sf.JUMP_TOLERANCE <= jump <= above + sf.LOG_TOLERANCE
-    # the nearest jump is bisected, the distance returned before it and within JUMP_TOLERANCE
-    # of it (fit_stribeck refuses a jump within JUMP_ERRORS errors): either side, within a grid
-    # step, or past one where only a grid point lies beyond it (3e-4 for 3.5e-4)
-    for edge in (4.4e-4, 3.5e-4, 2.5e-4):
-        gap = abs(np.log(edge / vs))
-        past = ((lambda x, e=edge: x > np.log(e)) if edge > vs
-                else (lambda x, e=edge: x < np.log(e)))
-        best, _, _, _, jump = run(valley(0.05, past))
-        assert gap - sf.JUMP_TOLERANCE <= jump <= gap, (edge, jump)
+    # a jump within a grid step of the minimum: where it lies moves with the other estimates
+    with pytest.raises(sf.NotResolved, match='jumps within a grid step of its least point'):
+        run(valley(0.05, lambda x: x > np.log(4.4e-4)))
     # the same when only the interval's search finds the jump: Brent's points here lie either
     # side of it, and the grid's next point is more than a step from the minimum
     coarse = np.log([1e-4, 2e-4, 4e-4, 8e-4, 1.6e-3])
     wide = lambda x: points + ((x - np.log(3.8e-4)) / 0.4) ** 2 + (  # noqa: E731
         30.0 * points if x > np.log(5e-4) else 0)
-    best, _, _, above, jump = sf._valley(wide, coarse, np.array([wide(x) for x in coarse]),
-                                         points)
-    assert np.log(5e-4) - sf.JUMP_TOLERANCE <= best + jump <= np.log(5e-4)
-    assert above == pytest.approx(np.log(5e-4) - best, abs=sf.LOG_TOLERANCE)   # ended on it
+    with pytest.raises(sf.NotResolved, match=r'the jump at 0\.000502 m/s'):
+        sf._valley(wide, coarse, np.array([wide(x) for x in coarse]), points)
     # the minimum on the jump itself, no point of the valley beyond it: no value
     for side, jumps in (('above', lambda x: x > np.log(vs) + 1e-6),
                         ('below', lambda x: x < np.log(vs) - 1e-6)):

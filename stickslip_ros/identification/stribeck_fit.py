@@ -27,7 +27,7 @@ each side). The profile is no parabola: it can have a flat floor and a wall, and
 through the grid's least points had put vs 5-30 % low. Where the simulated ramp creeps instead
 of slipping, or slips before the recorded sample at any Fs, the misfit jumps, and what lies
 beyond such a jump does not fit; but where it jumps moves with the other estimates, so a jump
-within three standard errors of the minimum gives no value. What the standard errors of
+within a grid step of the minimum gives no value. What the standard errors of
 sigma0 and sigma1 move the minimum by is added to the error (those of Fc and sigma2 moved it by
 under 0.1 %), and so is a systematic share, ``SYSTEMATIC``.
 
@@ -86,12 +86,6 @@ SLIP_OVER_VS = 3.0
 # valley's wall (a vs known to 0.5 % rises 1.4 per sample a third of a grid step off, 12 a step;
 # the jumps seen were 30 to 24000)
 JUMP = 10.0
-# a jump nearer the minimum than this many of its standard errors gives no value: where the
-# truth lay beyond one, the valley's wall on its side was the jump itself (draw 0, rig 14: +108 %
-# +- 18 %, the jump 0.2 in log vs below the minimum), and a jump 0.4-0.5 in log vs from valleys
-# of 5-9 % (draw 0's rigs 4 and 6) had refused values within 4 %
-JUMP_ERRORS = 3.0
-JUMP_TOLERANCE = 0.05  # of log vs: a jump is located to this (three errors are at least 0.15)
 NUISANCE_STEP = 1 / 3  # grid steps either side of the minimum at which a moved parameter is tried
 # relative: what the fit leaves out, added to its error. The three sets' means over 10 seeds
 # are -2.2, +1.1 and -2.4 % (with a parabola through the grid in place of the profile's own
@@ -294,9 +288,9 @@ def _profile(ramps: list[_Ramp], base: RigConfig, q: np.ndarray, mass: MassFit) 
 
 
 def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
-            points: int) -> tuple[float, float, float, float, float]:
+            points: int) -> tuple[float, float, float, float]:
     """
-    Return the profile's minimum (log vs), its misfit, its noise's reach, the nearest jump's.
+    Return the profile's minimum (log vs), its misfit, and how far the misfit's noise reaches.
 
     ``profile(x)``: the least misfit at log vs ``x``; ``q``, ``cost``: the grid and its misfits
     (a least point at its edge gives no value); ``points``: the samples fitted. The minimum is
@@ -310,13 +304,11 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
 
     A jump (the simulated ramp creeps instead of slipping, or slips before the recorded sample
     at any Fs) makes the misfit rise by orders of magnitude, and where it lies moves with the
-    other estimates: the truth can lie beyond it. A valley with no point on one side of its
-    minimum gives no value; a point more than ``JUMP`` per sample above the least is past a
-    jump, and the nearest on each side that could refuse a value (within ``JUMP_ERRORS`` times
-    ``MAX_REL_ERROR`` in log vs) is bisected to ``JUMP_TOLERANCE`` (the distance returned, of log
-    vs from the minimum, lies before it; inf: none). Taking the interval up to such a jump had
-    given +108 % +- 18 % (population draw 0, rig 14, seed 2: a jump between the truth and the
-    minimum), and a least point beside a jump +48 % +- 10 % (draw 21, rig 17).
+    other estimates: the truth can lie beyond it. So a point more than ``JUMP`` per sample above
+    the least within a grid step of the minimum gives no value, and so does a valley with no
+    point on one side of its minimum. Taking the interval up to such a jump had given +108 %
+    +- 18 % (population draw 0, rig 14, seed 2: a jump between the truth and the minimum), and
+    a least point beside a jump +48 % +- 10 % (draw 21, rig 17).
     """
     k = int(np.argmin(cost))
     if k in (0, q.size - 1):
@@ -355,21 +347,14 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
         edge = beyond.max() if where[0] else beyond.min()
         x = brentq(lambda x: at(x) - level, edge, best, xtol=LOG_TOLERANCE)
         reach.append(abs(x - best))
-    # after the interval's searches, which converge on a jump that lies before the noise's level:
-    # the nearest jump on each side that could refuse a value, bisected between its points
-    jump = math.inf
-    for way in (-1.0, 1.0):
-        xs, cs = evaluated()
-        ahead = way * (xs - best)
-        past = ahead[(cs > jumped) & (ahead > 0) & (ahead <= JUMP_ERRORS * MAX_REL_ERROR)]
-        if not past.size:
-            continue
-        lo, hi = float(ahead[(cs <= jumped) & (ahead < past.min())].max()), float(past.min())
-        while hi - lo > JUMP_TOLERANCE:
-            mid = 0.5 * (lo + hi)
-            lo, hi = (lo, mid) if at(best + way * mid) > jumped else (mid, hi)
-        jump = min(jump, lo)
-    return best, least, reach[0], reach[1], jump
+    # after the interval's searches, which converge on a jump that lies before the noise's level
+    xs, cs = evaluated()
+    near = xs[(cs > jumped) & (np.abs(xs - best) <= q[k + 1] - q[k])]
+    if near.size:
+        raise NotResolved(f'the misfit jumps within a grid step of its least point '
+                          f'({math.exp(best):.3g} m/s, the jump at {math.exp(near[0]):.3g} m/s): '
+                          'where it jumps moves with the other estimates')
+    return best, least, reach[0], reach[1]
 
 
 def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], mass: MassFit,
@@ -394,8 +379,8 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     Raises :class:`NotResolved` with the reason where no ramp is left, sigma0 is only a bound
     without its rings, the fit on a ring the transients do not rule out is not resolved, the
     plant does not reproduce the transients, the best fit lies at the search's edge, the misfit
-    has no minimum or jumps within ``JUMP_ERRORS`` standard errors of it, the slips reach less
-    than ``SLIP_OVER_VS`` times the vs fitted, or vs's standard error exceeds ``MAX_REL_ERROR``.
+    jumps within a grid step of its least point or has no minimum, the slips reach less than
+    ``SLIP_OVER_VS`` times the vs fitted, or vs's standard error exceeds ``MAX_REL_ERROR``.
     """
     kept, left_out = [], []
     for sign, i, j, slip in ramps:
@@ -452,7 +437,7 @@ def _fit(rs: list[_Ramp], mass: MassFit, fit: FrictionFit, pre: PreslidingFit, k
     q = np.linspace(start + math.log(SEARCH[0]), start + math.log(SEARCH[1]), GRID)
     cost = _profile(rs, base, q, mass)
     points = sum(r.measured.size for r in rs)
-    best, least, below, above, jump = _valley(
+    best, least, below, above = _valley(
         lambda x: float(_profile(rs, base, np.array([x]), mass)[0]), q, cost, points)
     chi2 = least / points
     if not chi2 <= MAX_CHI2:
@@ -461,9 +446,8 @@ def _fit(rs: list[_Ramp], mass: MassFit, fit: FrictionFit, pre: PreslidingFit, k
     scale = max(1.0, chi2)   # the noise as the residuals say, never less
     fit_err = max(below, above)   # of log vs: the wider side of the interval
     # what the other experiments' errors move the minimum by: each parameter moved by its error,
-    # the profile's slope it adds over its curvature (the misfit's noise over fit_err squared),
-    # on points short of the nearest jump
-    h = min(NUISANCE_STEP * (q[1] - q[0]), 0.5 * jump)
+    # the profile's slope it adds over its curvature (the misfit's noise over fit_err squared)
+    h = NUISANCE_STEP * (q[1] - q[0])
     around = best + np.array([-h, h])
     here = _profile(rs, base, around, mass)
     shifts = []
@@ -476,10 +460,6 @@ def _fit(rs: list[_Ramp], mass: MassFit, fit: FrictionFit, pre: PreslidingFit, k
         shifts.append(-(c[1] - c[0]) / (2.0 * h) * fit_err ** 2 / (2.0 * scale))
     err = math.sqrt(fit_err ** 2 + sum(s * s for s in shifts) + SYSTEMATIC ** 2)
     vs = math.exp(best)
-    if jump < JUMP_ERRORS * err:
-        raise NotResolved(f'the misfit jumps {jump:.2f} in log vs from its least point '
-                          f'({vs:.3g} m/s), within {JUMP_ERRORS:g} of its standard errors '
-                          f'({err:.0%}): where it jumps moves with the other estimates')
     peak = max(ramp.peak_speed(base, vs) for ramp in rs)
     if not peak >= SLIP_OVER_VS * vs:
         raise NotResolved(f'the slips reach {peak:.3g} m/s, under {SLIP_OVER_VS:g} times the '
