@@ -282,7 +282,9 @@ def test_the_executables_ask_for_real_time_priority_in_real_time_and_say_what_th
     lockstep = node_process('controller_node', 'use_sim_time:=true', 'enabled:=false')
     logs = [StderrLog(p) for p in (rig, controller, lockstep)]
     try:
-        deadline = time.monotonic() + 30.0
+        # a guard against a hang only: three processes started beside a population study and
+        # the suite's other worker on 2 cores had not all logged after 30 s
+        deadline = time.monotonic() + 120.0
         said = ('sampling: thread', 'scheduling: ', 'scheduling: ')
         while not all(log.has(s) for log, s in zip(logs, said)) and time.monotonic() < deadline:
             time.sleep(0.05)    # polls the logs; nothing waits on their timing
