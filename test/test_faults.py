@@ -5,6 +5,7 @@ start-up errors, a reference outside the travel, a fault that lasts, late answer
 a node that hangs on its way out.
 """
 
+import math
 import queue
 import signal
 import subprocess
@@ -16,7 +17,7 @@ import numpy as np
 import pytest
 import rclpy
 from builtin_interfaces.msg import Time
-from conftest import CONFIG, node_process
+from conftest import CONFIG, StderrLog, node_process
 from rclpy.context import Context
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -212,10 +213,19 @@ def test_a_stalled_controller_comes_back_without_overshoot():
     of the target until a new one comes, then at the new one (a count) as the move continues.
     Stiction alone holds a carriage within 2 counts; the commands after SIGCONT and the move to
     the next target show the loop came back.
+
+    At 500 Hz (smc's boundary layer widened to stay below the discrete limit m/T): on a slower VM
+    (2026-12-25) the 1 kHz pair took 1.9 of the 2 cores, this process at normal priority heard
+    401 samples in the 60 s after SIGCONT, and in another run the move after it did not settle
+    within a count (3 of 5 runs failed; at 500 Hz 3 of 3 passed in 25-28 s).
     """
     target, after_stall, count = 500e-6, 600e-6, 5e-6
-    rig = node_process('rig_node', CONFIG / 'rig.yaml', 'drive.mode:=force')
-    ctrl = node_process('controller_node', CONFIG / 'controller.yaml')
+    rig = node_process('rig_node', CONFIG / 'rig.yaml', 'drive.mode:=force', 'rate_hz:=500.0')
+    ctrl = node_process('controller_node', CONFIG / 'controller.yaml', 'rate_hz:=500.0',
+                        'smc.boundary_layer:=0.02')
+    # read as they come: an undrained pipe that fills stops the process at its next log line
+    logs = StderrLog(rig), StderrLog(ctrl)
+    resumed = math.inf
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -232,7 +242,8 @@ def test_a_stalled_controller_comes_back_without_overshoot():
             end = time.monotonic() + limit
             while not until() and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
-            assert until(), (rig.poll(), ctrl.poll())
+            assert until(), (rig.poll(), ctrl.poll(), len(xs), sum(t > resumed for t, _ in xs),
+                             len(efforts), *map(str, logs))
 
         def settled_at(x):
             return len(xs) > 300 and all(abs(p - x) <= count for _, p in xs[-300:])
