@@ -31,7 +31,6 @@ from stickslip_ros.ros.rig_node import RigNode
 from stickslip_ros.testing.harness import make_executor
 
 T = 1e-3
-RATE = 250.0   # Hz, the fed loop's in its ownership test (which says why)
 
 
 class FakeClock:
@@ -192,18 +191,19 @@ def test_a_controller_fed_in_one_process_owns_the_actuator_while_it_answers():
     was, once in a loaded run, at that default). The controller here waits 10 s. Before its
     first answer the topic is taken too.
 
-    The loop runs at ``RATE`` (pid, the carriage at rest): ownership does not depend on the
+    The loop runs at 250 Hz (pid, the carriage at rest): ownership does not depend on the
     rate, and at 1 kHz this one process fell behind for good on a slower VM (2026-12-25: a rig
     tick 0.5 ms of work, the sampling thread 5.5 of every 6.5 ticks late; 896 samples reached
     the test's subscription in 60 s and a parameter answer none). 1 kHz is ``make bench``'s.
     """
+    rate = 250.0   # Hz
     ctx = Context()
     rclpy.init(context=ctx)
     try:
         rig = RigNode(context=ctx, parameter_overrides=[Parameter('drive.mode', value='force'),
-                                                        Parameter('rate_hz', value=RATE)])
+                                                        Parameter('rate_hz', value=rate)])
         controller = ControllerNode(context=ctx, parameter_overrides=[
-            Parameter('measurement_timeout', value=10.0), Parameter('rate_hz', value=RATE),
+            Parameter('measurement_timeout', value=10.0), Parameter('rate_hz', value=rate),
             Parameter('mode', value='pid')])
         controller.take_samples_from(rig)
         user = Node('user', context=ctx)
