@@ -399,6 +399,26 @@ def test_a_lower_bound_on_sigma0_holds_beyond_the_scatter_of_its_fit():
     assert 0.9 * rig.friction.sigma0 < result.parameters()['friction.sigma0'] < rig.friction.sigma0
 
 
+def test_a_ring_both_starts_end_on_is_identified_not_bounded():
+    """
+    Draw 37, rig 8 (seed 0): 7.1 kg on 91 kN/m, the bristles ringing at 486 Hz, sampled at 1 kHz.
+
+    The ring and its mirror about the Nyquist frequency lie 13 % apart in stiffness, and the fits
+    from both ended on the same sigma0 (0.9966 and 0.9967 of the truth, errors of 1.3 %). Taken
+    for two rings that fit alike, sigma0 had been a bound 4 % low; it is one ring, identified.
+    """
+    from stickslip_ros.tools import identification_study as st
+    rig = st.truth(st.draw_population(10, 37)[8], 0)
+    data, end = simulate_suite(rig, ExperimentParams(max_effort=st.POPULATION_EFFORT))
+    assert end == 'done'
+    result = identify(data, knowns(rig.belt.stiffness, rig.belt.damping,
+                                   rig.sensor.position_resolution))
+    assert not result.sigma0_bound
+    got = result.parameters()['friction.sigma0']
+    err = result.uncertainties()['friction.sigma0']
+    assert abs(got - rig.friction.sigma0) < 2.0 * err < 0.05 * rig.friction.sigma0
+
+
 def test_vs_is_only_a_bound_where_the_steady_speeds_do_not_reach_the_falling_curve():
     """
     Population rig 13: its slowest steady speed was 5.7 mm/s, 16 vs.

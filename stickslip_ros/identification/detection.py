@@ -499,7 +499,8 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
     starts from the ring and from its mirror about the Nyquist frequency, and keeps the closer.
     Where they fit alike (their sums of squares within ``ALIAS_SEPARATION`` residual variances,
     near the Nyquist frequency), sigma0 is the lower of the two less ``BOUND_SIGMAS`` of its
-    standard errors, a lower bound.
+    standard errors, a lower bound; unless both starts ended on one ring (their sigma0 within
+    one standard error of each other), which is then identified.
 
     Raises ValueError where the estimates make no plant (RigConfig refuses them) or the plant's
     accelerations are not finite.
@@ -538,6 +539,9 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
     stderr = stderrs(best)
     variance = 2.0 * best.cost / max(1, best.fun.size - 2)
     alike = len(fits) > 1 and 2.0 * (fits[1].cost - best.cost) < ALIAS_SEPARATION * variance
+    # both starts may end on one ring: a 485 Hz ring at 1 kHz, the ring and its mirror 13 % apart
+    # in stiffness, came out at 0.9966 and 0.9967 of the truth from the two (errors of 1.3 %)
+    alike = alike and abs(np.exp(fits[1].x[0]) - s0) > stderr['sigma0']
     aliases = ()
     if alike:   # the lower of the two, less BOUND_SIGMAS of its own error: a bound that holds
         aliases = tuple((*(float(v) for v in np.exp(f.x)), stderrs(f)) for f in fits)
