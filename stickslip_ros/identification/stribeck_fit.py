@@ -138,13 +138,14 @@ class _Ramp:
         moved = self.sign * (x - x[:1]) >= self.reach
         return np.where(moved.any(axis=0), np.argmax(moved, axis=0), x.shape[0])
 
-    def simulate(self, base: RigConfig, vs, fs, stretch, mass=None) -> np.ndarray:
+    def simulate(self, base: RigConfig, vs, fs, stretch, mass=None,
+                 samples: int | None = None) -> np.ndarray:
         """
         Return the plant's position (m) and acceleration (m/s^2): (samples, 2, machines).
 
         One machine per element of ``vs`` (m/s), ``fs`` (N), ``stretch`` (m: the belt's
         stretch off the readings' at the window's start, the ramp's way) and ``mass`` (kg;
-        None: the base's). The plant starts at
+        None: the base's), over the window's first ``samples`` (None: all). The plant starts at
         rest where the carriage stood before the window, its load brought from none to the one
         before the window over ``SETTLE`` samples (a load above Fc put on at once slips a LuGre
         contact); then each recorded force acts over the period that ends at its sample.
@@ -163,7 +164,7 @@ class _Ramp:
         share = 0.5 * (1.0 - np.cos(np.pi * np.arange(1, SETTLE + 1) / SETTLE))
         load = -belt + (d.effort[i - 1] + belt) * share.reshape((-1,) + (1,) * belt.ndim)
         plant.run(load)
-        return plant.run(d.effort[self.w])[:, RECORDED]
+        return plant.run(d.effort[self.w][:samples])[:, RECORDED]
 
     def peak_speed(self, base: RigConfig, vs: float) -> float:
         """Return the fastest the plant slips at ``vs`` (m/s) from its start there, m/s."""
@@ -204,8 +205,10 @@ class _Ramp:
         rows = np.arange(n)
         for _ in range(ALIGN_PASSES):
             fs = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, ALIGN_POINTS)
+            # up to the recorded slip's sample: whether each plant slipped by then is all a pass
+            # asks (the samples after it were 40 % of the passes' plant time)
             y = self.simulate(base, np.repeat(vv, ALIGN_POINTS), fs.ravel(),
-                              np.repeat(ss, ALIGN_POINTS))
+                              np.repeat(ss, ALIGN_POINTS), samples=self.slip + 1)
             t = self._slip(y[:, 0])
             # an Fs so low that the plant slipped while it was loaded slipped before the window
             t[self.sign * (y[0, 0] - self.d.position[self.w.start - 1]) >= self.reach] = 0
