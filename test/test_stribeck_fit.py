@@ -238,3 +238,32 @@ def test_the_minimum_and_its_interval_are_the_profiles_own_and_a_jump_ends_the_i
         run(lambda x: points + max(0.0, (x - np.log(vs)) / 0.05) ** 2 - 1e-3 * x)
     with pytest.raises(sf.NotResolved, match="the search's edge"):
         run(lambda x: points + x)
+
+
+def test_the_profile_of_the_misfit_over_vs_has_a_smooth_floor():
+    """
+    Draw 37, rig 8 (seed 2): 7.1 kg on 91 kN/m, Fc 18.5 N, Fs 19.7 N, vs 0.13 mm/s.
+
+    With the staircase's estimates, the least misfit per sample at 0.71, 0.80 and 0.89 times the
+    true vs had been 1.57 against 0.77 at the truth, and 0.79 at 0.63 times it: the least squares
+    had stopped in a ripple of the valley's floor, 9 mN off a better point in one ramp's Fs, and
+    the narrow valley at 0.63 gave vs -31 % +- 4.5 %. Restarted from a scan of each ramp's Fs,
+    the floor is flat to a few per cent over the span.
+    """
+    rig = study.truth(study.draw_population(10, 37)[8], 2)
+    data, end = simulate_suite(rig, ExperimentParams(max_effort=study.POPULATION_EFFORT))
+    assert end == 'done'
+    kn = Knowns(rig.belt.stiffness, rig.belt.damping, rig.sensor.position_resolution,
+                fit_transients=False)
+    result = identify(data, kn)
+    ramps = ramp_slips(data, np.diff(data.effort, prepend=data.effort[0]), kn, rig.dt)
+    rs, left_out = sf.held_ramps(data, ramps, kn, rig.dt, result.friction.static)
+    assert len(rs) == 2 and not left_out
+    pre = result.presliding
+    base = carriage_plant(result.mass.mass, result.friction, kn.belt_stiffness,
+                          kn.belt_damping).with_changes(
+        {'friction.sigma0': pre.sigma0, 'friction.sigma1': pre.sigma1})
+    shares = np.array([0.63, 0.71, 0.80, 0.89, 1.0])
+    q = np.log(shares * rig.friction.stribeck_velocity)
+    misfit = sf._profile(rs, base, q, result.mass) / sum(r.measured.size for r in rs)
+    assert misfit.max() < 1.1 * misfit.min() and misfit.max() < 1.0, misfit

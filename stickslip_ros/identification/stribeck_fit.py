@@ -17,7 +17,9 @@ friction ripple at its place, and the position's offset (the count the carriage 
 fitted in closed form). The moment of slip makes the misfit a narrow valley in Fs (at 4 N/s
 narrower than a sample's rise, 4 mN), so for each vs tried a batch of plants first finds by
 bisection the Fs at which the simulated slip shows at the recorded sample, for a few starting
-stretches, then the best Fs on a fine grid about it; scipy's least squares fits from there. The
+stretches, then the best Fs on a fine grid about it; scipy's least squares fits from there, and
+again from a scan of each ramp's Fs about its optimum where that finds a better point (the
+valley's floor is rippled, and the least squares stops in a ripple). The
 mass is fitted with them, from the inertia run's value and error: held at it, a mass error of
 its standard error moved vs by 3-9 % on the identification study's sets. vs is the minimum of
 that profile of the misfit (a profile likelihood) over a log grid, found between the least grid
@@ -65,6 +67,10 @@ GRID = 7              # vs on the profile's log grid ...
 SEARCH = (1 / 30, 2.0)   # ... over these shares of the start (the staircase's vs or its bound)
 LOG_TOLERANCE = 0.01  # of log vs: the minimum and the interval's edges are found to this
 INNER_EVALUATIONS = 40   # least-squares evaluations per vs, per ramp fitted
+RESCANS = 3           # at most this many restarts of the least squares from a scan (_rescanned)
+RESCAN_RISES = 3.0    # the scan of each ramp's margin spans this many samples' rise either way,
+RESCAN_POINTS = 24    # on this many points (besides the optimum's own)
+RESCAN_GAIN = 1e-3    # relative: a scanned point this much better than the optimum restarts it
 STRETCH_SPAN = 20e-6  # m: the belt's stretch is free within this of the readings' value
 STRETCH_START = 8.0   # um: the starts of the ramp's fit span this either way (a count of each
 STRETCHES = 5         # encoder and their noise), on this many points ...
@@ -237,7 +243,9 @@ def _joint(ramps: list[_Ramp], base: RigConfig, vs: float, starts: list[tuple[fl
     acceleration of the transients, and vs shapes them: held at its estimate, a mass error of
     its standard error moved vs by 3-9 % on the identification study's sets, so the transients
     refine it with vs. ``starts``: each ramp's (Fs N, stretch um) to start from. The parameters:
-    the log of the mass over its estimate, then a margin (N) and a stretch (um) per ramp.
+    the log of the mass over its estimate, then a margin (N) and a stretch (um) per ramp. Where a
+    scan of the margins about the optimum finds a better point (:func:`_rescanned`), the least
+    squares starts again from it, up to ``RESCANS`` times.
     """
     share = max(mass.stderr / mass.mass, 1e-6)
     n = len(ramps)
@@ -278,9 +286,43 @@ def _joint(ramps: list[_Ramp], base: RigConfig, vs: float, starts: list[tuple[fl
     p0 = np.clip(np.concatenate([[0.0], np.ravel([[fs - k * um, um] for fs, um in starts])]),
                  lo + 1e-12, hi - 1e-12)
     scale = np.concatenate([[share]] + [[1e-3 * r.static, 1.0] for r in ramps])
-    out = least_squares(f, p0, jac=jac, bounds=(lo, hi), x_scale=scale,
-                        max_nfev=INNER_EVALUATIONS * n)
-    return 2.0 * out.cost
+    best = None
+    for _ in range(1 + RESCANS):
+        out = least_squares(f, p0, jac=jac, bounds=(lo, hi), x_scale=scale,
+                            max_nfev=INNER_EVALUATIONS * n)
+        if best is not None and not out.cost < best.cost:
+            break
+        best = out
+        p0 = _rescanned(ramps, base, vs, out.x, mass.mass * math.exp(out.x[0]), lo, hi)
+        if p0 is None:
+            break
+    return 2.0 * best.cost
+
+
+def _rescanned(ramps: list[_Ramp], base: RigConfig, vs: float, p: np.ndarray, mass: float,
+               lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+    """
+    Return ``p`` with each ramp's margin moved to the best of a scan about it; None if none is.
+
+    ``p``: :func:`_joint`'s parameters at its least-squares optimum, ``mass`` (kg) the one
+    fitted. The misfit's valley in each ramp's margin is narrower than a sample's rise of the
+    ramp and rippled along its floor, and the least squares stops in a ripple: on draw 37's rig
+    8 the misfit per sample over vs jumped between 0.8 and 1.6 from one point to the next, a
+    better point lying 9 mN off in margin (a 91 kN/m belt's pull of 0.1 um). The scan spans
+    ``RESCAN_RISES`` samples' rise either way on ``RESCAN_POINTS``, all ramps' machines at once.
+    """
+    grid = np.linspace(-RESCAN_RISES, RESCAN_RISES, RESCAN_POINTS)
+    moved, q = False, p.copy()
+    for r, ramp in enumerate(ramps):
+        margin, um = p[1 + 2 * r], p[2 + 2 * r]
+        margins = np.clip(margin + ramp.rise * np.concatenate([[0.0], grid]),
+                          lo[1 + 2 * r], hi[1 + 2 * r])
+        rows = np.stack([margins, np.full(margins.size, um)], axis=1)
+        cost = np.sum(ramp.residual(base, vs, rows, np.full(margins.size, mass)) ** 2, axis=0)
+        k = int(np.argmin(cost))
+        if cost[k] < (1.0 - RESCAN_GAIN) * cost[0]:
+            q[1 + 2 * r], moved = margins[k], True
+    return q if moved else None
 
 
 def _profile(ramps: list[_Ramp], base: RigConfig, q: np.ndarray, mass: MassFit) -> np.ndarray:
@@ -360,6 +402,41 @@ def _valley(profile: Callable[[float], float], q: np.ndarray, cost: np.ndarray,
     return best, least, reach[0], reach[1]
 
 
+def held_ramps(d: ExperimentData, ramps: list[tuple[float, int, int, int]], kn: Knowns,
+               dt: float, static: float) -> tuple[list[_Ramp], list[str]]:
+    """
+    Return the held break-aways of ``ramps`` in ``d`` to fit, and why the others are left out.
+
+    ``ramps``: :func:`~.detection.ramp_slips`'s (sign, start, stop, slip); ``static``: Fs (N),
+    whose 1.5 times bounds each ramp's. A ramp held too briefly after its slip, or with a gap or
+    a non-finite sample in its window, is left out and named. Raises :class:`NotResolved` where
+    none is left.
+    """
+    kept, left_out = [], []
+    for sign, i, j, slip in ramps:
+        end = min(j, slip + AFTER, len(d))   # j: the first sample past the ramp and its hold
+        w = slice(max(i, slip - BEFORE), end)
+        where = f'the {"+" if sign > 0 else "-"} ramp at {d.t[i]:.2f} s'
+        t = d.t[w.start - 1:w.stop]
+        if w.start < 1 or w.stop - slip < MIN_AFTER:
+            left_out.append(f'{where} was not held after its slip')
+        elif np.any(np.abs(np.diff(t) - dt) > GAP * dt):
+            left_out.append(f'{where} has a gap in its samples')
+        elif not all(np.all(np.isfinite(a[w.start - 1:w.stop]))
+                     for a in (d.position, d.drive_position, d.acceleration, d.effort)):
+            left_out.append(f'{where} has a non-finite sample')
+        else:
+            kept.append((sign, w))
+    if not kept:
+        raise NotResolved('no break-away held after its slip to fit'
+                          + (f' ({"; ".join(left_out)})' if left_out else ''))
+    # the accelerometer's noise, from the rest before each window (the carriage stuck)
+    accel = max(ACCEL_FLOOR, float(np.median(
+        [np.std(d.acceleration[max(0, w.start - BEFORE):w.start]) for _, w in kept])))
+    rs = [_Ramp(d, w, sign, kn, dt, accel, static) for sign, w in kept]
+    return rs, left_out
+
+
 def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], mass: MassFit,
                  fit: FrictionFit, pre: PreslidingFit, pre_bound: bool, kn: Knowns,
                  dt: float) -> StribeckFit:
@@ -385,28 +462,7 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     jumps within a grid step of its least point or has no minimum, the slips reach less than
     ``SLIP_OVER_VS`` times the vs fitted, or vs's standard error exceeds ``MAX_REL_ERROR``.
     """
-    kept, left_out = [], []
-    for sign, i, j, slip in ramps:
-        end = min(j, slip + AFTER, len(d))   # j: the first sample past the ramp and its hold
-        w = slice(max(i, slip - BEFORE), end)
-        where = f'the {"+" if sign > 0 else "-"} ramp at {d.t[i]:.2f} s'
-        t = d.t[w.start - 1:w.stop]
-        if w.start < 1 or w.stop - slip < MIN_AFTER:
-            left_out.append(f'{where} was not held after its slip')
-        elif np.any(np.abs(np.diff(t) - dt) > GAP * dt):
-            left_out.append(f'{where} has a gap in its samples')
-        elif not all(np.all(np.isfinite(a[w.start - 1:w.stop]))
-                     for a in (d.position, d.drive_position, d.acceleration, d.effort)):
-            left_out.append(f'{where} has a non-finite sample')
-        else:
-            kept.append((sign, w))
-    if not kept:
-        raise NotResolved('no break-away held after its slip to fit'
-                          + (f' ({"; ".join(left_out)})' if left_out else ''))
-    # the accelerometer's noise, from the rest before each window (the carriage stuck)
-    accel = max(ACCEL_FLOOR, float(np.median(
-        [np.std(d.acceleration[max(0, w.start - BEFORE):w.start]) for _, w in kept])))
-    rs = [_Ramp(d, w, sign, kn, dt, accel, fit.static) for sign, w in kept]
+    rs, left_out = held_ramps(d, ramps, kn, dt, fit.static)
     if not pre_bound:
         return _fit(rs, mass, fit, pre, kn, tuple(left_out))
     if not pre.aliases:
