@@ -419,6 +419,28 @@ def test_a_ring_both_starts_end_on_is_identified_not_bounded():
     assert abs(got - rig.friction.sigma0) < 2.0 * err < 0.05 * rig.friction.sigma0
 
 
+def test_a_trial_step_outside_the_bristles_range_does_not_end_the_plant_fit():
+    """
+    Draw 44, rig 4 (seed 0): 3.2 kg on 15 kN/m, Fc 37 N, Fs 45 N.
+
+    A trial step of the pre-sliding fit tried sigma0 at 0.01 N/m, below the rig's range; the
+    plant refused it and the fit fell back to the linear one (sigma1 -42 %, sigma0 a bound), and
+    with no plant the transients were not fitted either. The misfit outside the range is now its
+    edge's, and the fit ends inside.
+    """
+    from stickslip_ros.tools import identification_study as st
+    rig = st.truth(st.draw_population(10, 44)[4], 0)
+    data, end = simulate_suite(rig, ExperimentParams(max_effort=st.POPULATION_EFFORT))
+    assert end == 'done'
+    result = identify(data, knowns(rig.belt.stiffness, rig.belt.damping,
+                                   rig.sensor.position_resolution))
+    assert result.presliding_on_plant and not result.sigma0_bound
+    got, err = result.parameters(), result.uncertainties()
+    for key in ('friction.sigma0', 'friction.sigma1'):
+        truth = getattr(rig.friction, key.split('.')[1])
+        assert abs(got[key] / truth - 1) < 0.05 and abs(got[key] - truth) < 3 * err[key], key
+
+
 def test_vs_is_only_a_bound_where_the_steady_speeds_do_not_reach_the_falling_curve():
     """
     Population rig 13: its slowest steady speed was 5.7 mm/s, 16 vs.

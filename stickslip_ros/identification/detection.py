@@ -16,6 +16,7 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..model.friction import FrictionParams
 from ..model.plant import STATE_COLUMNS, Plant
 from .data import ExperimentData, Knowns, TooLittleExcitation
 from .experiments import FAR
@@ -87,6 +88,11 @@ PLANT_SETTLE = 200
 PLANT_FIT_STEP = 1e-4
 PLANT_FIT_EVALUATIONS = 40
 SIGMA1_FLOOR = 1.0
+# (sigma0 N/m, sigma1 N s/m) the plant fit stays within: the rig's own range of sigma0, and for
+# sigma1 (whose range starts at 0, and the fit is in its logarithm) from SIGMA1_FLOOR / 1000
+_SPECS = {f.name: f.metadata['spec'] for f in dataclasses.fields(FrictionParams)}
+PLANT_FIT_RANGE = ((_SPECS['sigma0'].lo, 1e-3 * SIGMA1_FLOOR),
+                   (_SPECS['sigma0'].hi, _SPECS['sigma1'].hi))
 ALIAS_SEPARATION = 9.0
 # a lower bound on sigma0 lies this many of its fit's standard errors below the fit: the lower of
 # two that fit alike, taken as it came, had the truth 0.3-0.8 % below it in 4 of 10 bounded runs
@@ -511,6 +517,7 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
     measured = np.asarray(acceleration, float) - np.mean(acceleration)
 
     def residual(q: np.ndarray) -> np.ndarray:   # q: log sigma0, log sigma1
+        q = np.clip(q, *ranges)
         cfg = base.with_changes({'friction.sigma0': math.exp(q[0]),
                                  'friction.sigma1': math.exp(q[1])})
         plant = Plant(cfg.mechanics(), dt, cfg.sim.max_substep)
@@ -519,11 +526,17 @@ def fit_presliding_on_plant(pre: PreslidingFit, effort: np.ndarray, acceleration
         return accel - np.mean(accel) - measured
     mirror = m * (2.0 * math.pi * (1.0 / dt - pre.frequency)) ** 2 - kn.belt_stiffness
     damping = math.log(max(pre.sigma1, SIGMA1_FLOOR))
+    # a trial step outside the ranges a rig takes had made no plant, and the whole fit fell back
+    # to the linear one (draw 44: sigma0 0.01 N/m tried, sigma1 then 31-42 % off): outside them
+    # the misfit is the edge's
+    ranges = np.log(PLANT_FIT_RANGE)
     fits = [least_squares(residual, [math.log(s0), damping], diff_step=PLANT_FIT_STEP,
                           max_nfev=PLANT_FIT_EVALUATIONS)
             for s0 in (pre.sigma0, mirror) if s0 > 0]
     if not fits:
         raise ValueError('no positive bristle stiffness to start the fit from')
+    for f in fits:
+        f.x = np.clip(f.x, *ranges)
     fits.sort(key=lambda f: f.cost)
     best = fits[0]
     share = mass.stderr / m
