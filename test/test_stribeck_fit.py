@@ -259,10 +259,7 @@ def test_the_profile_of_the_misfit_over_vs_has_a_smooth_floor():
     ramps = ramp_slips(data, np.diff(data.effort, prepend=data.effort[0]), kn, rig.dt)
     rs, left_out = sf.held_ramps(data, ramps, kn, rig.dt, result.friction.static)
     assert len(rs) == 2 and not left_out
-    pre = result.presliding
-    base = carriage_plant(result.mass.mass, result.friction, kn.belt_stiffness,
-                          kn.belt_damping).with_changes(
-        {'friction.sigma0': pre.sigma0, 'friction.sigma1': pre.sigma1})
+    base = sf.transient_plant(result.mass, result.friction, result.presliding, kn)
     shares = np.array([0.63, 0.71, 0.80, 0.89, 1.0])
     q = np.log(shares * rig.friction.stribeck_velocity)
     misfit = sf._profile(rs, base, q, result.mass) / sum(r.measured.size for r in rs)

@@ -18,6 +18,7 @@ from scipy.optimize import least_squares
 
 from ..model.friction import FrictionParams
 from ..model.plant import STATE_COLUMNS, Plant
+from ..params import iter_specs
 from .data import ExperimentData, Knowns, TooLittleExcitation
 from .experiments import FAR
 from .estimators import (
@@ -90,7 +91,7 @@ PLANT_FIT_EVALUATIONS = 40
 SIGMA1_FLOOR = 1.0
 # (sigma0 N/m, sigma1 N s/m) the plant fit stays within: the rig's own range of sigma0, and for
 # sigma1 (whose range starts at 0, and the fit is in its logarithm) from SIGMA1_FLOOR / 1000
-_SPECS = {f.name: f.metadata['spec'] for f in dataclasses.fields(FrictionParams)}
+_SPECS = {name: spec for name, _, spec in iter_specs(FrictionParams())}
 PLANT_FIT_RANGE = ((_SPECS['sigma0'].lo, 1e-3 * SIGMA1_FLOOR),
                    (_SPECS['sigma0'].hi, _SPECS['sigma1'].hi))
 ALIAS_SEPARATION = 9.0

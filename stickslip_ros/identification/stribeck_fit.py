@@ -309,7 +309,7 @@ def _rescanned(ramps: list[_Ramp], base: RigConfig, vs: float, p: np.ndarray, ma
     ramp and rippled along its floor, and the least squares stops in a ripple: on draw 37's rig
     8 the misfit per sample over vs jumped between 0.8 and 1.6 from one point to the next, a
     better point lying 9 mN off in margin (a 91 kN/m belt's pull of 0.1 um). The scan spans
-    ``RESCAN_RISES`` samples' rise either way on ``RESCAN_POINTS``, all ramps' machines at once.
+    ``RESCAN_RISES`` samples' rise either way on ``RESCAN_POINTS``, each ramp's in one batch.
     """
     grid = np.linspace(-RESCAN_RISES, RESCAN_RISES, RESCAN_POINTS)
     moved, q = False, p.copy()
@@ -487,11 +487,17 @@ def fit_stribeck(d: ExperimentData, ramps: list[tuple[float, int, int, int]], ma
     return replace(fits[0], ring=kept_rings[0])   # the other ring ruled out
 
 
+def transient_plant(mass: MassFit, fit: FrictionFit, pre: PreslidingFit,
+                    kn: Knowns) -> RigConfig:
+    """Return the identified rig the transients are fitted on: the carriage set, its bristles."""
+    return carriage_plant(mass.mass, fit, kn.belt_stiffness, kn.belt_damping).with_changes(
+        {'friction.sigma0': pre.sigma0, 'friction.sigma1': max(pre.sigma1, 0.0)})
+
+
 def _fit(rs: list[_Ramp], mass: MassFit, fit: FrictionFit, pre: PreslidingFit, kn: Knowns,
          left_out: tuple[str, ...]) -> StribeckFit:
     """Return vs fitted to the ramps ``rs`` on the plant of ``mass``, ``fit``, ``pre``, ``kn``."""
-    base = carriage_plant(mass.mass, fit, kn.belt_stiffness, kn.belt_damping).with_changes(
-        {'friction.sigma0': pre.sigma0, 'friction.sigma1': max(pre.sigma1, 0.0)})
+    base = transient_plant(mass, fit, pre, kn)
     start = math.log(fit.stribeck_velocity)
     q = np.linspace(start + math.log(SEARCH[0]), start + math.log(SEARCH[1]), GRID)
     cost = _profile(rs, base, q, mass)
